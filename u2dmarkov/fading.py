@@ -1,0 +1,830 @@
+"""Small-scale fading: Marcum Q1, Rice / Rayleigh laws in both conventions, rate densities.
+
+Conventions (``DESIGN.md`` §1, "Fading convention"):
+
+* ``fading="paper"`` -- the paper's eq. (4): the fading variable ``zeta`` is an
+  *amplitude*; LoS is Rice with ``Omega = E[zeta^2] = 1``,
+  ``P(zeta > x) = Q1(sqrt(2K), x sqrt(2(K+1)))``; NLoS is Rayleigh with sigma = 1
+  (mean power 2), ``P(zeta > x) = exp(-x^2/2)``.
+* ``fading="power"`` -- ``zeta = |h|^2`` with ``E|h|^2 = 1``:
+  ``P(zeta > x) = Q1(sqrt(2K), sqrt(2(K+1) x))`` (LoS) and ``exp(-x)`` (NLoS).
+
+The Marcum Q-function of order 1 is computed to ~1e-14 relative accuracy in both
+tails (``Q1`` and ``1 - Q1`` separately) by dispatching on the region of ``(a, b)``:
+
+* ``b < 1.5``, ``a < b``: the Poisson-mixture (incomplete-gamma) double series for
+  ``1 - Q1`` (Gil, Segura & Temme 2014, eq. 7), positive terms only;
+* ``ab >= 30`` and ``(b - a)^2/2 <= 8`` (the transition ``a ~ b``), or ``ab`` huge:
+  the asymptotic expansion for large ``xi = ab`` in incomplete gamma functions
+  (Gil, Segura & Temme 2014, §4.1, eqs. 31-40, Temme 1993);
+* elsewhere the Bessel series (Marcum 1950; Gil, Segura & Temme 2014 eq. 14)
+  ``Q1 = exp(-(b-a)^2/2) sum_{k>=0} (a/b)^k ive(k, ab)`` for ``b > a`` and
+  ``1 - Q1 = exp(-(a-b)^2/2) sum_{k>=1} (b/a)^k ive(k, ab)`` for ``a >= b``, whose
+  Bessel ratios come from a backward recurrence (or a short forward one when few
+  terms are needed and ``ab`` is large), the number of terms fixed per point in
+  advance from a Debye-type bound and points grouped by that number;
+* ``|b - a| > 40``: ``Q1`` (or ``1 - Q1``) is below ``exp(-800)``, i.e. exactly
+  0 in double precision.
+
+References
+----------
+.. [1] J. I. Marcum, "Table of Q functions", RAND Res. Memo. M-339, 1950.
+.. [2] A. Gil, J. Segura, N. M. Temme, "Algorithm 939: Computation of the Marcum
+   Q-function", ACM TOMS 40(3), 2014 (arXiv:1311.0681).
+.. [3] 3GPP TR 36.777 v15.0.0, Annex B (Rician factor of the UAV air-to-ground link).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import special as sc
+
+from ._validate import scalar_out
+
+__all__ = ["marcum_q1", "marcum_q1_cdf",
+           "rice_sf", "rice_cdf", "rice_pdf",
+           "rayleigh_sf", "rayleigh_cdf", "rayleigh_pdf",
+           "rate_pdf_los", "rate_pdf_nlos", "FADING_CONVENTIONS"]
+
+FADING_CONVENTIONS = ("paper", "power")
+
+_LN2 = math.log(2.0)
+_SQRT2 = math.sqrt(2.0)
+
+# Region boundaries of the Marcum Q1 dispatcher (chosen by measured accuracy/speed,
+# see tests/test_fading.py and analysis/bench_fading.py).
+_B_SMALL = 1.5        # b below this and a < b: Poisson double series for 1 - Q1
+_D_FAR = 40.0         # |b - a| above this: the small tail is < exp(-800) == 0.0
+_Z_ASYM = 30.0        # ab at or above this (with small w): asymptotic expansion
+_W_ASYM = 8.0         # w = (b-a)^2/2 at or below this: asymptotic expansion
+_Z_HUGE = 1.0e4       # ab at or above this: asymptotic expansion whatever w
+_Z_TINY = 1.0e-30     # ab below this: Bessel sums by their first term
+_T_TERMS = 40.0       # ln(1/eps) margin for truncating the Bessel series (e^-40 = 4e-18)
+_T_BACK = 22.0        # ln-margin between the last needed term and the backward start
+
+
+# --------------------------------------------------------------------------- validation
+
+def _as_real(x, name, *, allow_inf=False):
+    """Float array of real values >= 0, finite (or +inf when ``allow_inf``)."""
+    if np.iscomplexobj(x):
+        raise ValueError(f"{name} must be real, got complex {x!r}")
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be array-like of real numbers, got {x!r}") from exc
+    ok = (arr >= 0) & (np.isfinite(arr) | (allow_inf & (arr == np.inf)))
+    if not ok.all():
+        bad = arr[~ok].flat[0]
+        allowed = ">= 0 (finite or +inf)" if allow_inf else "finite and >= 0"
+        raise ValueError(f"{name} must be {allowed}, got {bad!r}")
+    return arr
+
+
+def _as_positive(x, name):
+    arr = _as_real(x, name)
+    if not (arr > 0).all():
+        raise ValueError(f"{name} must be finite and > 0, got {arr[~(arr > 0)].flat[0]!r}")
+    return arr
+
+
+def _as_rate(y, name="y"):
+    if np.iscomplexobj(y):
+        raise ValueError(f"{name} must be real, got complex {y!r}")
+    try:
+        arr = np.asarray(y, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be array-like of real numbers, got {y!r}") from exc
+    if np.isnan(arr).any():
+        raise ValueError(f"{name} must not be NaN, got {y!r}")
+    return arr
+
+
+def _check_fading(fading):
+    if not isinstance(fading, str) or fading not in FADING_CONVENTIONS:
+        raise ValueError(f"fading must be one of {FADING_CONVENTIONS}, got {fading!r}")
+    return fading
+
+
+# --------------------------------------------------------------------------- Marcum Q1
+
+def marcum_q1(a, b):
+    r"""Marcum Q-function of order 1.
+
+    .. math::
+
+        Q_1(a, b) = \int_b^\infty t\, e^{-(t^2 + a^2)/2} I_0(a t)\, dt
+                  = P(|X| > b),
+
+    ``X`` complex Gaussian with ``|E X| = a`` and unit variance per component;
+    ``Q_1(a, b) = `` ``scipy.stats.ncx2.sf(b**2, 2, a**2)``.  Accurate to ~1e-14
+    relative (tested <= 1e-12 against mpmath for ``a <= 50``, ``b <= 60``) down to
+    1e-300; below that it underflows gracefully to 0.
+
+    Parameters
+    ----------
+    a, b : array_like
+        Non-centrality and threshold, real, finite, ``>= 0``; broadcast together.
+
+    Returns
+    -------
+    ndarray or scalar
+        ``Q_1(a, b)`` in [0, 1]; a scalar for scalar inputs.
+
+    Raises
+    ------
+    ValueError
+        If ``a`` or ``b`` is complex, NaN, infinite or negative.
+
+    See Also
+    --------
+    marcum_q1_cdf : ``1 - Q_1(a, b)`` computed without cancellation.
+
+    References
+    ----------
+    Marcum (1950); Gil, Segura & Temme, ACM TOMS 40(3) (2014); the paper's eq. (4).
+
+    Examples
+    --------
+    >>> from u2dmarkov.fading import marcum_q1
+    >>> print(f"{marcum_q1(0.0, 1.0):.15f}")   # exp(-1/2)
+    0.606530659712633
+    >>> print(f"{marcum_q1(3.0, 40.0):.6e}")   # where scipy's ncx2.sf returns 0.0
+    2.093575e-299
+    """
+    a, b = _marcum_args(a, b)
+    q, _ = _marcum(a, b)
+    return scalar_out(q)
+
+
+def marcum_q1_cdf(a, b):
+    r"""Complement of the Marcum Q-function, ``1 - Q_1(a, b) = P(|X| <= b)``.
+
+    .. math::
+
+        1 - Q_1(a, b) = \int_0^b t\, e^{-(t^2 + a^2)/2} I_0(a t)\, dt,
+
+    computed directly (never as ``1 - Q_1`` where ``Q_1`` is close to 1), so it keeps
+    full relative accuracy when tiny (``b << a`` or ``b -> 0``).
+
+    Parameters
+    ----------
+    a, b : array_like
+        Real, finite, ``>= 0``; broadcast together.
+
+    Returns
+    -------
+    ndarray or scalar
+        ``1 - Q_1(a, b)`` in [0, 1].
+
+    Raises
+    ------
+    ValueError
+        If ``a`` or ``b`` is complex, NaN, infinite or negative.
+
+    References
+    ----------
+    Gil, Segura & Temme, ACM TOMS 40(3) (2014), eqs. (7), (14), (39).
+
+    Examples
+    --------
+    >>> from u2dmarkov.fading import marcum_q1_cdf
+    >>> print(f"{marcum_q1_cdf(20.0, 1.0):.6e}")   # 1 - Q1 rounds to 0.0
+    1.868067e-81
+    """
+    a, b = _marcum_args(a, b)
+    _, p = _marcum(a, b)
+    return scalar_out(p)
+
+
+def _marcum_args(a, b):
+    a = _as_real(a, "a")
+    b = _as_real(b, "b")
+    return np.broadcast_arrays(a, b)
+
+
+def _marcum(a, b):
+    """``(Q1, 1 - Q1)`` for validated, broadcast float arrays ``a``, ``b``."""
+    shape = a.shape
+    a = a.ravel()
+    b = b.ravel()
+    q = np.empty(a.shape)
+    p = np.empty(a.shape)
+
+    d = np.abs(b - a)
+    trivial = (a == 0.0) | (b == 0.0)
+    far = ~trivial & (d > _D_FAR)
+    rest = ~(trivial | far)
+    small = rest & (b < _B_SMALL) & (a < b)
+    rest &= ~small
+    z = np.where(rest, np.minimum(a, 1e150) * np.minimum(b, 1e150), 0.0)
+    w = 0.5 * d * d * rest
+    asym = rest & (((z >= _Z_ASYM) & (w <= _W_ASYM)) | (z >= _Z_HUGE))
+    series = rest & ~asym
+
+    if trivial.any():
+        bb = b[trivial]
+        y = 0.5 * bb * bb
+        q[trivial] = np.exp(-y)
+        p[trivial] = -np.expm1(-y)
+    if far.any():
+        up = b[far] > a[far]
+        q[far] = np.where(up, 0.0, 1.0)
+        p[far] = np.where(up, 1.0, 0.0)
+    if small.any():
+        pp = _cdf_small(a[small], b[small])
+        p[small] = pp
+        q[small] = 1.0 - pp
+    if asym.any():
+        qq, pp = _q1_asymptotic(a[asym], b[asym], z[asym], d[asym])
+        q[asym] = qq
+        p[asym] = pp
+    if series.any():
+        qq, pp = _q1_series(a[series], b[series], z[series], d[series])
+        q[series] = qq
+        p[series] = pp
+    np.clip(q, 0.0, 1.0, out=q)
+    np.clip(p, 0.0, 1.0, out=p)
+    return q.reshape(shape), p.reshape(shape)
+
+
+def _cdf_small(a, b):
+    r"""``1 - Q1`` for ``0 < a < b < 1.5`` by the Poisson double series.
+
+    With ``x = a^2/2``, ``y = b^2/2``:
+    ``1 - Q1 = e^{-x-y} sum_{m>=0} x^m/m! sum_{j>m} y^j/j!
+             = e^{-x-y} y sum_m (xy)^m / (m! (m+1)!) T_m``,
+    ``T_m = sum_{i>=0} y^i (m+1)!/(m+1+i)! = 1 + y T_{m+1}/(m+2)`` (backward, stable).
+    All terms are positive; ``xy < 1.27`` so 16 outer and 40 inner terms reach 1e-17.
+    """
+    x = 0.5 * a * a
+    y = 0.5 * b * b
+    u = x * y
+    n_out, n_in = 16, 40
+    t = np.ones_like(y)
+    ts = [None] * n_out
+    for m in range(n_in, -1, -1):
+        t = 1.0 + y * t / (m + 2)
+        if m < n_out:
+            ts[m] = t
+    total = ts[0].copy()
+    coef = np.ones_like(u)
+    for m in range(1, n_out):
+        coef = coef * u / (m * (m + 1))
+        total += coef * ts[m]
+    return np.exp(-(x + y)) * y * total
+
+
+def _q1_asymptotic(a, b, xi, d):
+    r"""``(Q1, 1 - Q1)`` by the large-``xi = ab`` expansion (GST 2014 §4.1, mu = 1).
+
+    With ``rho = b/a``, ``w = (b-a)^2/2`` and ``c_n = ((2n-1)!!)^2 / (8^n n!)``:
+
+    ``Q1 = Psi_0 + sum_{n>=1} Psi_n`` (``b >= a``), ``1 - Q1 = Psi_0 - sum Psi_n``
+    (``a > b``), ``Psi_0 = sqrt(rho)/2 erfc(|b-a|/sqrt 2)``,
+    ``Psi_n = c_n/sqrt(8 pi) (rho + (2n+1)/(2n-1)) phi_n xi^(1/2-n)``,
+    ``phi_n = (e^{-w} - w phi_{n-1})/(n - 1/2)``, ``w phi_0 = sqrt(pi w) erfc(sqrt w)``
+    (``phi_n = w^(n-1/2) Gamma(1/2-n, w)``).  The series is asymptotic; its terms
+    fall like ``n!/(2 xi)^n`` so for ``xi >= 30`` 20 terms reach 1e-17.
+    """
+    rho = b / a
+    w = 0.5 * d * d
+    e = np.exp(-w)
+    erfc0 = sc.erfc(d / _SQRT2)
+    psi0 = 0.5 * np.sqrt(rho) * erfc0
+    wphi = np.sqrt(np.pi * w) * erfc0       # w * phi_0
+    inv_xi = 1.0 / xi
+    pw = np.sqrt(inv_xi)                    # xi^(1/2 - n) at n = 1
+    xi_min = float(xi.min())
+    n_terms = 20 if xi_min < 100 else 12 if xi_min < 1000 else 8 if xi_min < 1e4 else 5
+    c = 1.0 / math.sqrt(8.0 * math.pi)
+    total = np.zeros_like(xi)
+    phi = None
+    for n in range(1, n_terms + 1):
+        c *= (2 * n - 1) ** 2 / (8.0 * n)
+        if n == 1:
+            phi = 2.0 * (e - wphi)
+        else:
+            phi = (e - w * phi) / (n - 0.5)
+        total += c * (rho + (2 * n + 1) / (2 * n - 1)) * phi * pw
+        pw = pw * inv_xi
+    up = b >= a
+    small_tail = np.where(up, psi0 + total, psi0 - total)
+    q = np.where(up, small_tail, 1.0 - small_tail)
+    p = np.where(up, 1.0 - small_tail, small_tail)
+    return q, p
+
+
+def _q1_series(a, b, z, d):
+    """``(Q1, 1 - Q1)`` by the Bessel series on the side where it is a small tail."""
+    up = b > a
+    rho = np.where(up, a / b, b / a)
+    s0, s1 = _bessel_sums(rho, z)
+    tail = np.exp(-0.5 * d * d) * np.where(up, s0, s1)
+    q = np.where(up, tail, 1.0 - tail)
+    p = np.where(up, 1.0 - tail, tail)
+    return q, p
+
+
+# Bucket grid for the number of recurrence steps: exact up to 8, then x 2^(1/4).
+_STEP_GRID = np.unique(np.concatenate([np.arange(1, 9),
+                                       np.ceil(8.0 * 2.0 ** (np.arange(0, 80) / 4.0))]))
+
+
+def _bessel_sums(rho, z):
+    r"""``S0 = sum_{k>=0} rho^k ive(k, z)`` and ``S1 = S0 - ive(0, z)`` for ``rho <= 1``.
+
+    The truncation index ``N`` solves ``F(N) - F(k0) = T`` with
+    ``F(s) = s ln(1/rho) + s asinh(s/z) - sqrt(s^2 + z^2)``, the integral of
+    ``ln(1/(rho r))`` over the Amos bound ``r_s <= z/(s + sqrt(s^2 + z^2))`` of the
+    Bessel ratio ``I_s/I_{s-1}``: ``rho^N I_N <= e^-T rho^k0 I_k0``.  Newton from an
+    upper bound converges from above, so ``N`` is never too small.
+    """
+    s0 = np.empty_like(z)
+    s1 = np.empty_like(z)
+    tiny = z < _Z_TINY
+    if tiny.any():
+        zt = z[tiny]
+        s0[tiny] = 1.0 - zt
+        # rho * ive(1, z) ~ rho z/2 = min(a, b)^2 / 2
+        s1[tiny] = 0.5 * rho[tiny] * zt
+    idx = np.flatnonzero(~tiny)
+    if idx.size == 0:
+        return s0, s1
+    r, zz = rho[idx], z[idx]
+    lam = -np.log(np.maximum(r, 1e-300))
+    n_need = _solve_terms(lam, zz, 0.0, _T_TERMS)
+    forward = (zz >= 20.0) & (n_need * n_need <= 4.0 * zz)
+    m_start = np.where(forward, n_need,
+                       _solve_terms(np.zeros_like(zz), zz, n_need, _T_BACK))
+    steps = np.maximum(np.ceil(m_start), 1.0)
+    steps = _STEP_GRID[np.minimum(np.searchsorted(_STEP_GRID, steps), _STEP_GRID.size - 1)]
+    key = steps + forward * 1.0e6
+    order = np.argsort(key, kind="stable")
+    keys_sorted = key[order]
+    bounds = np.flatnonzero(np.diff(keys_sorted)) + 1
+    starts = np.concatenate([[0], bounds])
+    ends = np.concatenate([bounds, [keys_sorted.size]])
+    r_s, z_s = r[order], zz[order]
+    out0 = np.empty_like(z_s)
+    out1 = np.empty_like(z_s)
+    for lo, hi in zip(starts, ends):
+        kv = keys_sorted[lo]
+        kern = _forward_sums if kv >= 1.0e6 else _backward_sums
+        n = int(kv - 1.0e6) if kv >= 1.0e6 else int(kv)
+        out0[lo:hi], out1[lo:hi] = kern(r_s[lo:hi], z_s[lo:hi], n)
+    res0 = np.empty_like(out0)
+    res1 = np.empty_like(out1)
+    res0[order] = out0
+    res1[order] = out1
+    s0[idx] = res0
+    s1[idx] = res1
+    return s0, s1
+
+
+def _solve_terms(lam, z, k0, target):
+    """Smallest ``s >= k0`` (from above) with ``F(s) - F(k0) >= target`` (see above)."""
+    def f(s):
+        return lam * s + s * np.arcsinh(s / z) - np.sqrt(s * s + z * z)
+    f0 = f(k0 + 0.0 * z)
+    s = k0 + np.minimum(np.sqrt(2.0 * target * z) + target,
+                        target / np.maximum(lam, 1e-300))
+    for _ in range(4):
+        s = s - (f(s) - f0 - target) / (lam + np.arcsinh(s / z))
+    return s
+
+
+def _backward_sums(rho, z, m):
+    r"""``(S0, S1)`` by the backward recurrence of ``r_k = I_k/I_{k-1}`` from ``k = m``.
+
+    ``r_k = z / (2k + z r_{k+1})`` (stable downwards), Horner accumulation
+    ``H_k = 1 + rho r_k H_{k+1}`` so that ``S0 = ive(0, z) H_1`` and
+    ``S1 = ive(0, z) rho r_1 H_2``.  Started with the Amos estimate of ``r_{m+1}``
+    and the geometric tail ``H_{m+1} = 1/(1 - rho r_{m+1})``.
+    """
+    k = m + 1.0
+    r = z / (k + np.sqrt(k * k + z * z))
+    h = 1.0 / (1.0 - rho * r)
+    tmp = np.empty_like(z)
+    for k in range(m, 0, -1):
+        np.multiply(z, r, out=r)
+        r += 2.0 * k
+        np.divide(z, r, out=r)
+        np.multiply(r, h, out=tmp)
+        tmp *= rho
+        if k > 1:
+            np.add(tmp, 1.0, out=h)
+    i0 = sc.i0e(z)
+    return i0 * (1.0 + tmp), i0 * tmp
+
+
+def _forward_sums(rho, z, n):
+    """``(S0, S1)`` by forward recurrence of ``J_k = rho^k ive(k, z)`` (``n^2 <= 4z``).
+
+    ``J_{k+1} = rho^2 J_{k-1} - (2 k rho / z) J_k``; the error growth of the forward
+    (unstable) direction is about ``exp(k^2/z) <= e^4`` here.
+    """
+    i0 = sc.i0e(z)
+    j_prev = i0
+    j_cur = rho * sc.i1e(z)
+    s1 = j_cur.copy()
+    c = 2.0 * rho / z
+    r2 = rho * rho
+    for k in range(1, n):
+        j_next = r2 * j_prev - (k * c) * j_cur
+        s1 += j_next
+        j_prev, j_cur = j_cur, j_next
+    return i0 + s1, s1
+
+
+# --------------------------------------------------------------------------- fading laws
+
+def _rice_ab(x, k, fading):
+    """Marcum arguments ``(a, b)`` of the Rice law at threshold ``x``."""
+    a = np.sqrt(2.0 * k)
+    if fading == "paper":
+        b = x * np.sqrt(2.0 * (k + 1.0))
+    else:
+        b = np.sqrt(2.0 * (k + 1.0) * x)
+    return np.broadcast_arrays(a, b)
+
+
+def _rice_common(x, k, fading):
+    fading = _check_fading(fading)
+    x = _as_real(x, "x", allow_inf=True)
+    k = _as_real(k, "k")
+    x, k = np.broadcast_arrays(x, k)
+    inf = np.isinf(x)
+    xf = np.where(inf, 0.0, x)
+    a, b = _rice_ab(xf, k, fading)
+    q, p = _marcum(a, b)
+    return np.where(inf, 0.0, q), np.where(inf, 1.0, p)
+
+
+def rice_sf(x, k, fading="paper"):
+    r"""Survival function ``P(zeta > x)`` of the LoS (Rician) fading variable.
+
+    .. math::
+
+        \text{paper:}\quad P(\zeta > x) = Q_1\!\left(\sqrt{2K},\, x\sqrt{2(K+1)}\right),
+        \qquad
+        \text{power:}\quad P(\zeta > x) = Q_1\!\left(\sqrt{2K},\, \sqrt{2(K+1)x}\right).
+
+    ``paper``: ``zeta`` is a Rice amplitude with ``Omega = 1`` (the paper's eq. (4),
+    ``1 - F_ri``); ``power``: ``zeta = |h|^2`` with ``E|h|^2 = 1``.  ``K = 0`` is the
+    Rayleigh law of the same mean power.
+
+    Parameters
+    ----------
+    x : array_like
+        Threshold on ``zeta``, ``>= 0``; ``+inf`` is allowed and gives 0.
+    k : array_like
+        Linear Rician factor ``K >= 0`` (finite); broadcast with ``x``.
+    fading : {"paper", "power"}
+        Convention, see the module docstring.
+
+    Returns
+    -------
+    ndarray or scalar
+        ``P(zeta > x)`` in [0, 1].
+
+    Raises
+    ------
+    ValueError
+        Negative / NaN ``x``, negative / non-finite ``k``, unknown ``fading``.
+
+    References
+    ----------
+    Paper eq. (4); 3GPP TR 36.777 Annex B; Marcum (1950).
+
+    Examples
+    --------
+    >>> from u2dmarkov.fading import rice_sf
+    >>> print(f"{rice_sf(0.5, 10 ** 1.5):.12f}")   # K = 15 dB, half the mean amplitude
+    0.999968464801
+    >>> print(f"{rice_sf(1.0, 0.0, fading='power'):.15f}")   # exp(-1)
+    0.367879441171442
+    """
+    q, _ = _rice_common(x, k, fading)
+    return scalar_out(q)
+
+
+def rice_cdf(x, k, fading="paper"):
+    r"""CDF ``P(zeta <= x) = 1 - rice_sf`` of the LoS fading, accurate when tiny.
+
+    .. math::
+
+        F_{ri}(x) = 1 - Q_1\!\left(\sqrt{2K},\, x\sqrt{2(K+1)}\right) \;\text{(paper)},
+        \qquad 1 - Q_1\!\left(\sqrt{2K},\, \sqrt{2(K+1)x}\right) \;\text{(power)},
+
+    evaluated by :func:`marcum_q1_cdf` (no cancellation).
+
+    Parameters
+    ----------
+    x, k, fading
+        As in :func:`rice_sf`.
+
+    Returns
+    -------
+    ndarray or scalar
+
+    References
+    ----------
+    Paper eq. (4).
+
+    Examples
+    --------
+    >>> from u2dmarkov.fading import rice_cdf
+    >>> print(f"{rice_cdf(0.5, 10 ** 1.5):.6e}")
+    3.153520e-05
+    """
+    _, p = _rice_common(x, k, fading)
+    return scalar_out(p)
+
+
+def rice_pdf(x, k, fading="paper"):
+    r"""Density of the LoS (Rician) fading variable.
+
+    .. math::
+
+        \text{paper:}\quad f(x) = 2(K+1)\,x\, e^{-(K+1)x^2 - K}\,
+            I_0\!\left(2\sqrt{K(K+1)}\,x\right),
+        \qquad
+        \text{power:}\quad f(x) = (K+1)\, e^{-K-(K+1)x}\,
+            I_0\!\left(2\sqrt{K(K+1)x}\right),
+
+    computed as ``i0e(.) * exp(-(sqrt(K+1) x - sqrt K)^2)`` (paper) and
+    ``i0e(.) * exp(-(sqrt((K+1) x) - sqrt K)^2)`` (power): no overflow for large ``K``
+    or ``x``.
+
+    Parameters
+    ----------
+    x, k, fading
+        As in :func:`rice_sf` (the density at ``x = +inf`` is 0).
+
+    Returns
+    -------
+    ndarray or scalar
+
+    References
+    ----------
+    Paper, proof of Proposition 1 (Rice density, ``Omega = 1``).
+
+    Examples
+    --------
+    >>> from u2dmarkov.fading import rice_pdf
+    >>> print(f"{rice_pdf(1.0, 0.0):.15f}")   # 2 exp(-1): Rayleigh with Omega = 1
+    0.735758882342885
+    """
+    fading = _check_fading(fading)
+    x = _as_real(x, "x", allow_inf=True)
+    k = _as_real(k, "k")
+    x, k = np.broadcast_arrays(x, k)
+    inf = np.isinf(x)
+    xf = np.where(inf, 0.0, x)
+    out = np.where(inf, 0.0, _rice_pdf_kernel(xf, k, fading))
+    return scalar_out(out)
+
+
+def _rice_pdf_kernel(x, k, fading):
+    sk = np.sqrt(k)
+    sk1 = np.sqrt(k + 1.0)
+    if fading == "paper":
+        t = sk1 * x - sk
+        return 2.0 * (k + 1.0) * x * np.exp(-t * t) * sc.i0e(2.0 * sk * sk1 * x)
+    sx = np.sqrt(x)
+    t = sk1 * sx - sk
+    return (k + 1.0) * np.exp(-t * t) * sc.i0e(2.0 * sk * sk1 * sx)
+
+
+def rayleigh_sf(x, fading="paper"):
+    r"""Survival function of the NLoS (Rayleigh) fading variable.
+
+    .. math::
+
+        \text{paper:}\quad P(\zeta > x) = e^{-x^2/2},
+        \qquad
+        \text{power:}\quad P(\zeta > x) = e^{-x}.
+
+    ``paper`` is a Rayleigh amplitude with sigma = 1 (mean power 2, the paper's
+    eq. (4) and (6)); ``power`` an exponential power of mean 1.
+
+    Parameters
+    ----------
+    x : array_like
+        Threshold ``>= 0`` (``+inf`` allowed).
+    fading : {"paper", "power"}
+
+    Returns
+    -------
+    ndarray or scalar
+
+    References
+    ----------
+    Paper eqs. (4), (6).
+
+    Examples
+    --------
+    >>> from u2dmarkov.fading import rayleigh_sf
+    >>> print(f"{rayleigh_sf(2.0):.15f}")   # exp(-2)
+    0.135335283236613
+    """
+    fading = _check_fading(fading)
+    x = _as_real(x, "x", allow_inf=True)
+    return scalar_out(np.exp(-_rayleigh_arg(x, fading)))
+
+
+def rayleigh_cdf(x, fading="paper"):
+    r"""CDF of the NLoS (Rayleigh) fading variable, ``-expm1`` of the exponent.
+
+    .. math::
+
+        \text{paper:}\quad F_{ra}(x) = 1 - e^{-x^2/2},
+        \qquad
+        \text{power:}\quad 1 - e^{-x}.
+
+    Parameters
+    ----------
+    x, fading
+        As in :func:`rayleigh_sf`.
+
+    Returns
+    -------
+    ndarray or scalar
+
+    References
+    ----------
+    Paper eq. (4).
+
+    Examples
+    --------
+    >>> from u2dmarkov.fading import rayleigh_cdf
+    >>> print(f"{rayleigh_cdf(1e-8):.6e}")
+    5.000000e-17
+    """
+    fading = _check_fading(fading)
+    x = _as_real(x, "x", allow_inf=True)
+    return scalar_out(-np.expm1(-_rayleigh_arg(x, fading)))
+
+
+def rayleigh_pdf(x, fading="paper"):
+    r"""Density of the NLoS (Rayleigh) fading variable.
+
+    .. math::
+
+        \text{paper:}\quad f(x) = x\, e^{-x^2/2},
+        \qquad
+        \text{power:}\quad f(x) = e^{-x}.
+
+    Parameters
+    ----------
+    x, fading
+        As in :func:`rayleigh_sf` (0 at ``+inf``).
+
+    Returns
+    -------
+    ndarray or scalar
+
+    References
+    ----------
+    Paper, proof of Proposition 1.
+
+    Examples
+    --------
+    >>> from u2dmarkov.fading import rayleigh_pdf
+    >>> print(f"{rayleigh_pdf(1.0):.15f}")   # exp(-1/2)
+    0.606530659712633
+    """
+    fading = _check_fading(fading)
+    x = _as_real(x, "x", allow_inf=True)
+    if fading == "paper":
+        xf = np.where(np.isinf(x), 0.0, x)
+        out = xf * np.exp(-0.5 * xf * xf)
+    else:
+        out = np.exp(-x)
+    return scalar_out(out)
+
+
+def _rayleigh_arg(x, fading):
+    if fading == "paper":
+        return 0.5 * x * x
+    return x
+
+
+# --------------------------------------------------------------------------- rate densities
+
+def _rate_v(y, xi):
+    """``v = (2^y - 1)/xi`` (capped, finite) and ``ln(2^y / xi)`` for ``y >= 0``."""
+    yc = np.clip(y, 0.0, 1000.0)
+    v = np.minimum(np.expm1(yc * _LN2) / xi, 1e150)
+    return v, yc * _LN2 - np.log(xi)
+
+
+def rate_pdf_los(y, xi, k, fading="paper"):
+    r"""Density of the LoS rate ``R = log2(1 + xi zeta)`` (Proposition 1).
+
+    In the paper convention this is the printed closed form of Proposition 1,
+
+    .. math::
+
+        f_{R^u_{LoS}}(y) = \frac{2\ln 2\,(K+1)(2^y - 1)\,2^y}{\xi^2}
+            \exp\!\left\{-\frac{(K+1)(2^y-1)^2 + K\xi^2}{\xi^2}\right\}
+            I_0\!\left(\frac{2\sqrt{(K+1)K}\,(2^y-1)}{\xi}\right),
+
+    i.e. ``f_zeta((2^y - 1)/xi) 2^y ln 2 / xi`` with the Rice amplitude density;
+    ``fading="power"`` uses the power-domain Rice density instead.  Evaluated as
+    ``2 ln2 (K+1) v i0e(2 sqrt(K(K+1)) v) exp(y ln2 - ln xi - (sqrt(K+1) v - sqrt K)^2)``,
+    ``v = (2^y - 1)/xi`` (no overflow).  Zero for ``y < 0``.
+
+    Parameters
+    ----------
+    y : array_like
+        Rate [bit/s/Hz] (any real; ``+inf`` gives 0).
+    xi : array_like
+        Linear mean-SNR factor ``xi = P_u / (N0 10^(L/10)) > 0``.
+    k : array_like
+        Linear Rician factor ``K >= 0``.
+    fading : {"paper", "power"}
+
+    Returns
+    -------
+    ndarray or scalar
+
+    References
+    ----------
+    Paper, Proposition 1 and its proof (Appendix A).
+
+    Examples
+    --------
+    >>> from u2dmarkov.fading import rate_pdf_los
+    >>> print(f"{rate_pdf_los(1.0, 2.0, 10.0):.12f}")
+    0.099059533561
+    """
+    fading = _check_fading(fading)
+    y = _as_rate(y)
+    xi = _as_positive(xi, "xi")
+    k = _as_real(k, "k")
+    y, xi, k = np.broadcast_arrays(y, xi, k)
+    v, lnjac = _rate_v(y, xi)
+    sk = np.sqrt(k)
+    sk1 = np.sqrt(k + 1.0)
+    if fading == "paper":
+        t = np.minimum(sk1 * v - sk, 1e150)
+        out = (2.0 * _LN2 * (k + 1.0) * v * sc.i0e(2.0 * sk * sk1 * v)
+               * np.exp(lnjac - t * t))
+    else:
+        sv = np.sqrt(v)
+        t = np.minimum(sk1 * sv - sk, 1e150)
+        out = _LN2 * (k + 1.0) * sc.i0e(2.0 * sk * sk1 * sv) * np.exp(lnjac - t * t)
+    out = np.where((y < 0) | np.isinf(y), 0.0, out)
+    return scalar_out(out)
+
+
+def rate_pdf_nlos(y, xi, fading="paper"):
+    r"""Density of the NLoS rate ``R = log2(1 + xi zeta)`` (Proposition 1).
+
+    In the paper convention this is the printed closed form of Proposition 1,
+
+    .. math::
+
+        f_{R^u_{NLoS}}(y) = \frac{\ln 2\,(2^y - 1)\,2^y}{\xi^2}
+            \exp\!\left\{-\frac{(2^y-1)^2}{2\xi^2}\right\},
+
+    i.e. ``f_zeta((2^y - 1)/xi) 2^y ln 2 / xi`` with the Rayleigh amplitude density
+    (sigma = 1); ``fading="power"`` uses ``f_zeta(x) = exp(-x)``.  Evaluated as
+    ``ln2 v exp(y ln2 - ln xi - v^2/2)``, ``v = (2^y - 1)/xi``.  Zero for ``y < 0``.
+
+    Parameters
+    ----------
+    y : array_like
+        Rate [bit/s/Hz] (any real; ``+inf`` gives 0).
+    xi : array_like
+        Linear mean-SNR factor ``> 0``.
+    fading : {"paper", "power"}
+
+    Returns
+    -------
+    ndarray or scalar
+
+    References
+    ----------
+    Paper, Proposition 1 and its proof (Appendix A).
+
+    Examples
+    --------
+    >>> from u2dmarkov.fading import rate_pdf_nlos
+    >>> print(f"{rate_pdf_nlos(1.0, 1.0):.15f}")   # 2 ln2 exp(-1/2)
+    0.840830033405951
+    """
+    fading = _check_fading(fading)
+    y = _as_rate(y)
+    xi = _as_positive(xi, "xi")
+    y, xi = np.broadcast_arrays(y, xi)
+    v, lnjac = _rate_v(y, xi)
+    if fading == "paper":
+        out = _LN2 * v * np.exp(lnjac - 0.5 * v * v)
+    else:
+        out = _LN2 * np.exp(lnjac - v)
+    out = np.where((y < 0) | np.isinf(y), 0.0, out)
+    return scalar_out(out)
