@@ -197,7 +197,7 @@ def allocate(scores, pending, n_subchannels):
     except ValueError:
         raise ValueError(f"scores and pending must broadcast, got shapes {s.shape} and "
                          f"{p.shape}") from None
-    if len(shape) == 0 or s.shape[-1] != shape[-1]:
+    if p.ndim == 0 or s.shape[-1] != p.shape[-1]:
         raise ValueError(f"scores and pending must have the same last axis (UAVs), got "
                          f"shapes {s.shape} and {p.shape}")
     k = _check_int(n_subchannels, "n_subchannels")
@@ -529,7 +529,9 @@ def _recurse(ranks, pu_l, pc_l, sc_l, k, m):
     ``ranks[t]``: candidate indices best first (frame ``t``'s truncated ranking);
     ``pu_l[t][a]``, ``pc_l[t][a]``, ``sc_l[t][a] = pu + pc``: per frame and candidate.
     The last frame's values have only the first terms of eqs. (13)-(14), so the frame
-    before it adds them in place instead of building a vector per last-frame state.
+    before it adds them in place instead of building a vector per last-frame state.  Once
+    at most ``K`` UAVs are pending, every one of them is served in every remaining frame
+    (pending sets only shrink), so ``V_t(S)`` has a closed form (``alone``).
     """
     t_t = len(ranks)
     last = t_t - 1
@@ -555,10 +557,26 @@ def _recurse(ranks, pu_l, pc_l, sc_l, k, m):
             acc[a] += q * pu_t[a]
             acc[m + a] += q * pc_t[a]
 
+    def alone(t, mask):
+        # at most K pending (so from now on every pending UAV is served every frame):
+        # each succeeds at frame s after failing frames t..s-1, on its own
+        acc = zero.copy()
+        for a in range(m):
+            if mask >> a & 1:
+                alive = 1.0
+                for s in range(t, t_t):
+                    acc[a] += alive * pu_l[s][a]
+                    acc[m + a] += alive * pc_l[s][a]
+                    alive *= 1.0 - sc_l[s][a]
+        return acc
+
     def value(t, mask):
         # V_t(S): [u | c] success probabilities in frames t.. given pending set S (bitmask)
         got = memo[t].get(mask)
         if got is not None:
+            return got
+        if mask.bit_count() <= k:
+            memo[t][mask] = got = alone(t, mask)
             return got
         served = serve(t, mask)
         # who of the served succeeds: 2^|A| patterns (the mode does not matter later)
@@ -583,6 +601,8 @@ def _recurse(ranks, pu_l, pc_l, sc_l, k, m):
         return acc
 
     full = (1 << m) - 1
+    if m <= k:
+        return alone(0, full)
     if last == 0:
         acc = zero.copy()
         first_terms(acc, 0, full, 1.0)
