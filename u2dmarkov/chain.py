@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -140,10 +141,11 @@ def _check_inputs(PU, PC, n_subchannels):
     k = _check_int(n_subchannels, "n_subchannels")
     if pu.size <= _SMALL and pu.dtype == np.float64 and pc.dtype == np.float64:
         # fast path for small inputs; any failure falls through to the reporting checks
-        lim = 1.0 + PROB_SUM_TOL
+        # (a NaN can hide from min/max, never from sum: NaN != NaN)
         fu, fc = pu.ravel().tolist(), pc.ravel().tolist()
-        if (all(0.0 <= x <= 1.0 for x in fu) and all(0.0 <= x <= 1.0 for x in fc)
-                and all(x + y <= lim for x, y in zip(fu, fc))):
+        tot = sum(fu) + sum(fc)
+        if (tot == tot and min(fu) >= 0.0 and min(fc) >= 0.0 and max(fu) <= 1.0
+                and max(fc) <= 1.0 and max(map(operator.add, fu, fc)) <= 1.0 + PROB_SUM_TOL):
             return pu, pc, k
     pu = as_probability(pu, "PU")
     pc = as_probability(pc, "PC")
@@ -465,7 +467,7 @@ def _candidates_small(pu, pc, k):
     """Set-up of :func:`_recursion_kernel` on Python lists (small inputs)."""
     t_t, n = pu.shape
     pu_all, pc_all = pu.tolist(), pc.tolist()
-    sc_all = [[a + b for a, b in zip(x, y)] for x, y in zip(pu_all, pc_all)]
+    sc_all = [list(map(operator.add, x, y)) for x, y in zip(pu_all, pc_all)]
     # sorted() is stable, also with reverse=True: equal scores keep the lower index first
     tops = [sorted(range(n), key=row.__getitem__, reverse=True)[:k * (t + 1)]
             for t, row in enumerate(sc_all)]
@@ -589,13 +591,17 @@ def _recurse(ranks, pu_l, pc_l, sc_l, k, m):
             probs = [q * f for q in probs] + [q * s for q in probs]
             gone = gone + [g | bit for g in gone]
         acc = zero.copy()
-        for q, g in zip(probs, gone):
-            if q == 0.0:
-                continue
-            if t + 1 == last:
-                first_terms(acc, last, mask & ~g, q)
-            else:
-                acc = [x + q * y for x, y in zip(acc, value(t + 1, mask & ~g))]
+        if t + 1 == last:
+            pu_n, pc_n = pu_l[last], pc_l[last]
+            for q, g in zip(probs, gone):
+                if q != 0.0:
+                    for a in serve(last, mask & ~g):
+                        acc[a] += q * pu_n[a]
+                        acc[m + a] += q * pc_n[a]
+        else:
+            for q, g in zip(probs, gone):
+                if q != 0.0:
+                    acc = [x + q * y for x, y in zip(acc, value(t + 1, mask & ~g))]
         first_terms(acc, t, mask, 1.0)  # the children hold 0 for the served UAVs
         memo[t][mask] = acc
         return acc
