@@ -317,6 +317,11 @@ def test_rejects_different_shapes():
         absorption(GOOD_PU, [[0.1, 0.4, 0.1]], 1)
 
 
+def test_rejects_non_numeric():
+    with pytest.raises(TypeError, match="PC must be array-like of real numbers"):
+        absorption(GOOD_PU, [["a", "b"]], 1)
+
+
 def test_rejects_empty():
     with pytest.raises(ValueError, match="at least one frame"):
         absorption(np.zeros((0, 2)), np.zeros((0, 2)), 1)

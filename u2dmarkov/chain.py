@@ -23,6 +23,12 @@ Two exact methods, :func:`absorption` dispatches:
   cost independent of ``N`` beyond one sort per frame.
 * ``"matrix"`` -- the explicit ``3^N x 3^N`` sparse matrices of
   :func:`inner_transition_matrices`; the reference for small ``N``.
+
+To print the paper's example (N = 3, K = 1, T_t = 2) with readable state labels::
+
+    from u2dmarkov.chain import inner_transition_matrices, state_labels, format_matrix
+    mats = inner_transition_matrices(PU, PC, 1)      # PU, PC of shape (2, 3)
+    print(format_matrix(mats[0], state_labels(3)))   # or matrix_dataframe(mats[0], ...)
 """
 from __future__ import annotations
 
@@ -120,14 +126,22 @@ def _check_int(value, name, lo=1):
     return int(value)
 
 
+def _as_real(x, name):
+    if isinstance(x, np.ndarray) and x.dtype == np.float64:
+        return x
+    try:
+        return np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be array-like of real numbers, got {x!r}") from exc
+
+
 def _check_inputs(PU, PC, n_subchannels):
     """Validate the chain's inputs; return ``(pu, pc, k)`` as float arrays and an int.
 
     One ``ValueError`` per rule, naming the argument; ``TypeError`` for ``n_subchannels``
     that is not an integer (``bool`` included).
     """
-    pu = np.asarray(PU, dtype=float) if not isinstance(PU, np.ndarray) else PU
-    pc = np.asarray(PC, dtype=float) if not isinstance(PC, np.ndarray) else PC
+    pu, pc = _as_real(PU, "PU"), _as_real(PC, "PC")
     for arr, name in ((pu, "PU"), (pc, "PC")):
         if arr.ndim != 2:
             raise ValueError(f"{name} must be 2-D of shape (T_t, N) (frames x UAVs), "
@@ -265,6 +279,16 @@ def matrix_nbytes(n_uavs, n_subchannels, n_frames):
     states have ``z`` pending, so one frame stores
     ``nnz = sum_z C(N, z) 2^(N-z) 3^min(K, z)`` entries (``5^N`` for ``K >= N``);
     each costs 12 bytes (float64 value + int32 column) and each row 4 bytes (indptr).
+
+    Parameters
+    ----------
+    n_uavs, n_subchannels, n_frames : int
+        ``N``, ``K`` and ``T_t``, each ``>= 1``.
+
+    Returns
+    -------
+    int
+        Bytes; compared with ``MATRIX_MAX_BYTES`` before anything is built.
 
     Examples
     --------
@@ -444,7 +468,17 @@ def format_matrix(matrix, labels=None, *, rows=None, precision=4):
 def matrix_dataframe(matrix, labels=None):
     """Dense :class:`pandas.DataFrame` of a transition matrix, rows/columns labelled.
 
-    For small chains only (the paper's example is 27 x 27).
+    For small chains only (the paper's example is 27 x 27).  Needs pandas.
+
+    Parameters
+    ----------
+    matrix : scipy.sparse matrix or ndarray, shape (S, S)
+    labels : sequence of str, optional
+        State labels (e.g. :func:`state_labels`); default the indices.
+
+    Returns
+    -------
+    pandas.DataFrame
 
     Examples
     --------
