@@ -88,7 +88,7 @@ def paper_size(repeats, n_runs=100_000):
     z = np.abs(est.u2d - exact.u2d) / np.maximum(est.u2d_se, 1e-300)
     print(f"## Paper size: N = {n}, K = {k}, T_t = {t} (median of {repeats})\n")
     print(f"- recursion (`absorption`, validation included): {_fmt_time(r)}")
-    print(f"- Monte Carlo (`simulate_chain`, {n_runs:.0e} runs): {_fmt_time(m)}")
+    print(f"- Monte Carlo (`simulate_chain`, {n_runs:,} runs): {_fmt_time(m)}")
     print(f"- ratio Monte Carlo / recursion: {m / r:,.0f}x")
     print(f"- Monte Carlo vs exact, max |z| of u2d over UAVs: {z[np.isfinite(z)].max():.2f}\n")
 
