@@ -36,6 +36,13 @@ Decisions (``DESIGN.md`` §1, §2 item 3, and where the paper is silent):
   before the next flush (``k = 64`` for the defaults).  That costs about 1/64 of a full
   flush per step and no subnormal ever appears through decay; values below 1e-30 contribute
   less than ``lr * 1e-22`` to a step, so the trajectory is unchanged for practical purposes.
+* **Speed.** Parameters, gradients and Adam moments are flat float32 arrays, every
+  activation and mini-batch buffer is preallocated and the kernels write with ``out=``;
+  one update at the paper's sizes takes ~1.4 ms on one core (``analysis/bench_dqn.py``
+  compares it with PyTorch).  On a shared machine whose other cores are busy, a second
+  OpenBLAS thread mostly waits for a core (steps of 10-70 ms were seen); limit BLAS to one
+  thread there (``OPENBLAS_NUM_THREADS=1`` or ``threadpoolctl``).  This module never
+  changes the thread settings itself.
 * **Checkpoints** are ``.npz`` archives (never pickle) written atomically; they hold the
   whole training state so that a resumed run is bit-for-bit the uninterrupted one.
 """
