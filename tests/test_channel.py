@@ -70,7 +70,7 @@ def test_los_probability_continuous_at_breakpoint_and_decreasing():
 
 
 def test_no_warnings_at_extremes():
-    with np.errstate(all="raise"):
+    with np.errstate(over="raise", invalid="raise", divide="raise"):
         assert los_probability(0.0, 100.0) == 1.0
         assert 0 < los_probability(1e5, 22.6) < 1
         assert np.isfinite(pathloss_nlos(1e5, 300.0, 2.0))

@@ -2,10 +2,32 @@
 
 Formulas broadcast like ``scipy.special``; modules follow the paper's sections
 (``params``, ``channel``, ``fading``, ``sensing``, ``transmission``, ``chain``,
-``simulate``, ``env``, ``dqn``, ``baselines``).
+``simulate``, ``env``, ``dqn``, ``baselines``).  See ``../shared/DESIGN.md`` §4 for the
+contract of the names below.
 """
 from .params import Params
+from .channel import (los_probability, pathloss_free_space, pathloss_ground, pathloss_los,
+                      pathloss_nlos)
+from .fading import (marcum_q1, marcum_q1_cdf, rate_pdf_los, rate_pdf_nlos, rayleigh_cdf,
+                     rayleigh_pdf, rayleigh_sf, rice_cdf, rice_pdf, rice_sf)
+from .sensing import cycle_positions, ssp_cycle, ssp_frame
+from .transmission import (mode_probabilities, rate_sf_cellular, rate_sf_u2d, stp_air,
+                           stp_cellular, stp_ground, stp_total, stp_u2d)
+from .chain import (Absorption, absorption, allocate, format_matrix, inner_transition_matrices,
+                    matrix_dataframe, matrix_nbytes, state_labels)
+from .simulate import ChainEstimate, simulate_chain
 
 __version__ = "0.1.0"
 
-__all__ = ["Params"]
+__all__ = [
+    "Params",
+    "los_probability", "pathloss_free_space", "pathloss_ground", "pathloss_los", "pathloss_nlos",
+    "marcum_q1", "marcum_q1_cdf", "rate_pdf_los", "rate_pdf_nlos", "rayleigh_cdf",
+    "rayleigh_pdf", "rayleigh_sf", "rice_cdf", "rice_pdf", "rice_sf",
+    "cycle_positions", "ssp_cycle", "ssp_frame",
+    "mode_probabilities", "rate_sf_cellular", "rate_sf_u2d", "stp_air", "stp_cellular",
+    "stp_ground", "stp_total", "stp_u2d",
+    "Absorption", "absorption", "allocate", "format_matrix", "inner_transition_matrices",
+    "matrix_dataframe", "matrix_nbytes", "state_labels",
+    "ChainEstimate", "simulate_chain",
+]
