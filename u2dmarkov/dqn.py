@@ -577,7 +577,9 @@ def mse_loss(pred, target):
 
 
 def huber_loss(pred, target, delta=1.0):
-    """Huber loss ``mean(0.5 d**2 if |d| <= delta else delta (|d| - delta/2))``, ``d = pred - target``.
+    """Huber loss ``mean(0.5 d**2 if |d| <= delta else delta (|d| - delta/2))``.
+
+    ``d = pred - target``.
 
     Returns ``(value, gradient)``; the gradient is ``clip(d, -delta, delta) / n``.
     With ``delta = 1`` it is PyTorch's ``smooth_l1_loss``.
@@ -920,7 +922,8 @@ class DQNConfig:
     target_update: int = 30
     """Copy the online weights into the target network every ``tau`` updates (Table III)."""
     discount: float = 0.9
-    """Discount ``rho`` in the target ``y = r + rho max Q_hat`` (Table III; DESIGN §2.3), in [0, 1]."""
+    """Discount ``rho`` in the target ``y = r + rho max Q_hat`` (Table III; DESIGN §2.3),
+    in [0, 1]."""
     lr: float = 1e-3
     """Initial learning rate (Section VII), > 0."""
     lr_decay: float = 0.9998
@@ -1063,7 +1066,8 @@ def td_loss_and_grad(net: MLP, obs, actions, targets, loss="mse", huber_delta=1.
     a = np.asarray(actions)
     if a.shape != (x.shape[0],) or a.dtype.kind not in "iu" or \
             np.any((a < 0) | (a >= net.sizes[-1])):
-        raise ValueError(f"actions must be {x.shape[0]} integers in [0, {net.sizes[-1]}), got {a!r}")
+        raise ValueError(f"actions must be {x.shape[0]} integers in [0, {net.sizes[-1]}), "
+                         f"got {a!r}")
     y = np.asarray(targets, dtype=net.dtype)
     if y.shape != (x.shape[0],):
         raise ValueError(f"targets must have shape ({x.shape[0]},), got {y.shape}")
@@ -1217,7 +1221,8 @@ class DQNAgent:
         return loss
 
     def _targets(self, b):
-        """``y = r + rho (1 - terminal) max_{a' available in s'} Q_hat(s', a')`` into ``b.target``."""
+        """``y = r + rho (1 - terminal) max_{a' available in s'} Q_hat(s', a')``, into
+        ``b.target``."""
         q_next = self.target._forward(b.next_obs, self._ws_target)    # scratch view
         np.logical_not(b.next_mask, out=b.next_invalid)
         np.copyto(q_next, -np.inf, where=b.next_invalid)
@@ -1575,7 +1580,7 @@ def _rng_from_state(state, reader):
 
 
 def _atomic_savez(path, meta, arrays):
-    """Write ``arrays`` and the JSON ``meta`` to ``path`` via a synced temp file + ``os.replace``."""
+    """Write ``arrays`` and JSON ``meta`` to ``path``: synced temp file, then ``os.replace``."""
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
     payload = {"meta": np.frombuffer(json.dumps(meta).encode("utf-8"), np.uint8)}
