@@ -13,8 +13,9 @@ from .fading import (marcum_q1, marcum_q1_cdf, rate_pdf_los, rate_pdf_nlos, rayl
 from .sensing import cycle_positions, ssp_cycle, ssp_frame
 from .transmission import (mode_probabilities, rate_sf_cellular, rate_sf_u2d, stp_air,
                            stp_cellular, stp_ground, stp_total, stp_u2d)
-from .chain import (Absorption, absorption, allocate, format_matrix, inner_transition_matrices,
-                    matrix_dataframe, matrix_nbytes, state_labels)
+from .chain import (Absorption, CycleResult, absorption, allocate, cycle, format_matrix,
+                    inner_transition_matrices, matrix_dataframe, matrix_nbytes, state_labels,
+                    utility)
 from .simulate import ChainEstimate, simulate_chain
 
 __version__ = "0.1.0"
@@ -28,6 +29,6 @@ __all__ = [
     "mode_probabilities", "rate_sf_cellular", "rate_sf_u2d", "stp_air", "stp_cellular",
     "stp_ground", "stp_total", "stp_u2d",
     "Absorption", "absorption", "allocate", "format_matrix", "inner_transition_matrices",
-    "matrix_dataframe", "matrix_nbytes", "state_labels",
+    "matrix_dataframe", "matrix_nbytes", "state_labels", "CycleResult", "cycle", "utility",
     "ChainEstimate", "simulate_chain",
 ]

@@ -46,6 +46,7 @@ __all__ = [
     "Absorption", "absorption", "allocate", "inner_transition_matrices", "state_labels",
     "format_matrix", "matrix_dataframe", "matrix_nbytes",
     "PROB_SUM_TOL", "ROW_SUM_TOL", "MATRIX_MAX_UAVS", "MATRIX_MAX_BYTES", "METHODS",
+    "CycleResult", "cycle", "utility",
 ]
 
 #: Slack allowed on ``PU + PC <= 1``.  Upstream, ``PC`` is computed as ``P_ts - PU``
@@ -716,3 +717,144 @@ def absorption(PU, PC, n_subchannels, method="recursion"):
     pu, pc, k = _check_inputs(PU, PC, n_subchannels)
     u2d, cellular, failed = _KERNELS[method](pu, pc, k)
     return Absorption(u2d, cellular, failed, method)
+
+
+# --------------------------------------------------------------------------- outer chain
+@dataclass(frozen=True)
+class CycleResult:
+    """One sense-and-send cycle of all UAVs (outer chain with the inner chain inside).
+
+    Leading batch dimensions ``...`` are those of the inputs of :func:`cycle`.
+
+    Attributes
+    ----------
+    ssp : ndarray, shape (..., N)
+        ``p_ss,i``: successful-sensing probability of the cycle (eq. 10).
+    u2d, cellular, failed : ndarray, shape (..., N)
+        Inner-chain absorption ``p^u_ts,i``, ``p^c_ts,i``, ``p_tf,i``.
+    reward : ndarray, shape (..., N)
+        ``r_i = p_ss,i (p^u_ts,i + p^c_ts,i)``: the valid-transmission probability (Section V-B).
+    pu, pc : ndarray, shape (..., T_t, N)
+        Per-frame mode probabilities given a subchannel, at frames ``T_s+1 .. T_c``.
+    positions : ndarray, shape (..., T_t, N, 3)
+        UAV positions at those frames (eq. 9) [m].
+    rank : ndarray of int, shape (..., T_t, N)
+        Per frame, UAV indices by decreasing score ``PU + PC`` (ties to the lower index):
+        the BS's allocation order among the UAVs still pending.
+    """
+
+    ssp: np.ndarray
+    u2d: np.ndarray
+    cellular: np.ndarray
+    failed: np.ndarray
+    reward: np.ndarray
+    pu: np.ndarray
+    pc: np.ndarray
+    positions: np.ndarray
+    rank: np.ndarray
+
+    @property
+    def vtp_u2d(self):
+        """Valid-transmission probability in U2D mode, ``p_ss p^u_ts``."""
+        return self.ssp * self.u2d
+
+    @property
+    def vtp_cellular(self):
+        """Valid-transmission probability in cellular mode, ``p_ss p^c_ts``."""
+        return self.ssp * self.cellular
+
+
+def utility(rewards, discount):
+    """Discounted utility ``U = sum_n rho^n r^(c+n)`` over the last axis of ``rewards``.
+
+    Examples
+    --------
+    >>> float(utility([1.0, 1.0, 1.0], 0.5))
+    1.75
+    """
+    r = np.asarray(rewards, dtype=float)
+    if r.ndim == 0:
+        raise ValueError("rewards must have a cycle axis (last), got a scalar")
+    if not (isinstance(discount, numbers.Real) and 0.0 <= discount <= 1.0):
+        raise ValueError(f"discount must be a real number in [0, 1], got {discount!r}")
+    weights = float(discount) ** np.arange(r.shape[-1])
+    out = r @ weights
+    return out[()] if np.ndim(out) == 0 else out
+
+
+def cycle(start, end, devices, targets, params=None, method="exact", chain_method="recursion"):
+    """Evaluate one cycle: sensing, per-frame mode probabilities, inner chain, reward.
+
+    Each UAV flies at uniform speed from ``start`` to ``end`` over ``T_c = T_s + T_t``
+    frames (eq. 9), senses in frames ``1 .. T_s`` (eq. 10) and competes for the ``K``
+    subchannels in frames ``T_s+1 .. T_c`` at the interpolated positions (eq. 8), where
+    its mode probabilities are those of Proposition 1 (``method``).
+
+    Parameters
+    ----------
+    start, end : array_like, shape (..., N, 3)
+        UAV positions at the end of the previous cycle and of this one [m].
+    devices, targets : array_like, shape (..., N, 3)
+        Each UAV's device and sensing target on the ground [m]; broadcast with ``start``.
+    params : Params, optional
+        ``n_subchannels`` is ``K``; ``N`` is the size of the UAV axis and must equal
+        ``params.n_uavs`` (a mismatch is a ``ValueError``: it is almost always a bug).
+    method : {"exact", "paper"}
+        Mode-selection method (see :func:`u2dmarkov.transmission.mode_probabilities`).
+    chain_method : {"recursion", "matrix"}
+        Inner-chain method (see :func:`absorption`).
+
+    Returns
+    -------
+    CycleResult
+
+    References
+    ----------
+    Paper Sections III-IV (eqs. 8-14), V-B (reward); DESIGN.md §1 "Outer chain and reward".
+
+    Examples
+    --------
+    >>> from u2dmarkov import Params
+    >>> dev = [[-350, -150, 0], [200, 100, 0]]
+    >>> uav = [[-350, -150, 100], [200, 100, 100]]
+    >>> res = cycle(uav, uav, dev, [[50, -200, 0], [200, 100, 0]], Params(n_uavs=2, n_subchannels=1))
+    >>> res.reward.shape, bool(res.reward[1] > res.reward[0])
+    ((2,), True)
+    """
+    from ._validate import as_ground_positions, as_params, as_positions, as_uav_positions
+    from .sensing import cycle_positions, ssp_cycle
+    from .transmission import MODE_METHODS, mode_probabilities
+
+    p = as_params(params)
+    if method not in MODE_METHODS:
+        raise ValueError(f"method must be one of {MODE_METHODS}, got {method!r}")
+    if chain_method not in _KERNELS:
+        raise ValueError(f"chain_method must be one of {METHODS}, got {chain_method!r}")
+    start = as_uav_positions(start, "start")
+    end = as_uav_positions(end, "end")
+    devices = as_ground_positions(devices, "devices")
+    targets = as_ground_positions(targets, "targets")
+    try:
+        start, end, devices, targets = np.broadcast_arrays(start, end, devices, targets)
+    except ValueError as exc:
+        raise ValueError("start, end, devices and targets must broadcast to (..., N, 3), got "
+                         f"{[np.shape(a) for a in (start, end, devices, targets)]}") from exc
+    if start.ndim < 2:
+        raise ValueError(f"start must have shape (..., N, 3) with a UAV axis, got {start.shape}")
+    n = start.shape[-2]
+    if n != p.n_uavs:
+        raise ValueError(f"the UAV axis has N={n} UAVs but params.n_uavs={p.n_uavs}; "
+                         "use params.replace(n_uavs=N)")
+    ssp = np.asarray(ssp_cycle(start, end, targets, p))
+    pos = cycle_positions(start, end, p.t_cycle)[p.t_sense:]          # (T_t, ..., N, 3)
+    pu, pc = mode_probabilities(pos, devices[None], p, method)          # (T_t, ..., N)
+    pu, pc = np.moveaxis(pu, 0, -2), np.moveaxis(pc, 0, -2)             # (..., T_t, N)
+    batch = pu.shape[:-2]
+    u2d, cell, fail = (np.empty(batch + (n,)) for _ in range(3))
+    for idx in np.ndindex(*batch):
+        res = absorption(pu[idx], pc[idx], p.n_subchannels, chain_method)
+        u2d[idx], cell[idx], fail[idx] = res.u2d, res.cellular, res.failed
+    rank = np.argsort(-(pu + pc), axis=-1, kind="stable")
+    return CycleResult(ssp=ssp, u2d=u2d, cellular=cell, failed=fail,
+                       reward=ssp * (u2d + cell), pu=pu, pc=pc,
+                       positions=np.moveaxis(pos, 0, -3), rank=rank)
