@@ -1,0 +1,713 @@
+"""The multi-UAV lattice MDP (paper Section V) with a PettingZoo-style parallel API.
+
+Each UAV ``i`` moves on its own lattice of pitch ``Delta = params.delta`` centred at its
+start ``x_i^(1)`` (above its device at ``params.h_start``).  A cycle's joint action is one
+move per UAV out of the 27 moves ``{-Delta, 0, Delta}^3``; a move is *available* iff its
+destination lies in the cell disc (``hypot(x, y) <= cell_radius``) and in the altitude band
+``[h_min, h_max]``, both up to ``BOUNDARY_TOL``.  The state is all UAVs' positions at the start
+of a cycle; the reward of UAV ``i`` for a joint move is
+``u2dmarkov.chain.cycle(start, end, devices, targets, params).reward[i]``, an expected value,
+so the dynamics are deterministic.  (The learning code imports the chain, never the reverse.)
+
+API (PettingZoo's parallel API without depending on PettingZoo)::
+
+    env = LatticeEnv.random(Params(), seed=0)           # or LatticeEnv(make_topology(...))
+    obs, infos = env.reset()
+    while env.agents:
+        actions = {a: policy(obs[a], infos[a]["action_mask"]) for a in env.agents}
+        obs, rewards, terminations, truncations, infos = env.step(actions)
+
+Decisions (where the paper is silent):
+
+* **Action order.**  Action ``a`` in ``0..26`` is the move ``ACTIONS[a] * Delta`` with
+  ``ACTIONS = list(itertools.product((-1, 0, 1), repeat=3))`` over ``(dx, dy, dz)``, i.e.
+  ``a = 9 (dx + 1) + 3 (dy + 1) + (dz + 1)``; ``HOVER = 13`` is the zero move.
+* **Episode.**  An episode is ``max_cycles = C`` cycles from the start positions, then every
+  agent is *truncated* (never terminated: the problem has an infinite horizon, truncation is
+  a time limit and learners should bootstrap through it).  Default ``C = 30``, the horizon of
+  the paper's Fig. 8; with ``rho = 0.9`` the cycles after the 30th weigh
+  ``rho^30 = 4 %`` of an infinite-horizon utility, and 30 cycles of 25 m cross the cell radius.
+* **Observation.**  The same float32 vector of length ``3 N`` for every agent: for each UAV
+  in agent order, ``(x / R, y / R, (z - h_mid) / h_half)`` with ``R = cell_radius``,
+  ``h_mid = (h_min + h_max) / 2``, ``h_half = (h_max - h_min) / 2``, so every entry is in
+  ``[-1, 1]``.
+* **Seeds.**  The topology is fixed at construction; ``reset(seed=...)`` never changes it
+  (``options={"topology": t}`` replaces it explicitly).  Nothing in the env is random, so the
+  seed is validated and recorded only.
+* **Caching.**  A UAV's mode probabilities ``PU, PC`` at the transmission frames and its
+  sensing probability ``p_ss`` depend only on its own ``(start, move)`` (its device and
+  target are fixed), so they are kept in dense per-UAV tables indexed by
+  ``(lattice index, action)`` and filled lazily, all misses of a step in one vectorised call
+  (or eagerly with :meth:`LatticeEnv.precompute`).  Only the inner chain
+  (:func:`u2dmarkov.chain.absorption`) runs per joint step, and its result is memoised on
+  the joint ``(indices, actions)`` too.  The tables do not depend on ``K`` or ``rho``.
+
+References
+----------
+Wu, Zhang, Wu, Song, Section V-A (lattice model, eq. 15), V-B (reward), Algorithm 1 (``C``);
+``DESIGN.md`` §1 "Lattice MDP".
+"""
+from __future__ import annotations
+
+import itertools
+import numbers
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from ._validate import as_params, as_positions
+from .chain import absorption, cycle, utility
+from .sensing import cycle_positions, ssp_cycle
+from .topology import Topology, make_topology, random_topology
+from .transmission import MODE_METHODS, mode_probabilities, stp_cellular, stp_total, stp_u2d
+
+__all__ = ["ACTIONS", "N_ACTIONS", "HOVER", "DEFAULT_MAX_CYCLES", "BOUNDARY_TOL",
+           "Lattice", "LinkProbabilities", "LatticeEnv", "agent_name"]
+
+#: The 27 unit moves ``(dx, dy, dz)``, in action order (see the module docstring).
+ACTIONS = np.array(list(itertools.product((-1, 0, 1), repeat=3)), dtype=np.int64)
+ACTIONS.setflags(write=False)
+#: Number of actions.
+N_ACTIONS = 27
+#: Index of the zero move (hover).
+HOVER = 13
+#: Default episode length ``C`` [cycles] (the paper's Fig. 8 shows 30 cycles).
+DEFAULT_MAX_CYCLES = 30
+#: Slack [m] of the disc and altitude constraints.  Lattice coordinates are
+#: ``start + k Delta`` in floating point, so a point exactly on the boundary (e.g. a height
+#: of ``h_start + 2 Delta = h_max``) may land an ulp outside; 1e-9 m admits that rounding
+#: and no real lattice point (they are >= Delta apart).
+BOUNDARY_TOL = 1e-9
+#: Entries of the joint-step memo before it is cleared (bounds memory to ~100 MB at N = 10).
+_JOINT_MEMO_MAX = 1 << 18
+#: Table entries per vectorised fill call (bounds the temporaries of mode_probabilities).
+_FILL_CHUNK = 20000
+
+
+def agent_name(i: int) -> str:
+    """Name of UAV ``i``'s agent: ``"uav_<i>"``.
+
+    Examples
+    --------
+    >>> agent_name(3)
+    'uav_3'
+    """
+    return f"uav_{int(i)}"
+
+
+# --------------------------------------------------------------------------- lattice
+@dataclass(frozen=True)
+class Lattice:
+    """One UAV's lattice: the points inside the disc and the altitude band, and its moves.
+
+    Attributes
+    ----------
+    origin : ndarray, shape (3,)
+        The UAV's start position, lattice offset ``(0, 0, 0)`` [m].
+    delta : float
+        Pitch [m].
+    offsets : ndarray of int, shape (n, 3)
+        Integer offsets ``k`` of the points, ``point = origin + k * delta``; sorted
+        lexicographically.
+    points : ndarray, shape (n, 3)
+        Coordinates [m].
+    next_index : ndarray of int, shape (n, 27)
+        Index of the point reached by each action, ``-1`` where unavailable.
+    start_index : int
+        Index of ``origin``.
+    """
+
+    origin: np.ndarray
+    delta: float
+    offsets: np.ndarray
+    points: np.ndarray
+    next_index: np.ndarray
+    start_index: int
+    _grid: np.ndarray   # dense offset -> index map (-1 outside), shifted by _lo
+    _lo: np.ndarray
+
+    @property
+    def n_points(self) -> int:
+        """Number of lattice points."""
+        return int(self.points.shape[0])
+
+    @property
+    def mask(self) -> np.ndarray:
+        """Available actions per point, bool ``(n, 27)``."""
+        return self.next_index >= 0
+
+    @classmethod
+    def build(cls, origin, params) -> "Lattice":
+        """The lattice of a UAV starting at ``origin`` [m] under ``params``.
+
+        Examples
+        --------
+        >>> from u2dmarkov import Params
+        >>> lat = Lattice.build([0.0, 0.0, 100.0], Params(cell_radius=30.0))
+        >>> lat.n_points, int(lat.mask[lat.start_index].sum())   # 3 x 3 x 5 points, all 27
+        (45, 27)
+        """
+        p = as_params(params)
+        origin = np.asarray(origin, dtype=float).reshape(3)
+        d = float(p.delta)
+        r = float(p.cell_radius)
+        nxy = int(np.ceil((r + abs(origin[0]) + abs(origin[1])) / d)) + 1
+        kz_lo = int(np.floor((p.h_min - origin[2]) / d)) - 1
+        kz_hi = int(np.ceil((p.h_max - origin[2]) / d)) + 1
+        kx = np.arange(-nxy, nxy + 1)
+        kz = np.arange(kz_lo, kz_hi + 1)
+        off = np.stack(np.meshgrid(kx, kx, kz, indexing="ij"), axis=-1).reshape(-1, 3)
+        pts = origin + off * d
+        inside = _inside(pts, p)
+        off, pts = off[inside], pts[inside]
+        lo = off.min(axis=0) - 1
+        shape = tuple(off.max(axis=0) - lo + 2)
+        grid = np.full(shape, -1, dtype=np.int64)
+        grid[tuple((off - lo).T)] = np.arange(off.shape[0])
+        nb = off[:, None, :] + ACTIONS[None, :, :] - lo          # (n, 27, 3), in the grid
+        nxt = grid[nb[..., 0], nb[..., 1], nb[..., 2]]
+        start = grid[tuple(-lo)]
+        if start < 0:
+            raise ValueError(f"the start {origin.tolist()} is outside the cell disc of radius "
+                             f"{r} m or the altitude band [{p.h_min}, {p.h_max}] m")
+        for a in (off, pts, nxt, grid):
+            a.setflags(write=False)
+        return cls(origin, d, off, pts, nxt, int(start), grid, lo)
+
+    def index_of(self, positions) -> np.ndarray:
+        """Lattice indices of ``positions`` ``(..., 3)`` [m]; ``-1`` for points off the lattice.
+
+        A position is on the lattice if it is within ``1e-6 * delta`` of a lattice point.
+        """
+        x = np.asarray(positions, dtype=float)
+        k = (x - self.origin) / self.delta
+        kr = np.rint(k)
+        on = np.all(np.abs(k - kr) <= 1e-6, axis=-1)
+        g = kr.astype(np.int64) - self._lo
+        ok = on & np.all((g >= 0) & (g < np.array(self._grid.shape)), axis=-1)
+        g = np.where(ok[..., None], g, 0)
+        idx = self._grid[g[..., 0], g[..., 1], g[..., 2]]
+        return np.where(ok, idx, -1)
+
+
+def _inside(pts, p):
+    """The availability rule: in the disc and in the altitude band, up to ``BOUNDARY_TOL``."""
+    h = pts[..., 2]
+    return ((np.hypot(pts[..., 0], pts[..., 1]) <= p.cell_radius + BOUNDARY_TOL)
+            & (h >= p.h_min - BOUNDARY_TOL) & (h <= p.h_max + BOUNDARY_TOL))
+
+
+class LinkProbabilities(NamedTuple):
+    """STPs of a UAV at positions: ``p_u = P^u``, ``p_c = P^c``, ``p_ts = P_ts`` (eq. 4 and
+    DESIGN.md §1 "STPs"), and the mode probabilities given a subchannel ``mode_u = PU``,
+    ``mode_c = PC`` (Proposition 1)."""
+
+    p_u: np.ndarray
+    p_c: np.ndarray
+    p_ts: np.ndarray
+    mode_u: np.ndarray
+    mode_c: np.ndarray
+
+
+# --------------------------------------------------------------------------- validation
+def _check_int(name, value, lo):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
+    if value < lo:
+        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
+    return int(value)
+
+
+class _MoveTable:
+    """Dense cache of one UAV's ``PU, PC`` (transmission frames) and ``p_ss`` per move."""
+
+    def __init__(self, n_points, t_trans):
+        self.pu = np.zeros((n_points, N_ACTIONS, t_trans))
+        self.pc = np.zeros((n_points, N_ACTIONS, t_trans))
+        self.ssp = np.zeros((n_points, N_ACTIONS))
+        self.known = np.zeros((n_points, N_ACTIONS), dtype=bool)
+
+
+# --------------------------------------------------------------------------- the env
+class LatticeEnv:
+    """Multi-UAV lattice MDP of Section V, PettingZoo-style parallel API.
+
+    Parameters
+    ----------
+    topology : Topology
+        Devices, targets and start positions, ``(N, 3)`` each [m]
+        (:func:`u2dmarkov.topology.make_topology`); ``N`` must equal ``params.n_uavs``.
+        Fixed for the env's life unless ``reset(options={"topology": ...})`` replaces it.
+    params : Params, optional
+        System parameters (``delta``, ``cell_radius``, ``h_min``, ``h_max``,
+        ``n_subchannels``, ``discount`` ...).
+    max_cycles : int, optional
+        Episode length ``C`` [cycles], default ``DEFAULT_MAX_CYCLES = 30``.
+    method : {"exact", "paper"}
+        Mode-selection method passed to the chain (Proposition 1).
+
+    Attributes
+    ----------
+    possible_agents : list of str
+        ``["uav_0", ..., "uav_{N-1}"]``, in UAV order.
+    agents : list of str
+        The live agents: all of them between ``reset`` and the truncation, else empty.
+    cycle_index : int
+        Cycles done in the current episode.
+
+    Examples
+    --------
+    >>> from u2dmarkov import Params
+    >>> env = LatticeEnv.random(Params(n_uavs=2, n_subchannels=1), seed=0, max_cycles=3)
+    >>> obs, infos = env.reset(seed=42)
+    >>> obs["uav_0"].shape, obs["uav_0"].dtype, infos["uav_1"]["action_mask"].shape
+    ((6,), dtype('float32'), (27,))
+    >>> for _ in range(3):
+    ...     obs, rew, term, trunc, infos = env.step({a: HOVER for a in env.agents})
+    >>> trunc, env.agents
+    ({'uav_0': True, 'uav_1': True}, [])
+    """
+
+    metadata = {"name": "u2dmarkov_lattice_v0", "is_parallelizable": True}
+
+    def __init__(self, topology, params=None, *, max_cycles=DEFAULT_MAX_CYCLES, method="exact"):
+        self.params = as_params(params)
+        self.max_cycles = _check_int("max_cycles", max_cycles, 1)
+        if method not in MODE_METHODS:
+            raise ValueError(f"method must be one of {MODE_METHODS}, got {method!r}")
+        self.method = method
+        n = self.params.n_uavs
+        self.possible_agents = [agent_name(i) for i in range(n)]
+        self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.agents = []
+        self.cycle_index = 0
+        self.seed = None
+        self._set_topology(topology)
+        self._idx = None
+        self._done = False
+
+    @classmethod
+    def random(cls, params=None, seed=0, **kwargs) -> "LatticeEnv":
+        """An env on a seeded random topology (:func:`u2dmarkov.topology.random_topology`
+        with ``np.random.default_rng(seed)``: devices and targets uniform in the disc).
+
+        Examples
+        --------
+        >>> from u2dmarkov import Params
+        >>> a = LatticeEnv.random(Params(n_uavs=3), seed=5)
+        >>> b = LatticeEnv.random(Params(n_uavs=3), seed=5)
+        >>> bool((a.topology.devices == b.topology.devices).all())
+        True
+        """
+        p = as_params(params)
+        seed = _check_int("seed", seed, 0)
+        return cls(random_topology(p, np.random.default_rng(seed)), p, **kwargs)
+
+    @classmethod
+    def from_positions(cls, devices, targets, params=None, **kwargs) -> "LatticeEnv":
+        """An env on given devices and targets ``(N, 3)`` [m] (:func:`make_topology`)."""
+        p = as_params(params)
+        return cls(make_topology(devices, targets, p), p, **kwargs)
+
+    # ---- topology and caches -----------------------------------------------------------
+    def _set_topology(self, topology):
+        if not isinstance(topology, Topology):
+            raise ValueError(f"topology must be a u2dmarkov.topology.Topology "
+                             f"(make_topology / random_topology), got {type(topology).__name__}")
+        p = self.params
+        if topology.n_uavs != p.n_uavs:
+            raise ValueError(f"the topology has {topology.n_uavs} UAVs but params.n_uavs = "
+                             f"{p.n_uavs}")
+        self.topology = topology
+        self.lattices = [Lattice.build(s, p) for s in topology.starts]
+        self._tables = [_MoveTable(lat.n_points, p.t_trans) for lat in self.lattices]
+        self._joint = {}
+        self.cache_stats = {"move_hits": 0, "move_misses": 0, "joint_hits": 0,
+                            "joint_misses": 0}
+        self._obs_scale = np.array([p.cell_radius, p.cell_radius, 0.5 * (p.h_max - p.h_min)])
+        self._obs_shift = np.array([0.0, 0.0, 0.5 * (p.h_max + p.h_min)])
+
+    @property
+    def n_uavs(self) -> int:
+        """Number of UAVs ``N``."""
+        return self.params.n_uavs
+
+    @property
+    def observation_size(self) -> int:
+        """Length ``3 N`` of every observation vector."""
+        return 3 * self.n_uavs
+
+    def lattice(self, uav) -> Lattice:
+        """The :class:`Lattice` of UAV ``uav`` (an index or an agent name)."""
+        return self.lattices[self._uav(uav)]
+
+    def _uav(self, uav):
+        if isinstance(uav, str):
+            if uav not in self._agent_index:
+                raise ValueError(f"unknown agent {uav!r}; agents are {self.possible_agents}")
+            return self._agent_index[uav]
+        i = _check_int("uav", uav, 0)
+        if i >= self.n_uavs:
+            raise ValueError(f"uav must be in [0, {self.n_uavs - 1}], got {i}")
+        return i
+
+    def cache_info(self) -> dict:
+        """Cache statistics: hits and misses of the per-move tables and of the joint memo,
+        their hit rates, and the number of table entries filled."""
+        s = dict(self.cache_stats)
+        for kind in ("move", "joint"):
+            tot = s[f"{kind}_hits"] + s[f"{kind}_misses"]
+            s[f"{kind}_hit_rate"] = s[f"{kind}_hits"] / tot if tot else float("nan")
+        s["entries_filled"] = int(sum(t.known.sum() for t in self._tables))
+        return s
+
+    def move_probabilities(self, uav, indices, actions):
+        """UAV ``uav``'s per-move quantities from the cache, filling it where needed.
+
+        Parameters
+        ----------
+        uav : int or str
+        indices, actions : array_like of int, same shape ``S``
+            Start lattice indices and actions; every move must be available.
+
+        Returns
+        -------
+        pu, pc : ndarray, shape S + (T_t,)
+            Mode probabilities given a subchannel at the transmission frames
+            ``T_s + 1 .. T_c`` of the move (eq. 9 positions, Proposition 1).
+        ssp : ndarray, shape S
+            Successful-sensing probability of the cycle (eq. 10).
+        """
+        i = self._uav(uav)
+        idx = np.asarray(indices, dtype=np.int64)
+        act = np.asarray(actions, dtype=np.int64)
+        lat = self.lattices[i]
+        if idx.shape != act.shape:
+            raise ValueError(f"indices and actions must have the same shape, got {idx.shape} "
+                             f"and {act.shape}")
+        if idx.size and (idx.min() < 0 or idx.max() >= lat.n_points or act.min() < 0
+                         or act.max() >= N_ACTIONS):
+            raise ValueError(f"indices must be in [0, {lat.n_points}) and actions in "
+                             f"[0, {N_ACTIONS})")
+        if idx.size and (lat.next_index[idx, act] < 0).any():
+            raise ValueError(f"some moves of UAV {i} are not available (outside the disc or "
+                             f"the altitude band)")
+        self._fill([(i, idx.ravel(), act.ravel())])
+        t = self._tables[i]
+        return t.pu[idx, act], t.pc[idx, act], t.ssp[idx, act]
+
+    def precompute(self, uav=None) -> int:
+        """Fill the move tables of UAV ``uav`` (all UAVs if ``None``) for every available
+        move; return the number of entries computed.  Costs about
+        ``n_points * 27 * T_t`` mode-probability evaluations per UAV (~1.7e5 at the paper's
+        sizes, tens of seconds)."""
+        uavs = range(self.n_uavs) if uav is None else [self._uav(uav)]
+        req = []
+        for i in uavs:
+            lat = self.lattices[i]
+            todo = lat.mask & ~self._tables[i].known
+            idx, act = np.nonzero(todo)
+            req.append((i, idx, act))
+        return self._fill(req, count_stats=False)
+
+    def _fill(self, requests, count_stats=True):
+        """Compute the unknown entries among ``requests = [(uav, indices, actions), ...]``
+        in vectorised chunks; return how many were computed."""
+        p = self.params
+        todo = []
+        for i, idx, act in requests:
+            tab = self._tables[i]
+            miss = ~tab.known[idx, act]
+            if count_stats:
+                self.cache_stats["move_misses"] += int(miss.sum())
+                self.cache_stats["move_hits"] += int(miss.size - miss.sum())
+            if miss.any():
+                # a request may repeat an entry: compute each once
+                key = np.unique(idx[miss] * N_ACTIONS + act[miss])
+                todo.append((i, key // N_ACTIONS, key % N_ACTIONS))
+        if not todo:
+            return 0
+        uav = np.concatenate([np.full(len(ix), i) for i, ix, _ in todo])
+        idx = np.concatenate([ix for _, ix, _ in todo])
+        act = np.concatenate([a for _, _, a in todo])
+        for lo in range(0, len(uav), _FILL_CHUNK):
+            sl = slice(lo, lo + _FILL_CHUNK)
+            self._fill_block(uav[sl], idx[sl], act[sl])
+        return len(uav)
+
+    def _fill_block(self, uav, idx, act):
+        p = self.params
+        starts = np.empty((len(uav), 3))
+        ends = np.empty((len(uav), 3))
+        for i in np.unique(uav):
+            sel = uav == i
+            lat = self.lattices[i]
+            starts[sel] = lat.points[idx[sel]]
+            ends[sel] = lat.points[lat.next_index[idx[sel], act[sel]]]
+        devices = self.topology.devices[uav]
+        targets = self.topology.targets[uav]
+        # exactly the expressions of chain.cycle, so the cache reproduces it
+        ssp = np.asarray(ssp_cycle(starts, ends, targets, p))
+        pos = cycle_positions(starts, ends, p.t_cycle)[p.t_sense:]        # (T_t, M, 3)
+        pu, pc = mode_probabilities(pos, devices[None], p, self.method)    # (T_t, M)
+        for i in np.unique(uav):
+            sel = uav == i
+            tab = self._tables[i]
+            ix, ac = idx[sel], act[sel]
+            tab.pu[ix, ac] = np.asarray(pu)[:, sel].T
+            tab.pc[ix, ac] = np.asarray(pc)[:, sel].T
+            tab.ssp[ix, ac] = ssp[sel]
+            tab.known[ix, ac] = True
+
+    def _rewards(self, idx, act):
+        """Rewards ``(N,)`` of the joint move ``act`` from lattice indices ``idx``."""
+        key = idx.tobytes() + act.tobytes()
+        hit = self._joint.get(key)
+        if hit is not None:
+            self.cache_stats["joint_hits"] += 1
+            return hit
+        self.cache_stats["joint_misses"] += 1
+        n = self.n_uavs
+        tabs = self._tables
+        unknown = [i for i in range(n) if not tabs[i].known[idx[i], act[i]]]
+        self.cache_stats["move_hits"] += n - len(unknown)
+        if unknown:
+            self._fill([(i, idx[i:i + 1], act[i:i + 1]) for i in unknown])
+        pu = np.empty((self.params.t_trans, n))
+        pc = np.empty((self.params.t_trans, n))
+        ssp = np.empty(n)
+        for i in range(n):
+            t = tabs[i]
+            pu[:, i] = t.pu[idx[i], act[i]]
+            pc[:, i] = t.pc[idx[i], act[i]]
+            ssp[i] = t.ssp[idx[i], act[i]]
+        res = absorption(pu, pc, self.params.n_subchannels)
+        reward = ssp * (res.u2d + res.cellular)
+        reward.setflags(write=False)
+        if len(self._joint) >= _JOINT_MEMO_MAX:
+            self._joint.clear()
+        self._joint[key] = reward
+        return reward
+
+    # ---- PettingZoo-style API ----------------------------------------------------------
+    def reset(self, seed=None, options=None):
+        """Start an episode at the start positions.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Validated (``None`` or an integer >= 0) and stored in :attr:`seed`; the env has
+            no randomness, so it changes nothing (in particular not the topology).
+        options : dict, optional
+            ``{"topology": Topology}`` replaces the topology (and clears the caches); no
+            other key is allowed.
+
+        Returns
+        -------
+        obs : dict
+            ``agent -> float32 (3N,)``, the same normalised joint position for every agent.
+        infos : dict
+            ``agent -> {"action_mask": bool (27,), "position": (3,) [m], "index": int,
+            "cycle": int}``.
+        """
+        if seed is not None:
+            seed = _check_int("seed", seed, 0)
+        if options is not None:
+            if not isinstance(options, dict):
+                raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
+            extra = set(options) - {"topology"}
+            if extra:
+                raise ValueError(f"unknown option(s) {sorted(extra)}; allowed: ['topology']")
+            if "topology" in options:
+                self._set_topology(options["topology"])
+        self.seed = seed
+        self._idx = np.array([lat.start_index for lat in self.lattices], dtype=np.int64)
+        self.cycle_index = 0
+        self._done = False
+        self.agents = list(self.possible_agents)
+        return self._observe()
+
+    def _observe(self):
+        obs = self.observation(self.positions())
+        infos = {}
+        for i, a in enumerate(self.possible_agents):
+            lat = self.lattices[i]
+            k = int(self._idx[i])
+            infos[a] = {"action_mask": lat.next_index[k] >= 0,
+                        "position": lat.points[k].copy(), "index": k,
+                        "cycle": self.cycle_index}
+        return {a: obs for a in self.possible_agents}, infos
+
+    def observation(self, positions) -> np.ndarray:
+        """The normalised observation of joint ``positions`` ``(N, 3)`` [m]: float32 ``(3N,)``
+        of ``(x / R, y / R, (z - h_mid) / h_half)`` per UAV (module docstring)."""
+        x = np.asarray(positions, dtype=float)
+        if x.shape != (self.n_uavs, 3):
+            raise ValueError(f"positions must have shape ({self.n_uavs}, 3), got {x.shape}")
+        out = ((x - self._obs_shift) / self._obs_scale).astype(np.float32).ravel()
+        out.setflags(write=False)
+        return out
+
+    def positions(self) -> np.ndarray:
+        """Current positions ``(N, 3)`` [m] (the start positions before the first reset)."""
+        if self._idx is None:
+            return self.topology.starts.copy()
+        return np.stack([lat.points[k] for lat, k in zip(self.lattices, self._idx)])
+
+    def action_masks(self) -> np.ndarray:
+        """Available actions of every UAV at the current state, bool ``(N, 27)``."""
+        idx = self._idx if self._idx is not None else \
+            [lat.start_index for lat in self.lattices]
+        return np.stack([lat.next_index[k] >= 0 for lat, k in zip(self.lattices, idx)])
+
+    def _check_actions(self, actions):
+        if self._idx is None:
+            raise ValueError("step() called before reset(); call reset() first")
+        if self._done:
+            raise ValueError(f"step() called after the episode ended (all agents truncated "
+                             f"after max_cycles = {self.max_cycles} cycles); call reset()")
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions must be a dict agent -> action, got "
+                             f"{type(actions).__name__}")
+        unknown = [a for a in actions if a not in self._agent_index]
+        if unknown:
+            raise ValueError(f"unknown agent name(s) {unknown!r}; the agents are "
+                             f"{self.possible_agents}")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"missing action(s) for agent(s) {missing}; every live agent "
+                             f"must act")
+        act = np.empty(self.n_uavs, dtype=np.int64)
+        for a, v in actions.items():
+            i = self._agent_index[a]
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
+                raise ValueError(f"action of agent {a!r} must be an integer in "
+                                 f"[0, {N_ACTIONS}), got {v!r}")
+            if not 0 <= v < N_ACTIONS:
+                raise ValueError(f"action of agent {a!r} must be in [0, {N_ACTIONS}), got {v}")
+            k = int(self._idx[i])
+            if self.lattices[i].next_index[k, v] < 0:
+                dest = (self.lattices[i].points[k] + ACTIONS[v] * self.params.delta).tolist()
+                avail = np.flatnonzero(self.lattices[i].next_index[k] >= 0).tolist()
+                raise ValueError(f"action {int(v)} (move {ACTIONS[v].tolist()} x delta) of "
+                                 f"agent {a!r} is not available: its destination {dest} is "
+                                 f"outside the cell disc (radius {self.params.cell_radius} m) "
+                                 f"or the altitude band [{self.params.h_min}, "
+                                 f"{self.params.h_max}] m; available actions: {avail}")
+            act[i] = v
+        return act
+
+    def step(self, actions):
+        """Apply one joint move (one cycle).
+
+        Parameters
+        ----------
+        actions : dict
+            ``agent -> int`` in ``0..26`` (action order in the module docstring), one per
+            live agent, each available (``infos[agent]["action_mask"]``).
+
+        Returns
+        -------
+        obs, rewards, terminations, truncations, infos : dict
+            Keyed by agent.  ``rewards[a]`` is a float in [0, 1] (the chain's reward of that
+            UAV for the cycle); ``terminations`` are always False; ``truncations`` become
+            True for all agents after ``max_cycles`` cycles, after which :attr:`agents` is
+            empty.  ``infos`` as in :meth:`reset` (masks of the new state, also at the end).
+
+        Raises
+        ------
+        ValueError
+            Before ``reset``, after the end of the episode, for unknown or missing agents,
+            non-integer or out-of-range actions, or actions outside the mask.
+        """
+        act = self._check_actions(actions)
+        reward = self._rewards(self._idx, act)
+        self._idx = np.array([lat.next_index[k, a] for lat, k, a in
+                              zip(self.lattices, self._idx, act)], dtype=np.int64)
+        self.cycle_index += 1
+        done = self.cycle_index >= self.max_cycles
+        obs, infos = self._observe()
+        names = self.possible_agents
+        rewards = {a: float(reward[i]) for i, a in enumerate(names)}
+        terminations = {a: False for a in names}
+        truncations = {a: done for a in names}
+        if done:
+            self._done = True
+            self.agents = []
+        return obs, rewards, terminations, truncations, infos
+
+    # ---- helpers for experiments -------------------------------------------------------
+    def _indices_of(self, positions, name):
+        x = as_positions(positions, name)
+        if x.shape != (self.n_uavs, 3):
+            raise ValueError(f"{name} must have shape ({self.n_uavs}, 3), got {x.shape}")
+        idx = np.array([lat.index_of(x[i]) for i, lat in enumerate(self.lattices)])
+        off = np.flatnonzero(idx < 0)
+        if off.size:
+            raise ValueError(f"{name}[{int(off[0])}] = {x[off[0]].tolist()} is not a point of "
+                             f"UAV {int(off[0])}'s lattice")
+        return idx.astype(np.int64)
+
+    def _actions_between(self, idx0, idx1, name="end_positions"):
+        act = np.empty(self.n_uavs, dtype=np.int64)
+        for i, lat in enumerate(self.lattices):
+            k = lat.offsets[idx1[i]] - lat.offsets[idx0[i]]
+            if np.abs(k).max() > 1:
+                raise ValueError(f"{name}[{i}] is not one lattice move from the start "
+                                 f"(offset {k.tolist()} x delta)")
+            act[i] = int(9 * (k[0] + 1) + 3 * (k[1] + 1) + (k[2] + 1))
+        return act
+
+    def cycle_reward(self, start_positions, end_positions) -> np.ndarray:
+        """Rewards ``(N,)`` of the joint move between lattice points (cached).
+
+        Equals ``chain.cycle(start, end, devices, targets, params).reward``.
+
+        Parameters
+        ----------
+        start_positions, end_positions : array_like, shape (N, 3)
+            Points of each UAV's lattice [m], one available move apart.
+        """
+        i0 = self._indices_of(start_positions, "start_positions")
+        i1 = self._indices_of(end_positions, "end_positions")
+        return self._rewards(i0, self._actions_between(i0, i1)).copy()
+
+    def cycle_result(self, start_positions, end_positions):
+        """The full :class:`u2dmarkov.chain.CycleResult` of a cycle (not cached): per-UAV
+        ``ssp``, ``u2d``, ``cellular``, ``reward``, per-frame ``pu``, ``pc``..."""
+        return cycle(start_positions, end_positions, self.topology.devices,
+                     self.topology.targets, self.params, method=self.method)
+
+    def link_probabilities(self, uav, positions) -> LinkProbabilities:
+        """STPs ``P^u, P^c, P_ts`` and mode probabilities ``PU, PC`` of UAV ``uav`` (towards
+        its own device) at ``positions`` ``(..., 3)`` [m] (any positions, vectorised)."""
+        i = self._uav(uav)
+        dev = self.topology.devices[i]
+        p = self.params
+        pu, pc = mode_probabilities(positions, dev, p, self.method)
+        return LinkProbabilities(stp_u2d(positions, dev, p), stp_cellular(positions, dev, p),
+                                 stp_total(positions, dev, p), pu, pc)
+
+    def trajectory_rewards(self, trajectory) -> np.ndarray:
+        """Per-cycle rewards ``(C, N)`` of a joint ``trajectory`` ``(C + 1, N, 3)`` [m] of
+        lattice points, consecutive rows one available move apart (cached)."""
+        tr = as_positions(trajectory, "trajectory")
+        if tr.ndim != 3 or tr.shape[1:] != (self.n_uavs, 3) or tr.shape[0] < 1:
+            raise ValueError(f"trajectory must have shape (C + 1, {self.n_uavs}, 3), got "
+                             f"{tr.shape}")
+        idx = [self._indices_of(x, f"trajectory[{c}]") for c, x in enumerate(tr)]
+        out = np.empty((len(idx) - 1, self.n_uavs))
+        for c in range(len(idx) - 1):
+            act = self._actions_between(idx[c], idx[c + 1], f"trajectory[{c + 1}]")
+            out[c] = self._rewards(idx[c], act)
+        return out
+
+    def total_utility(self, trajectory) -> float:
+        """Total utility of a joint trajectory ``(C + 1, N, 3)``: the sum over UAVs of the
+        discounted returns ``sum_c rho^c r_i^(c)`` (:func:`u2dmarkov.chain.utility`).
+
+        .. math:: U = \\sum_{i=1}^N \\sum_{c=0}^{C-1} \\rho^c r_i^{(c)}
+        """
+        r = self.trajectory_rewards(trajectory)
+        return float(np.sum(utility(r.T, self.params.discount)))
