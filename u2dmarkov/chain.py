@@ -731,7 +731,10 @@ class CycleResult:
     ssp : ndarray, shape (..., N)
         ``p_ss,i``: successful-sensing probability of the cycle (eq. 10).
     u2d, cellular, failed : ndarray, shape (..., N)
-        Inner-chain absorption ``p^u_ts,i``, ``p^c_ts,i``, ``p_tf,i``.
+        Inner-chain absorption ``p^u_ts,i``, ``p^c_ts,i``, ``p_tf,i``, each in [0, 1]:
+        rounding-level excursions (``failed`` a few ulps below 0 when ``PU + PC``
+        exceeds 1 by rounding, see ``PROB_SUM_TOL``) are clipped, so the three sum to 1
+        within ``ROW_SUM_TOL + T_t PROB_SUM_TOL``.
     reward : ndarray, shape (..., N)
         ``r_i = p_ss,i (p^u_ts,i + p^c_ts,i)``: the valid-transmission probability (Section V-B).
     pu, pc : ndarray, shape (..., T_t, N)
@@ -765,17 +768,41 @@ class CycleResult:
 
 
 def utility(rewards, discount):
-    """Discounted utility ``U = sum_n rho^n r^(c+n)`` over the last axis of ``rewards``.
+    r"""Discounted utility over the last (cycle) axis of ``rewards``.
+
+    .. math::
+        U_i^{(c)} = \sum_{n=0}^{C-1} \rho^n\, r_i^{(c+n)}
+
+    the paper's infinite sum truncated to the ``C`` cycles given.
+
+    Parameters
+    ----------
+    rewards : array_like, shape (..., C)
+        Per-cycle rewards ``r^(c), r^(c+1), ...`` [-], finite; ``C >= 1``.
+    discount : float
+        ``rho`` in [0, 1] (``bool`` is refused).
+
+    Returns
+    -------
+    ndarray or float
+        Shape ``(...)``; a Python-scalar-like 0-d result for 1-D ``rewards``.
+
+    References
+    ----------
+    Paper Section V-B (utility, discount ``rho``).
 
     Examples
     --------
     >>> float(utility([1.0, 1.0, 1.0], 0.5))
     1.75
     """
-    r = np.asarray(rewards, dtype=float)
-    if r.ndim == 0:
-        raise ValueError("rewards must have a cycle axis (last), got a scalar")
-    if not (isinstance(discount, numbers.Real) and 0.0 <= discount <= 1.0):
+    r = _as_real(rewards, "rewards")
+    if r.ndim == 0 or r.shape[-1] == 0:
+        raise ValueError(f"rewards must have a non-empty cycle axis (last), got shape {r.shape}")
+    if not np.isfinite(r).all():
+        raise ValueError(f"rewards must be finite, got {r[~np.isfinite(r)][0]!r}")
+    if (isinstance(discount, (bool, np.bool_)) or not isinstance(discount, numbers.Real)
+            or not 0.0 <= discount <= 1.0):
         raise ValueError(f"discount must be a real number in [0, 1], got {discount!r}")
     weights = float(discount) ** np.arange(r.shape[-1])
     out = r @ weights
@@ -854,6 +881,17 @@ def cycle(start, end, devices, targets, params=None, method="exact", chain_metho
     for idx in np.ndindex(*batch):
         res = absorption(pu[idx], pc[idx], p.n_subchannels, chain_method)
         u2d[idx], cell[idx], fail[idx] = res.u2d, res.cellular, res.failed
+    # absorption accepts PU + PC up to 1 + PROB_SUM_TOL (rounding upstream, where
+    # P_ts = 1 - (1 - P^u)(1 - P^c) saturates at 1), so failed = 1 - u2d - cellular may
+    # come out a few ulps below 0 (PROB_SUM_TOL's note).  Clip only such rounding-level
+    # excursions, bounded by the accepted per-frame excess over T_t frames plus the
+    # recursion's own rounding (ROW_SUM_TOL); anything larger is an internal error.
+    slack = ROW_SUM_TOL + p.t_trans * PROB_SUM_TOL
+    for name, arr in (("u2d", u2d), ("cellular", cell), ("failed", fail)):
+        if not (np.all(arr >= -slack) and np.all(arr <= 1.0 + slack)):
+            raise FloatingPointError(f"internal error: cycle() {name} left [0, 1] beyond "
+                                     f"rounding (min {arr.min()!r}, max {arr.max()!r})")
+        np.clip(arr, 0.0, 1.0, out=arr)
     rank = np.argsort(-(pu + pc), axis=-1, kind="stable")
     return CycleResult(ssp=ssp, u2d=u2d, cellular=cell, failed=fail,
                        reward=ssp * (u2d + cell), pu=pu, pc=pc,

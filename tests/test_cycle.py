@@ -1,0 +1,263 @@
+"""Tests of chain.cycle() (outer chain with the inner chain inside) and chain.utility().
+
+References used here are independent re-derivations: the composition of the documented
+parts by hand (eq. 9 positions written out, ssp_cycle, mode_probabilities, absorption),
+the closed form of the inner chain when there is no competition (K >= N), separate calls
+for batch dimensions, the explicit matrices for the recursion, and the geometric series
+for the utility.  The whole-protocol Monte Carlo check is in tests/test_simulate.py.
+"""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import u2dmarkov.chain as chain
+import u2dmarkov.transmission as transmission
+from u2dmarkov import Params, absorption, cycle, mode_probabilities, ssp_cycle, utility
+from u2dmarkov.chain import PROB_SUM_TOL, ROW_SUM_TOL
+from u2dmarkov.topology import random_topology
+
+#: Agreement of two evaluations of the same floating-point formulas in a different order
+#: (a product of T_s exponentials vs one exponential of a sum, sums over a different
+#: number of terms): a few hundred ulps of 1, far below any modelling difference.
+EXACT_TOL = 1e-12
+#: recursion vs explicit matrices: the chain's own contract (tests/test_chain.py).
+CHAIN_TOL = 1e-12
+
+MOVES = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)],
+                 dtype=float)
+
+
+def geometry(params, seed, wander=8):
+    """Seeded geometry: devices/targets uniform in the cell; each UAV at a random lattice
+    point within ``wander`` steps of its device (height on the lattice in [h_min, h_max]),
+    then one lattice step in a random direction (height kept in range).
+
+    Wandered starts put the UAVs where ``P_ts`` is well below 1 and both modes matter;
+    over their devices every ``P_ts`` is 1 to ~1e-12 (see tests/test_simulate.py).
+    """
+    rng = np.random.default_rng(seed)
+    top = random_topology(params, rng)
+    off = rng.integers(-wander, wander + 1, (params.n_uavs, 2)) * params.delta
+    n_h = int(round((params.h_max - params.h_min) / params.delta))
+    h = params.h_min + params.delta * rng.integers(0, n_h + 1, params.n_uavs)
+    start = np.column_stack([top.devices[:, :2] + off, h])
+    end = start + params.delta * MOVES[rng.integers(0, 27, params.n_uavs)]
+    end[:, 2] = np.clip(end[:, 2], params.h_min, params.h_max)
+    return start, end, top.devices, top.targets
+
+
+# --------------------------------------------------------------------------- composition
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("method", ["exact", "paper"])
+def test_cycle_equals_its_composition_by_hand(seed, method):
+    p = Params(n_uavs=5, n_subchannels=2, t_sense=2, t_trans=3)
+    start, end, dev, tgt = geometry(p, seed)
+    res = cycle(start, end, dev, tgt, p, method=method)
+    # eq. (9) written out: x(t) = x' + t/T_c (x - x'), transmission frames t = T_s+1..T_c
+    t_c = p.t_sense + p.t_trans
+    pos = np.stack([start + (t / t_c) * (end - start) for t in range(p.t_sense + 1, t_c + 1)])
+    pu, pc = mode_probabilities(pos, dev[None], p, method)
+    ref = absorption(pu, pc, p.n_subchannels)
+    # eq. (10) written out: product of the per-frame SSPs of eq. (1)
+    ssp = np.prod([np.exp(-p.sensing_factor * p.frame_s
+                          * np.linalg.norm(start + (t / t_c) * (end - start) - tgt, axis=-1))
+                   for t in range(1, p.t_sense + 1)], axis=0)
+    np.testing.assert_allclose(res.positions, np.moveaxis(pos, 0, -3), rtol=0, atol=EXACT_TOL)
+    np.testing.assert_allclose(res.pu, pu, rtol=0, atol=EXACT_TOL)
+    np.testing.assert_allclose(res.pc, pc, rtol=0, atol=EXACT_TOL)
+    np.testing.assert_allclose(res.ssp, ssp, rtol=0, atol=EXACT_TOL)
+    np.testing.assert_allclose(res.ssp, ssp_cycle(start, end, tgt, p), rtol=0, atol=EXACT_TOL)
+    for f in ("u2d", "cellular", "failed"):
+        np.testing.assert_allclose(getattr(res, f), getattr(ref, f), rtol=0, atol=EXACT_TOL)
+    np.testing.assert_allclose(res.reward, ssp * (ref.u2d + ref.cellular), rtol=0,
+                               atol=EXACT_TOL)
+    np.testing.assert_array_equal(res.rank, np.argsort(-(pu + pc), axis=-1, kind="stable"))
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_identities_and_ranges(seed):
+    p = Params()
+    res = cycle(*geometry(p, seed), p)
+    for f in ("ssp", "u2d", "cellular", "failed", "reward"):
+        arr = getattr(res, f)
+        assert arr.shape == (p.n_uavs,)
+        assert np.all((arr >= 0.0) & (arr <= 1.0)), f
+    np.testing.assert_allclose(res.u2d + res.cellular + res.failed, 1.0, rtol=0,
+                               atol=ROW_SUM_TOL + p.t_trans * PROB_SUM_TOL)
+    np.testing.assert_allclose(res.reward, res.ssp * (res.u2d + res.cellular), rtol=0, atol=0)
+    np.testing.assert_allclose(res.vtp_u2d + res.vtp_cellular, res.reward, rtol=0,
+                               atol=EXACT_TOL)
+
+
+# --------------------------------------------------------------------------- no competition
+@pytest.mark.parametrize("k", [6, 9])
+def test_k_at_least_n_is_independent_uavs(k):
+    p = Params(n_uavs=6, n_subchannels=k, t_trans=3)
+    res = cycle(*geometry(p, 4), p)
+    score = res.pu + res.pc                                   # (T_t, N)
+    alive = np.vstack([np.ones(p.n_uavs), np.cumprod(1.0 - score, axis=0)[:-1]])
+    np.testing.assert_allclose(res.u2d, (alive * res.pu).sum(axis=0), rtol=0, atol=EXACT_TOL)
+    np.testing.assert_allclose(res.cellular, (alive * res.pc).sum(axis=0), rtol=0,
+                               atol=EXACT_TOL)
+    np.testing.assert_allclose(res.u2d + res.cellular, 1.0 - np.prod(1.0 - score, axis=0),
+                               rtol=0, atol=EXACT_TOL)
+
+
+# --------------------------------------------------------------------------- batch, methods
+def test_batch_dims_equal_separate_calls():
+    p = Params(n_uavs=4, n_subchannels=1)
+    geos = [geometry(p, s) for s in range(6)]
+    stack = [np.stack([g[j] for g in geos]).reshape(2, 3, 4, 3) for j in range(4)]
+    batch = cycle(*stack, p)
+    assert batch.reward.shape == (2, 3, 4)
+    assert batch.pu.shape == (2, 3, p.t_trans, 4)
+    assert batch.positions.shape == (2, 3, p.t_trans, 4, 3)
+    for b, g in enumerate(geos):
+        one = cycle(*g, p)
+        idx = np.unravel_index(b, (2, 3))
+        for f in ("ssp", "u2d", "cellular", "failed", "reward", "pu", "pc", "positions",
+                  "rank"):
+            np.testing.assert_allclose(getattr(batch, f)[idx], getattr(one, f), rtol=0,
+                                       atol=EXACT_TOL, err_msg=f)
+
+
+def test_shared_devices_broadcast():
+    p = Params(n_uavs=3, n_subchannels=1)
+    start, end, dev, tgt = geometry(p, 5)
+    starts = np.stack([start, end])
+    batch = cycle(starts, end, dev, tgt, p)             # devices/targets broadcast
+    for b in range(2):
+        one = cycle(starts[b], end, dev, tgt, p)
+        np.testing.assert_allclose(batch.reward[b], one.reward, rtol=0, atol=EXACT_TOL)
+
+
+@pytest.mark.parametrize("n,k,t", [(1, 1, 2), (3, 1, 2), (5, 2, 2), (6, 2, 3), (6, 4, 2)])
+def test_matrix_equals_recursion(n, k, t):
+    p = Params(n_uavs=n, n_subchannels=k, t_trans=t)
+    g = geometry(p, 10 + n)
+    rec = cycle(*g, p)
+    mat = cycle(*g, p, chain_method="matrix")
+    for f in ("u2d", "cellular", "failed", "reward"):
+        np.testing.assert_allclose(getattr(mat, f), getattr(rec, f), rtol=0, atol=CHAIN_TOL)
+
+
+# --------------------------------------------------------------------------- rounding clip
+def test_rounding_level_negative_failed_is_clipped(monkeypatch):
+    # PU + PC = 1 + 2^-52 (within PROB_SUM_TOL): absorption itself returns failed < 0 ...
+    pu, pc = np.array([[0.5]]), np.array([[0.5 + 2.0 ** -52]])
+    assert absorption(pu, pc, 1).failed[0] < 0.0
+    # ... and cycle() returns it clipped to 0, the rest untouched
+    p = Params(n_uavs=1, n_subchannels=1, t_trans=1)
+    monkeypatch.setattr(transmission, "mode_probabilities",
+                        lambda uav, dev, params, method: (np.full(uav.shape[:-1], 0.5),
+                                                          np.full(uav.shape[:-1], pc[0, 0])))
+    res = cycle(*geometry(p, 0), p)
+    assert res.failed[0] == 0.0
+    assert res.u2d[0] == 0.5 and res.cellular[0] == pc[0, 0]
+
+
+def test_beyond_rounding_is_an_internal_error(monkeypatch):
+    p = Params(n_uavs=2, n_subchannels=1)
+    g = geometry(p, 0)
+    real = chain.absorption
+
+    def broken(pu, pc, k, method):
+        r = real(pu, pc, k, method)
+        return chain.Absorption(r.u2d, r.cellular, r.failed - 1e-9, r.method)
+
+    monkeypatch.setattr(chain, "absorption", broken)
+    with pytest.raises(FloatingPointError, match="failed"):
+        cycle(*g, p)
+
+
+# --------------------------------------------------------------------------- validation
+P2 = Params(n_uavs=2, n_subchannels=1)
+UAV2 = np.array([[0.0, 0.0, 100.0], [100.0, 0.0, 100.0]])
+GND2 = np.array([[0.0, 50.0, 0.0], [100.0, 50.0, 0.0]])
+
+
+def test_rejects_shape_mismatch():
+    with pytest.raises(ValueError, match="broadcast"):
+        cycle(UAV2, UAV2, GND2[:1].repeat(3, axis=0), GND2, P2)
+    with pytest.raises(ValueError, match=r"\(\.\.\., 3\)"):
+        cycle(UAV2[:, :2], UAV2, GND2, GND2, P2)
+    with pytest.raises(ValueError, match="UAV axis"):
+        cycle(UAV2[0], UAV2[0], GND2[0], GND2[0], P2)
+
+
+def test_rejects_n_not_params_n_uavs():
+    with pytest.raises(ValueError, match=r"N=2 .*n_uavs=3"):
+        cycle(UAV2, UAV2, GND2, GND2, Params(n_uavs=3))
+
+
+@pytest.mark.parametrize("kw,arg", [({"method": "Exact"}, "method"),
+                                    ({"method": None}, "method"),
+                                    ({"chain_method": "matrices"}, "chain_method")])
+def test_rejects_bad_method_names(kw, arg):
+    with pytest.raises(ValueError, match=arg):
+        cycle(UAV2, UAV2, GND2, GND2, P2, **kw)
+
+
+@pytest.mark.parametrize("h", [22.5, 10.0, 300.5, np.nan])
+@pytest.mark.parametrize("which", ["start", "end"])
+def test_rejects_uav_heights_out_of_range(h, which):
+    bad = UAV2.copy()
+    bad[1, 2] = h
+    args = {"start": UAV2, "end": UAV2, which: bad}
+    with pytest.raises(ValueError, match=which):
+        cycle(args["start"], args["end"], GND2, GND2, P2)
+
+
+@pytest.mark.parametrize("which", ["devices", "targets"])
+def test_rejects_ground_points_off_the_ground(which):
+    bad = GND2.copy()
+    bad[0, 2] = 1.0
+    args = {"devices": GND2, "targets": GND2, which: bad}
+    with pytest.raises(ValueError, match=which):
+        cycle(UAV2, UAV2, args["devices"], args["targets"], P2)
+
+
+def test_rejects_non_params():
+    with pytest.raises(TypeError, match="params"):
+        cycle(UAV2, UAV2, GND2, GND2, {"n_uavs": 2})
+
+
+# --------------------------------------------------------------------------- utility
+@pytest.mark.parametrize("rho", [0.0, 0.3, 0.9, 1.0])
+@pytest.mark.parametrize("c", [1, 2, 7, 50])
+def test_utility_geometric_series(rho, c):
+    r = 0.37
+    expect = c * r if rho == 1.0 else r * (1.0 - rho ** c) / (1.0 - rho)
+    assert utility(np.full(c, r), rho) == pytest.approx(expect, rel=EXACT_TOL, abs=EXACT_TOL)
+
+
+@given(st.lists(st.floats(0.0, 1.0), min_size=1, max_size=30), st.floats(0.0, 1.0))
+def test_utility_is_the_discounted_sum(rewards, rho):
+    expect = math.fsum(rho ** n * r for n, r in enumerate(rewards))
+    assert utility(rewards, rho) == pytest.approx(expect, rel=EXACT_TOL, abs=EXACT_TOL)
+
+
+def test_utility_batches_over_leading_axes():
+    r = np.random.default_rng(0).random((3, 4, 5))
+    out = utility(r, 0.9)
+    assert out.shape == (3, 4)
+    np.testing.assert_allclose(out[1, 2], utility(r[1, 2], 0.9), rtol=0, atol=EXACT_TOL)
+
+
+@pytest.mark.parametrize("rewards,discount,err,match", [
+    (1.0, 0.9, ValueError, "cycle axis"),
+    ([], 0.9, ValueError, "cycle axis"),
+    ([0.5, np.nan], 0.9, ValueError, "finite"),
+    ([0.5, np.inf], 0.9, ValueError, "finite"),
+    ([0.5], 1.5, ValueError, "discount"),
+    ([0.5], -0.1, ValueError, "discount"),
+    ([0.5], True, ValueError, "discount"),
+    ([0.5], "0.9", ValueError, "discount"),
+    (["a"], 0.9, TypeError, "rewards"),
+])
+def test_utility_validation(rewards, discount, err, match):
+    with pytest.raises(err, match=match):
+        utility(rewards, discount)
