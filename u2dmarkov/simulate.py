@@ -1,10 +1,16 @@
 """Monte Carlo checks of the sense-and-send protocol.
 
-:func:`simulate_chain` simulates the transmission part frame by frame from the per-frame
-``PU`` / ``PC`` alone -- the protocol the inner chain describes (``DESIGN.md`` §1
-"Subchannel allocation", "Inner chain") -- without using any of the chain's algebra, so
-it is an independent check of :func:`u2dmarkov.chain.absorption`.  All randomness comes
-from the ``numpy.random.Generator`` passed in.
+* :func:`simulate_chain` simulates the transmission part frame by frame from the
+  per-frame ``PU`` / ``PC`` alone -- the protocol the inner chain describes (``DESIGN.md``
+  §1 "Subchannel allocation", "Inner chain") -- without using any of the chain's
+  algebra, so it is an independent check of :func:`u2dmarkov.chain.absorption`.
+* :func:`simulate_protocol` plays a whole cycle with random channels: per-frame sensing
+  draws, LoS states and fading of every link, instantaneous rates, the BS's allocation
+  and the protocol's mode rule.  It uses neither the mode-selection integrals nor the
+  chain, so it is the independent check of :func:`u2dmarkov.chain.cycle`, and the place
+  to change the protocol.
+
+All randomness comes from the ``numpy.random.Generator`` passed in.
 """
 from __future__ import annotations
 
@@ -14,7 +20,8 @@ import numpy as np
 
 from .chain import _allocate, _check_inputs, _check_int
 
-__all__ = ["ChainEstimate", "simulate_chain"]
+__all__ = ["ChainEstimate", "simulate_chain", "ProtocolEstimate", "simulate_protocol",
+           "PROTOCOL_CHUNK"]
 
 #: Runs are simulated in chunks of about this many (run, UAV) cells to bound memory;
 #: the chunking depends only on ``(n_runs, N)``, so a seed still fixes the result.
@@ -112,3 +119,246 @@ def _simulate_runs(pu, pc, k, n_runs, rng):
         state[to_u2d] = 1
         state[to_cell] = 2
     return state
+
+
+# --------------------------------------------------------------------------- whole protocol
+#: Default runs per chunk of :func:`simulate_protocol`: about 80 kB per (run x UAV) array
+#: at N = 10, so one frame's working set stays in the L2 cache (measured fastest in
+#: ``analysis/bench_cycle.py``).  Fixed, not machine dependent, so a seed fixes the result.
+PROTOCOL_CHUNK = 1024
+
+
+@dataclass(frozen=True)
+class ProtocolEstimate:
+    """Monte Carlo frequencies of one sense-and-send cycle's outcomes, per UAV.
+
+    Attributes
+    ----------
+    ssp : ndarray, shape (N,)
+        Fraction of runs in which all ``T_s`` sensing frames succeeded (estimates ``p_ss``).
+    u2d, cellular, failed : ndarray, shape (N,)
+        Fraction of runs in which the UAV delivered in U2D mode, in cellular mode, or was
+        still pending after the ``T_t`` frames (estimates ``p^u_ts``, ``p^c_ts``, ``p_tf``).
+        The transmission part runs whatever the sensing outcome, as in the chain.
+    reward : ndarray, shape (N,)
+        Fraction of runs with sensing success **and** transmission success (estimates
+        ``r = p_ss (p^u_ts + p^c_ts)``; counted jointly, so the product form is checked).
+    ssp_se, u2d_se, cellular_se, failed_se, reward_se : ndarray, shape (N,)
+        Standard errors ``sqrt(f (1 - f) / n_runs)`` (binomial, plug-in frequency ``f``).
+    n_runs : int
+    """
+
+    ssp: np.ndarray
+    u2d: np.ndarray
+    cellular: np.ndarray
+    failed: np.ndarray
+    reward: np.ndarray
+    ssp_se: np.ndarray
+    u2d_se: np.ndarray
+    cellular_se: np.ndarray
+    failed_se: np.ndarray
+    reward_se: np.ndarray
+    n_runs: int
+
+    def __post_init__(self):
+        for name in _PROTOCOL_FIELDS + tuple(f + "_se" for f in _PROTOCOL_FIELDS):
+            arr = np.array(getattr(self, name), dtype=float)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+
+_PROTOCOL_FIELDS = ("ssp", "u2d", "cellular", "failed", "reward")
+
+
+def _link_state(rx, uav, p):
+    """``(P_LoS, xi_LoS, xi_NLoS, a, s)`` of the air-to-ground links ``uav -> rx``."""
+    from .channel import air_geometry, los_probability, pathloss_los, pathloss_nlos
+
+    d2d, d3d, h = air_geometry(rx, uav)
+    snr0_db = p.p_uav_dbm - p.noise_dbm
+    k = np.asarray(p.rice_k_linear(h), dtype=float)
+    return (np.asarray(los_probability(d2d, h), dtype=float),
+            10.0 ** ((snr0_db - np.asarray(pathloss_los(d3d, h, p.fc_ghz))) / 10.0),
+            10.0 ** ((snr0_db - np.asarray(pathloss_nlos(d3d, h, p.fc_ghz))) / 10.0),
+            np.sqrt(k / (k + 1.0)), np.sqrt(0.5 / (k + 1.0)))
+
+
+def _air_snr(link, cols, nlos_sigma, fading, rng):
+    """Instantaneous SNR of one air link per cell; ``link`` holds that frame's ``(N,)`` arrays.
+
+    ``cols`` are the cells' UAV indices.  LoS with probability ``P_LoS``; the fading
+    amplitude is ``|a + s (n0 + j n1)|`` (Rice, ``E r^2 = 1``) in LoS and
+    ``nlos_sigma |n0 + j n1|`` (Rayleigh) in NLoS with ``n0, n1`` standard normal; ``zeta``
+    is the amplitude (``"paper"``) or its square (``"power"``); the SNR is ``xi zeta``
+    (eq. 2).
+    """
+    p_los, xi_los, xi_nlos, a, s = (x[cols] for x in link)
+    m = cols.size
+    los = rng.random(m) < p_los
+    n = rng.standard_normal((2, m))
+    sd = np.where(los, s, nlos_sigma)
+    power = (np.where(los, a, 0.0) + sd * n[0]) ** 2 + (sd * n[1]) ** 2
+    zeta = np.sqrt(power) if fading == "paper" else power
+    return np.where(los, xi_los, xi_nlos) * zeta
+
+
+def _protocol_runs(links, score, ssp_frames, p, n_runs, rng):
+    """Counts ``(3, 2, N)`` of runs by (end state 0/1/2, sensed no/yes, UAV).
+
+    ``links``: ``(device_link, bs_link, xi_g)`` with each link a tuple of ``(T_t, N)``
+    arrays ``(P_LoS, xi_LoS, xi_NLoS, a, s)`` and ``xi_g`` of shape ``(N,)``.
+    The channels of a frame are drawn for the served (run, UAV) cells only: the protocol
+    never looks at an unserved UAV's channel, so leaving it undrawn changes nothing in
+    distribution and saves ``1 - K/N`` of the work.  (A protocol that reads every UAV's
+    channel, e.g. allocation by instantaneous rate, would draw for all cells here.)
+    """
+    t_s, n = ssp_frames.shape
+    shape = (n_runs, n)
+    fading = p.fading
+    dev_link, bs_link, xi_g = links
+    # paper: Rayleigh amplitude of sigma = 1 (E r^2 = 2); power: E |h|^2 = 1
+    nlos_sigma = 1.0 if fading == "paper" else np.sqrt(0.5)
+    sensed = np.ones(shape, dtype=bool)
+    for t in range(t_s):                                  # frames 1 .. T_s, eq. (1)
+        sensed &= rng.random(shape) < ssp_frames[t]
+    state = np.zeros(shape, dtype=np.int8)                # 0 pending, 1 U2D, 2 cellular
+    for t in range(score.shape[0]):                       # frames T_s+1 .. T_c
+        served = _allocate(score[t], state == 0, p.n_subchannels)
+        rows, cols = np.nonzero(served)
+        snr_u = _air_snr([x[t] for x in dev_link], cols, nlos_sigma, fading, rng)
+        snr_a = _air_snr([x[t] for x in bs_link], cols, nlos_sigma, fading, rng)
+        e = rng.standard_exponential(cols.size)           # BS -> device, Rayleigh
+        snr_g = xi_g[cols] * (np.sqrt(2.0 * e) if fading == "paper" else e)
+        r_u = np.log2(1.0 + snr_u)
+        r_c = 0.5 * np.log2(1.0 + np.minimum(snr_a, snr_g))
+        u_ok, c_ok = r_u >= p.r_th, r_c >= p.r_th
+        to_u2d = u_ok & ~(c_ok & (r_c > r_u))             # the protocol's mode rule
+        to_cell = c_ok & ~(u_ok & (r_u >= r_c))
+        state[rows[to_u2d], cols[to_u2d]] = 1
+        state[rows[to_cell], cols[to_cell]] = 2
+    # one pass: counts of (end state, sensed) per UAV, shape (3, 2, N)
+    code = (state.astype(np.intp) * 2 + sensed) * n + np.arange(n)
+    return np.bincount(code.ravel(), minlength=6 * n).reshape(3, 2, n)
+
+
+def simulate_protocol(start, end, devices, targets, params=None, n_runs=100_000, rng=None,
+                      chunk=PROTOCOL_CHUNK):
+    r"""Monte Carlo of one whole sense-and-send cycle of all UAVs; per-UAV frequencies.
+
+    Independent of the analytic chain (it never calls
+    :func:`~u2dmarkov.transmission.mode_probabilities` or
+    :func:`~u2dmarkov.chain.absorption`): it plays the protocol with random channels.
+    Per run, each UAV flies from ``start`` to ``end`` over ``T_c = T_s + T_t`` frames at
+    the positions of eq. (9) and
+
+    * senses in frames ``1 .. T_s``: frame ``t`` succeeds with probability
+      :math:`e^{-\lambda t_f l(t)}` (eq. 1), independently; the cycle's sensing succeeds
+      iff all ``T_s`` frames do (so its probability is eq. 10);
+    * in frames ``T_s+1 .. T_c`` the BS serves the ``min(K, #pending)`` pending UAVs with
+      the highest analytic ``P_ts`` at that frame's positions (eq. 8,
+      :func:`~u2dmarkov.transmission.stp_total`; ties to the lower index).  For every UAV
+      the LoS state of its UAV-device and UAV-BS links and the fading of those two links
+      and of the BS-device link are drawn, giving
+
+      .. math::
+          R^u = \log_2(1 + \gamma_a(x_d, x)), \qquad
+          R^c = \tfrac12 \min\bigl(\log_2(1 + \gamma_a(x_0, x)),\ \log_2(1 + \gamma_g)\bigr);
+
+      a served UAV delivers in U2D mode if ``R^u >= R_th`` and not (``R^c >= R_th`` and
+      ``R^c > R^u``), in cellular mode if ``R^c >= R_th`` and not (``R^u >= R_th`` and
+      ``R^u >= R^c``), and otherwise stays pending.  Delivered UAVs leave.
+
+    The transmission part runs whatever the sensing outcome (as in the chain); ``reward``
+    counts runs with both.  Channels are drawn afresh every frame and independently
+    across links, UAVs and runs; fading follows ``params.fading`` (LoS Rice with factor
+    ``params.rice_k_linear(h)``, NLoS and ground link Rayleigh).
+
+    Parameters
+    ----------
+    start, end : array_like, shape (N, 3)
+        UAV positions at the end of the previous cycle and of this one [m]; heights in
+        (22.5, 300].
+    devices, targets : array_like, shape (N, 3)
+        Each UAV's device and sensing target on the ground (z = 0) [m].  The four
+        arguments broadcast to ``(N, 3)``; no batch dimensions.
+    params : Params, optional
+        ``N`` (the UAV axis) must equal ``params.n_uavs``; ``K = params.n_subchannels``.
+    n_runs : int
+        Number of independent cycles, ``>= 1``.
+    rng : numpy.random.Generator
+        The only source of randomness.
+    chunk : int
+        Runs simulated at once (memory ~ ``100 chunk N`` bytes).  The result is fixed by
+        ``(rng's seed, n_runs, chunk)``; a different ``chunk`` gives a different (equally
+        valid) sample.
+
+    Returns
+    -------
+    ProtocolEstimate
+        Per-UAV ``ssp, u2d, cellular, failed, reward`` and their standard errors.
+
+    References
+    ----------
+    Paper Section III (protocol, eq. 8), eqs. (1)-(6) and (9)-(10); Section V-B (reward);
+    DESIGN.md §1 "Mode selection", "Subchannel allocation", §2 items 4 and 6.
+
+    Examples
+    --------
+    >>> from u2dmarkov import Params
+    >>> p = Params(n_uavs=2, n_subchannels=1)
+    >>> uav = [[-350, -150, 100], [200, 100, 100]]
+    >>> est = simulate_protocol(uav, uav, [[-350, -150, 0], [200, 100, 0]],
+    ...                         [[50, -200, 0], [200, 100, 0]], p, 2000, np.random.default_rng(0))
+    >>> est.u2d.shape, bool(np.all(est.u2d + est.cellular + est.failed == 1.0))
+    ((2,), True)
+    """
+    from ._validate import as_ground_positions, as_params, as_uav_positions
+    from .channel import pathloss_ground
+    from .sensing import cycle_positions
+    from .transmission import stp_total
+
+    p = as_params(params)
+    n_runs = _check_int(n_runs, "n_runs")
+    chunk = _check_int(chunk, "chunk")
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng must be a numpy.random.Generator (e.g. "
+                        f"np.random.default_rng(seed)), got {type(rng).__name__}")
+    start = as_uav_positions(start, "start")
+    end = as_uav_positions(end, "end")
+    devices = as_ground_positions(devices, "devices")
+    targets = as_ground_positions(targets, "targets")
+    try:
+        start, end, devices, targets = np.broadcast_arrays(start, end, devices, targets)
+    except ValueError as exc:
+        raise ValueError("start, end, devices and targets must broadcast to (N, 3), got "
+                         f"{[np.shape(a) for a in (start, end, devices, targets)]}") from exc
+    if start.ndim != 2:
+        raise ValueError(f"start, end, devices and targets must broadcast to (N, 3) (no batch "
+                         f"dimensions), got shape {start.shape}")
+    n = start.shape[0]
+    if n != p.n_uavs:
+        raise ValueError(f"the UAV axis has N={n} UAVs but params.n_uavs={p.n_uavs}; "
+                         "use params.replace(n_uavs=N)")
+
+    pos = cycle_positions(start, end, p.t_cycle)                    # (T_c, N, 3)
+    ssp_frames = np.exp(-p.sensing_factor * p.frame_s
+                        * np.linalg.norm(pos[:p.t_sense] - targets, axis=-1))
+    tx = pos[p.t_sense:]                                            # (T_t, N, 3)
+    score = np.asarray(stp_total(tx, devices, p), dtype=float)      # the BS's ranking
+    d = _link_state(devices, tx, p)
+    b = _link_state(np.asarray(p.bs_position), tx, p)
+    d_g = np.linalg.norm(devices - np.asarray(p.bs_position), axis=-1)
+    xi_g = 10.0 ** ((p.p_bs_dbm - p.noise_dbm - np.asarray(pathloss_ground(d_g, p.fc_ghz)))
+                    / 10.0)
+    links = (d, b, xi_g)
+
+    table = np.zeros((3, 2, n), dtype=np.int64)
+    for first in range(0, n_runs, chunk):
+        table += _protocol_runs(links, score, ssp_frames, p, min(chunk, n_runs - first), rng)
+    counts = np.stack([table[:, 1].sum(axis=0),                     # ssp
+                       table[1].sum(axis=0), table[2].sum(axis=0),  # u2d, cellular
+                       table[0].sum(axis=0),                        # failed
+                       table[1, 1] + table[2, 1]])                  # reward
+    freq = counts / n_runs
+    se = np.sqrt(freq * (1.0 - freq) / n_runs)
+    return ProtocolEstimate(*freq, *se, n_runs=n_runs)
