@@ -638,7 +638,9 @@ class LatticeEnv:
         return obs, rewards, terminations, truncations, infos
 
     # ---- helpers for experiments -------------------------------------------------------
-    def _indices_of(self, positions, name):
+    def indices_of(self, positions, name="positions"):
+        """Lattice indices ``(N,)`` of joint ``positions`` ``(N, 3)`` [m]; ValueError if a UAV's
+        position is not a point of its lattice."""
         x = as_positions(positions, name)
         if x.shape != (self.n_uavs, 3):
             raise ValueError(f"{name} must have shape ({self.n_uavs}, 3), got {x.shape}")
@@ -649,7 +651,9 @@ class LatticeEnv:
                              f"UAV {int(off[0])}'s lattice")
         return idx.astype(np.int64)
 
-    def _actions_between(self, idx0, idx1, name="end_positions"):
+    def actions_between(self, idx0, idx1, name="end_positions"):
+        """Actions ``(N,)`` moving each UAV from lattice index ``idx0[i]`` to ``idx1[i]``;
+        ValueError if they are not one move apart."""
         act = np.empty(self.n_uavs, dtype=np.int64)
         for i, lat in enumerate(self.lattices):
             k = lat.offsets[idx1[i]] - lat.offsets[idx0[i]]
@@ -669,9 +673,9 @@ class LatticeEnv:
         start_positions, end_positions : array_like, shape (N, 3)
             Points of each UAV's lattice [m], one available move apart.
         """
-        i0 = self._indices_of(start_positions, "start_positions")
-        i1 = self._indices_of(end_positions, "end_positions")
-        return self._rewards(i0, self._actions_between(i0, i1)).copy()
+        i0 = self.indices_of(start_positions, "start_positions")
+        i1 = self.indices_of(end_positions, "end_positions")
+        return self._rewards(i0, self.actions_between(i0, i1)).copy()
 
     def cycle_result(self, start_positions, end_positions):
         """The full :class:`u2dmarkov.chain.CycleResult` of a cycle (not cached): per-UAV
@@ -696,10 +700,10 @@ class LatticeEnv:
         if tr.ndim != 3 or tr.shape[1:] != (self.n_uavs, 3) or tr.shape[0] < 1:
             raise ValueError(f"trajectory must have shape (C + 1, {self.n_uavs}, 3), got "
                              f"{tr.shape}")
-        idx = [self._indices_of(x, f"trajectory[{c}]") for c, x in enumerate(tr)]
+        idx = [self.indices_of(x, f"trajectory[{c}]") for c, x in enumerate(tr)]
         out = np.empty((len(idx) - 1, self.n_uavs))
         for c in range(len(idx) - 1):
-            act = self._actions_between(idx[c], idx[c + 1], f"trajectory[{c + 1}]")
+            act = self.actions_between(idx[c], idx[c + 1], f"trajectory[{c + 1}]")
             out[c] = self._rewards(idx[c], act)
         return out
 
