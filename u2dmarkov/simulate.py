@@ -309,8 +309,10 @@ def simulate_protocol(start, end, devices, targets, params=None, n_runs=100_000,
     >>> uav = [[-350, -150, 100], [200, 100, 100]]
     >>> est = simulate_protocol(uav, uav, [[-350, -150, 0], [200, 100, 0]],
     ...                         [[50, -200, 0], [200, 100, 0]], p, 2000, np.random.default_rng(0))
-    >>> est.u2d.shape, bool(np.all(est.u2d + est.cellular + est.failed == 1.0))
+    >>> est.u2d.shape, np.allclose(est.u2d + est.cellular + est.failed, 1.0)
     ((2,), True)
+    >>> bool(abs(est.reward[1] - est.ssp[1] * (est.u2d[1] + est.cellular[1])) < 0.05)
+    True
     """
     from ._validate import as_ground_positions, as_params, as_uav_positions
     from .channel import pathloss_ground
