@@ -122,10 +122,11 @@ def _simulate_runs(pu, pc, k, n_runs, rng):
 
 
 # --------------------------------------------------------------------------- whole protocol
-#: Default runs per chunk of :func:`simulate_protocol`: about 80 kB per (run x UAV) array
-#: at N = 10, so one frame's working set stays in the L2 cache (measured fastest in
-#: ``analysis/bench_cycle.py``).  Fixed, not machine dependent, so a seed fixes the result.
-PROTOCOL_CHUNK = 1024
+#: Default runs per chunk of :func:`simulate_protocol`: 2048 runs are ~160 kB per float
+#: (run x UAV) array at N = 10, so a frame's working set stays in cache; measured fastest
+#: of 512..8192 in CPU time (~6e5 runs/s at N = 10, ``analysis/bench_cycle.py``).  Fixed,
+#: not machine dependent, so a seed fixes the result.
+PROTOCOL_CHUNK = 2048
 
 
 @dataclass(frozen=True)
@@ -184,15 +185,16 @@ def _link_state(rx, uav, p):
 
 
 def _air_snr(link, cols, nlos_sigma, fading, rng):
-    """Instantaneous SNR of one air link per cell; ``link`` holds that frame's ``(N,)`` arrays.
+    """Instantaneous SNR of one air link per cell.
 
-    ``cols`` are the cells' UAV indices.  LoS with probability ``P_LoS``; the fading
+    ``link``: that frame's ``(5, N)`` array of ``(P_LoS, xi_LoS, xi_NLoS, a, s)``;
+    ``cols``: the cells' UAV indices.  LoS with probability ``P_LoS``; the fading
     amplitude is ``|a + s (n0 + j n1)|`` (Rice, ``E r^2 = 1``) in LoS and
     ``nlos_sigma |n0 + j n1|`` (Rayleigh) in NLoS with ``n0, n1`` standard normal; ``zeta``
     is the amplitude (``"paper"``) or its square (``"power"``); the SNR is ``xi zeta``
     (eq. 2).
     """
-    p_los, xi_los, xi_nlos, a, s = (x[cols] for x in link)
+    p_los, xi_los, xi_nlos, a, s = link[:, cols]
     m = cols.size
     los = rng.random(m) < p_los
     n = rng.standard_normal((2, m))
@@ -205,8 +207,8 @@ def _air_snr(link, cols, nlos_sigma, fading, rng):
 def _protocol_runs(links, score, ssp_frames, p, n_runs, rng):
     """Counts ``(3, 2, N)`` of runs by (end state 0/1/2, sensed no/yes, UAV).
 
-    ``links``: ``(device_link, bs_link, xi_g)`` with each link a tuple of ``(T_t, N)``
-    arrays ``(P_LoS, xi_LoS, xi_NLoS, a, s)`` and ``xi_g`` of shape ``(N,)``.
+    ``links``: ``(device_link, bs_link, xi_g)``, each link an array ``(T_t, 5, N)`` of
+    ``(P_LoS, xi_LoS, xi_NLoS, a, s)`` per frame, ``xi_g`` of shape ``(N,)``.
     The channels of a frame are drawn for the served (run, UAV) cells only: the protocol
     never looks at an unserved UAV's channel, so leaving it undrawn changes nothing in
     distribution and saves ``1 - K/N`` of the work.  (A protocol that reads every UAV's
@@ -225,8 +227,8 @@ def _protocol_runs(links, score, ssp_frames, p, n_runs, rng):
     for t in range(score.shape[0]):                       # frames T_s+1 .. T_c
         served = _allocate(score[t], state == 0, p.n_subchannels)
         rows, cols = np.nonzero(served)
-        snr_u = _air_snr([x[t] for x in dev_link], cols, nlos_sigma, fading, rng)
-        snr_a = _air_snr([x[t] for x in bs_link], cols, nlos_sigma, fading, rng)
+        snr_u = _air_snr(dev_link[t], cols, nlos_sigma, fading, rng)
+        snr_a = _air_snr(bs_link[t], cols, nlos_sigma, fading, rng)
         e = rng.standard_exponential(cols.size)           # BS -> device, Rayleigh
         snr_g = xi_g[cols] * (np.sqrt(2.0 * e) if fading == "paper" else e)
         r_u = np.log2(1.0 + snr_u)
@@ -352,7 +354,7 @@ def simulate_protocol(start, end, devices, targets, params=None, n_runs=100_000,
     d_g = np.linalg.norm(devices - np.asarray(p.bs_position), axis=-1)
     xi_g = 10.0 ** ((p.p_bs_dbm - p.noise_dbm - np.asarray(pathloss_ground(d_g, p.fc_ghz)))
                     / 10.0)
-    links = (d, b, xi_g)
+    links = (np.stack(d, axis=1), np.stack(b, axis=1), xi_g)       # (T_t, 5, N) each
 
     table = np.zeros((3, 2, n), dtype=np.int64)
     for first in range(0, n_runs, chunk):

@@ -1,0 +1,157 @@
+"""Benchmark of one sense-and-send cycle: analytic ``cycle()`` vs the whole-protocol Monte Carlo.
+
+1. ``cycle()`` for the paper's size (N = 10, K = 2, T_s = T_t = 2), median of repeats,
+   split into its parts: sensing (``ssp_cycle``), mode selection (``mode_probabilities``
+   at the ``T_t x N`` interpolated positions) and the inner chain (``absorption``).  The
+   mode-selection integrals should dominate.
+2. ``simulate_protocol`` throughput [runs/s] at N = 10 for both fading conventions and a
+   few chunk sizes (the default is ``PROTOCOL_CHUNK``).
+3. ``cycle()`` against a 1e5-run ``simulate_protocol`` of the same cycle, timed in
+   alternating blocks in the same run so load changes hit both; their ratio, and the
+   largest |z| of the Monte Carlo against ``cycle()`` as a sanity check.
+
+Two seeded geometries: "start" (UAVs over their devices at h_start, one lattice step;
+every P_ts is 1 to ~1e-12) and "wandered" (UAVs up to 12 lattice steps from their
+devices, then one step; P_ts spread over (0.6, 1)).
+
+Run: ``python3 analysis/bench_cycle.py [--repeats N] [--runs R]``.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from u2dmarkov import Params, absorption, cycle, cycle_positions, mode_probabilities, ssp_cycle
+from u2dmarkov.simulate import PROTOCOL_CHUNK, simulate_protocol
+from u2dmarkov.topology import random_topology
+
+SEED = 20240611
+MOVES = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)],
+                 dtype=float)
+
+
+def geometry(params, family, seed=SEED):
+    """``(start, end, devices, targets)`` of the "start" or "wandered" family."""
+    rng = np.random.default_rng(seed)
+    top = random_topology(params, rng)
+    if family == "start":
+        start = top.starts
+    else:
+        off = rng.integers(-12, 13, (params.n_uavs, 2)) * params.delta
+        n_h = int(round((params.h_max - params.h_min) / params.delta))
+        h = params.h_min + params.delta * rng.integers(0, n_h + 1, params.n_uavs)
+        start = np.column_stack([top.devices[:, :2] + off, h])
+    end = start + params.delta * MOVES[rng.integers(0, 27, params.n_uavs)]
+    end[:, 2] = np.clip(end[:, 2], params.h_min, params.h_max)
+    return start, end, top.devices, top.targets
+
+
+def _per_call(fn, min_time=0.05):
+    """Seconds per call of ``fn``: loop until ``min_time`` has passed, return the mean."""
+    n, t0 = 0, time.perf_counter()
+    while True:
+        fn()
+        n += 1
+        el = time.perf_counter() - t0
+        if el >= min_time:
+            return el / n
+
+
+def _median_time(fn, repeats, min_time=0.05):
+    fn()  # warm-up
+    return statistics.median(_per_call(fn, min_time) for _ in range(repeats))
+
+
+def _fmt_time(s):
+    for unit, f in (("s", 1.0), ("ms", 1e3), ("µs", 1e6)):
+        if s * f >= 1.0 or unit == "µs":
+            return f"{s * f:.3g} {unit}"
+
+
+def split(repeats):
+    p = Params()
+    print(f"## cycle() at N = {p.n_uavs}, K = {p.n_subchannels}, T_s = {p.t_sense}, "
+          f"T_t = {p.t_trans} (median of {repeats})\n")
+    print("| geometry | cycle() | sensing | mode selection | chain | mode selection share |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for family in ("start", "wandered"):
+        start, end, dev, tgt = geometry(p, family)
+        pos = cycle_positions(start, end, p.t_cycle)[p.t_sense:]
+        pu, pc = mode_probabilities(pos, dev[None], p)
+        t_all = _median_time(lambda: cycle(start, end, dev, tgt, p), repeats)
+        t_ssp = _median_time(lambda: ssp_cycle(start, end, tgt, p), repeats)
+        t_mode = _median_time(lambda: mode_probabilities(pos, dev[None], p), repeats)
+        t_chain = _median_time(lambda: absorption(pu, pc, p.n_subchannels), repeats)
+        print(f"| {family} | {_fmt_time(t_all)} | {_fmt_time(t_ssp)} | {_fmt_time(t_mode)} | "
+              f"{_fmt_time(t_chain)} | {t_mode / t_all:.0%} |")
+    print()
+
+
+def throughput(repeats, n_runs):
+    p0 = Params()
+    print(f"## simulate_protocol throughput at N = {p0.n_uavs}, K = {p0.n_subchannels} "
+          f"(wandered geometry, {n_runs:,} runs, median of {repeats})\n")
+    print("| fading | chunk | runs/s |")
+    print("|---|---:|---:|")
+    for fading in ("paper", "power"):
+        p = p0.replace(fading=fading)
+        geo = geometry(p, "wandered")
+        for chunk in sorted({512, PROTOCOL_CHUNK, 8192}):
+            def fn(chunk=chunk):
+                return simulate_protocol(*geo, p, n_runs, np.random.default_rng(SEED),
+                                         chunk=chunk)
+
+            s = _median_time(fn, repeats, min_time=0.0)
+            mark = " (default)" if chunk == PROTOCOL_CHUNK else ""
+            print(f"| {fading} | {chunk}{mark} | {n_runs / s:,.0f} |")
+    print()
+
+
+def ratio(repeats, n_runs=100_000):
+    p = Params()
+    print(f"## cycle() vs a {n_runs:,}-run simulate_protocol of the same cycle "
+          f"(median of {repeats}, alternating)\n")
+    print("| geometry | cycle() | Monte Carlo | ratio | max abs z (u2d, cellular, reward) |")
+    print("|---|---:|---:|---:|---:|")
+    for family in ("start", "wandered"):
+        geo = geometry(p, family)
+        an_fn = lambda: cycle(*geo, p)  # noqa: E731
+        def mc_fn(geo=geo):
+            return simulate_protocol(*geo, p, n_runs, np.random.default_rng(SEED))
+
+        an_fn(), mc_fn()
+        an, mc = [], []
+        for _ in range(repeats):
+            an.append(_per_call(an_fn))
+            t0 = time.perf_counter()
+            est = mc_fn()
+            mc.append(time.perf_counter() - t0)
+        res = an_fn()
+        zmax = 0.0
+        for f in ("u2d", "cellular", "reward"):
+            q = getattr(res, f)
+            sd = np.sqrt(q * (1 - q) / n_runs)
+            ok = sd > 0
+            if ok.any():
+                zmax = max(zmax, float(np.abs((getattr(est, f) - q)[ok] / sd[ok]).max()))
+        a, m = statistics.median(an), statistics.median(mc)
+        print(f"| {family} | {_fmt_time(a)} | {_fmt_time(m)} | {m / a:,.0f}x | {zmax:.2f} |")
+    print()
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7, help="timing repeats (median)")
+    ap.add_argument("--runs", type=int, default=50_000,
+                    help="runs per simulate_protocol call in the throughput table")
+    args = ap.parse_args(argv)
+    split(args.repeats)
+    throughput(args.repeats, args.runs)
+    ratio(args.repeats)
+
+
+if __name__ == "__main__":
+    main()
