@@ -1,0 +1,237 @@
+"""Tests of the lattice MDP (u2dmarkov.env): API conformance, determinism, masks, rewards."""
+import itertools
+
+import numpy as np
+import pytest
+
+import u2dmarkov as um
+from u2dmarkov.env import (ACTIONS, BOUNDARY_TOL, DEFAULT_MAX_CYCLES, HOVER, N_ACTIONS,
+                           LatticeEnv)
+from u2dmarkov.topology import make_topology, random_topology
+
+#: The cache must reproduce chain.cycle: the same floating-point expressions are evaluated,
+#: so agreement is expected to the last bits; 1e-12 leaves room for a different summation
+#: order inside a vectorised kernel and nothing else.
+REWARD_TOL = 1e-12
+
+P_SMALL = um.Params(n_uavs=3, n_subchannels=1, cell_radius=100.0)
+C_SMALL = 6
+
+
+@pytest.fixture(scope="module")
+def env():
+    return LatticeEnv.random(P_SMALL, seed=7, max_cycles=C_SMALL)
+
+
+def _random_actions(env, infos, rng):
+    return {a: int(rng.choice(np.flatnonzero(infos[a]["action_mask"]))) for a in env.agents}
+
+
+def _play(env, seed, rng_seed):
+    rng = np.random.default_rng(rng_seed)
+    obs, infos = env.reset(seed=seed)
+    out = [(obs, infos)]
+    while env.agents:
+        step = env.step(_random_actions(env, infos, rng))
+        obs, infos = step[0], step[4]
+        out.append(step)
+    return out
+
+
+# ----------------------------------------------------------------------------- conformance
+def test_parallel_api_conformance(env):
+    """Modelled on PettingZoo's parallel_api_test: keys, types, masks, truncation, end."""
+    assert env.possible_agents == [f"uav_{i}" for i in range(P_SMALL.n_uavs)]
+    assert env.agents == [] or set(env.agents) <= set(env.possible_agents)
+    rng = np.random.default_rng(0)
+    obs, infos = env.reset(seed=0)
+    assert env.agents == env.possible_agents
+    assert set(obs) == set(infos) == set(env.agents)
+    for cyc in range(C_SMALL):
+        for a in env.agents:
+            o = obs[a]
+            assert o.dtype == np.float32 and o.shape == (env.observation_size,)
+            assert np.all(np.abs(o) <= 1.0)
+            m = infos[a]["action_mask"]
+            assert m.dtype == np.bool_ and m.shape == (N_ACTIONS,) and m[HOVER]
+        live = list(env.agents)
+        obs, rew, term, trunc, infos = env.step(_random_actions(env, infos, rng))
+        for d in (obs, rew, term, trunc, infos):
+            assert set(d) == set(live)
+        for a in live:
+            assert isinstance(rew[a], float) and 0.0 <= rew[a] <= 1.0
+            assert term[a] is False
+            assert trunc[a] is (cyc == C_SMALL - 1)
+            assert infos[a]["action_mask"].dtype == np.bool_   # also at the truncation
+    assert env.agents == []
+    with pytest.raises(ValueError, match="after the episode ended"):
+        env.step({a: HOVER for a in env.possible_agents})
+    obs, infos = env.reset()
+    assert env.agents == env.possible_agents and env.cycle_index == 0
+
+
+def test_default_episode_length():
+    e = LatticeEnv(random_topology(um.Params(n_uavs=2), np.random.default_rng(0)),
+                   um.Params(n_uavs=2))
+    assert e.max_cycles == DEFAULT_MAX_CYCLES == 30
+
+
+def test_observation_normalisation(env):
+    obs, infos = env.reset()
+    p = P_SMALL
+    pos = np.stack([infos[a]["position"] for a in env.possible_agents])
+    expect = np.column_stack([pos[:, 0] / p.cell_radius, pos[:, 1] / p.cell_radius,
+                              (pos[:, 2] - 100.0) / 50.0]).ravel()
+    np.testing.assert_allclose(obs["uav_0"], expect, rtol=1e-6)
+    assert all(np.array_equal(obs[a], obs["uav_0"]) for a in env.possible_agents)
+
+
+# ----------------------------------------------------------------------------- determinism
+def test_same_seed_same_trajectory(env):
+    a = _play(env, seed=3, rng_seed=11)
+    b = _play(env, seed=3, rng_seed=11)
+    for sa, sb in zip(a, b):
+        for da, db in zip(sa, sb):
+            for k in da:
+                va, vb = da[k], db[k]
+                if isinstance(va, dict):
+                    assert va["index"] == vb["index"]
+                    assert np.array_equal(va["action_mask"], vb["action_mask"])
+                else:
+                    assert np.array_equal(va, vb)
+
+
+def test_reset_seed_keeps_topology():
+    e = LatticeEnv.random(P_SMALL, seed=1, max_cycles=2)
+    dev = e.topology.devices.copy()
+    for s in (0, 1, 12345):
+        obs, infos = e.reset(seed=s)
+        assert np.array_equal(e.topology.devices, dev)
+        assert np.array_equal(e.positions(), e.topology.starts)
+    other = random_topology(P_SMALL, np.random.default_rng(99))
+    e.reset(options={"topology": other})
+    assert np.array_equal(e.topology.devices, other.devices)
+    assert np.array_equal(e.positions(), other.starts)
+    with pytest.raises(ValueError, match="unknown option"):
+        e.reset(options={"topolgy": other})
+    with pytest.raises(ValueError, match="seed"):
+        e.reset(seed=-1)
+
+
+# ----------------------------------------------------------------------------- masks
+def test_lattice_and_masks_match_constraints(env):
+    p = P_SMALL
+    for i, lat in enumerate(env.lattices):
+        origin = env.topology.starts[i]
+        # every integer offset in a generous box, tested with the stated rule
+        box = int(2 * p.cell_radius / p.delta) + 2
+        ks = np.array(list(itertools.product(range(-box, box + 1), range(-box, box + 1),
+                                             range(-4, 5))))
+        pts = origin + ks * p.delta
+        ok = ((np.sqrt(pts[:, 0] ** 2 + pts[:, 1] ** 2) <= p.cell_radius + BOUNDARY_TOL)
+              & (pts[:, 2] >= p.h_min - BOUNDARY_TOL) & (pts[:, 2] <= p.h_max + BOUNDARY_TOL))
+        assert {tuple(k) for k in ks[ok]} == {tuple(k) for k in lat.offsets}
+        assert lat.index_of(origin) == lat.start_index
+        # masks: destination offset is a lattice point; next_index points at it
+        offs = {tuple(k): j for j, k in enumerate(lat.offsets)}
+        for j in range(0, lat.n_points, 7):
+            for a in range(N_ACTIONS):
+                dest = tuple(lat.offsets[j] + ACTIONS[a])
+                assert (lat.next_index[j, a] >= 0) == (dest in offs)
+                if dest in offs:
+                    assert lat.next_index[j, a] == offs[dest]
+        assert set(np.unique(lat.points[:, 2])) == {50.0, 75.0, 100.0, 125.0, 150.0}
+
+
+def test_action_order():
+    assert ACTIONS.shape == (27, 3)
+    assert ACTIONS[HOVER].tolist() == [0, 0, 0]
+    for a, (dx, dy, dz) in enumerate(ACTIONS.tolist()):
+        assert a == 9 * (dx + 1) + 3 * (dy + 1) + (dz + 1)
+
+
+# ----------------------------------------------------------------------------- rewards
+def test_rewards_equal_cycle_after_many_steps():
+    """Random episodes revisit positions, so later steps are cache hits; every reward must
+    still be chain.cycle's at those positions."""
+    e = LatticeEnv.random(P_SMALL, seed=7, max_cycles=C_SMALL)
+    top = e.topology
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for episode in range(4):
+        obs, infos = e.reset(seed=episode)
+        while e.agents:
+            start = e.positions()
+            acts = _random_actions(e, infos, rng) if episode % 2 == 0 else \
+                {a: HOVER if rng.random() < 0.5 else
+                 int(rng.choice(np.flatnonzero(infos[a]["action_mask"]))) for a in e.agents}
+            obs, rew, _, _, infos = e.step(acts)
+            ref = um.cycle(start, e.positions(), top.devices, top.targets, P_SMALL).reward
+            got = np.array([rew[a] for a in e.possible_agents])
+            worst = max(worst, float(np.max(np.abs(got - ref))))
+            # positions are origin + k * delta, so differences carry rounding of ~1e-14 m
+            np.testing.assert_allclose(
+                e.positions() - start,
+                np.array([ACTIONS[acts[a]] for a in e.possible_agents]) * P_SMALL.delta,
+                rtol=0, atol=BOUNDARY_TOL)
+    assert worst <= REWARD_TOL
+    info = e.cache_info()
+    assert info["move_hits"] > 0 and info["entries_filled"] > 0
+
+
+def test_helpers_match_chain(env):
+    env.reset()
+    lat = [env.lattice(i) for i in range(env.n_uavs)]
+    start = env.topology.starts
+    end = np.stack([l.points[l.next_index[l.start_index, 0]] for l in lat])  # (-1,-1,-1) move
+    ref = um.cycle(start, end, env.topology.devices, env.topology.targets, P_SMALL)
+    np.testing.assert_allclose(env.cycle_reward(start, end), ref.reward, rtol=0, atol=REWARD_TOL)
+    traj = np.stack([start, end, end])
+    r = env.trajectory_rewards(traj)
+    np.testing.assert_allclose(r[0], ref.reward, atol=REWARD_TOL)
+    expect = sum(um.utility(r[:, i], P_SMALL.discount) for i in range(env.n_uavs))
+    assert env.total_utility(traj) == pytest.approx(expect, abs=1e-15)
+    lp = env.link_probabilities(1, end[1])
+    dev = env.topology.devices[1]
+    assert float(lp.p_u) == pytest.approx(float(um.stp_u2d(end[1], dev, P_SMALL)), abs=1e-15)
+    assert float(lp.p_ts) == pytest.approx(float(um.stp_total(end[1], dev, P_SMALL)), abs=1e-15)
+    assert float(lp.mode_u + lp.mode_c) == pytest.approx(float(lp.p_ts), abs=1e-12)
+    with pytest.raises(ValueError, match="not a point"):
+        env.cycle_reward(start + 1.0, end)
+    with pytest.raises(ValueError, match="one lattice move"):
+        env.cycle_reward(start, start + [[0.0, 0.0, 50.0]] * 3)   # two steps up
+
+
+def test_given_topology():
+    top = make_topology([[-350, -150, 0], [200, 100, 0]], [[50, -200, 0], [0, 0, 0]],
+                        um.Params(n_uavs=2))
+    e = LatticeEnv(top, um.Params(n_uavs=2), max_cycles=2)
+    obs, infos = e.reset()
+    assert infos["uav_0"]["position"].tolist() == [-350.0, -150.0, 100.0]
+    with pytest.raises(ValueError, match="n_uavs"):
+        LatticeEnv(top, um.Params(n_uavs=3))
+
+
+# ----------------------------------------------------------------------------- bad input
+def test_invalid_actions_raise():
+    e = LatticeEnv.from_positions([[0, 0, 0], [490, 0, 0]], [[0, 0, 0], [0, 0, 0]],
+                                  um.Params(n_uavs=2), max_cycles=3)
+    with pytest.raises(ValueError, match="before reset"):
+        e.step({"uav_0": HOVER, "uav_1": HOVER})
+    obs, infos = e.reset()
+    outward = 9 * 2 + 3 * 1 + 1          # (+1, 0, 0): UAV 1 at x = 490 leaves the disc
+    assert not infos["uav_1"]["action_mask"][outward]
+    with pytest.raises(ValueError, match="not available.*uav_1"):
+        e.step({"uav_0": HOVER, "uav_1": outward})
+    with pytest.raises(ValueError, match="unknown agent"):
+        e.step({"uav_0": HOVER, "uav_1": HOVER, "uav_7": HOVER})
+    with pytest.raises(ValueError, match="missing action.*uav_1"):
+        e.step({"uav_0": HOVER})
+    for bad in (27, -1, 1.5, True, "3"):
+        with pytest.raises(ValueError, match="uav_0"):
+            e.step({"uav_0": bad, "uav_1": HOVER})
+    with pytest.raises(ValueError, match="dict"):
+        e.step([HOVER, HOVER])
+    assert e.cycle_index == 0            # nothing was applied
+    e.step({"uav_0": np.int64(HOVER), "uav_1": HOVER})
+    assert e.cycle_index == 1
