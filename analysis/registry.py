@@ -1,0 +1,159 @@
+"""The ordered list of analyses that ``u2dmarkov reproduce`` runs, and the runner.
+
+Each entry names a module by its import path; the module is imported only when the analysis
+runs (:mod:`importlib`), so a module that does not exist yet or fails to import gives a
+clear :class:`AnalysisUnavailable` for that analysis alone.  Adding an analysis is one line
+in :data:`ANALYSES`; its module must expose ``main(out_dir=None, quick=False, seed=0) ->
+list[Verdict]``.  ``learning=True`` marks the (slow) learning experiments, which
+``reproduce`` runs only with ``--with-learning``.
+"""
+from __future__ import annotations
+
+import importlib
+import platform
+import sys
+import time
+from dataclasses import dataclass, field
+
+from analysis.common import Verdict, write_report
+
+__all__ = ["Analysis", "ANALYSES", "AnalysisUnavailable", "names", "get", "select",
+           "RunResult", "run_all"]
+
+
+class AnalysisUnavailable(RuntimeError):
+    """An analysis's module cannot be imported or has no ``main``."""
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """One registered analysis: ``name``, module path, one-line description, learning flag."""
+
+    name: str
+    module: str
+    description: str
+    learning: bool = False
+
+    def load(self):
+        """Import the module and return its ``main``; :class:`AnalysisUnavailable` if not."""
+        try:
+            mod = importlib.import_module(self.module)
+        except ModuleNotFoundError as exc:
+            if exc.name and self.module.startswith(exc.name):
+                raise AnalysisUnavailable(f"analysis {self.name!r}: module {self.module} is "
+                                          "not available (not written yet?)") from None
+            raise AnalysisUnavailable(f"analysis {self.name!r}: importing {self.module} "
+                                      f"failed: {exc}") from exc
+        main = getattr(mod, "main", None)
+        if not callable(main):
+            raise AnalysisUnavailable(f"analysis {self.name!r}: {self.module} has no main()")
+        return main
+
+
+#: Every analysis, in the order ``reproduce`` runs them (and REPORT.md lists them).
+ANALYSES = (
+    Analysis("prop1_error", "analysis.prop1_error",
+             "Proposition 1: printed vs exact mode probabilities over the cell, Monte Carlo check"),
+    Analysis("prop12_line", "analysis.prop12_line",
+             "Propositions 1-2 along the device-BS line (Fig. 5) and the parameter sweep"),
+    Analysis("fig9_maps", "analysis.fig9_maps",
+             "Fig. 9(a)/(b): transmission-state maps and the paper's three conclusions"),
+    Analysis("switching_map", "analysis.switching_map",
+             "Switching point of PU - PC along the device-BS line for every device position"),
+    Analysis("claims", "analysis.claims", "Remaining claims of the paper checked numerically"),
+    Analysis("fig6_utility", "analysis.fig6_utility", "Fig. 6: utility against training",
+             learning=True),
+    Analysis("fig7_learning", "analysis.fig7_learning",
+             "Fig. 7: learning curves for hidden-layer counts and baselines", learning=True),
+    Analysis("fig8_trajectory", "analysis.fig8_trajectory",
+             "Fig. 8: a learned UAV trajectory and its STPs per cycle", learning=True),
+    Analysis("prop34_trajectories", "analysis.prop34_trajectories",
+             "Propositions 3-4: learned trajectories stay in the BS-device-target triangle",
+             learning=True),
+)
+
+
+def names():
+    """Registered analysis names, in order."""
+    return [a.name for a in ANALYSES]
+
+
+def get(name):
+    """The :class:`Analysis` called ``name``; ``ValueError`` listing the names if none."""
+    for a in ANALYSES:
+        if a.name == name:
+            return a
+    raise ValueError(f"unknown analysis {name!r}; known: {', '.join(names())}")
+
+
+def select(only=None, with_learning=False):
+    """The analyses to run: ``only`` (names, in registry order) or all non-learning ones.
+
+    Examples
+    --------
+    >>> [a.name for a in select(["switching_map", "fig9_maps"])]
+    ['fig9_maps', 'switching_map']
+    >>> all(not a.learning for a in select())
+    True
+    """
+    if only:
+        wanted = {get(n).name for n in only}
+        return [a for a in ANALYSES if a.name in wanted]
+    return [a for a in ANALYSES if with_learning or not a.learning]
+
+
+@dataclass
+class RunResult:
+    """What :func:`run_all` did: verdicts, seconds per analysis, analyses not run."""
+
+    verdicts: list = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+    errors: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return not self.errors
+
+
+def run_all(analyses, out_dir=None, quick=False, seed=0, log=print, debug=False):
+    """Run ``analyses``, time each, write ``REPORT.md``; an analysis that fails is reported.
+
+    A failing analysis (unavailable module or an exception) is recorded in
+    ``RunResult.errors`` and in the report, and the others still run; ``debug=True``
+    re-raises instead (with the traceback).
+    """
+    res = RunResult()
+    t_all = time.perf_counter()
+    for a in analyses:
+        log(f"[{a.name}] {a.description}")
+        t0 = time.perf_counter()
+        try:
+            verdicts = a.load()(out_dir=out_dir, quick=quick, seed=seed)
+        except Exception as exc:  # noqa: BLE001 -- reported, and the others still run
+            if debug:
+                raise
+            res.errors[a.name] = f"{type(exc).__name__}: {exc}".splitlines()[0]
+            log(f"[{a.name}] NOT RUN: {res.errors[a.name]}")
+            continue
+        finally:
+            res.timings[a.name] = time.perf_counter() - t0
+        for v in verdicts:
+            if not isinstance(v, Verdict):
+                raise TypeError(f"analysis {a.name!r} returned {type(v).__name__}, "
+                                "not Verdict")
+            if not v.source:
+                v.source = a.name
+        res.verdicts += verdicts
+        log(f"[{a.name}] {len(verdicts)} verdict(s) in {res.timings[a.name]:.1f} s")
+    total = time.perf_counter() - t_all
+    header = [f"`u2dmarkov reproduce{' --quick' if quick else ''} --seed {seed}`: "
+              f"{len(res.verdicts)} verdicts from {len(analyses) - len(res.errors)} of "
+              f"{len(analyses)} analyses in {total:.1f} s (Python {platform.python_version()}, "
+              f"{sys.platform}).",
+              "", "Verdicts: **holds** / **partly** / **fails**; the numbers are those behind "
+              "each verdict (fractions are of the stated region or sample)."]
+    if res.errors:
+        header += ["", "Not run:"] + [f"- {k}: {v}" for k, v in res.errors.items()]
+    timings = dict(res.timings, total=total)
+    write_report(res.verdicts, out_dir, header="\n".join(header), timings=timings)
+    return res
