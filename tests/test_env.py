@@ -221,7 +221,7 @@ def test_invalid_actions_raise():
     obs, infos = e.reset()
     outward = 9 * 2 + 3 * 1 + 1          # (+1, 0, 0): UAV 1 at x = 490 leaves the disc
     assert not infos["uav_1"]["action_mask"][outward]
-    with pytest.raises(ValueError, match="not available.*uav_1"):
+    with pytest.raises(ValueError, match="uav_1.*not available"):
         e.step({"uav_0": HOVER, "uav_1": outward})
     with pytest.raises(ValueError, match="unknown agent"):
         e.step({"uav_0": HOVER, "uav_1": HOVER, "uav_7": HOVER})
