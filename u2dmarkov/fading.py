@@ -10,21 +10,25 @@ Conventions (``DESIGN.md`` §1, "Fading convention"):
   ``P(zeta > x) = Q1(sqrt(2K), sqrt(2(K+1) x))`` (LoS) and ``exp(-x)`` (NLoS).
 
 The Marcum Q-function of order 1 is computed to ~1e-14 relative accuracy in both
-tails (``Q1`` and ``1 - Q1`` separately) by dispatching on the region of ``(a, b)``:
+tails (``Q1`` and ``1 - Q1`` separately; <= 2e-13 measured down to 1e-300) by
+dispatching every point on its region of ``(a, b)``:
 
+* ``a = 0`` or ``b = 0``: ``Q1 = exp(-b^2/2)``;
+* ``|b - a| > 40``: the small tail is below ``exp(-800)``, i.e. exactly 0.0;
 * ``b < 1.5``, ``a < b``: the Poisson-mixture (incomplete-gamma) double series for
   ``1 - Q1`` (Gil, Segura & Temme 2014, eq. 7), positive terms only;
-* ``ab >= 30`` and ``(b - a)^2/2 <= 8`` (the transition ``a ~ b``), or ``ab`` huge:
-  the asymptotic expansion for large ``xi = ab`` in incomplete gamma functions
-  (Gil, Segura & Temme 2014, §4.1, eqs. 31-40, Temme 1993);
-* elsewhere the Bessel series (Marcum 1950; Gil, Segura & Temme 2014 eq. 14)
+* ``ab >= 20``: the asymptotic expansion for large ``xi = ab`` in incomplete gamma
+  functions (Gil, Segura & Temme 2014, §4.1, eqs. 31-40; Temme 1993), all scaled by
+  ``exp(-(b-a)^2/2)``; valid uniformly through the transition ``a ~ b``;
+* elsewhere (``ab < 20``) the Bessel series (Marcum 1950; GST 2014 eq. 14)
   ``Q1 = exp(-(b-a)^2/2) sum_{k>=0} (a/b)^k ive(k, ab)`` for ``b > a`` and
-  ``1 - Q1 = exp(-(a-b)^2/2) sum_{k>=1} (b/a)^k ive(k, ab)`` for ``a >= b``, whose
-  Bessel ratios come from a backward recurrence (or a short forward one when few
-  terms are needed and ``ab`` is large), the number of terms fixed per point in
-  advance from a Debye-type bound and points grouped by that number;
-* ``|b - a| > 40``: ``Q1`` (or ``1 - Q1``) is below ``exp(-800)``, i.e. exactly
-  0 in double precision.
+  ``1 - Q1 = exp(-(a-b)^2/2) sum_{k>=1} (b/a)^k ive(k, ab)`` for ``a >= b``, the
+  Bessel ratios by backward recurrence, the number of terms fixed per point in
+  advance from a Debye-type bound, points grouped by that number.
+
+The remaining error is dominated by the rounding of ``(b - a)^2/2`` inside
+``exp(-(b-a)^2/2)``: about ``(b-a)^2 eps`` relative, 1.5e-13 at ``Q1 ~ 1e-300``.
+Whole arrays are processed region by region (no Python loop per point).
 
 References
 ----------
@@ -56,9 +60,10 @@ _SQRT2 = math.sqrt(2.0)
 # see tests/test_fading.py and analysis/bench_fading.py).
 _B_SMALL = 1.5        # b below this and a < b: Poisson double series for 1 - Q1
 _D_FAR = 40.0         # |b - a| above this: the small tail is < exp(-800) == 0.0
-_Z_ASYM = 30.0        # ab at or above this (with small w): asymptotic expansion
-_W_ASYM = 8.0         # w = (b-a)^2/2 at or below this: asymptotic expansion
-_Z_HUGE = 1.0e4       # ab at or above this: asymptotic expansion whatever w
+_Z_ASYM = 20.0        # ab at or above this: asymptotic expansion (measured <= 3e-15)
+_W_BACK = 8.0         # w above this: Gamma(1/2-n, w) by continued fraction + downward
+_D_BACK = math.sqrt(2.0 * _W_BACK)
+_CF_DEPTH = 24        # depth of that continued fraction (20 measured enough)
 _Z_TINY = 1.0e-30     # ab below this: Bessel sums by their first term
 _T_TERMS = 40.0       # ln(1/eps) margin for truncating the Bessel series (e^-40 = 4e-18)
 _T_BACK = 22.0        # ln-margin between the last needed term and the backward start
@@ -205,54 +210,79 @@ def _marcum_args(a, b):
 
 
 def _marcum(a, b):
-    """``(Q1, 1 - Q1)`` for validated, broadcast float arrays ``a``, ``b``."""
+    """``(Q1, 1 - Q1)`` for validated, broadcast float arrays ``a``, ``b``.
+
+    Every point gets a region key; one stable sort by key makes each region a
+    contiguous slice, so each kernel runs on views and the results are scattered back
+    once.
+    """
     shape = a.shape
     a = a.ravel()
     b = b.ravel()
-    q = np.empty(a.shape)
-    p = np.empty(a.shape)
-
     d = np.abs(b - a)
-    trivial = (a == 0.0) | (b == 0.0)
-    far = ~trivial & (d > _D_FAR)
-    rest = ~(trivial | far)
-    small = rest & (b < _B_SMALL) & (a < b)
-    rest &= ~small
-    z = np.where(rest, np.minimum(a, 1e150) * np.minimum(b, 1e150), 0.0)
-    w = 0.5 * d * d * rest
-    asym = rest & (((z >= _Z_ASYM) & (w <= _W_ASYM)) | (z >= _Z_HUGE))
-    series = rest & ~asym
+    z = np.minimum(a, 1e150) * np.minimum(b, 1e150)     # no overflow; only ab's size matters there
+    key = np.full(a.shape, _K_SERIES, dtype=np.int8)
+    key[z >= _Z_ASYM] = _K_ASYM
+    if _K_ASYM_GROUPS > 1:
+        zb = np.searchsorted(_ASYM_Z_EDGES, z, side="right").astype(np.int8) - 1
+        key += np.where(key == _K_ASYM, 2 * zb + (d > _D_BACK), 0).astype(np.int8)
+    key[(b < _B_SMALL) & (a < b)] = _K_SMALL
+    key[d > _D_FAR] = _K_FAR
+    key[(a == 0.0) | (b == 0.0)] = _K_TRIVIAL
 
-    if trivial.any():
-        bb = b[trivial]
-        y = 0.5 * bb * bb
-        q[trivial] = np.exp(-y)
-        p[trivial] = -np.expm1(-y)
-    if far.any():
-        up = b[far] > a[far]
-        q[far] = np.where(up, 0.0, 1.0)
-        p[far] = np.where(up, 1.0, 0.0)
-    if small.any():
-        pp = _cdf_small(a[small], b[small])
-        p[small] = pp
-        q[small] = 1.0 - pp
-    if asym.any():
-        qq, pp = _q1_asymptotic(a[asym], b[asym], z[asym], d[asym])
-        q[asym] = qq
-        p[asym] = pp
-    if series.any():
-        qq, pp = _q1_series(a[series], b[series], z[series], d[series])
-        q[series] = qq
-        p[series] = pp
-    np.clip(q, 0.0, 1.0, out=q)
-    np.clip(p, 0.0, 1.0, out=p)
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    a_s, b_s, z_s, d_s = a[order], b[order], z[order], d[order]
+    q_s = np.empty_like(a_s)
+    p_s = np.empty_like(a_s)
+    cuts = np.flatnonzero(np.diff(ks)) + 1
+    for lo, hi in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [ks.size]])):
+        if hi <= lo:
+            continue
+        k = int(ks[lo])
+        sl = slice(lo, hi)
+        if k == _K_TRIVIAL:
+            bb = np.minimum(b_s[sl], 1e3)                  # exp(-5e5) == 0 already
+            y = 0.5 * bb * bb
+            q_s[sl] = np.exp(-y)
+            p_s[sl] = -np.expm1(-y)
+        elif k == _K_FAR:
+            up = b_s[sl] > a_s[sl]
+            q_s[sl] = np.where(up, 0.0, 1.0)
+            p_s[sl] = np.where(up, 1.0, 0.0)
+        elif k == _K_SMALL:
+            pp = _cdf_small(a_s[sl], b_s[sl])
+            p_s[sl] = pp
+            q_s[sl] = 1.0 - pp
+        elif k == _K_SERIES:
+            q_s[sl], p_s[sl] = _q1_series(a_s[sl], b_s[sl], z_s[sl], d_s[sl])
+        else:
+            group = (k - _K_ASYM) // 2
+            q_s[sl], p_s[sl] = _q1_asymptotic(a_s[sl], b_s[sl], z_s[sl], d_s[sl],
+                                              n_terms=_ASYM_TERMS[group],
+                                              backward=bool((k - _K_ASYM) % 2))
+    np.clip(q_s, 0.0, 1.0, out=q_s)
+    np.clip(p_s, 0.0, 1.0, out=p_s)
+    q = np.empty_like(q_s)
+    p = np.empty_like(p_s)
+    q[order] = q_s
+    p[order] = p_s
     return q.reshape(shape), p.reshape(shape)
+
+
+# Region keys of the dispatcher (sorted order is irrelevant, only distinctness).
+_K_TRIVIAL, _K_FAR, _K_SMALL, _K_SERIES, _K_ASYM = 0, 1, 2, 3, 4
+# Asymptotic expansion: number of terms per band of xi = ab (measured: the n-th term
+# is below 1e-17 of the sum from these n on, tests/test_fading.py checks the result).
+_ASYM_Z_EDGES = np.array([_Z_ASYM, 30.0, 50.0, 100.0, 300.0, 1000.0, 1.0e4])
+_ASYM_TERMS = (24, 16, 13, 10, 8, 6, 5)
+_K_ASYM_GROUPS = len(_ASYM_TERMS)
 
 
 def _cdf_small(a, b):
     r"""``1 - Q1`` for ``0 < a < b < 1.5`` by the Poisson double series.
 
-    With ``x = a^2/2``, ``y = b^2/2``:
+    With ``x = a^2/2``, ``y = b^2/2`` (GST 2014 eq. 7 with ``Q_{k+1}(y)`` expanded):
     ``1 - Q1 = e^{-x-y} sum_{m>=0} x^m/m! sum_{j>m} y^j/j!
              = e^{-x-y} y sum_m (xy)^m / (m! (m+1)!) T_m``,
     ``T_m = sum_{i>=0} y^i (m+1)!/(m+1+i)! = 1 + y T_{m+1}/(m+2)`` (backward, stable).
@@ -276,7 +306,7 @@ def _cdf_small(a, b):
     return np.exp(-(x + y)) * y * total
 
 
-def _q1_asymptotic(a, b, xi, d):
+def _q1_asymptotic(a, b, xi, d, n_terms, backward):
     r"""``(Q1, 1 - Q1)`` by the large-``xi = ab`` expansion (GST 2014 §4.1, mu = 1).
 
     With ``rho = b/a``, ``w = (b-a)^2/2`` and ``c_n = ((2n-1)!!)^2 / (8^n n!)``:
@@ -284,42 +314,73 @@ def _q1_asymptotic(a, b, xi, d):
     ``Q1 = Psi_0 + sum_{n>=1} Psi_n`` (``b >= a``), ``1 - Q1 = Psi_0 - sum Psi_n``
     (``a > b``), ``Psi_0 = sqrt(rho)/2 erfc(|b-a|/sqrt 2)``,
     ``Psi_n = c_n/sqrt(8 pi) (rho + (2n+1)/(2n-1)) phi_n xi^(1/2-n)``,
-    ``phi_n = (e^{-w} - w phi_{n-1})/(n - 1/2)``, ``w phi_0 = sqrt(pi w) erfc(sqrt w)``
-    (``phi_n = w^(n-1/2) Gamma(1/2-n, w)``).  The series is asymptotic; its terms
-    fall like ``n!/(2 xi)^n`` so for ``xi >= 30`` 20 terms reach 1e-17.
+    ``phi_n = w^(n-1/2) Gamma(1/2-n, w)``.  The series is asymptotic; its terms fall
+    like ``n!/(2 xi)^n``, so ``xi >= 20`` with 24 terms reaches 1e-16.  Everything is
+    carried scaled by ``e^-w`` (``g_n = e^w phi_n``, ``erfcx``) so nothing underflows
+    before the last product.  ``backward`` selects the evaluation of ``g_n`` for
+    ``w > _W_BACK`` (see :func:`_asym_g`).
     """
     rho = b / a
     w = 0.5 * d * d
-    e = np.exp(-w)
-    erfc0 = sc.erfc(d / _SQRT2)
-    psi0 = 0.5 * np.sqrt(rho) * erfc0
-    wphi = np.sqrt(np.pi * w) * erfc0       # w * phi_0
+    ex0 = sc.erfcx(d / _SQRT2)                # e^w erfc(sqrt w)
+    g = _asym_g(w, ex0, n_terms, backward)
     inv_xi = 1.0 / xi
-    pw = np.sqrt(inv_xi)                    # xi^(1/2 - n) at n = 1
-    xi_min = float(xi.min())
-    n_terms = 20 if xi_min < 100 else 12 if xi_min < 1000 else 8 if xi_min < 1e4 else 5
+    pw = np.sqrt(inv_xi)                      # xi^(1/2 - n) at n = 1
     c = 1.0 / math.sqrt(8.0 * math.pi)
     total = np.zeros_like(xi)
-    phi = None
+    tmp = np.empty_like(xi)
     for n in range(1, n_terms + 1):
         c *= (2 * n - 1) ** 2 / (8.0 * n)
-        if n == 1:
-            phi = 2.0 * (e - wphi)
-        else:
-            phi = (e - w * phi) / (n - 0.5)
-        total += c * (rho + (2 * n + 1) / (2 * n - 1)) * phi * pw
-        pw = pw * inv_xi
+        np.add(rho, (2 * n + 1) / (2 * n - 1), out=tmp)
+        tmp *= g[n - 1]
+        tmp *= pw
+        tmp *= c
+        total += tmp
+        if n < n_terms:
+            pw *= inv_xi
     up = b >= a
-    small_tail = np.where(up, psi0 + total, psi0 - total)
+    psi0 = 0.5 * np.sqrt(rho) * ex0
+    small_tail = np.exp(-w) * np.where(up, psi0 + total, psi0 - total)
     q = np.where(up, small_tail, 1.0 - small_tail)
     p = np.where(up, 1.0 - small_tail, small_tail)
     return q, p
 
 
+def _asym_g(w, ex0, n_terms, backward):
+    r"""``g_n = e^w w^(n-1/2) Gamma(1/2-n, w)`` for ``n = 1..n_terms`` (list of arrays).
+
+    ``backward=False`` (``w <= 8``): the upward recurrence
+    ``g_n = (1 - w g_{n-1})/(n - 1/2)`` from ``w g_0 = sqrt(pi w) erfcx(sqrt w)``
+    (GST eq. 36; it amplifies errors by about ``w^n / Gamma(n + 1/2)``, harmless for
+    small ``w``).  ``backward=True`` (``w > 8``): ``g_N`` from Legendre's continued
+    fraction ``Gamma(s, w) = e^-w w^s / (w + 1 - s - 1(1-s)/(w + 3 - s - 2(2-s)/...))``
+    and the downward recurrence ``g_{n-1} = (1 - (n - 1/2) g_n)/w`` (stable for
+    ``n < w``, mildly amplifying above).  Both measured <= 3e-14 against mpmath.
+    """
+    g = [None] * n_terms
+    if not backward:
+        gg = 2.0 * (1.0 - np.sqrt(np.pi * w) * ex0)
+        g[0] = gg
+        for n in range(2, n_terms + 1):
+            gg = (1.0 - w * gg) / (n - 0.5)
+            g[n - 1] = gg
+        return g
+    n = n_terms
+    t = w + (2.0 * _CF_DEPTH + 0.5 + n)
+    for kk in range(_CF_DEPTH, 0, -1):
+        t = (w + (2.0 * kk - 1.5 + n)) - (kk * (kk + n - 0.5)) / t
+    gb = 1.0 / t
+    g[n - 1] = gb
+    for m in range(n, 1, -1):
+        gb = (1.0 - (m - 0.5) * gb) / w
+        g[m - 2] = gb
+    return g
+
+
 def _q1_series(a, b, z, d):
     """``(Q1, 1 - Q1)`` by the Bessel series on the side where it is a small tail."""
     up = b > a
-    rho = np.where(up, a / b, b / a)
+    rho = np.minimum(a, b) / np.maximum(a, b)
     s0, s1 = _bessel_sums(rho, z)
     tail = np.exp(-0.5 * d * d) * np.where(up, s0, s1)
     q = np.where(up, tail, 1.0 - tail)
@@ -329,17 +390,18 @@ def _q1_series(a, b, z, d):
 
 # Bucket grid for the number of recurrence steps: exact up to 8, then x 2^(1/4).
 _STEP_GRID = np.unique(np.concatenate([np.arange(1, 9),
-                                       np.ceil(8.0 * 2.0 ** (np.arange(0, 80) / 4.0))]))
+                                       np.ceil(8.0 * 2.0 ** (np.arange(0, 40) / 4.0))]))
 
 
 def _bessel_sums(rho, z):
     r"""``S0 = sum_{k>=0} rho^k ive(k, z)`` and ``S1 = S0 - ive(0, z)`` for ``rho <= 1``.
 
-    The truncation index ``N`` solves ``F(N) - F(k0) = T`` with
+    The truncation index ``N`` solves ``F(N) - F(0) = T`` with
     ``F(s) = s ln(1/rho) + s asinh(s/z) - sqrt(s^2 + z^2)``, the integral of
     ``ln(1/(rho r))`` over the Amos bound ``r_s <= z/(s + sqrt(s^2 + z^2))`` of the
-    Bessel ratio ``I_s/I_{s-1}``: ``rho^N I_N <= e^-T rho^k0 I_k0``.  Newton from an
-    upper bound converges from above, so ``N`` is never too small.
+    Bessel ratio ``I_s/I_{s-1}``: ``rho^N I_N <= e^-T I_0``.  The backward recurrence
+    starts where ``I_M/I_N <= e^-T_back``.  Newton from an upper bound converges
+    from above, so neither index is too small.  Points are grouped by step count.
     """
     s0 = np.empty_like(z)
     s1 = np.empty_like(z)
@@ -355,25 +417,18 @@ def _bessel_sums(rho, z):
     r, zz = rho[idx], z[idx]
     lam = -np.log(np.maximum(r, 1e-300))
     n_need = _solve_terms(lam, zz, 0.0, _T_TERMS)
-    forward = (zz >= 20.0) & (n_need * n_need <= 4.0 * zz)
-    m_start = np.where(forward, n_need,
-                       _solve_terms(np.zeros_like(zz), zz, n_need, _T_BACK))
-    steps = np.maximum(np.ceil(m_start), 1.0)
-    steps = _STEP_GRID[np.minimum(np.searchsorted(_STEP_GRID, steps), _STEP_GRID.size - 1)]
-    key = steps + forward * 1.0e6
+    m_start = _solve_terms(np.zeros_like(zz), zz, n_need, _T_BACK)
+    key = np.searchsorted(_STEP_GRID, np.maximum(np.ceil(m_start), 1.0))
+    key = np.minimum(key, _STEP_GRID.size - 1).astype(np.int16)
     order = np.argsort(key, kind="stable")
     keys_sorted = key[order]
-    bounds = np.flatnonzero(np.diff(keys_sorted)) + 1
-    starts = np.concatenate([[0], bounds])
-    ends = np.concatenate([bounds, [keys_sorted.size]])
+    cuts = np.flatnonzero(np.diff(keys_sorted)) + 1
     r_s, z_s = r[order], zz[order]
     out0 = np.empty_like(z_s)
     out1 = np.empty_like(z_s)
-    for lo, hi in zip(starts, ends):
-        kv = keys_sorted[lo]
-        kern = _forward_sums if kv >= 1.0e6 else _backward_sums
-        n = int(kv - 1.0e6) if kv >= 1.0e6 else int(kv)
-        out0[lo:hi], out1[lo:hi] = kern(r_s[lo:hi], z_s[lo:hi], n)
+    for lo, hi in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [keys_sorted.size]])):
+        n = int(_STEP_GRID[keys_sorted[lo]])
+        out0[lo:hi], out1[lo:hi] = _backward_sums(r_s[lo:hi], z_s[lo:hi], n)
     res0 = np.empty_like(out0)
     res1 = np.empty_like(out1)
     res0[order] = out0
@@ -390,7 +445,7 @@ def _solve_terms(lam, z, k0, target):
     f0 = f(k0 + 0.0 * z)
     s = k0 + np.minimum(np.sqrt(2.0 * target * z) + target,
                         target / np.maximum(lam, 1e-300))
-    for _ in range(4):
+    for _ in range(3):
         s = s - (f(s) - f0 - target) / (lam + np.arcsinh(s / z))
     return s
 
@@ -419,25 +474,6 @@ def _backward_sums(rho, z, m):
     return i0 * (1.0 + tmp), i0 * tmp
 
 
-def _forward_sums(rho, z, n):
-    """``(S0, S1)`` by forward recurrence of ``J_k = rho^k ive(k, z)`` (``n^2 <= 4z``).
-
-    ``J_{k+1} = rho^2 J_{k-1} - (2 k rho / z) J_k``; the error growth of the forward
-    (unstable) direction is about ``exp(k^2/z) <= e^4`` here.
-    """
-    i0 = sc.i0e(z)
-    j_prev = i0
-    j_cur = rho * sc.i1e(z)
-    s1 = j_cur.copy()
-    c = 2.0 * rho / z
-    r2 = rho * rho
-    for k in range(1, n):
-        j_next = r2 * j_prev - (k * c) * j_cur
-        s1 += j_next
-        j_prev, j_cur = j_cur, j_next
-    return i0 + s1, s1
-
-
 # --------------------------------------------------------------------------- fading laws
 
 def _rice_ab(x, k, fading):
@@ -459,6 +495,13 @@ def _rice_common(x, k, fading):
     xf = np.where(inf, 0.0, x)
     a, b = _rice_ab(xf, k, fading)
     q, p = _marcum(a, b)
+    # K = 0: the Rayleigh law of the same mean power, bit for bit (a = 0 branch of Q1
+    # up to the rounding of b^2/2 = (K+1) x^2 or (K+1) x).
+    ray = k == 0.0
+    if ray.any():
+        y = (xf * xf if fading == "paper" else xf)[ray]
+        q[ray] = np.exp(-y)
+        p[ray] = -np.expm1(-y)
     return np.where(inf, 0.0, q), np.where(inf, 1.0, p)
 
 
@@ -595,7 +638,8 @@ def _rice_pdf_kernel(x, k, fading):
         return 2.0 * (k + 1.0) * x * np.exp(-t * t) * sc.i0e(2.0 * sk * sk1 * x)
     sx = np.sqrt(x)
     t = sk1 * sx - sk
-    return (k + 1.0) * np.exp(-t * t) * sc.i0e(2.0 * sk * sk1 * sx)
+    expo = np.where(k == 0.0, x, t * t)        # K = 0: exactly exp(-x)
+    return (k + 1.0) * np.exp(-expo) * sc.i0e(2.0 * sk * sk1 * sx)
 
 
 def rayleigh_sf(x, fading="paper"):
