@@ -243,8 +243,7 @@ def _protocol_runs(links, score, ssp_frames, p, n_runs, rng):
     return np.bincount(code.ravel(), minlength=6 * n).reshape(3, 2, n)
 
 
-def simulate_protocol(start, end, devices, targets, params=None, n_runs=100_000, rng=None,
-                      chunk=PROTOCOL_CHUNK):
+def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=PROTOCOL_CHUNK):
     r"""Monte Carlo of one whole sense-and-send cycle of all UAVs; per-UAV frequencies.
 
     Independent of the analytic chain (it never calls
@@ -258,9 +257,11 @@ def simulate_protocol(start, end, devices, targets, params=None, n_runs=100_000,
       iff all ``T_s`` frames do (so its probability is eq. 10);
     * in frames ``T_s+1 .. T_c`` the BS serves the ``min(K, #pending)`` pending UAVs with
       the highest analytic ``P_ts`` at that frame's positions (eq. 8,
-      :func:`~u2dmarkov.transmission.stp_total`; ties to the lower index).  For every UAV
-      the LoS state of its UAV-device and UAV-BS links and the fading of those two links
-      and of the BS-device link are drawn, giving
+      :func:`~u2dmarkov.transmission.stp_total`; ties to the lower index).  For every
+      served UAV the LoS state of its UAV-device and UAV-BS links and the fading of those
+      two links and of the BS-device link are drawn (an unserved UAV's channel is never
+      looked at by the protocol, so it is not drawn: same distribution, ``K/N`` of the
+      work), giving
 
       .. math::
           R^u = \log_2(1 + \gamma_a(x_d, x)), \qquad
@@ -283,8 +284,9 @@ def simulate_protocol(start, end, devices, targets, params=None, n_runs=100_000,
     devices, targets : array_like, shape (N, 3)
         Each UAV's device and sensing target on the ground (z = 0) [m].  The four
         arguments broadcast to ``(N, 3)``; no batch dimensions.
-    params : Params, optional
-        ``N`` (the UAV axis) must equal ``params.n_uavs``; ``K = params.n_subchannels``.
+    params : Params or None
+        ``N`` (the UAV axis) must equal ``params.n_uavs``; ``K = params.n_subchannels``;
+        ``None`` means ``Params()``.
     n_runs : int
         Number of independent cycles, ``>= 1``.
     rng : numpy.random.Generator
@@ -298,6 +300,14 @@ def simulate_protocol(start, end, devices, targets, params=None, n_runs=100_000,
     -------
     ProtocolEstimate
         Per-UAV ``ssp, u2d, cellular, failed, reward`` and their standard errors.
+
+    Notes
+    -----
+    Over its device (the start of an episode) a UAV's ``P_ts`` is 1 to ~1e-12, so the
+    eq.-8 ranking among such UAVs is decided by rounding-level differences.  The ranking
+    here uses ``stp_total`` and :func:`~u2dmarkov.chain.cycle` uses ``PU + PC``; they
+    coincide bitwise at the geometries tested, which is what makes the two comparable
+    there (``tests/test_simulate.py`` checks it as a precondition).
 
     References
     ----------
