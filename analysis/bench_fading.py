@@ -1,0 +1,98 @@
+"""Benchmark of u2dmarkov.fading.marcum_q1 against scipy.stats.ncx2.sf.
+
+Prints the median cost per point over 10^5 typical points (a in [0, 12], b in
+[0, 15], and the STP case a = sqrt(2K), K = 15 dB), and the largest relative error
+of Q1 and 1 - Q1 against an mpmath reference (Poisson mixture at 40 digits) on a
+random sample over a in [0, 50], b in [0, 60], where scipy's is printed beside ours.
+
+Run: ``python -m analysis.bench_fading`` (or ``python analysis/bench_fading.py``).
+"""
+from __future__ import annotations
+
+import time
+
+import mpmath as mp
+import numpy as np
+from scipy import stats
+
+from u2dmarkov.fading import marcum_q1, marcum_q1_cdf
+
+N_POINTS = 100_000
+REPEATS = 7
+N_SAMPLE = 60
+
+
+def _median_us(func, n):
+    times = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        func()
+        times.append(time.perf_counter() - t0)
+    return 1e6 * float(np.median(times)) / n
+
+
+def q1_reference(a, b, dps=40):
+    """(Q1, 1 - Q1) by the Poisson mixture, each side from positive terms."""
+    with mp.workdps(dps):
+        x = mp.mpf(a) ** 2 / 2
+        y = mp.mpf(b) ** 2 / 2
+        m = max(x, y)
+        jmax = int(m + 45 * mp.sqrt(m + 1) + 100)
+        py = [mp.exp(-y)]
+        for j in range(1, jmax + 2):
+            py.append(py[-1] * y / j)
+        upper = [mp.mpf(0)] * (jmax + 2)
+        for k in range(jmax, -1, -1):
+            upper[k] = upper[k + 1] + py[k + 1]
+        px = mp.exp(-x)
+        cum = q = p = mp.mpf(0)
+        for k in range(jmax + 1):
+            cum += py[k]
+            q += px * cum
+            p += px * upper[k]
+            px = px * x / (k + 1)
+        return q, p
+
+
+def _rel(val, ref):
+    if ref < mp.mpf("1e-300"):
+        return 0.0 if 0.0 <= val <= 2e-300 else float("inf")
+    return float(abs(mp.mpf(float(val)) - ref) / ref)
+
+
+def main():
+    rng = np.random.default_rng(0)
+    a = rng.uniform(0, 12, N_POINTS)
+    b = rng.uniform(0, 15, N_POINTS)
+    a_stp = np.full(N_POINTS, np.sqrt(2 * 10 ** 1.5))
+    b_stp = rng.uniform(0, 16, N_POINTS)
+    marcum_q1(a[:1000], b[:1000])                      # warm-up
+    print(f"median cost per point over {N_POINTS} points ({REPEATS} runs):")
+    print(f"  marcum_q1      a~U[0,12], b~U[0,15]: {_median_us(lambda: marcum_q1(a, b), N_POINTS):.3f} us")
+    print(f"  ncx2.sf        a~U[0,12], b~U[0,15]: "
+          f"{_median_us(lambda: stats.ncx2.sf(b * b, 2, a * a), N_POINTS):.3f} us")
+    print(f"  marcum_q1_cdf  same points:          {_median_us(lambda: marcum_q1_cdf(a, b), N_POINTS):.3f} us")
+    print(f"  marcum_q1      STP case a=sqrt(2K):  {_median_us(lambda: marcum_q1(a_stp, b_stp), N_POINTS):.3f} us")
+    print(f"  ncx2.sf        STP case:             "
+          f"{_median_us(lambda: stats.ncx2.sf(b_stp ** 2, 2, a_stp ** 2), N_POINTS):.3f} us")
+
+    sa = rng.uniform(0, 50, N_SAMPLE)
+    sb = np.abs(sa + rng.uniform(-40, 40, N_SAMPLE)).clip(0, 60)
+    q, p = marcum_q1(sa, sb), marcum_q1_cdf(sa, sb)
+    with np.errstate(all="ignore"):
+        qs, ps = stats.ncx2.sf(sb ** 2, 2, sa ** 2), stats.ncx2.cdf(sb ** 2, 2, sa ** 2)
+    err = {"q": 0.0, "p": 0.0, "qs": 0.0, "ps": 0.0}
+    for i in range(N_SAMPLE):
+        qr, pr = q1_reference(sa[i], sb[i])
+        err["q"] = max(err["q"], _rel(q[i], qr))
+        err["p"] = max(err["p"], _rel(p[i], pr))
+        err["qs"] = max(err["qs"], _rel(qs[i], qr) if np.isfinite(qs[i]) else np.inf)
+        err["ps"] = max(err["ps"], _rel(ps[i], pr) if np.isfinite(ps[i]) else np.inf)
+    print(f"max relative error vs mpmath on {N_SAMPLE} random points "
+          f"(a in [0,50], b in [0,60], values down to 1e-300):")
+    print(f"  marcum_q1: {err['q']:.2e}   marcum_q1_cdf: {err['p']:.2e}")
+    print(f"  ncx2.sf:   {err['qs']:.2e}   ncx2.cdf:      {err['ps']:.2e}")
+
+
+if __name__ == "__main__":
+    main()
