@@ -144,7 +144,7 @@ class Lattice:
         Examples
         --------
         >>> from u2dmarkov import Params
-        >>> lat = Lattice.build([0.0, 0.0, 100.0], Params(cell_radius=30.0))
+        >>> lat = Lattice.build([0.0, 0.0, 100.0], Params(cell_radius=40.0))
         >>> lat.n_points, int(lat.mask[lat.start_index].sum())   # 3 x 3 x 5 points, all 27
         (45, 27)
         """
