@@ -189,10 +189,10 @@ def hover_states(pu, pc, pu_others, pc_others, n_subchannels, t_trans, index=0):
     Examples
     --------
     >>> u, c, f = hover_states([0.5, 0.1], [0.2, 0.1], [0.6], [0.3], 1, 1)
-    >>> u.tolist(), f.tolist()   # first point ranks below the other UAV, second too
-    [0.0, 0.0], [1.0, 1.0]
-    >>> hover_states(0.5, 0.2, [0.6], [0.3], 2, 1)[0]   # K = 2: always served
-    array(0.5)
+    >>> u.tolist(), f.tolist()   # K = 1 and both points rank below the other UAV
+    ([0.0, 0.0], [1.0, 1.0])
+    >>> float(hover_states(0.5, 0.2, [0.6], [0.3], 2, 1)[0])   # K = 2: always served
+    0.5
     """
     pu = np.asarray(pu, dtype=float)
     pc = np.asarray(pc, dtype=float)
@@ -494,8 +494,7 @@ def _state_image(ax, codes2d, extent):
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
-    cmap = ListedColormap(STATE_COLORS)
-    cmap.set_bad("white")
+    cmap = ListedColormap(STATE_COLORS).with_extremes(bad="white")
     ax.imshow(np.ma.masked_invalid(codes2d), origin="lower", extent=extent, cmap=cmap,
               vmin=-0.5, vmax=3.5, interpolation="nearest")
     return [Patch(color=c, label=l) for c, l in zip(STATE_COLORS, STATES + ("mixed",))]

@@ -411,7 +411,7 @@ def main(argv=None):
     try:
         args = build_parser().parse_args(argv)
         if args.command is None:
-            raise UsageError("u2dmarkov: give a command: " + ", ".join(COMMANDS)
+            raise UsageError("u2dmarkov: error: give a command: " + ", ".join(COMMANDS)
                              + " (see u2dmarkov --help)")
         return _resolve(args._run)(args)
     except (UsageError, ValueError, TypeError) as exc:
