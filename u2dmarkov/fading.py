@@ -39,6 +39,7 @@ References
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -220,19 +221,18 @@ def _marcum(a, b):
     a = a.ravel()
     b = b.ravel()
     d = np.abs(b - a)
-    z = np.minimum(a, 1e150) * np.minimum(b, 1e150)     # no overflow; only ab's size matters there
-    key = np.full(a.shape, _K_SERIES, dtype=np.int8)
-    key[z >= _Z_ASYM] = _K_ASYM
-    if _K_ASYM_GROUPS > 1:
-        zb = np.searchsorted(_ASYM_Z_EDGES, z, side="right").astype(np.int8) - 1
-        key += np.where(key == _K_ASYM, 2 * zb + (d > _D_BACK), 0).astype(np.int8)
+    z = _xi(a, b)
+    # asymptotic bands 1..7 of xi (0: the Bessel series), backward flag for w > 8
+    band = np.searchsorted(_ASYM_Z_EDGES, z, side="right").astype(np.int8)
+    key = np.where(band == 0, _K_SERIES, (_K_ASYM - 2) + 2 * band + (d > _D_BACK))
+    key = key.astype(np.int8)
     key[(b < _B_SMALL) & (a < b)] = _K_SMALL
     key[d > _D_FAR] = _K_FAR
     key[(a == 0.0) | (b == 0.0)] = _K_TRIVIAL
 
     order = np.argsort(key, kind="stable")
-    ks = key[order]
-    a_s, b_s, z_s, d_s = a[order], b[order], z[order], d[order]
+    ks = key.take(order)
+    a_s, b_s = a.take(order), b.take(order)
     q_s = np.empty_like(a_s)
     p_s = np.empty_like(a_s)
     cuts = np.flatnonzero(np.diff(ks)) + 1
@@ -255,10 +255,10 @@ def _marcum(a, b):
             p_s[sl] = pp
             q_s[sl] = 1.0 - pp
         elif k == _K_SERIES:
-            q_s[sl], p_s[sl] = _q1_series(a_s[sl], b_s[sl], z_s[sl], d_s[sl])
+            q_s[sl], p_s[sl] = _q1_series(a_s[sl], b_s[sl])
         else:
             group = (k - _K_ASYM) // 2
-            q_s[sl], p_s[sl] = _q1_asymptotic(a_s[sl], b_s[sl], z_s[sl], d_s[sl],
+            q_s[sl], p_s[sl] = _q1_asymptotic(a_s[sl], b_s[sl],
                                               n_terms=_ASYM_TERMS[group],
                                               backward=bool((k - _K_ASYM) % 2))
     np.clip(q_s, 0.0, 1.0, out=q_s)
@@ -276,7 +276,6 @@ _K_TRIVIAL, _K_FAR, _K_SMALL, _K_SERIES, _K_ASYM = 0, 1, 2, 3, 4
 # is below 1e-17 of the sum from these n on, tests/test_fading.py checks the result).
 _ASYM_Z_EDGES = np.array([_Z_ASYM, 30.0, 50.0, 100.0, 300.0, 1000.0, 1.0e4])
 _ASYM_TERMS = (24, 16, 13, 10, 8, 6, 5)
-_K_ASYM_GROUPS = len(_ASYM_TERMS)
 
 
 def _cdf_small(a, b):
@@ -306,7 +305,12 @@ def _cdf_small(a, b):
     return np.exp(-(x + y)) * y * total
 
 
-def _q1_asymptotic(a, b, xi, d, n_terms, backward):
+def _xi(a, b):
+    """``ab``, capped at 1e300 so that it never overflows (only its size matters)."""
+    return np.minimum(a, 1e150) * np.minimum(b, 1e150)
+
+
+def _q1_asymptotic(a, b, n_terms, backward):
     r"""``(Q1, 1 - Q1)`` by the large-``xi = ab`` expansion (GST 2014 §4.1, mu = 1).
 
     With ``rho = b/a``, ``w = (b-a)^2/2`` and ``c_n = ((2n-1)!!)^2 / (8^n n!)``:
@@ -320,6 +324,8 @@ def _q1_asymptotic(a, b, xi, d, n_terms, backward):
     before the last product.  ``backward`` selects the evaluation of ``g_n`` for
     ``w > _W_BACK`` (see :func:`_asym_g`).
     """
+    xi = _xi(a, b)
+    d = np.abs(b - a)
     rho = b / a
     w = 0.5 * d * d
     ex0 = sc.erfcx(d / _SQRT2)                # e^w erfc(sqrt w)
@@ -377,8 +383,10 @@ def _asym_g(w, ex0, n_terms, backward):
     return g
 
 
-def _q1_series(a, b, z, d):
+def _q1_series(a, b):
     """``(Q1, 1 - Q1)`` by the Bessel series on the side where it is a small tail."""
+    z = a * b
+    d = np.abs(b - a)
     up = b > a
     rho = np.minimum(a, b) / np.maximum(a, b)
     s0, s1 = _bessel_sums(rho, z)
@@ -415,11 +423,7 @@ def _bessel_sums(rho, z):
     if idx.size == 0:
         return s0, s1
     r, zz = rho[idx], z[idx]
-    lam = -np.log(np.maximum(r, 1e-300))
-    n_need = _solve_terms(lam, zz, 0.0, _T_TERMS)
-    m_start = _solve_terms(np.zeros_like(zz), zz, n_need, _T_BACK)
-    key = np.searchsorted(_STEP_GRID, np.maximum(np.ceil(m_start), 1.0))
-    key = np.minimum(key, _STEP_GRID.size - 1).astype(np.int16)
+    key = _step_key(r, zz)
     order = np.argsort(key, kind="stable")
     keys_sorted = key[order]
     cuts = np.flatnonzero(np.diff(keys_sorted)) + 1
@@ -436,6 +440,32 @@ def _bessel_sums(rho, z):
     s0[idx] = res0
     s1[idx] = res1
     return s0, s1
+
+
+# Lookup of the step count: cells in log2(z) (quarter octaves over [1e-30, 20)) and
+# in log2(lambda + 1/64) (half octaves), lambda = ln(1/rho); each cell holds the count
+# at its worst corner (largest z, smallest lambda), as an index into _STEP_GRID.
+_LZ_OFF, _LZ_N, _LL_OFF, _LL_N = 400, 420, 12, 34
+
+
+@functools.cache
+def _step_table():
+    i = np.arange(_LZ_N)[:, None]
+    j = np.arange(_LL_N)[None, :]
+    z_hi = np.minimum(2.0 ** ((i - _LZ_OFF + 1) / 4.0), 2.0 * _Z_ASYM) + 0.0 * j
+    lam_lo = np.maximum(2.0 ** ((j - _LL_OFF) / 2.0) - 1.0 / 64.0, 0.0) + 0.0 * i
+    n_need = _solve_terms(lam_lo, z_hi, 0.0, _T_TERMS)
+    m_start = _solve_terms(np.zeros_like(z_hi), z_hi, n_need, _T_BACK)
+    key = np.searchsorted(_STEP_GRID, np.maximum(np.ceil(m_start), 1.0))
+    return np.minimum(key, _STEP_GRID.size - 1).astype(np.int16)
+
+
+def _step_key(rho, z):
+    """Index into _STEP_GRID of the backward-recurrence length for ``z < 20``."""
+    lam = -np.log(np.maximum(rho, 1e-300))
+    i = np.clip(np.floor(4.0 * np.log2(z)) + _LZ_OFF, 0, _LZ_N - 1).astype(np.intp)
+    j = np.clip(np.floor(2.0 * np.log2(lam + 1.0 / 64.0)) + _LL_OFF, 0, _LL_N - 1).astype(np.intp)
+    return _step_table()[i, j]
 
 
 def _solve_terms(lam, z, k0, target):
