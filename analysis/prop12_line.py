@@ -234,6 +234,10 @@ _CURVES = (("pu_stp", "$P^u_{ts}$ (U2D STP)", "tab:blue", "-", 1.2),
            ("pts", "$P_{ts}$", "black", ":", 1.8))
 
 
+#: Floor of the log-scale failure axis: below double-precision resolution of 1 - P_ts.
+_LOG_FLOOR = 1e-17
+
+
 def _draw_line(ax, l2d, curves, row, title):
     for key, label, color, ls, lw in _CURVES:
         if key in curves:
@@ -245,6 +249,13 @@ def _draw_line(ax, l2d, curves, row, title):
             ax.axvline(row[col], color="0.3", ls=ls, lw=1, label=f"{label}: {row[col]:.1f} m")
     ax.set(title=title, xlabel="$L_{2D}$: device to UAV projection [m]",
            ylabel="probability [-]", ylim=(-0.02, 1.02), xlim=(0, l2d[-1]))
+    # P_ts is often 1 to many digits: its complement on a log axis shows where failure peaks
+    ax2 = ax.twinx()
+    ax2.semilogy(l2d, np.maximum(1.0 - curves["pts"], _LOG_FLOOR), color="tab:green",
+                 ls="-.", lw=1.0)
+    ax2.set_ylabel("failure $1 - P_{ts}$ (green, log) [-]", fontsize=7, color="tab:green")
+    ax2.tick_params(axis="y", labelsize=6, colors="tab:green")
+    ax2.grid(False)
 
 
 def _headline(out_dir, n_line):
