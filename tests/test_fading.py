@@ -249,6 +249,21 @@ def test_q1_monotone(a, b, step):
     assert fd.marcum_q1(a + step, b) >= q * (1 - 1e-15)
 
 
+def test_few_point_path_matches_array_path():
+    # up to fd._FEW points go through the float transcription of the same kernels
+    rng = np.random.default_rng(7)
+    a = np.concatenate([rng.uniform(0, 50, 300), rng.uniform(0, 12, 300), rng.uniform(0, 3, 100)])
+    b = np.concatenate([np.abs(a[:300] + rng.uniform(-42, 42, 300)).clip(0, 60),
+                        rng.uniform(0, 15, 300), rng.uniform(0, 3, 100)])
+    b[:5] = 0.0
+    a[5:10] = 0.0
+    q, p = fd.marcum_q1(a, b), fd.marcum_q1_cdf(a, b)
+    q1 = np.array([fd.marcum_q1(x, y) for x, y in zip(a, b)])
+    p1 = np.array([fd.marcum_q1_cdf(x, y) for x, y in zip(a, b)])
+    np.testing.assert_allclose(q1, q, rtol=2e-15, atol=0)
+    np.testing.assert_allclose(p1, p, rtol=2e-15, atol=0)
+
+
 def test_broadcasting_and_scalars():
     out = fd.marcum_q1(np.array([[0.5], [1.0], [2.0]]), np.array([0.0, 1.0, 2.0, 3.0]))
     assert out.shape == (3, 4)

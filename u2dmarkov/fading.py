@@ -74,6 +74,9 @@ _T_BACK = 22.0        # ln-margin between the last needed term and the backward 
 
 def _as_real(x, name, *, allow_inf=False):
     """Float array of real values >= 0, finite (or +inf when ``allow_inf``)."""
+    if type(x) is float or type(x) is int:     # fast path for plain scalars
+        if x >= 0 and (math.isfinite(x) or (allow_inf and x == math.inf)):
+            return np.asarray(x, dtype=float)
     if np.iscomplexobj(x):
         raise ValueError(f"{name} must be real, got complex {x!r}")
     try:
@@ -220,6 +223,13 @@ def _marcum(a, b):
     shape = a.shape
     a = a.ravel()
     b = b.ravel()
+    if a.size <= _FEW:
+        # a handful of points (scalar calls, e.g. inside quad): same algorithms on
+        # Python floats, ~50x cheaper than the array machinery's fixed cost.
+        qp = [_marcum_scalar(float(x), float(y)) for x, y in zip(a, b)]
+        q = np.array([v[0] for v in qp], dtype=float).reshape(shape)
+        p = np.array([v[1] for v in qp], dtype=float).reshape(shape)
+        return q, p
     d = np.abs(b - a)
     z = _xi(a, b)
     # asymptotic bands 1..7 of xi (0: the Bessel series), backward flag for w > 8
@@ -268,6 +278,74 @@ def _marcum(a, b):
     q[order] = q_s
     p[order] = p_s
     return q.reshape(shape), p.reshape(shape)
+
+
+_FEW = 4   # up to this many points go through _marcum_scalar
+
+
+def _marcum_scalar(a, b):
+    """``(Q1, 1 - Q1)`` for one point: the kernels below, transcribed to floats."""
+    if a == 0.0 or b == 0.0:
+        y = 0.5 * min(b, 1e3) ** 2
+        return math.exp(-y), -math.expm1(-y)
+    d = abs(b - a)
+    if d > _D_FAR:
+        return (0.0, 1.0) if b > a else (1.0, 0.0)
+    if b < _B_SMALL and a < b:
+        p = float(_cdf_small(np.array([a]), np.array([b]))[0])
+        return 1.0 - p, p
+    xi = min(a, 1e150) * min(b, 1e150)
+    up_q = b >= a
+    if xi >= _Z_ASYM:
+        band = int(np.searchsorted(_ASYM_Z_EDGES, xi, side="right")) - 1
+        n_terms = _ASYM_TERMS[band]
+        rho = b / a
+        w = 0.5 * d * d
+        ex0 = float(sc.erfcx(d / _SQRT2))
+        if d > _D_BACK:
+            g = [0.0] * n_terms
+            t = w + (2.0 * _CF_DEPTH + 0.5 + n_terms)
+            for kk in range(_CF_DEPTH, 0, -1):
+                t = (w + (2.0 * kk - 1.5 + n_terms)) - (kk * (kk + n_terms - 0.5)) / t
+            gb = 1.0 / t
+            g[n_terms - 1] = gb
+            for m in range(n_terms, 1, -1):
+                gb = (1.0 - (m - 0.5) * gb) / w
+                g[m - 2] = gb
+        else:
+            g = [2.0 * (1.0 - math.sqrt(math.pi * w) * ex0)]
+            for n in range(2, n_terms + 1):
+                g.append((1.0 - w * g[-1]) / (n - 0.5))
+        inv_xi = 1.0 / xi
+        pw = math.sqrt(inv_xi)
+        c = 1.0 / math.sqrt(8.0 * math.pi)
+        total = 0.0
+        for n in range(1, n_terms + 1):
+            c *= (2 * n - 1) ** 2 / (8.0 * n)
+            total += c * (rho + (2 * n + 1) / (2 * n - 1)) * g[n - 1] * pw
+            pw *= inv_xi
+        psi0 = 0.5 * math.sqrt(rho) * ex0
+        tail = math.exp(-w) * (psi0 + total if up_q else psi0 - total)
+    else:
+        up_q = b > a
+        rho = min(a, b) / max(a, b)
+        if xi < _Z_TINY:
+            s0, s1 = 1.0 - xi, 0.5 * rho * xi
+        else:
+            m = int(_STEP_GRID[_step_key(np.array([rho]), np.array([xi]))[0]])
+            k = m + 1.0
+            r = xi / (k + math.sqrt(k * k + xi * xi))
+            h = 1.0 / (1.0 - rho * r)
+            tmp = 0.0
+            for k in range(m, 0, -1):
+                r = xi / (2.0 * k + xi * r)
+                tmp = rho * r * h
+                h = 1.0 + tmp
+            i0 = float(sc.i0e(xi))
+            s0, s1 = i0 * (1.0 + tmp), i0 * tmp
+        tail = math.exp(-0.5 * d * d) * (s0 if up_q else s1)
+    tail = min(max(tail, 0.0), 1.0)
+    return (tail, 1.0 - tail) if up_q else (1.0 - tail, tail)
 
 
 # Region keys of the dispatcher (sorted order is irrelevant, only distinctness).
