@@ -51,6 +51,12 @@ _RICE_STEPS = (-6.0, -4.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 6.0)
 _NLOS_STEPS = (0.25, 0.75, 1.5, 3.0, 5.0)
 _PSI_RICE_STEPS = _RICE_STEPS
 _PSI_NLOS_STEPS = _NLOS_STEPS
+#: Psi's Rice factor is interpolated (cubic Hermite, exact derivatives) on this many grid
+#: points per standard deviation of the amplitude: error ~ h^4 max|f''''|/384, measured
+#: 7e-9 at 32 points and ~3e-11 at 128 (3.3e3 points a table); each table is checked against
+#: ``_TABLE_TOL`` (100x under the 1e-8 the integral is held to).
+_TABLE_PER_SIGMA = 128
+_TABLE_TOL = 1e-10
 #: Rounding allowance when a probability formed as a difference lands a hair outside [0, 1].
 _ROUNDING = 1e-12
 
@@ -251,7 +257,9 @@ def _amplitude_pdf(r, k, nlos, fading):
         if fading == "paper":
             return r * np.exp(-0.5 * r * r)
         return 2.0 * r * np.exp(-r * r)
-    return _fd.rice_pdf(r, k, "paper")  # Rice amplitude with Omega = 1 in both conventions
+    # Rice amplitude with Omega = 1 in both conventions
+    return _via_tables(r, k, lambda x, kk: _fd.rice_pdf(x, kk, "paper"),
+                       lambda tab, x: tab.pdf(x))
 
 
 def _zeta_from_amplitude(r, fading):
@@ -295,6 +303,86 @@ def _breakpoints(k, nlos, xi_comp, bs, xi_g, fading):
     return np.stack(np.broadcast_arrays(*edges), axis=-1)
 
 
+def _rice_pdf_slope(r, k):
+    r"""d/dr of the Rice amplitude density (Omega = 1), folded so nothing overflows.
+
+    .. math:: f'(r) = 2(K+1) e^{-(\sqrt{K+1} r - \sqrt K)^2}
+              [i_0(cr)(1 - 2(K+1) r^2) + c r\, i_1(cr)], \quad c = 2\sqrt{K(K+1)}
+
+    with ``i_n`` the exponentially scaled Bessel functions.
+    """
+    from scipy.special import i0e, i1e
+
+    c = 2.0 * np.sqrt(k * (k + 1.0))
+    z = c * r
+    env = 2.0 * (k + 1.0) * np.exp(-(np.sqrt(k + 1.0) * r - np.sqrt(k)) ** 2)
+    return env * (i0e(z) * (1.0 - 2.0 * (k + 1.0) * r * r) + z * i1e(z))
+
+
+class _RiceTable:
+    """Survival and density of a Rice amplitude (Omega = 1) with one fixed K, interpolated.
+
+    Cubic Hermite on a uniform grid in the amplitude ``r`` of spacing
+    ``sigma / _TABLE_PER_SIGMA`` over ``A +- 13 sigma``, with exact values and exact
+    derivatives; outside it the survival is 1 or 0 and the density 0, to within
+    ``exp(-84)``.  Built once per K and checked at the mid-points against the direct
+    evaluation: a table missing ``_TABLE_TOL`` raises instead of being used.
+    """
+
+    def __init__(self, k):
+        a, s = _rice_amp(np.float64(k))
+        self.lo = max(float(a - 13.0 * s), 0.0)
+        self.h = float(s) / _TABLE_PER_SIGMA
+        n = int(np.ceil((float(a + 13.0 * s) - self.lo) / self.h)) + 1
+        r = self.lo + self.h * np.arange(n)
+        self.hi = float(r[-1])
+        pdf = _fd.rice_pdf(r, k, "paper")
+        self._sf = (_fd.rice_sf(r, k, "paper"), -pdf * self.h)
+        self._pdf = (pdf, _rice_pdf_slope(r, k) * self.h)
+        mid = r[:-1] + self.h / 2
+        err_sf = np.max(np.abs(self._eval(mid, self._sf, 0.0) - _fd.rice_sf(mid, k, "paper")))
+        err_pdf = np.max(np.abs(self._eval(mid, self._pdf, 0.0) - _fd.rice_pdf(mid, k, "paper")))
+        if not (err_sf <= _TABLE_TOL and err_pdf <= _TABLE_TOL * np.max(pdf)):
+            raise FloatingPointError(f"Rice table for K={k!r} misses {_TABLE_TOL}: "
+                                     f"sf {err_sf!r}, pdf {err_pdf!r}")
+
+    def _eval(self, r, table, above):
+        f, d = table
+        u = (np.clip(r, self.lo, self.hi) - self.lo) / self.h
+        i = np.minimum(u.astype(np.intp), f.size - 2)
+        t = u - i
+        f0, f1, d0, d1 = f[i], f[i + 1], d[i], d[i + 1]
+        out = f0 + t * (d0 + t * (3.0 * (f1 - f0) - 2.0 * d0 - d1
+                                  + t * (2.0 * (f0 - f1) + d0 + d1)))
+        out[r >= self.hi] = above
+        out[r < self.lo] = f[0] if table is self._sf else 0.0
+        return out
+
+    def sf(self, x, fading):
+        """``P(zeta > x)``: ``zeta = r`` (paper) or ``r^2`` (power)."""
+        return self._eval(x if fading == "paper" else np.sqrt(x), self._sf, 0.0)
+
+    def pdf(self, r):
+        """Density of the amplitude ``r``."""
+        return self._eval(r, self._pdf, 0.0)
+
+
+_TABLES: dict = {}
+
+
+def _via_tables(x, k, direct, tabled):
+    """``tabled(table, x)`` when all of ``k`` is one value (the constant-K model), else
+    ``direct(x, k)`` (the height-dependent K model gives every height its own K)."""
+    if k.size == 0 or k.min() != k.max():
+        return direct(x, k)
+    key = float(k.flat[0])
+    if key not in _TABLES:
+        if len(_TABLES) >= 64:
+            _TABLES.clear()
+        _TABLES[key] = _RiceTable(key)
+    return tabled(_TABLES[key], x)
+
+
 def _expected_psi(snr_th, link_d, xi_comp, nlos, bs_link, xi_g, fading):
     """``E[Psi(R^u); R^u >= log2(1 + snr_th)]`` within one LoS/NLoS component.
 
@@ -325,7 +413,9 @@ def _expected_psi(snr_th, link_d, xi_comp, nlos, bs_link, xi_g, fading):
     s = xi_comp.reshape(-1)[node_pt] * _zeta_from_amplitude(r, fading)  # instantaneous SNR
     excess = s * (2.0 + s)                                    # 2^(2 R^u) - 1, no cancellation
     bs = _FlatLink(bs_link, node_pt)
-    psi = (bs.p_los * _fd.rice_sf(excess / bs.xi_los, bs.k, fading)
+    psi = (bs.p_los * _via_tables(excess / bs.xi_los, bs.k,
+                                  lambda x, k: _fd.rice_sf(x, k, fading),
+                                  lambda tab, x: tab.sf(x, fading))
            + (1.0 - bs.p_los) * _fd.rayleigh_sf(excess / bs.xi_nlos, fading))
     psi *= _fd.rayleigh_sf(excess / xi_g.reshape(-1)[node_pt], fading)
     psi *= _amplitude_pdf(r, k.reshape(-1)[node_pt], nlos, fading)
