@@ -144,7 +144,8 @@ def line_curves(l2d, h, d, params, paper=False):
     uav, dev = line_geometry(l2d, h, d)
     out = dict(pu_stp=np.asarray(um.stp_u2d(uav, dev, params), dtype=float),
                pc_stp=np.asarray(um.stp_cellular(uav, dev, params), dtype=float))
-    out["PU"], out["PC"] = (np.asarray(a, dtype=float) for a in um.mode_probabilities(uav, dev, params))
+    out["PU"], out["PC"] = (np.asarray(a, dtype=float)
+                            for a in um.mode_probabilities(uav, dev, params))
     out["pts"] = 1.0 - (1.0 - out["pu_stp"]) * (1.0 - out["pc_stp"])
     if paper:
         out["PU_paper"], out["PC_paper"] = (np.asarray(a, dtype=float) for a in
@@ -423,7 +424,8 @@ def _verdicts(df, head, failing):
     out.append(Verdict("Prop. 2(a), strictly (no step back at all)",
                        _verdict_of(frac("a_strict")),
                        {"fraction of sweep": frac("a_strict"),
-                        "lines with 0 < step back <= tol": int((df.a_monotone & ~df.a_strict).sum()),
+                        "lines with 0 < step back <= tol":
+                            int((df.a_monotone & ~df.a_strict).sum()),
                         "by parameter": _where(df, "a_strict")}, fig("a_strict"), src))
     out.append(Verdict(
         "Prop. 2(b): P^c changes more sharply with L_2D than P^u (measure: 10-90 % "
