@@ -55,7 +55,7 @@ from analysis.common import (BS_STYLE, DEVICE_STYLE, TARGET_STYLE, Verdict, capt
 from u2dmarkov import Params
 from u2dmarkov.sensing import ssp_cycle
 from u2dmarkov.topology import uniform_disc
-from u2dmarkov.transmission import MODE_METHODS, mode_probabilities
+from u2dmarkov.transmission import MODE_METHODS, mode_probabilities, outage_total
 
 __all__ = ["DOMINANCE_THRESHOLD", "STATES", "STATE_COLORS", "MIXED", "FIG9A_DEVICE",
            "FIG9A_TARGET", "CLAIM_HOLDS_FRACTION", "CLAIM_PARTLY_FRACTION",
@@ -152,7 +152,8 @@ def served_coefficients(scores_ahead, n_subchannels, t_trans):
     return c
 
 
-def hover_states(pu, pc, pu_others, pc_others, n_subchannels, t_trans, index=0):
+def hover_states(pu, pc, pu_others, pc_others, n_subchannels, t_trans, index=0,
+                 score=None, score_others=None):
     """Inner-chain absorption of one hovering UAV against fixed hovering others.
 
     Parameters
@@ -210,10 +211,16 @@ def hover_states(pu, pc, pu_others, pc_others, n_subchannels, t_trans, index=0):
     k, t_t = _check_k_t(n_subchannels, t_trans)
     full_index = np.arange(po.size) + (np.arange(po.size) >= index)
     so = po + qo
-    order = np.lexsort((full_index, -so))           # best first, ties to the lower index
+    # ranking (eq. 8): by the given scores (cycle() passes -(1 - P_ts) from the outage),
+    # else by PU + PC; success probabilities are always PU + PC
+    ro = so if score_others is None else np.asarray(score_others, dtype=float).reshape(-1)
+    order = np.lexsort((full_index, -ro))           # best first, ties to the lower index
     c = served_coefficients(so[order], k, t_t)       # (N, T_t)
     s = pu + pc
-    ahead = (so > s[..., None]) | ((so == s[..., None]) & (full_index < index))
+    rs = s if score is None else np.asarray(score, dtype=float)
+    if ro.shape != so.shape or rs.shape != s.shape:
+        raise ValueError("score and score_others must have the shapes of pu and pu_others")
+    ahead = (ro > rs[..., None]) | ((ro == rs[..., None]) & (full_index < index))
     r = ahead.sum(axis=-1)
     stay = 1.0 - s
     a = sum(c[r, j] * stay ** j for j in range(t_t))
@@ -261,24 +268,27 @@ def _check_grid(n):
 
 
 def _chunked_modes(uav, device, params, method, show):
-    """``mode_probabilities`` over ``(G, 3)`` points in chunks, with a progress bar."""
+    """``mode_probabilities`` and the ranking score ``-(1 - P_ts)`` over ``(G, 3)`` points
+    in chunks, with a progress bar."""
     g = uav.shape[0]
-    pu, pc = np.empty(g), np.empty(g)
+    pu, pc, score = np.empty(g), np.empty(g), np.empty(g)
     dev = np.broadcast_to(np.asarray(device, dtype=float), uav.shape)
     starts = range(0, g, _CHUNK)
     for i in progress(starts, "mode probabilities", total=len(starts), enable=show):
-        pu[i:i + _CHUNK], pc[i:i + _CHUNK] = mode_probabilities(
-            uav[i:i + _CHUNK], dev[i:i + _CHUNK], params, method)
-    return pu, pc
+        sl = slice(i, i + _CHUNK)
+        pu[sl], pc[sl] = mode_probabilities(uav[sl], dev[sl], params, method)
+        score[sl] = -np.asarray(outage_total(uav[sl], dev[sl], params))
+    return pu, pc, score
 
 
 def _others(params, seed, altitude, method):
     dev = other_uav_devices(params, seed)
     uav = dev + np.array([0.0, 0.0, altitude])
     if dev.shape[0] == 0:
-        return dev, np.zeros(0), np.zeros(0)
+        return dev, np.zeros(0), np.zeros(0), np.zeros(0)
     po, qo = mode_probabilities(uav, dev, params, method)
-    return dev, np.atleast_1d(po), np.atleast_1d(qo)
+    so = -np.asarray(outage_total(uav, dev, params))
+    return dev, np.atleast_1d(po), np.atleast_1d(qo), np.atleast_1d(so)
 
 
 @dataclass(frozen=True)
@@ -294,8 +304,9 @@ class PlaneMap:
     meta: dict
 
 
-def _states_frame(pu, pc, po, qo, params, threshold):
-    u2d, cell, fail = hover_states(pu, pc, po, qo, params.n_subchannels, params.t_trans)
+def _states_frame(pu, pc, po, qo, params, threshold, score, score_o):
+    u2d, cell, fail = hover_states(pu, pc, po, qo, params.n_subchannels, params.t_trans,
+                                   0, score, score_o)
     return dict(pu=pu, pc=pc, u2d=u2d, cellular=cell, failed=fail,
                 state=classify(u2d, cell, fail, threshold))
 
@@ -351,9 +362,9 @@ def plane_map(device=FIG9A_DEVICE, target=FIG9A_TARGET, altitude=100.0, params=N
     xx, yy = np.meshgrid(ax, ax)
     inside = np.hypot(xx, yy) <= p.cell_radius
     uav = np.stack([xx[inside], yy[inside], np.full(inside.sum(), altitude)], axis=-1)
-    other_dev, po, qo = _others(p, seed, altitude, method)
-    pu, pc = _chunked_modes(uav, device, p, method, show)
-    cols = _states_frame(pu, pc, po, qo, p, threshold)
+    other_dev, po, qo, so = _others(p, seed, altitude, method)
+    pu, pc, score = _chunked_modes(uav, device, p, method, show)
+    cols = _states_frame(pu, pc, po, qo, p, threshold, score, so)
     ssp = ssp_cycle(uav, uav, target, p)
     df = pd.DataFrame(dict(x=uav[:, 0], y=uav[:, 1], **cols, ssp=ssp,
              valid=ssp * (cols["u2d"] + cols["cellular"])))
@@ -393,9 +404,9 @@ def line_map(altitude=100.0, params=None, grid=201, seed=0, threshold=DOMINANCE_
     u = np.array([math.cos(math.radians(ray_deg)), math.sin(math.radians(ray_deg)), 0.0])
     device = bd[:, None] * u
     uav = bt[:, None] * u + np.array([0.0, 0.0, altitude])
-    other_dev, po, qo = _others(p, seed, altitude, method)
-    pu, pc = _chunked_modes(uav, device, p, method, show)
-    cols = _states_frame(pu, pc, po, qo, p, threshold)
+    other_dev, po, qo, so = _others(p, seed, altitude, method)
+    pu, pc, score = _chunked_modes(uav, device, p, method, show)
+    cols = _states_frame(pu, pc, po, qo, p, threshold, score, so)
     ssp = ssp_cycle(uav, uav, uav * np.array([1.0, 1.0, 0.0]), p)
     df = pd.DataFrame(dict(l_bd=bd, l_bt=bt, **cols, ssp=ssp,
              valid=ssp * (cols["u2d"] + cols["cellular"])))

@@ -453,3 +453,36 @@ def test_monte_carlo_validates_runs_and_inputs():
         simulate_chain(GOOD_PU, GOOD_PC, 1, 10.0, g)
     with pytest.raises(ValueError, match=r"PU \+ PC"):
         simulate_chain([[0.6]], [[0.6]], 1, 10, g)
+
+
+# ---- explicit ranking scores (cycle() ranks by the outage, not by PU + PC) -------------
+def test_scores_decide_the_order_only():
+    """Two UAVs, K = 1, one frame: the score picks who is served; PU/PC stay the outcome."""
+    pu, pc = np.array([[0.3, 0.6]]), np.array([[0.1, 0.2]])
+    by_default = absorption(pu, pc, 1)
+    flipped = absorption(pu, pc, 1, scores=[[1.0, 0.0]])   # UAV 0 ranked first
+    np.testing.assert_array_equal(by_default.u2d, [0.0, 0.6])
+    np.testing.assert_array_equal(flipped.u2d, [0.3, 0.0])
+    np.testing.assert_array_equal(flipped.cellular, [0.1, 0.0])
+    same = absorption(pu, pc, 1, scores=pu + pc)
+    np.testing.assert_array_equal(same.u2d, by_default.u2d)
+
+
+@given(st.integers(1, 5), st.integers(1, 3), st.integers(1, 4), st.integers(0, 2**32 - 1))
+def test_scores_recursion_equals_matrix(n, t_t, k, seed):
+    rng = np.random.default_rng(seed)
+    pu = rng.random((t_t, n)) * 0.6
+    pc = rng.random((t_t, n)) * 0.4
+    scores = rng.choice([0.0, 0.5, 1.0], (t_t, n))          # ties included
+    a = absorption(pu, pc, k, "recursion", scores)
+    b = absorption(pu, pc, k, "matrix", scores)
+    for f in ("u2d", "cellular", "failed"):
+        np.testing.assert_allclose(getattr(a, f), getattr(b, f), rtol=0, atol=1e-12)
+
+
+def test_scores_validation():
+    pu, pc = np.array([[0.3, 0.6]]), np.array([[0.1, 0.2]])
+    with pytest.raises(ValueError, match="scores must have the shape of PU"):
+        absorption(pu, pc, 1, scores=[0.0, 1.0])
+    with pytest.raises(ValueError, match="scores must be finite"):
+        absorption(pu, pc, 1, scores=[[np.nan, 1.0]])

@@ -18,6 +18,7 @@ import u2dmarkov.transmission as transmission
 from u2dmarkov import Params, absorption, cycle, mode_probabilities, ssp_cycle, utility
 from u2dmarkov.chain import PROB_SUM_TOL, ROW_SUM_TOL
 from u2dmarkov.topology import random_topology
+from u2dmarkov.transmission import outage_total
 
 #: Agreement of two evaluations of the same floating-point formulas in a different order
 #: (a product of T_s exponentials vs one exponential of a sum, sums over a different
@@ -164,8 +165,8 @@ def test_beyond_rounding_is_an_internal_error(monkeypatch):
     g = geometry(p, 0)
     real = chain.absorption
 
-    def broken(pu, pc, k, method):
-        r = real(pu, pc, k, method)
+    def broken(pu, pc, k, method, scores=None):
+        r = real(pu, pc, k, method, scores)
         return chain.Absorption(r.u2d, r.cellular, r.failed - 1e-9, r.method)
 
     monkeypatch.setattr(chain, "absorption", broken)

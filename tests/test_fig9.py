@@ -61,6 +61,26 @@ def test_hover_states_matches_absorption(n, k, t_t, index_frac, seed, ties):
     assert abs(fl - ref.failed[i]) <= KERNEL_TOL
 
 
+@given(n=st.integers(1, 7), k=st.integers(1, 3), t_t=st.integers(1, 3),
+       index_frac=st.floats(0, 1), seed=st.integers(0, 10_000))
+def test_hover_states_with_ranking_scores_matches_absorption(n, k, t_t, index_frac, seed):
+    """Ranking by separate scores (as cycle() does with the outage), ties included."""
+    rng = np.random.default_rng(seed)
+    tot = rng.random(n)
+    pu = tot * rng.random(n)
+    pc = tot - pu
+    sc = rng.choice([-1e-15, -1e-16, 0.0], n)
+    i = min(int(index_frac * n), n - 1)
+    others = np.delete(np.arange(n), i)
+    u, c, fl = f9.hover_states(pu[i], pc[i], pu[others], pc[others], k, t_t, index=i,
+                               score=sc[i], score_others=sc[others])
+    ref = absorption(np.tile(pu, (t_t, 1)), np.tile(pc, (t_t, 1)), k,
+                     scores=np.tile(sc, (t_t, 1)))
+    assert abs(u - ref.u2d[i]) <= KERNEL_TOL
+    assert abs(c - ref.cellular[i]) <= KERNEL_TOL
+    assert abs(fl - ref.failed[i]) <= KERNEL_TOL
+
+
 def test_served_coefficients_closed_form():
     # K = 1, T_t = 2, one UAV ahead succeeding w.p. s: served in frame 2 iff it succeeded
     s = 0.37

@@ -17,7 +17,7 @@ they have the power to see a modelling error of that size.
 import numpy as np
 import pytest
 
-from u2dmarkov import Params, cycle, stp_total
+from u2dmarkov import Params, cycle, outage_total
 from u2dmarkov.simulate import ProtocolEstimate, simulate_protocol
 from u2dmarkov.topology import random_topology
 
@@ -95,9 +95,9 @@ def estimates():
 def test_cycle_matches_protocol_monte_carlo(estimates, family, seed, fading):
     p, geo = _case(family, seed, fading)
     res = cycle(*geo, p)
-    # precondition: cycle() ranks by PU + PC, the Monte Carlo by stp_total; the orders
-    # must coincide (over the devices they are decided by ~1e-16 differences)
-    rank_mc = np.argsort(-np.asarray(stp_total(res.positions, geo[2], p)), axis=-1,
+    # precondition: both rank by the outage 1 - P_ts (eq. 8; over the devices P_ts itself
+    # rounds to 1 and would leave the order to rounding)
+    rank_mc = np.argsort(np.asarray(outage_total(res.positions, geo[2], p)), axis=-1,
                          kind="stable")
     np.testing.assert_array_equal(res.rank, rank_mc)
     est = estimates[family, seed, fading]

@@ -18,7 +18,8 @@ from u2dmarkov import Params
 from u2dmarkov.reference import (link_parameters, marcum_q1_mp, mode_probabilities_mc,
                                  mode_probabilities_quad)
 from u2dmarkov.transmission import (mode_probabilities, rate_sf_cellular, rate_sf_u2d,
-                                    stp_air, stp_cellular, stp_ground, stp_total, stp_u2d)
+                                    outage_total, outage_u2d, stp_air, stp_cellular,
+                                    stp_ground, stp_total, stp_u2d)
 
 DEVICE = np.array([-350.0, -150.0, 0.0])   # Fig. 9(a) device
 UAV = np.array([-150.0, -100.0, 100.0])    # DESIGN.md §1 geometry
@@ -44,6 +45,9 @@ Z_BOUND = 4.5
 #       print(mp.nstr(pu, 30), mp.nstr(pc, 30))
 MP_MODE = {
     ("paper", "exact"): ("0.911718882757516351216235509241", "0.0843420596188262042069342737434"),
+    ("paper", "paper"): ("0.837175404968141013216861156424", "0.158885537408201542206308626561"),
+    ("power", "exact"): ("0.911198111572807899847576851665", "0.0847256412859737534458361883392"),
+    ("power", "paper"): ("0.836541537925961985972171791285", "0.159382214932819667321241248719"),
 }
 
 
@@ -88,11 +92,28 @@ def test_mode_probabilities_against_mpmath():
         assert abs(pc - float(pc_ref)) <= INTEGRAL_TOL
 
 
+#: The adaptive reference's own accuracy: quad with epsabs=1e-13 on each component.
+QUAD_TOL = 1e-12
+
+
 def test_quad_reference_agrees_with_mpmath():
-    """The adaptive reference used below is itself right to ~1e-15 here."""
+    """The adaptive reference used below is itself right to ~1e-12 here."""
     for (fading, method), (pu_ref, pc_ref) in MP_MODE.items():
         pu, pc = mode_probabilities_quad(UAV, DEVICE, Params(fading=fading), method)
-        assert abs(pu - float(pu_ref)) < 1e-13 and abs(pc - float(pc_ref)) < 1e-13
+        assert abs(pu - float(pu_ref)) < QUAD_TOL and abs(pc - float(pc_ref)) < QUAD_TOL
+
+
+def test_outage_is_the_accurate_complement():
+    """1 - P_ts where P_ts rounds to 1: against the 30-digit Marcum series."""
+    p = Params()
+    above = np.array([-350.0, -150.0, 100.0])
+    o = outage_u2d(above, DEVICE, p)
+    ref = 1 - _stp_mp(DEVICE, above, 1.0, p)          # mpmath: no cancellation at 30 digits
+    assert 0 < o < 1e-12 and o == pytest.approx(float(ref), rel=1e-9)
+    # 1 - P^u in double precision keeps about one digit of it (6.66e-16 against 6.60e-16)
+    assert abs((1 - stp_u2d(above, DEVICE, p)) - float(ref)) > 1e-3 * float(ref)
+    pts = stp_total(UAV, DEVICE, p)
+    assert outage_total(UAV, DEVICE, p) == pytest.approx(1 - pts, rel=1e-12)
 
 
 def _random_geometry(rng, n):
@@ -178,7 +199,8 @@ def test_probability_identities(geo, fading, k_db):
         assert 0 <= mu <= 1 and 0 <= mc <= 1
         assert mu + mc == pytest.approx(pts, abs=1e-12)
     mu, mc = mode_probabilities(uav, dev, p, "exact")
-    assert mu <= pu_ + 1e-12 and mc <= pc_ + 1e-12   # a mode is chosen only if it meets R_th
+    # a mode is chosen only if it meets R_th: exact up to the integral's accuracy
+    assert mu <= pu_ + INTEGRAL_TOL and mc <= pc_ + INTEGRAL_TOL
 
 
 @settings(max_examples=30)

@@ -3,7 +3,9 @@
 Formulas broadcast like ``scipy.special``; modules follow the paper's sections
 (``params``, ``channel``, ``fading``, ``sensing``, ``transmission``, ``chain``,
 ``simulate``, ``env``, ``dqn``, ``baselines``).  See ``../shared/DESIGN.md`` §4 for the
-contract of the names below.
+contract of the names below.  The learning layer lives in the submodules
+:mod:`u2dmarkov.env`, :mod:`u2dmarkov.dqn` and :mod:`u2dmarkov.baselines` (it imports the
+chain; the chain never imports it).
 """
 from .params import Params
 from .channel import (los_probability, pathloss_free_space, pathloss_ground, pathloss_los,
@@ -11,12 +13,15 @@ from .channel import (los_probability, pathloss_free_space, pathloss_ground, pat
 from .fading import (marcum_q1, marcum_q1_cdf, rate_pdf_los, rate_pdf_nlos, rayleigh_cdf,
                      rayleigh_pdf, rayleigh_sf, rice_cdf, rice_pdf, rice_sf)
 from .sensing import cycle_positions, ssp_cycle, ssp_frame
-from .transmission import (mode_probabilities, rate_sf_cellular, rate_sf_u2d, stp_air,
-                           stp_cellular, stp_ground, stp_total, stp_u2d)
+from .transmission import (mode_probabilities, outage_cellular, outage_total, outage_u2d,
+                           rate_sf_cellular, rate_sf_u2d, stp_air, stp_cellular, stp_ground,
+                           stp_total, stp_u2d)
 from .chain import (Absorption, CycleResult, absorption, allocate, cycle, format_matrix,
                     inner_transition_matrices, matrix_dataframe, matrix_nbytes, state_labels,
                     utility)
-from .simulate import ChainEstimate, simulate_chain
+from .simulate import ChainEstimate, ProtocolEstimate, simulate_chain, simulate_protocol
+from .topology import Topology, make_topology, random_topology, uniform_disc
+from .env import LatticeEnv
 
 __version__ = "0.1.0"
 
@@ -27,8 +32,9 @@ __all__ = [
     "rayleigh_pdf", "rayleigh_sf", "rice_cdf", "rice_pdf", "rice_sf",
     "cycle_positions", "ssp_cycle", "ssp_frame",
     "mode_probabilities", "rate_sf_cellular", "rate_sf_u2d", "stp_air", "stp_cellular",
-    "stp_ground", "stp_total", "stp_u2d",
+    "stp_ground", "stp_total", "stp_u2d", "outage_u2d", "outage_cellular", "outage_total",
     "Absorption", "absorption", "allocate", "format_matrix", "inner_transition_matrices",
     "matrix_dataframe", "matrix_nbytes", "state_labels", "CycleResult", "cycle", "utility",
-    "ChainEstimate", "simulate_chain",
+    "ChainEstimate", "simulate_chain", "ProtocolEstimate", "simulate_protocol",
+    "Topology", "make_topology", "random_topology", "uniform_disc", "LatticeEnv",
 ]

@@ -198,7 +198,8 @@ def evaluate(env, policy, *, seed=None) -> Evaluation:
 
 
 # --------------------------------------------------------------------------- exact optimum
-def focal_absorption(pu_focal, pc_focal, pu_team, pc_team, n_subchannels, focal):
+def focal_absorption(pu_focal, pc_focal, pu_team, pc_team, n_subchannels, focal,
+                     score_focal=None, score_team=None):
     """Inner-chain absorption of one *focal* UAV, vectorised over a batch of its own
     per-frame mode probabilities while the others' are fixed.
 
@@ -218,6 +219,9 @@ def focal_absorption(pu_focal, pc_focal, pu_team, pc_team, n_subchannels, focal)
         ``K``.
     focal : int
         Index of the focal UAV (for the tie rule).
+    score_focal, score_team : array_like, optional
+        Ranking scores of the same shapes as ``pu_focal`` / ``pu_team`` (higher is served
+        first), as :func:`u2dmarkov.chain.absorption`'s ``scores``; default ``PU + PC``.
 
     Returns
     -------
@@ -249,16 +253,21 @@ def focal_absorption(pu_focal, pc_focal, pu_team, pc_team, n_subchannels, focal)
     if focal >= n:
         raise ValueError(f"focal must be in [0, {n - 1}], got {focal}")
     others = [j for j in range(n) if j != focal]
-    pf = fu + fc                                       # the focal score, as the chain ranks
+    pf = fu + fc                                       # success probabilities given a channel
     pt = tu + tc
+    rf = pf if score_focal is None else np.asarray(score_focal, dtype=float)   # ranking
+    rt = pt if score_team is None else np.asarray(score_team, dtype=float)
+    if rf.shape != pf.shape or rt.shape != pt.shape:
+        raise ValueError(f"score_focal and score_team must have the shapes {pf.shape} and "
+                         f"{pt.shape}, got {rf.shape} and {rt.shape}")
     b = fu.shape[0]
     u2d = np.zeros(b)
     cell = np.zeros(b)
     dist = {frozenset(others): np.ones(b)}             # others' pending set -> P(focal pending)
     n_frames = fu.shape[1]
     for t in range(n_frames):
-        order = sorted(others, key=lambda j: (-pt[t, j], j))
-        above = {j: (pt[t, j] > pf[:, t]) | ((pt[t, j] == pf[:, t]) & (j < focal))
+        order = sorted(others, key=lambda j: (-rt[t, j], j))
+        above = {j: (rt[t, j] > rf[:, t]) | ((rt[t, j] == rf[:, t]) & (j < focal))
                  for j in others}
         new = {}
         for pend_set, mass in dist.items():
@@ -326,13 +335,16 @@ def reward_table(env, uav, others_start, others_end):
     t_t = env.params.t_trans
     pu_team = np.zeros((t_t, n))
     pc_team = np.zeros((t_t, n))
+    sc_team = np.zeros((t_t, n))
     for j in range(n):
         if j != i:
             pu, pc, _ = env.move_probabilities(j, [s0[j]], [acts[j]])
             pu_team[:, j], pc_team[:, j] = pu[0], pc[0]
+            sc_team[:, j] = env.move_scores(j, [s0[j]], [acts[j]])[0]
     idx, act = np.nonzero(lat.mask)
     pu, pc, ssp = env.move_probabilities(i, idx, act)
-    u2d, cell = focal_absorption(pu, pc, pu_team, pc_team, env.params.n_subchannels, i)
+    u2d, cell = focal_absorption(pu, pc, pu_team, pc_team, env.params.n_subchannels, i,
+                                 env.move_scores(i, idx, act), sc_team)
     table = np.full((lat.n_points, N_ACTIONS), -np.inf)
     table[idx, act] = ssp * (u2d + cell)
     return table

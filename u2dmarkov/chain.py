@@ -366,12 +366,12 @@ def inner_transition_matrices(PU, PC, n_subchannels):
     return [_frame_matrix(pu[t], pc[t], k, digits) for t in range(t_t)]
 
 
-def _frame_matrix(pu, pc, k, digits):
+def _frame_matrix(pu, pc, k, digits, rank_score=None):
     """One frame's CSR matrix, vectorised over the states, expanded slot by slot."""
     n_states, n = digits.shape
     pending = digits == 0
     score = pu + pc
-    order = np.argsort(-score, kind="stable")
+    order = np.argsort(-(score if rank_score is None else rank_score), kind="stable")
     p_ord = pending[:, order]
     rank = np.cumsum(p_ord, axis=1)  # 1-based rank among pending, in score order
     place = 3 ** np.arange(n - 1, -1, -1)
@@ -402,7 +402,7 @@ def _frame_matrix(pu, pc, k, digits):
     return m
 
 
-def _matrix_kernel(pu, pc, k):
+def _matrix_kernel(pu, pc, k, rank_score=None):
     """Push ``(0,...,0)`` through the frames; marginalise per UAV."""
     t_t, n = pu.shape
     _check_matrix_size(n, k, t_t)
@@ -410,7 +410,8 @@ def _matrix_kernel(pu, pc, k):
     x = np.zeros(3 ** n)
     x[0] = 1.0
     for t in range(t_t):
-        x = _frame_matrix(pu[t], pc[t], k, digits).T @ x
+        x = _frame_matrix(pu[t], pc[t], k, digits,
+                          None if rank_score is None else rank_score[t]).T @ x
     u2d = x @ (digits == 1)
     cellular = x @ (digits == 2)
     return u2d, cellular, x @ (digits == 0)
@@ -498,14 +499,15 @@ def matrix_dataframe(matrix, labels=None):
 
 
 # --------------------------------------------------------------------------- recursion
-def _candidates_small(pu, pc, k):
+def _candidates_small(pu, pc, k, rank_score):
     """Set-up of :func:`_recursion_kernel` on Python lists (small inputs)."""
     t_t, n = pu.shape
     pu_all, pc_all = pu.tolist(), pc.tolist()
     sc_all = [list(map(operator.add, x, y)) for x, y in zip(pu_all, pc_all)]
+    rk_all = sc_all if rank_score is None else rank_score.tolist()
     # sorted() is stable, also with reverse=True: equal scores keep the lower index first
     tops = [sorted(range(n), key=row.__getitem__, reverse=True)[:k * (t + 1)]
-            for t, row in enumerate(sc_all)]
+            for t, row in enumerate(rk_all)]
     if n <= _COMPACT_ABOVE:  # compaction costs more than it saves
         return range(n), tops, pu_all, pc_all, sc_all
     cand = sorted(set().union(*tops))
@@ -515,11 +517,12 @@ def _candidates_small(pu, pc, k):
     return cand, ranks, pick[0], pick[1], [[row[c] for c in cand] for row in sc_all]
 
 
-def _candidates_numpy(pu, pc, k):
+def _candidates_numpy(pu, pc, k, rank_score):
     """Set-up of :func:`_recursion_kernel` with NumPy (large inputs)."""
     t_t, n = pu.shape
     score = pu + pc
-    orders = np.argsort(-score, axis=1, kind="stable")  # stable: ties -> lower index
+    rk = score if rank_score is None else rank_score
+    orders = np.argsort(-rk, axis=1, kind="stable")  # stable: ties -> lower index
     tops = [orders[t, :min(n, k * (t + 1))] for t in range(t_t)]
     cand = np.unique(np.concatenate(tops))
     pos = np.empty(n, dtype=np.intp)
@@ -529,7 +532,7 @@ def _candidates_numpy(pu, pc, k):
             score[:, cand].tolist())
 
 
-def _recursion_kernel(pu, pc, k):
+def _recursion_kernel(pu, pc, k, rank_score=None):
     """Eqs. (13)-(14) memoised on ``(frame, pending set)``.
 
     Only UAVs that can ever be served matter: a UAV served in frame ``t`` has fewer than
@@ -542,7 +545,7 @@ def _recursion_kernel(pu, pc, k):
     t_t, n = pu.shape
     small = pu.size <= _SMALL
     cand, ranks, pu_l, pc_l, sc_l = (_candidates_small if small else _candidates_numpy)(
-        pu, pc, k)
+        pu, pc, k, rank_score)
     m = len(cand)
     root = _recurse(ranks, pu_l, pc_l, sc_l, k, m)
     if isinstance(cand, range):
@@ -655,7 +658,7 @@ def _recurse(ranks, pu_l, pc_l, sc_l, k, m):
 _KERNELS = {"recursion": _recursion_kernel, "matrix": _matrix_kernel}
 
 
-def absorption(PU, PC, n_subchannels, method="recursion"):
+def absorption(PU, PC, n_subchannels, method="recursion", scores=None):
     r"""Absorption probabilities of the inner chain after ``T_t`` frames.
 
     Parameters
@@ -669,6 +672,11 @@ def absorption(PU, PC, n_subchannels, method="recursion"):
     method : {"recursion", "matrix"}
         ``"recursion"``: eqs. (13)-(14), exact for any ``N``.  ``"matrix"``: pushes
         ``(0,...,0)`` through :func:`inner_transition_matrices`; small ``N`` only.
+    scores : array_like, shape (T_t, N), optional
+        The BS's ranking score (higher is served first, ties to the lower index); only the
+        order matters.  Default ``PU + PC`` (= ``P_ts``).  :func:`cycle` passes
+        ``-(1 - P_ts)`` computed from the outage directly, because near a device
+        ``P_ts`` rounds to 1 in double precision and would leave the ranking to rounding.
 
     Returns
     -------
@@ -715,7 +723,15 @@ def absorption(PU, PC, n_subchannels, method="recursion"):
     if method not in _KERNELS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     pu, pc, k = _check_inputs(PU, PC, n_subchannels)
-    u2d, cellular, failed = _KERNELS[method](pu, pc, k)
+    rank_score = None
+    if scores is not None:
+        rank_score = _as_real(scores, "scores")
+        if rank_score.shape != pu.shape:
+            raise ValueError(f"scores must have the shape of PU {pu.shape}, "
+                             f"got {rank_score.shape}")
+        if not np.all(np.isfinite(rank_score)):
+            raise ValueError("scores must be finite")
+    u2d, cellular, failed = _KERNELS[method](pu, pc, k, rank_score)
     return Absorption(u2d, cellular, failed, method)
 
 
@@ -742,8 +758,8 @@ class CycleResult:
     positions : ndarray, shape (..., T_t, N, 3)
         UAV positions at those frames (eq. 9) [m].
     rank : ndarray of int, shape (..., T_t, N)
-        Per frame, UAV indices by decreasing score ``PU + PC`` (ties to the lower index):
-        the BS's allocation order among the UAVs still pending.
+        Per frame, UAV indices by decreasing P_ts (by increasing outage ``1 - P_ts``, computed
+        directly; ties to the lower index): the BS's allocation order among pending UAVs.
     """
 
     ssp: np.ndarray
@@ -850,7 +866,7 @@ def cycle(start, end, devices, targets, params=None, method="exact", chain_metho
     """
     from ._validate import as_ground_positions, as_params, as_positions, as_uav_positions
     from .sensing import cycle_positions, ssp_cycle
-    from .transmission import MODE_METHODS, mode_probabilities
+    from .transmission import MODE_METHODS, mode_probabilities, outage_total
 
     p = as_params(params)
     if method not in MODE_METHODS:
@@ -875,11 +891,12 @@ def cycle(start, end, devices, targets, params=None, method="exact", chain_metho
     ssp = np.asarray(ssp_cycle(start, end, targets, p))
     pos = cycle_positions(start, end, p.t_cycle)[p.t_sense:]          # (T_t, ..., N, 3)
     pu, pc = mode_probabilities(pos, devices[None], p, method)          # (T_t, ..., N)
-    pu, pc = np.moveaxis(pu, 0, -2), np.moveaxis(pc, 0, -2)             # (..., T_t, N)
+    score = -np.asarray(outage_total(pos, devices[None], p))            # eq. 8, exactly
+    pu, pc, score = (np.moveaxis(a, 0, -2) for a in (pu, pc, score))    # (..., T_t, N)
     batch = pu.shape[:-2]
     u2d, cell, fail = (np.empty(batch + (n,)) for _ in range(3))
     for idx in np.ndindex(*batch):
-        res = absorption(pu[idx], pc[idx], p.n_subchannels, chain_method)
+        res = absorption(pu[idx], pc[idx], p.n_subchannels, chain_method, score[idx])
         u2d[idx], cell[idx], fail[idx] = res.u2d, res.cellular, res.failed
     # absorption accepts PU + PC up to 1 + PROB_SUM_TOL (rounding upstream, where
     # P_ts = 1 - (1 - P^u)(1 - P^c) saturates at 1), so failed = 1 - u2d - cellular may
@@ -892,7 +909,7 @@ def cycle(start, end, devices, targets, params=None, method="exact", chain_metho
             raise FloatingPointError(f"internal error: cycle() {name} left [0, 1] beyond "
                                      f"rounding (min {arr.min()!r}, max {arr.max()!r})")
         np.clip(arr, 0.0, 1.0, out=arr)
-    rank = np.argsort(-(pu + pc), axis=-1, kind="stable")
+    rank = np.argsort(-score, axis=-1, kind="stable")
     return CycleResult(ssp=ssp, u2d=u2d, cellular=cell, failed=fail,
                        reward=ssp * (u2d + cell), pu=pu, pc=pc,
                        positions=np.moveaxis(pos, 0, -3), rank=rank)

@@ -60,7 +60,8 @@ from ._validate import as_params, as_positions
 from .chain import absorption, cycle, utility
 from .sensing import cycle_positions, ssp_cycle
 from .topology import Topology, make_topology, random_topology
-from .transmission import MODE_METHODS, mode_probabilities, stp_cellular, stp_total, stp_u2d
+from .transmission import (MODE_METHODS, mode_probabilities, outage_total, stp_cellular,
+                           stp_total, stp_u2d)
 
 __all__ = ["ACTIONS", "N_ACTIONS", "HOVER", "DEFAULT_MAX_CYCLES", "BOUNDARY_TOL",
            "Lattice", "LinkProbabilities", "LatticeEnv", "agent_name"]
@@ -225,6 +226,7 @@ class _MoveTable:
     def __init__(self, n_points, t_trans):
         self.pu = np.zeros((n_points, N_ACTIONS, t_trans))
         self.pc = np.zeros((n_points, N_ACTIONS, t_trans))
+        self.score = np.zeros((n_points, N_ACTIONS, t_trans))  # eq.-8 rank: -(1 - P_ts)
         self.ssp = np.zeros((n_points, N_ACTIONS))
         self.known = np.zeros((n_points, N_ACTIONS), dtype=bool)
 
@@ -397,6 +399,18 @@ class LatticeEnv:
         t = self._tables[i]
         return t.pu[idx, act], t.pc[idx, act], t.ssp[idx, act]
 
+    def move_scores(self, uav, indices, actions):
+        """The BS's ranking score per transmission frame of each move, shape ``S + (T_t,)``.
+
+        ``-(1 - P_ts)`` with the outage computed directly (see
+        :func:`u2dmarkov.transmission.outage_total`): the order of eq. (8), kept where
+        ``P_ts`` itself rounds to 1.  Same arguments as :meth:`move_probabilities`.
+        """
+        self.move_probabilities(uav, indices, actions)     # validates and fills
+        i = self._uav(uav)
+        return self._tables[i].score[np.asarray(indices, dtype=np.int64),
+                                     np.asarray(actions, dtype=np.int64)]
+
     def precompute(self, uav=None) -> int:
         """Fill the move tables of UAV ``uav`` (all UAVs if ``None``) for every available
         move; return the number of entries computed.  Costs about
@@ -451,12 +465,14 @@ class LatticeEnv:
         ssp = np.asarray(ssp_cycle(starts, ends, targets, p))
         pos = cycle_positions(starts, ends, p.t_cycle)[p.t_sense:]        # (T_t, M, 3)
         pu, pc = mode_probabilities(pos, devices[None], p, self.method)    # (T_t, M)
+        score = -np.asarray(outage_total(pos, devices[None], p))          # as chain.cycle ranks
         for i in np.unique(uav):
             sel = uav == i
             tab = self._tables[i]
             ix, ac = idx[sel], act[sel]
             tab.pu[ix, ac] = np.asarray(pu)[:, sel].T
             tab.pc[ix, ac] = np.asarray(pc)[:, sel].T
+            tab.score[ix, ac] = score[:, sel].T
             tab.ssp[ix, ac] = ssp[sel]
             tab.known[ix, ac] = True
 
@@ -476,13 +492,15 @@ class LatticeEnv:
             self._fill([(i, idx[i:i + 1], act[i:i + 1]) for i in unknown])
         pu = np.empty((self.params.t_trans, n))
         pc = np.empty((self.params.t_trans, n))
+        score = np.empty((self.params.t_trans, n))
         ssp = np.empty(n)
         for i in range(n):
             t = tabs[i]
             pu[:, i] = t.pu[idx[i], act[i]]
             pc[:, i] = t.pc[idx[i], act[i]]
+            score[:, i] = t.score[idx[i], act[i]]
             ssp[i] = t.ssp[idx[i], act[i]]
-        res = absorption(pu, pc, self.params.n_subchannels)
+        res = absorption(pu, pc, self.params.n_subchannels, scores=score)
         reward = ssp * (res.u2d + res.cellular)
         reward.setflags(write=False)
         if len(self._joint) >= _JOINT_MEMO_MAX:

@@ -256,8 +256,9 @@ def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=P
       :math:`e^{-\lambda t_f l(t)}` (eq. 1), independently; the cycle's sensing succeeds
       iff all ``T_s`` frames do (so its probability is eq. 10);
     * in frames ``T_s+1 .. T_c`` the BS serves the ``min(K, #pending)`` pending UAVs with
-      the highest analytic ``P_ts`` at that frame's positions (eq. 8,
-      :func:`~u2dmarkov.transmission.stp_total`; ties to the lower index).  For every
+      the highest analytic ``P_ts`` at that frame's positions (eq. 8; ranked by the
+      lowest outage :func:`~u2dmarkov.transmission.outage_total`, which orders UAVs whose
+      ``P_ts`` rounds to 1 correctly; ties to the lower index).  For every
       served UAV the LoS state of its UAV-device and UAV-BS links and the fading of those
       two links and of the BS-device link are drawn (an unserved UAV's channel is never
       looked at by the protocol, so it is not drawn: same distribution, ``K/N`` of the
@@ -303,11 +304,10 @@ def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=P
 
     Notes
     -----
-    Over its device (the start of an episode) a UAV's ``P_ts`` is 1 to ~1e-12, so the
-    eq.-8 ranking among such UAVs is decided by rounding-level differences.  The ranking
-    here uses ``stp_total`` and :func:`~u2dmarkov.chain.cycle` uses ``PU + PC``; they
-    coincide bitwise at the geometries tested, which is what makes the two comparable
-    there (``tests/test_simulate.py`` checks it as a precondition).
+    Over its device (the start of an episode) a UAV's ``P_ts`` is 1 to ~1e-12 and
+    rounds to 1.0, so ranking by ``P_ts`` itself would leave eq. 8 to rounding; both this
+    simulation and :func:`~u2dmarkov.chain.cycle` rank by the outage ``1 - P_ts``
+    computed from the fading CDFs, so they serve the same UAVs.
 
     References
     ----------
@@ -329,7 +329,7 @@ def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=P
     from ._validate import as_ground_positions, as_params, as_uav_positions
     from .channel import pathloss_ground
     from .sensing import cycle_positions
-    from .transmission import stp_total
+    from .transmission import outage_total
 
     p = as_params(params)
     n_runs = _check_int(n_runs, "n_runs")
@@ -358,7 +358,7 @@ def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=P
     ssp_frames = np.exp(-p.sensing_factor * p.frame_s
                         * np.linalg.norm(pos[:p.t_sense] - targets, axis=-1))
     tx = pos[p.t_sense:]                                            # (T_t, N, 3)
-    score = np.asarray(stp_total(tx, devices, p), dtype=float)      # the BS's ranking
+    score = -np.asarray(outage_total(tx, devices, p), dtype=float)  # the BS's ranking (eq. 8)
     d = _link_state(devices, tx, p)
     b = _link_state(np.asarray(p.bs_position), tx, p)
     d_g = np.linalg.norm(devices - np.asarray(p.bs_position), axis=-1)

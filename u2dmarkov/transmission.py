@@ -35,6 +35,7 @@ from ._validate import as_nonneg, as_params, as_positions, as_uav_positions, sca
 from .channel import air_geometry, los_probability, pathloss_ground, pathloss_los, pathloss_nlos
 
 __all__ = ["stp_air", "stp_ground", "stp_u2d", "stp_cellular", "stp_total",
+           "outage_u2d", "outage_cellular", "outage_total",
            "rate_sf_u2d", "rate_sf_cellular", "mode_probabilities", "MODE_METHODS"]
 
 MODE_METHODS = ("exact", "paper")
@@ -92,6 +93,12 @@ def _air_sf(link: _AirLink, excess, fading):
     """``P_a`` with ``excess = 2^beta - 1`` (the SNR the link must exceed)."""
     return (link.p_los * _fd.rice_sf(excess / link.xi_los, link.k, fading)
             + (1.0 - link.p_los) * _fd.rayleigh_sf(excess / link.xi_nlos, fading))
+
+
+def _air_cdf(link: _AirLink, excess, fading):
+    """``1 - P_a`` from the CDFs directly: accurate when tiny (near the receiver)."""
+    return (link.p_los * _fd.rice_cdf(excess / link.xi_los, link.k, fading)
+            + (1.0 - link.p_los) * _fd.rayleigh_cdf(excess / link.xi_nlos, fading))
 
 
 def _beta(beta, name="beta"):
@@ -194,6 +201,53 @@ def stp_total(uav, device, params=None):
     pu = np.asarray(stp_u2d(uav, device, params))
     pc = np.asarray(stp_cellular(uav, device, params))
     return scalar_out(1.0 - (1.0 - pu) * (1.0 - pc))
+
+
+def outage_u2d(uav, device, params=None):
+    """U2D outage ``1 - P^u``, from the fading CDFs (accurate down to ~1e-300).
+
+    Examples
+    --------
+    >>> o = outage_u2d([-350, -150, 100], [-350, -150, 0])   # right above the device
+    >>> bool(0.0 < o < 1e-12), float(stp_u2d([-350, -150, 100], [-350, -150, 0]))
+    (True, 1.0)
+    """
+    p = as_params(params)
+    link = _air_link(as_positions(device, "device"), as_uav_positions(uav, "uav"), p)
+    return scalar_out(_air_cdf(link, np.expm1(p.r_th * np.log(2.0)), p.fading))
+
+
+def outage_cellular(uav, device, params=None):
+    """Cellular outage ``1 - P^c = o_a + o_g (1 - o_a)`` with both link outages from CDFs.
+
+    Examples
+    --------
+    >>> bool(outage_cellular([0, 0, 60], [-350, -150, 0]) < 1e-3)
+    True
+    """
+    p = as_params(params)
+    uav = as_uav_positions(uav, "uav")
+    device = as_positions(device, "device")
+    two = np.expm1(2.0 * p.r_th * np.log(2.0))
+    o_a = _air_cdf(_air_link(np.asarray(p.bs_position), uav, p), two, p.fading)
+    o_g = _fd.rayleigh_cdf(two / _ground_xi(device, p), p.fading)
+    return scalar_out(o_a + o_g * (1.0 - o_a))
+
+
+def outage_total(uav, device, params=None):
+    """Total outage ``1 - P_ts = (1 - P^u)(1 - P^c)``, accurate when ``P_ts`` rounds to 1.
+
+    The BS's ranking (eq. 8) by highest ``P_ts`` is the ranking by lowest outage; near a
+    device ``P_ts = 1 - 1e-15`` and ``1 - 1e-20`` both round to 1.0, the outages do not.
+
+    Examples
+    --------
+    >>> o = outage_total([[-350, -150, 100], [-340, -150, 100]], [-350, -150, 0])
+    >>> bool(o[0] < o[1])      # right above the device beats 10 m off, though P_ts == 1.0
+    True
+    """
+    return scalar_out(np.asarray(outage_u2d(uav, device, params))
+                      * np.asarray(outage_cellular(uav, device, params)))
 
 
 def rate_sf_u2d(y, uav, device, params=None):
