@@ -96,3 +96,31 @@ def scalar_out(arr):
     """A 0-d array becomes a Python float (``scipy.special`` convention)."""
     arr = np.asarray(arr)
     return arr[()] if arr.ndim == 0 else arr
+
+
+def as_cycle_geometry(start, end, devices, targets, params, batch=True):
+    """Validate and broadcast the four ``(..., N, 3)`` arrays of a cycle.
+
+    UAV heights must be in the model's range, devices and targets on the ground, the four
+    must broadcast, the UAV axis must have ``params.n_uavs`` entries; with ``batch=False``
+    no leading dimensions are allowed.  Returns the broadcast arrays.
+    """
+    start = as_uav_positions(start, "start")
+    end = as_uav_positions(end, "end")
+    devices = as_ground_positions(devices, "devices")
+    targets = as_ground_positions(targets, "targets")
+    shape = "(..., N, 3)" if batch else "(N, 3)"
+    try:
+        start, end, devices, targets = np.broadcast_arrays(start, end, devices, targets)
+    except ValueError as exc:
+        raise ValueError(f"start, end, devices and targets must broadcast to {shape}, got "
+                         f"{[np.shape(a) for a in (start, end, devices, targets)]}") from exc
+    if start.ndim < 2 or (not batch and start.ndim != 2):
+        raise ValueError(f"start, end, devices and targets must broadcast to {shape} with a "
+                         f"UAV axis{'' if batch else ' and no batch dimensions'}, "
+                         f"got shape {start.shape}")
+    n = start.shape[-2]
+    if n != params.n_uavs:
+        raise ValueError(f"the UAV axis has N={n} UAVs but params.n_uavs={params.n_uavs}; "
+                         "use params.replace(n_uavs=N)")
+    return start, end, devices, targets

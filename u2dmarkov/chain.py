@@ -864,7 +864,7 @@ def cycle(start, end, devices, targets, params=None, method="exact", chain_metho
     >>> res.reward.shape, bool(res.reward[1] > res.reward[0])
     ((2,), True)
     """
-    from ._validate import as_ground_positions, as_params, as_positions, as_uav_positions
+    from ._validate import as_cycle_geometry, as_params
     from .sensing import cycle_positions, ssp_cycle
     from .transmission import MODE_METHODS, mode_probabilities, outage_total
 
@@ -873,21 +873,8 @@ def cycle(start, end, devices, targets, params=None, method="exact", chain_metho
         raise ValueError(f"method must be one of {MODE_METHODS}, got {method!r}")
     if chain_method not in _KERNELS:
         raise ValueError(f"chain_method must be one of {METHODS}, got {chain_method!r}")
-    start = as_uav_positions(start, "start")
-    end = as_uav_positions(end, "end")
-    devices = as_ground_positions(devices, "devices")
-    targets = as_ground_positions(targets, "targets")
-    try:
-        start, end, devices, targets = np.broadcast_arrays(start, end, devices, targets)
-    except ValueError as exc:
-        raise ValueError("start, end, devices and targets must broadcast to (..., N, 3), got "
-                         f"{[np.shape(a) for a in (start, end, devices, targets)]}") from exc
-    if start.ndim < 2:
-        raise ValueError(f"start must have shape (..., N, 3) with a UAV axis, got {start.shape}")
+    start, end, devices, targets = as_cycle_geometry(start, end, devices, targets, p)
     n = start.shape[-2]
-    if n != p.n_uavs:
-        raise ValueError(f"the UAV axis has N={n} UAVs but params.n_uavs={p.n_uavs}; "
-                         "use params.replace(n_uavs=N)")
     ssp = np.asarray(ssp_cycle(start, end, targets, p))
     pos = cycle_positions(start, end, p.t_cycle)[p.t_sense:]          # (T_t, ..., N, 3)
     pu, pc = mode_probabilities(pos, devices[None], p, method)          # (T_t, ..., N)

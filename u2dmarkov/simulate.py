@@ -326,7 +326,7 @@ def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=P
     >>> bool(abs(est.reward[1] - est.ssp[1] * (est.u2d[1] + est.cellular[1])) < 0.05)
     True
     """
-    from ._validate import as_ground_positions, as_params, as_uav_positions
+    from ._validate import as_cycle_geometry, as_params
     from .channel import pathloss_ground
     from .sensing import cycle_positions
     from .transmission import outage_total
@@ -337,22 +337,9 @@ def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=P
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng must be a numpy.random.Generator (e.g. "
                         f"np.random.default_rng(seed)), got {type(rng).__name__}")
-    start = as_uav_positions(start, "start")
-    end = as_uav_positions(end, "end")
-    devices = as_ground_positions(devices, "devices")
-    targets = as_ground_positions(targets, "targets")
-    try:
-        start, end, devices, targets = np.broadcast_arrays(start, end, devices, targets)
-    except ValueError as exc:
-        raise ValueError("start, end, devices and targets must broadcast to (N, 3), got "
-                         f"{[np.shape(a) for a in (start, end, devices, targets)]}") from exc
-    if start.ndim != 2:
-        raise ValueError(f"start, end, devices and targets must broadcast to (N, 3) (no batch "
-                         f"dimensions), got shape {start.shape}")
+    start, end, devices, targets = as_cycle_geometry(start, end, devices, targets, p,
+                                                     batch=False)
     n = start.shape[0]
-    if n != p.n_uavs:
-        raise ValueError(f"the UAV axis has N={n} UAVs but params.n_uavs={p.n_uavs}; "
-                         "use params.replace(n_uavs=N)")
 
     pos = cycle_positions(start, end, p.t_cycle)                    # (T_c, N, 3)
     ssp_frames = np.exp(-p.sensing_factor * p.frame_s
