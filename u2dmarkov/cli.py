@@ -365,6 +365,7 @@ COMMANDS = {
                          _switching_args, _switching),
     "chain": Command("inner-chain absorption for given PU/PC or a geometry; --matrix",
                      _chain_args, _chain),
+    "train": Command("train a learner (dqn/pg/iql/vi); checkpoint, curve, utility", "u2dmarkov.train_cli:add_arguments", "u2dmarkov.train_cli:run"),
 }
 
 

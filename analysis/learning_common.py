@@ -1,0 +1,361 @@
+"""What the learning experiments (Figs. 6-8, Propositions 3-4) and ``u2dmarkov train`` share:
+the quick-mode settings, one runner per learner with a common result, the best-response
+fraction, and the geometric tests of Propositions 3 and 4.
+
+Definitions (used by every learning figure and by ``u2dmarkov train``):
+
+* **Total utility** of a policy: the sum over UAVs of the discounted return
+  ``sum_{c<C} rho^c r_i^(c)`` of one greedy episode of ``C = env.max_cycles`` cycles from the
+  start positions (:func:`u2dmarkov.baselines.evaluate`).
+* **Training curve**: the total discounted return of each *training* episode (with the
+  learner's exploration: epsilon-greedy for DQN/IQL, sampled actions for PG).
+* **Best-response fraction** of UAV ``i`` (:func:`best_response_fraction`): its utility under
+  the learned joint policy divided by the exact optimum of its own ``C``-cycle problem with the
+  other UAVs following the *learned* trajectories
+  (``solve_uav(env, i, others=learned trajectory, horizon=C)``).  It is in [0, 1] by
+  construction; for ``N = 1`` it is the fraction of the true optimum.
+* **Prism test** (Proposition 3, :func:`prism_distance`): a point is inside the
+  BS-device-target prism *up to one lattice step* if the horizontal distance from its
+  projection to the closed triangle (BS, device, target) is at most ``Delta`` (the triangle
+  may be degenerate: then it is the longest segment); the altitude band ``[h_min, h_max]``
+  is the prism's height and every lattice point satisfies it.
+* **Settling test** (Proposition 4, :func:`settling`): over the last ``L = SETTLE_CYCLES``
+  positions of a trajectory the UAV visits at most ``M = SETTLE_MAX_POINTS`` distinct points,
+  pairwise adjacent on the lattice (every coordinate differs by at most one ``Delta``):
+  "fixed" if it visits one point, "to-and-fro" if 2..M, else "wanders".
+* **Switching cycle** (Fig. 8, :func:`sign_changes`): a cycle ``c`` where ``PU - PC`` at the
+  cycle-start position changes sign relative to cycle ``c - 1`` (differences within
+  ``TIE_TOL`` carry no sign).
+
+Quick mode (CI): ``QUICK_PARAMS`` shrinks the cell to ``QUICK_RADIUS = 100`` m (lattices of
+~250 points instead of ~6300, so the move tables fill in about a second) and the episodes to
+``QUICK_CYCLES = 10`` cycles; each analysis states its own quick settings.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from u2dmarkov import Params
+from u2dmarkov.baselines import (Evaluation, evaluate, iterated_best_response, solve_uav,
+                                 train_iql, train_pg)
+from u2dmarkov.dqn import DQNConfig, MultiAgentDQN, train_multi_agent
+from u2dmarkov.env import LatticeEnv
+
+__all__ = ["ALGOS", "QUICK_RADIUS", "QUICK_CYCLES", "QUICK_PARAMS", "SETTLE_CYCLES",
+           "SETTLE_MAX_POINTS", "TIE_TOL", "TickingEnv", "LearnerRun", "run_learner",
+           "dqn_config", "with_subchannels", "best_response_fraction", "prism_distance",
+           "in_prism", "settling", "sign_changes", "convergence_episode", "limit_cycle"]
+
+#: Learners understood by :func:`run_learner` (and ``u2dmarkov train --algo``).
+ALGOS = ("dqn", "pg", "iql", "vi")
+#: Quick-mode cell radius [m]: ~50 lattice points a layer, 5 layers.
+QUICK_RADIUS = 100.0
+#: Quick-mode episode length [cycles].
+QUICK_CYCLES = 10
+#: Table III with the quick cell.
+QUICK_PARAMS = Params(cell_radius=QUICK_RADIUS)
+#: Proposition 4 window ``L`` [cycles] and the largest number ``M`` of points it may visit:
+#: 10 of the 30 cycles of Fig. 8 (a third of the episode, after the ~10 cycles it takes to
+#: cross 250 m); M = 4 admits the paper's Fig. 4(c) pair and small loops, not a wander.
+SETTLE_CYCLES = 10
+SETTLE_MAX_POINTS = 4
+#: ``|PU - PC| <= 1e-9`` is a tie (no preference): far below any visible difference and far
+#: above the ~1e-15 rounding of the mode probabilities.
+TIE_TOL = 1e-9
+#: Convergence: the moving average stays within 5 % of its final value (a visible change
+#: of a learning curve is larger; the curves' episode-to-episode noise is smaller).
+CONVERGENCE_REL = 0.05
+
+
+class TickingEnv(LatticeEnv):
+    """A :class:`LatticeEnv` that calls ``on_reset()`` at every ``reset`` (progress bars for
+    learners that take no callback).  Set :attr:`on_reset` to ``None`` to stop ticking."""
+
+    on_reset: Callable | None = None
+
+    def reset(self, seed=None, options=None):
+        if self.on_reset is not None:
+            self.on_reset()
+        return super().reset(seed=seed, options=options)
+
+
+def with_subchannels(env, k, cls=None):
+    """An env on the same topology with ``n_subchannels = k``, *sharing* ``env``'s per-move
+    tables (they do not depend on ``K``: env.py "Caching"), so the mode probabilities are
+    computed once per topology for all ``K``.  The joint memo is not shared (it depends on K).
+    """
+    cls = cls or type(env)
+    new = cls(env.topology, env.params.replace(n_subchannels=int(k)),
+              max_cycles=env.max_cycles, method=env.method)
+    new._tables = env._tables          # noqa: SLF001 -- same lattices, K-independent tables
+    return new
+
+
+def dqn_config(hidden=3, lr=1e-3, seed=0, n_episodes=None, max_cycles=30, **kw):
+    """The paper's DQN settings; with ``n_episodes`` the epsilon schedule is scaled to end at
+    40 % of the training steps when that is shorter than the default 3000 steps (so short
+    runs still exploit), else the default."""
+    cfg = DQNConfig(hidden=hidden, lr=lr, seed=seed, **kw)
+    if n_episodes is not None:
+        steps = int(0.4 * n_episodes * max_cycles)
+        if steps < cfg.epsilon_decay_steps:
+            cfg = cfg.replace(epsilon_decay_steps=max(steps, 1))
+    return cfg
+
+
+@dataclass
+class LearnerRun:
+    """Result of :func:`run_learner`.
+
+    Attributes
+    ----------
+    algo : str
+    curve : ndarray, shape (E,)
+        Total discounted return of each training episode (module docstring).
+    per_agent : ndarray, shape (E, N)
+    policy : callable
+        Greedy policy ``policy(obs, infos) -> actions``.
+    evaluation : Evaluation
+        Greedy evaluation episode (total utility).
+    seconds : float
+        Wall time of the training.
+    arrays : dict
+        What a checkpoint of a non-DQN learner stores (``np.savez``).
+    trainer : MultiAgentDQN or None
+    eval_curve : list of (episode, total utility)
+        Greedy evaluations during training (DQN with ``eval_every``).
+    """
+
+    algo: str
+    curve: np.ndarray
+    per_agent: np.ndarray
+    policy: Callable
+    evaluation: Evaluation
+    seconds: float
+    arrays: dict = field(default_factory=dict)
+    trainer: MultiAgentDQN | None = None
+    eval_curve: list = field(default_factory=list)
+
+
+def run_learner(env, algo, n_episodes, seed=0, *, config=None, hidden=3, lr=None,
+                pg_hidden=(64,), eval_every=None, on_episode=None, checkpoint_path=None,
+                checkpoint_every=None, resume_from=None) -> LearnerRun:
+    """Train ``algo`` in ``dqn, pg, iql, vi`` on ``env`` and evaluate it greedily.
+
+    ``dqn``: :func:`u2dmarkov.dqn.train_multi_agent` (``config`` or :func:`dqn_config`), with
+    checkpoint/resume, or, with ``eval_every``, the same updates driven episode by episode
+    with a greedy evaluation every ``eval_every`` episodes (greedy episodes consume no
+    randomness, so training is unchanged).  ``pg``: :func:`train_pg` (``lr`` default 1e-2).
+    ``iql``: :func:`train_iql` (single-agent Q-learning; ``lr`` is its step ``alpha``, default
+    0.5).  ``vi``: the exact optimum --
+    ``N = 1``: :func:`solve_uav` (value iteration); ``N > 1``: :func:`iterated_best_response`
+    with ``max_rounds = n_episodes`` (the curve is the total utility after each round).
+    ``on_episode()`` is called once per training episode (progress bars).
+    """
+    if algo not in ALGOS:
+        raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
+    rng = np.random.default_rng(seed)
+    tick = on_episode if on_episode is not None else None
+    t0 = time.perf_counter()
+    arrays, trainer, evals = {}, None, []
+    if algo == "dqn":
+        cfg = config if config is not None else dqn_config(
+            hidden, 1e-3 if lr is None else lr, seed, n_episodes, env.max_cycles)
+        if eval_every is None:
+            cb = (lambda e, s: tick()) if tick else None
+            res = train_multi_agent(env, cfg if resume_from is None else config, n_episodes,
+                                    seed=seed, callback=cb, checkpoint_path=checkpoint_path,
+                                    checkpoint_every=checkpoint_every, resume_from=resume_from)
+            trainer = res.trainer
+            per_agent = res.discounted
+        else:
+            trainer = MultiAgentDQN(list(env.possible_agents), env.observation_size,
+                                    config=cfg, seed=seed)
+            while trainer.episode < n_episodes:
+                trainer.run_episode(env, train=True)
+                if tick:
+                    tick()
+                if trainer.episode % eval_every == 0 or trainer.episode == n_episodes:
+                    g = trainer.run_episode(env, train=False)
+                    evals.append((trainer.episode, float(sum(g["discounted"].values()))))
+            per_agent = trainer.result().discounted
+        team = trainer
+
+        def policy(obs, infos):
+            return team.act(obs, infos, greedy=True)
+    elif algo in ("pg", "iql"):
+        if isinstance(env, TickingEnv):
+            env.on_reset = tick
+        try:
+            if algo == "pg":
+                res = train_pg(env, n_episodes, rng, hidden=tuple(pg_hidden),
+                               lr=1e-2 if lr is None else lr)
+                arrays = {f"net.{a}": net.params for a, net in res.nets.items()}
+            else:
+                res = train_iql(env, n_episodes, rng, alpha=0.5 if lr is None else lr)
+                arrays = {f"q.{a}": q for a, q in zip(env.possible_agents, res.q_tables)}
+        finally:
+            if isinstance(env, TickingEnv):
+                env.on_reset = None
+        per_agent = res.returns
+        policy = res.policy
+    else:
+        curve, per_agent, policy, arrays = _exact(env, n_episodes, tick)
+    seconds = time.perf_counter() - t0
+    ev = evaluate(env, policy)
+    if algo != "vi":
+        curve = per_agent.sum(axis=1)
+    return LearnerRun(algo, curve, per_agent, policy, ev, seconds, arrays, trainer, evals)
+
+
+def _exact(env, n_rounds, tick):
+    """The ``vi`` learner: exact optimum (one UAV) or iterated best response (several);
+    returns ``(curve, per_agent, policy, arrays)``."""
+    if env.n_uavs == 1:
+        opt = solve_uav(env, 0, "hover")
+        if tick:
+            tick()
+        moves = opt.actions
+        per_agent = np.array([[opt.utility]])
+        curve = per_agent[:, 0]
+        arrays = {"values": opt.values, "policy": opt.policy, "trajectory": opt.trajectory}
+    else:
+        ibr = iterated_best_response(env, max_rounds=max(1, n_rounds))
+        if tick:
+            for _ in ibr.history:
+                tick()
+        acts = [env.actions_between(env.indices_of(a), env.indices_of(b))
+                for a, b in zip(ibr.team_trajectory[:-1], ibr.team_trajectory[1:])]
+        moves = np.array(acts)
+        curve = np.array(ibr.history)          # total utility after each round
+        per_agent = np.full((len(curve), env.n_uavs), np.nan)   # per UAV: final round only
+        per_agent[-1] = ibr.utilities
+        arrays = {"team_trajectory": ibr.team_trajectory, "history": np.array(ibr.history),
+                  "converged": np.array(ibr.converged)}
+    names = env.possible_agents
+
+    def policy(obs, infos):             # open loop: the optimal move sequence
+        c = infos[names[0]]["cycle"]
+        m = moves[c] if moves.ndim == 2 else [moves[c]]
+        return {a: int(m[k]) for k, a in enumerate(names) if a in obs}
+    return curve, per_agent, policy, arrays
+
+
+def best_response_fraction(env, evaluation, uav=0):
+    """``(utility, optimum, fraction)`` of UAV ``uav`` under ``evaluation`` against its exact
+    ``C``-cycle best response to the others' trajectories of that evaluation (module
+    docstring).  The fraction is in [0, 1] up to the rounding of the optimum."""
+    opt = solve_uav(env, uav, others=evaluation.trajectory, horizon=env.max_cycles)
+    u = float(evaluation.utilities[uav])
+    return u, opt.utility, (u / opt.utility if opt.utility > 0 else float("nan"))
+
+
+# --------------------------------------------------------------------------- geometry
+def _segment_distance(p, a, b):
+    """Horizontal distance of points ``p`` (..., 2) to the segment ``a``-``b``."""
+    ab = b - a
+    den = float(ab @ ab)
+    t = np.zeros(p.shape[:-1]) if den == 0.0 else np.clip(((p - a) @ ab) / den, 0.0, 1.0)
+    return np.hypot(*np.moveaxis(p - (a + t[..., None] * ab), -1, 0))
+
+
+def prism_distance(points, device, target, bs=(0.0, 0.0)):
+    """Horizontal distance [m] of ``points`` ``(..., 2 or 3)`` to the closed triangle with
+    vertices ``bs``, ``device``, ``target`` (0 inside; a degenerate triangle is its longest
+    segment).
+
+    Examples
+    --------
+    >>> prism_distance([[1.0, 1.0, 100.0], [20.0, 0.0, 50.0]], [10.0, 0.0], [0.0, 10.0])
+    array([ 0., 10.])
+    """
+    p = np.asarray(points, dtype=float)[..., :2]
+    a, b, c = (np.asarray(v, dtype=float)[:2] for v in (bs, device, target))
+    d = np.minimum(np.minimum(_segment_distance(p, a, b), _segment_distance(p, b, c)),
+                   _segment_distance(p, c, a))
+
+    def cross(u, v, q):
+        return (v[0] - u[0]) * (q[..., 1] - u[1]) - (v[1] - u[1]) * (q[..., 0] - u[0])
+    s1, s2, s3 = cross(a, b, p), cross(b, c, p), cross(c, a, p)
+    area = cross(a, b, c[None])[0]
+    inside = ((s1 >= 0) & (s2 >= 0) & (s3 >= 0)) | ((s1 <= 0) & (s2 <= 0) & (s3 <= 0))
+    return np.where(inside & (area != 0.0), 0.0, d)
+
+
+def in_prism(points, device, target, tol, bs=(0.0, 0.0)):
+    """Whether each point is within ``tol`` [m] (horizontally) of the BS-device-target
+    triangle (Proposition 3 up to ``tol``; the altitude band holds on the lattice)."""
+    return prism_distance(points, device, target, bs) <= tol
+
+
+def settling(trajectory, delta, window=SETTLE_CYCLES, max_points=SETTLE_MAX_POINTS):
+    """Classify the tail of a trajectory ``(C + 1, 3)`` [m] (Proposition 4).
+
+    Returns ``"fixed"`` (the last ``window`` positions are one point), ``"to-and-fro"`` (2 to
+    ``max_points`` distinct points, every pair within one lattice step ``delta`` in each
+    coordinate) or ``"wanders"``.
+
+    Examples
+    --------
+    >>> settling([[0, 0, 0], [25, 0, 0], [0, 0, 0], [25, 0, 0]], 25.0, window=3)
+    'to-and-fro'
+    >>> settling([[0, 0, 0], [25, 0, 0], [50, 0, 0]], 25.0, window=3)
+    'wanders'
+    """
+    tr = np.asarray(trajectory, dtype=float)
+    if tr.ndim != 2 or tr.shape[1] != 3 or len(tr) < window:
+        raise ValueError(f"trajectory must have shape (>= {window}, 3), got {tr.shape}")
+    k = np.rint(tr[-window:] / delta).astype(np.int64)
+    pts = np.unique(k, axis=0)
+    if len(pts) == 1:
+        return "fixed"
+    adjacent = np.abs(pts[:, None, :] - pts[None, :, :]).max() <= 1
+    return "to-and-fro" if adjacent and len(pts) <= max_points else "wanders"
+
+
+def limit_cycle(next_index, policy, start):
+    """The cycle a stationary deterministic policy ends in: lattice indices of the periodic
+    part of ``start -> next_index[start, policy[start]] -> ...`` (a finite functional graph
+    always ends in one)."""
+    seen, path, k = {}, [], int(start)
+    while k not in seen:
+        seen[k] = len(path)
+        path.append(k)
+        k = int(next_index[k, policy[k]])
+    return np.array(path[seen[k]:])
+
+
+def sign_changes(diff, tol=TIE_TOL):
+    """Indices ``c`` where ``diff[c]`` has the opposite sign of the last signed entry before
+    it (entries with ``|diff| <= tol`` are ties and carry no sign).
+
+    Examples
+    --------
+    >>> sign_changes([0.3, 0.1, 0.0, -0.2, -0.1, 0.4])
+    [3, 5]
+    """
+    d = np.asarray(diff, dtype=float)
+    out, last = [], 0
+    for c, x in enumerate(d):
+        s = 0 if abs(x) <= tol else (1 if x > 0 else -1)
+        if s != 0:
+            if last != 0 and s != last:
+                out.append(c)
+            last = s
+    return out
+
+
+def convergence_episode(curve, window=None, rel=CONVERGENCE_REL):
+    """First episode after which the moving average (``window``, default 10 % of the
+    episodes, at least 1) stays within ``rel`` of its final value."""
+    y = np.asarray(curve, dtype=float)
+    w = window or max(1, len(y) // 10)
+    ma = np.convolve(y, np.ones(w) / w, mode="valid")
+    final = ma[-1]
+    bad = np.abs(ma - final) > rel * abs(final)
+    idx = np.flatnonzero(bad)
+    return int((idx[-1] + 1 if idx.size else 0) + w)
