@@ -12,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from u2dmarkov import dqn
+from u2dmarkov.checkpoint import atomic_savez
 from u2dmarkov.dqn import (HIDDEN_PRESETS, MLP, SGD, Adam, DQNAgent, DQNConfig,
                            ExponentialSchedule, LinearSchedule, MultiAgentDQN, ReplayMemory,
                            Transition, epsilon_greedy, huber_loss, masked_argmax, mse_loss,
@@ -642,7 +643,7 @@ def _rewrite(src, dst, meta_fn=None, drop=None):
         meta_fn(meta)
     if drop:
         arrays.pop(drop)
-    dqn._atomic_savez(dst, meta, arrays)
+    atomic_savez(dst, meta, arrays)
 
 
 def test_mismatched_checkpoints_name_the_problem(tmp_path):
