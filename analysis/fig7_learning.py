@@ -11,7 +11,8 @@ return of each training episode, with exploration; drawn as a moving average of
 Convergence episode (:func:`analysis.learning_common.convergence_episode`): the first episode
 after which the moving average of the training return stays within 5 % of its final value;
 measured the same way for the DQN and PG.  The DQN's epsilon decays linearly 1.0 -> 0.1 over
-3000 steps per UAV (100 episodes of 30 cycles), so its training return cannot settle before.
+``min(3000, 0.4 * episodes * C)`` steps per UAV (:func:`analysis.learning_common.dqn_config`;
+80 episodes in the full run), so its training return cannot settle before that.
 
 Verdicts: "DQN converges within ~100 episodes and faster than PG" (DQN with lr = 1e-3, Z = 3);
 "a smaller learning rate gives a higher final utility" (monotone over the rates);

@@ -41,7 +41,7 @@ from . import learning_common as L
 from .common import (BS_STYLE, DEVICE_STYLE, TARGET_STYLE, Verdict, caption_for, figure,
                      progress, save_csv, save_figure)
 
-__all__ = ["main", "analyse_trajectory", "N_CONFIGS", "N_DQN"]
+__all__ = ["main", "analyse_trajectory", "verdicts", "N_CONFIGS", "N_DQN"]
 
 NAME = "prop34_trajectories"
 N_CONFIGS, N_QUICK = 100, 12
@@ -102,10 +102,13 @@ def main(out_dir=None, quick=False, seed=0):
     name = NAME + ("_quick" if quick else "")
     save_csv(path_df, out_dir, name + "_paths")
     _plot(df, path_df, params, out_dir, name, quick, n_ep)
-    return _verdicts(df, name + ".png")
+    return verdicts(df, name + ".png")
 
 
-def _verdicts(df, png):
+def verdicts(df, png):
+    """The verdicts from the result table (recomputable from the CSV): Proposition 3 and
+    Proposition 4 (within the 30 cycles) per policy, and Proposition 4 in the limit (the
+    stationary optimal policy's limit cycle) for the exact optimum."""
     out = []
     for pol, label in (("exact", "exact single-UAV optimum"), ("dqn", "trained DQN")):
         g = df[df.policy == pol]
@@ -124,15 +127,19 @@ def _verdicts(df, png):
         nums = {"configurations": len(g), "fraction settled (fixed or to-and-fro)": f_set,
                 "fixed": float((g.settle == "fixed").mean()),
                 "to-and-fro": float((g.settle == "to-and-fro").mean())}
+        out.append(Verdict(f"Proposition 4 ({label}): within 30 cycles the UAV ends at a point "
+                           f"or flies to and fro among adjacent points (last {L.SETTLE_CYCLES} "
+                           f"positions, <= {L.SETTLE_MAX_POINTS} points)", _grade(f_set), nums,
+                           png))
         if pol == "exact":
             lim = g.limit_adjacent.astype(bool)
-            nums["limit cycle fixed point"] = float((g.limit_cycle_len == 1).mean())
-            nums["limit cycle adjacent points"] = float(lim.mean())
-            nums["max limit-cycle length"] = int(g.limit_cycle_len.max())
-            f_set = min(f_set, float(lim.mean()))
-        out.append(Verdict(f"Proposition 4 ({label}): the UAV ends at a point or flies to and "
-                           f"fro among adjacent points (last {L.SETTLE_CYCLES} of 30 cycles, "
-                           f"<= {L.SETTLE_MAX_POINTS} points)", _grade(f_set), nums, png))
+            nums = {"configurations": len(g),
+                    "limit cycle is a fixed point": float((g.limit_cycle_len == 1).mean()),
+                    "limit cycle of pairwise adjacent points": float(lim.mean()),
+                    "max limit-cycle length": int(g.limit_cycle_len.max())}
+            out.append(Verdict("Proposition 4 (exact optimum, cycles -> inf): the stationary "
+                               "optimal policy ends at a fixed point or cycles among adjacent "
+                               "points", _grade(float(lim.mean())), nums, png))
     return out
 
 

@@ -246,9 +246,12 @@ def test_prop34_outputs_and_verdicts(prop34):
             tr, [r.device_x, r.device_y], [r.target_x, r.target_y], delta)
         assert res["inside"] == r.inside and res["settle"] == r.settle
         assert res["max_dist_m"] == pytest.approx(r.max_dist_m, rel=CSV_REL, abs=1e-9)
-    v3, v4 = verdicts[0], verdicts[1]
+    v3, v4, v4_limit = verdicts[0], verdicts[1], verdicts[2]
     assert v3.numbers["fraction inside (whole trajectory)"] == pytest.approx(ex.inside.mean())
     assert v3.verdict == prop34_trajectories._grade(ex.inside.mean())
-    f4 = min(ex.settles.mean(), ex.limit_adjacent.astype(bool).mean())
-    assert v4.verdict == prop34_trajectories._grade(f4)
+    assert v4.verdict == prop34_trajectories._grade(ex.settles.mean())
+    assert v4_limit.verdict == prop34_trajectories._grade(ex.limit_adjacent.astype(bool).mean())
+    again = prop34_trajectories.verdicts(df, "prop34_trajectories_quick.png")
+    assert [(v.claim, v.verdict, v.numbers) for v in again] == \
+        [(v.claim, v.verdict, v.numbers) for v in verdicts]
     assert (df[df.policy == "dqn"].fraction_of_exact <= 1 + 1e-12).all()

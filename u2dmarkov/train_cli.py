@@ -33,6 +33,9 @@ Decisions:
   DQN (default 3) and for PG's policy network (default one hidden layer of 64).  ``--lr`` is
   the DQN's initial rate (default 1e-3), PG's Adam rate (1e-2) or IQL's step ``alpha`` (0.5);
   ``vi`` takes neither.
+* The DQN runs with the paper's settings (:class:`u2dmarkov.dqn.DQNConfig` defaults: epsilon
+  1.0 -> 0.1 over 3000 steps per UAV, whatever ``--episodes`` is, so that a run cut short and
+  resumed is the same run as an uninterrupted one).
 * ``--episodes`` for ``vi``: the maximum number of best-response rounds (``N > 1``).
 * ``--resume`` continues a ``dqn`` run (bit for bit the uninterrupted run: the trainer
   restores the whole state); ``--episodes`` is the total.  Settings not given are taken from
