@@ -89,8 +89,6 @@ from .nn import (  # noqa: F401  (re-exported: the network layer lives in nn.py)
     ExponentialSchedule,
 )
 
-_atomic_savez = atomic_savez   # older private name, still imported by train_cli
-
 #: Hidden layers of the paper's Fig. 7(b), keyed by the number of hidden layers ``Z``.
 HIDDEN_PRESETS = {0: (), 1: (250,), 3: (500, 250, 120), 5: (500, 500, 250, 250, 120)}
 

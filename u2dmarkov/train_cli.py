@@ -55,7 +55,8 @@ import numpy as np
 import pandas as pd
 
 from .cli import _add_common, _check_type, _settings
-from .dqn import HIDDEN_PRESETS, _atomic_savez
+from .checkpoint import atomic_savez as _atomic_savez
+from .dqn import HIDDEN_PRESETS
 from .params import Params
 
 __all__ = ["add_arguments", "run", "BR_MAX_UAVS", "CHECKPOINT", "METADATA"]
