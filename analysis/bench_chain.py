@@ -26,6 +26,7 @@ import numpy as np
 
 from u2dmarkov.chain import MATRIX_MAX_BYTES, MATRIX_MAX_UAVS, absorption, matrix_nbytes
 from u2dmarkov.simulate import simulate_chain
+from analysis.timing import fmt_time, median_time, per_call  # noqa: F401
 
 SEED = 20240611
 TABLE_CASES = [(3, 1, 2), (10, 2, 2), (10, 2, 4), (10, 4, 4), (12, 2, 2), (12, 3, 3),
@@ -38,30 +39,6 @@ def _inputs(n, t, seed=SEED):
     p = rng.random((t, n))
     a = rng.random((t, n))
     return p * a, p * (1.0 - a)
-
-
-def _per_call(fn, min_time=0.02):
-    """Seconds per call of ``fn``: loop until ``min_time`` has passed, return the mean."""
-    n, t0 = 0, time.perf_counter()
-    while True:
-        fn()
-        n += 1
-        el = time.perf_counter() - t0
-        if el >= min_time:
-            return el / n
-
-
-def _median_time(fn, repeats, min_time=0.02):
-    fn()  # warm-up
-    return statistics.median(_per_call(fn, min_time) for _ in range(repeats))
-
-
-def _fmt_time(s):
-    if s is None:
-        return "--"
-    for unit, f in (("s", 1.0), ("ms", 1e3), ("µs", 1e6)):
-        if s * f >= 1.0 or unit == "µs":
-            return f"{s * f:.3g} {unit}"
 
 
 def _fmt_bytes(b):
@@ -79,7 +56,7 @@ def paper_size(repeats, n_runs=100_000):
     rec_fn(), mc_fn()
     rec, mc = [], []
     for _ in range(repeats):  # alternate, so that load changes hit both alike
-        rec.append(_per_call(rec_fn))
+        rec.append(per_call(rec_fn))
         t0 = time.perf_counter()
         mc_fn()
         mc.append(time.perf_counter() - t0)
@@ -87,8 +64,8 @@ def paper_size(repeats, n_runs=100_000):
     est, exact = mc_fn(), rec_fn()
     z = np.abs(est.u2d - exact.u2d) / np.maximum(est.u2d_se, 1e-300)
     print(f"## Paper size: N = {n}, K = {k}, T_t = {t} (median of {repeats})\n")
-    print(f"- recursion (`absorption`, validation included): {_fmt_time(r)}")
-    print(f"- Monte Carlo (`simulate_chain`, {n_runs:,} runs): {_fmt_time(m)}")
+    print(f"- recursion (`absorption`, validation included): {fmt_time(r)}")
+    print(f"- Monte Carlo (`simulate_chain`, {n_runs:,} runs): {fmt_time(m)}")
     print(f"- ratio Monte Carlo / recursion: {m / r:,.0f}x")
     print(f"- Monte Carlo vs exact, max |z| of u2d over UAVs: {z[np.isfinite(z)].max():.2f}\n")
 
@@ -96,10 +73,10 @@ def paper_size(repeats, n_runs=100_000):
 def large(repeats):
     n, k, t = 1000, 4, 4
     pu, pc = _inputs(n, t)
-    s = _median_time(lambda: absorption(pu, pc, k), repeats, min_time=0.1)
+    s = median_time(lambda: absorption(pu, pc, k), repeats, min_time=0.1)
     r = absorption(pu, pc, k)
     print(f"## N = {n}, K = {k}, T_t = {t}, exact recursion\n")
-    print(f"- {_fmt_time(s)} per call (median of {repeats}); "
+    print(f"- {fmt_time(s)} per call (median of {repeats}); "
           f"{np.count_nonzero(r.success)} UAVs can be served, "
           f"sum of success probabilities {r.success.sum():.6f}\n")
 
@@ -112,7 +89,7 @@ def table(repeats, matrix_mib):
     print("|---:|---:|---:|---:|---:|---:|---:|")
     for n, k, t in TABLE_CASES:
         pu, pc = _inputs(n, t)
-        rec = _median_time(lambda: absorption(pu, pc, k), repeats)
+        rec = median_time(lambda: absorption(pu, pc, k), repeats)
         mat = diff = None
         nbytes = matrix_nbytes(n, k, t) if n <= MATRIX_MAX_UAVS else None
         if nbytes is None:
@@ -122,12 +99,12 @@ def table(repeats, matrix_mib):
         else:
             mem = _fmt_bytes(nbytes)
             if nbytes <= matrix_mib * 2 ** 20:
-                mat = _median_time(lambda: absorption(pu, pc, k, method="matrix"),
+                mat = median_time(lambda: absorption(pu, pc, k, method="matrix"),
                                    max(1, repeats // 3) if nbytes > 2 ** 24 else repeats)
                 a, b = absorption(pu, pc, k), absorption(pu, pc, k, method="matrix")
                 diff = max(np.abs(getattr(a, f) - getattr(b, f)).max()
                            for f in ("u2d", "cellular", "failed"))
-        print(f"| {n} | {k} | {t} | {_fmt_time(rec)} | {_fmt_time(mat)} | {mem} | "
+        print(f"| {n} | {k} | {t} | {fmt_time(rec)} | {fmt_time(mat)} | {mem} | "
               f"{'--' if diff is None else f'{diff:.1e}'} |")
     print()
 

@@ -27,6 +27,7 @@ import numpy as np
 from u2dmarkov import Params, absorption, cycle, cycle_positions, mode_probabilities, ssp_cycle
 from u2dmarkov.simulate import PROTOCOL_CHUNK, simulate_protocol
 from u2dmarkov.topology import random_topology
+from analysis.timing import fmt_time, median_time, per_call  # noqa: F401
 
 SEED = 20240611
 MOVES = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)],
@@ -49,28 +50,6 @@ def geometry(params, family, seed=SEED):
     return start, end, top.devices, top.targets
 
 
-def _per_call(fn, min_time=0.05):
-    """Seconds per call of ``fn``: loop until ``min_time`` has passed, return the mean."""
-    n, t0 = 0, time.perf_counter()
-    while True:
-        fn()
-        n += 1
-        el = time.perf_counter() - t0
-        if el >= min_time:
-            return el / n
-
-
-def _median_time(fn, repeats, min_time=0.05):
-    fn()  # warm-up
-    return statistics.median(_per_call(fn, min_time) for _ in range(repeats))
-
-
-def _fmt_time(s):
-    for unit, f in (("s", 1.0), ("ms", 1e3), ("µs", 1e6)):
-        if s * f >= 1.0 or unit == "µs":
-            return f"{s * f:.3g} {unit}"
-
-
 def split(repeats):
     p = Params()
     print(f"## cycle() at N = {p.n_uavs}, K = {p.n_subchannels}, T_s = {p.t_sense}, "
@@ -81,12 +60,12 @@ def split(repeats):
         start, end, dev, tgt = geometry(p, family)
         pos = cycle_positions(start, end, p.t_cycle)[p.t_sense:]
         pu, pc = mode_probabilities(pos, dev[None], p)
-        t_all = _median_time(lambda: cycle(start, end, dev, tgt, p), repeats)
-        t_ssp = _median_time(lambda: ssp_cycle(start, end, tgt, p), repeats)
-        t_mode = _median_time(lambda: mode_probabilities(pos, dev[None], p), repeats)
-        t_chain = _median_time(lambda: absorption(pu, pc, p.n_subchannels), repeats)
-        print(f"| {family} | {_fmt_time(t_all)} | {_fmt_time(t_ssp)} | {_fmt_time(t_mode)} | "
-              f"{_fmt_time(t_chain)} | {t_mode / t_all:.0%} |")
+        t_all = median_time(lambda: cycle(start, end, dev, tgt, p), repeats, min_time=0.05)
+        t_ssp = median_time(lambda: ssp_cycle(start, end, tgt, p), repeats, min_time=0.05)
+        t_mode = median_time(lambda: mode_probabilities(pos, dev[None], p), repeats, min_time=0.05)
+        t_chain = median_time(lambda: absorption(pu, pc, p.n_subchannels), repeats, min_time=0.05)
+        print(f"| {family} | {fmt_time(t_all)} | {fmt_time(t_ssp)} | {fmt_time(t_mode)} | "
+              f"{fmt_time(t_chain)} | {t_mode / t_all:.0%} |")
     print()
 
 
@@ -104,7 +83,7 @@ def throughput(repeats, n_runs):
                 return simulate_protocol(*geo, p, n_runs, np.random.default_rng(SEED),
                                          chunk=chunk)
 
-            s = _median_time(fn, repeats, min_time=0.0)
+            s = median_time(fn, repeats, min_time=0.0)
             mark = " (default)" if chunk == PROTOCOL_CHUNK else ""
             print(f"| {fading} | {chunk}{mark} | {n_runs / s:,.0f} |")
     print()
@@ -125,7 +104,7 @@ def ratio(repeats, n_runs=100_000):
         an_fn(), mc_fn()
         an, mc = [], []
         for _ in range(repeats):
-            an.append(_per_call(an_fn))
+            an.append(per_call(an_fn))
             t0 = time.perf_counter()
             est = mc_fn()
             mc.append(time.perf_counter() - t0)
@@ -138,7 +117,7 @@ def ratio(repeats, n_runs=100_000):
             if ok.any():
                 zmax = max(zmax, float(np.abs((getattr(est, f) - q)[ok] / sd[ok]).max()))
         a, m = statistics.median(an), statistics.median(mc)
-        print(f"| {family} | {_fmt_time(a)} | {_fmt_time(m)} | {m / a:,.0f}x | {zmax:.2f} |")
+        print(f"| {family} | {fmt_time(a)} | {fmt_time(m)} | {m / a:,.0f}x | {zmax:.2f} |")
     print()
 
 
