@@ -108,6 +108,28 @@ def test_reproduce_only_and_report(tmp_path, capsys, monkeypatch):
     assert "| c | **holds** | x = 1 |" in report and "| fake |" in report
 
 
+def test_quick_reproduce_never_overwrites_the_full_figures(tmp_path, capsys, monkeypatch):
+    """Without --out, --quick writes to FIGURES_DIR/quick and a full run to FIGURES_DIR."""
+    import analysis.common as common
+
+    calls = []
+
+    def fake_main(out_dir=None, quick=False, seed=0):
+        calls.append(out_dir)
+        from analysis.common import Verdict
+        return [Verdict("c", "holds", {})]
+
+    entry = registry.Analysis("fake", "analysis.fake_does_not_exist", "a fake")
+    monkeypatch.setattr(registry, "ANALYSES", registry.ANALYSES + (entry,))
+    monkeypatch.setattr(registry.Analysis, "load",
+                        lambda self: fake_main if self.name == "fake" else None)
+    monkeypatch.setattr(common, "FIGURES_DIR", tmp_path)
+    assert run(["reproduce", "--only", "fake", "--quick"], capsys)[0] == 0
+    assert run(["reproduce", "--only", "fake"], capsys)[0] == 0
+    assert calls == [str(tmp_path / "quick"), str(tmp_path)]
+    assert (tmp_path / "quick" / "REPORT.md").exists() and (tmp_path / "REPORT.md").exists()
+
+
 def test_reproduce_missing_module_is_reported(tmp_path, capsys, monkeypatch):
     entry = registry.Analysis("ghost", "analysis.ghost_module_xyz", "missing")
     monkeypatch.setattr(registry, "ANALYSES", (entry,))

@@ -165,8 +165,9 @@ def _reproduce_args(p):
 
     p.add_argument("--quick", action="store_true",
                    help="coarse grids and few samples (CI; about 2 minutes)")
-    p.add_argument("--out", metavar="DIR", default=str(FIGURES_DIR),
-                   help=f"output folder (default: {FIGURES_DIR})")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help=f"output folder (default: {FIGURES_DIR}, or {FIGURES_DIR / 'quick'} "
+                        "with --quick, so a quick run never overwrites the full figures)")
     p.add_argument("--seed", type=int, default=0, help="seed of every analysis (default 0)")
     p.add_argument("--with-learning", action="store_true",
                    help="also run the learning experiments (slow)")
@@ -182,7 +183,11 @@ def _reproduce(args):
         for a in registry.ANALYSES:
             print(f"{a.name:22s} {'(learning) ' if a.learning else ''}{a.description}")
         return 0
+    from analysis.common import FIGURES_DIR
+
     chosen = registry.select(args.only, args.with_learning)  # ValueError for unknown names
+    if args.out is None:
+        args.out = str(FIGURES_DIR / "quick" if args.quick else FIGURES_DIR)
     log = (lambda msg: print(msg, file=sys.stderr, flush=True))
     res = registry.run_all(chosen, args.out, args.quick, args.seed, log=log,
                            debug=args.debug)
