@@ -26,28 +26,13 @@ import numpy as np
 
 from u2dmarkov import Params, absorption, cycle, cycle_positions, mode_probabilities, ssp_cycle
 from u2dmarkov.simulate import PROTOCOL_CHUNK, simulate_protocol
-from u2dmarkov.topology import random_topology
+from u2dmarkov.topology import random_cycle
 from analysis.timing import fmt_time, median_time, per_call  # noqa: F401
 
 SEED = 20240611
-MOVES = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)],
-                 dtype=float)
-
-
 def geometry(params, family, seed=SEED):
-    """``(start, end, devices, targets)`` of the "start" or "wandered" family."""
-    rng = np.random.default_rng(seed)
-    top = random_topology(params, rng)
-    if family == "start":
-        start = top.starts
-    else:
-        off = rng.integers(-12, 13, (params.n_uavs, 2)) * params.delta
-        n_h = int(round((params.h_max - params.h_min) / params.delta))
-        h = params.h_min + params.delta * rng.integers(0, n_h + 1, params.n_uavs)
-        start = np.column_stack([top.devices[:, :2] + off, h])
-    end = start + params.delta * MOVES[rng.integers(0, 27, params.n_uavs)]
-    end[:, 2] = np.clip(end[:, 2], params.h_min, params.h_max)
-    return start, end, top.devices, top.targets
+    """``(start, end, devices, targets)`` of the "start" or "wandered" (12 steps) family."""
+    return random_cycle(params, np.random.default_rng(seed), 0 if family == "start" else 12)
 
 
 def split(repeats):

@@ -16,6 +16,7 @@ import numpy as np
 from scipy import stats
 
 from u2dmarkov.fading import marcum_q1, marcum_q1_cdf
+from u2dmarkov.reference import marcum_q1_mp
 
 N_POINTS = 100_000
 REPEATS = 7
@@ -29,29 +30,6 @@ def _median_us(func, n):
         func()
         times.append(time.perf_counter() - t0)
     return 1e6 * float(np.median(times)) / n
-
-
-def q1_reference(a, b, dps=40):
-    """(Q1, 1 - Q1) by the Poisson mixture, each side from positive terms."""
-    with mp.workdps(dps):
-        x = mp.mpf(a) ** 2 / 2
-        y = mp.mpf(b) ** 2 / 2
-        m = max(x, y)
-        jmax = int(m + 45 * mp.sqrt(m + 1) + 100)
-        py = [mp.exp(-y)]
-        for j in range(1, jmax + 2):
-            py.append(py[-1] * y / j)
-        upper = [mp.mpf(0)] * (jmax + 2)
-        for k in range(jmax, -1, -1):
-            upper[k] = upper[k + 1] + py[k + 1]
-        px = mp.exp(-x)
-        cum = q = p = mp.mpf(0)
-        for k in range(jmax + 1):
-            cum += py[k]
-            q += px * cum
-            p += px * upper[k]
-            px = px * x / (k + 1)
-        return q, p
 
 
 def _rel(val, ref):
@@ -83,7 +61,7 @@ def main():
         qs, ps = stats.ncx2.sf(sb ** 2, 2, sa ** 2), stats.ncx2.cdf(sb ** 2, 2, sa ** 2)
     err = {"q": 0.0, "p": 0.0, "qs": 0.0, "ps": 0.0}
     for i in range(N_SAMPLE):
-        qr, pr = q1_reference(sa[i], sb[i])
+        qr, pr = marcum_q1_mp(sa[i], sb[i], dps=40)
         err["q"] = max(err["q"], _rel(q[i], qr))
         err["p"] = max(err["p"], _rel(p[i], pr))
         err["qs"] = max(err["qs"], _rel(qs[i], qr) if np.isfinite(qs[i]) else np.inf)

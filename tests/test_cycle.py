@@ -17,7 +17,7 @@ import u2dmarkov.chain as chain
 import u2dmarkov.transmission as transmission
 from u2dmarkov import Params, absorption, cycle, mode_probabilities, ssp_cycle, utility
 from u2dmarkov.chain import PROB_SUM_TOL, ROW_SUM_TOL
-from u2dmarkov.topology import random_topology
+from u2dmarkov.topology import random_cycle
 from u2dmarkov.transmission import outage_total
 
 #: Agreement of two evaluations of the same floating-point formulas in a different order
@@ -27,27 +27,10 @@ EXACT_TOL = 1e-12
 #: recursion vs explicit matrices: the chain's own contract (tests/test_chain.py).
 CHAIN_TOL = 1e-12
 
-MOVES = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)],
-                 dtype=float)
-
-
 def geometry(params, seed, wander=8):
-    """Seeded geometry: devices/targets uniform in the cell; each UAV at a random lattice
-    point within ``wander`` steps of its device (height on the lattice in [h_min, h_max]),
-    then one lattice step in a random direction (height kept in range).
-
-    Wandered starts put the UAVs where ``P_ts`` is well below 1 and both modes matter;
-    over their devices every ``P_ts`` is 1 to ~1e-12 (see tests/test_simulate.py).
-    """
-    rng = np.random.default_rng(seed)
-    top = random_topology(params, rng)
-    off = rng.integers(-wander, wander + 1, (params.n_uavs, 2)) * params.delta
-    n_h = int(round((params.h_max - params.h_min) / params.delta))
-    h = params.h_min + params.delta * rng.integers(0, n_h + 1, params.n_uavs)
-    start = np.column_stack([top.devices[:, :2] + off, h])
-    end = start + params.delta * MOVES[rng.integers(0, 27, params.n_uavs)]
-    end[:, 2] = np.clip(end[:, 2], params.h_min, params.h_max)
-    return start, end, top.devices, top.targets
+    """Seeded cycle with UAVs wandered within ``wander`` lattice steps of their devices
+    (``P_ts`` well below 1, both modes matter): :func:`u2dmarkov.topology.random_cycle`."""
+    return random_cycle(params, np.random.default_rng(seed), wander)
 
 
 # --------------------------------------------------------------------------- composition
@@ -61,7 +44,9 @@ def test_cycle_equals_its_composition_by_hand(seed, method):
     t_c = p.t_sense + p.t_trans
     pos = np.stack([start + (t / t_c) * (end - start) for t in range(p.t_sense + 1, t_c + 1)])
     pu, pc = mode_probabilities(pos, dev[None], p, method)
-    ref = absorption(pu, pc, p.n_subchannels)
+    # eq. (8): highest P_ts first = lowest outage first (the outage keeps the digits P_ts loses)
+    outage = outage_total(pos, dev[None], p)
+    ref = absorption(pu, pc, p.n_subchannels, scores=-outage)
     # eq. (10) written out: product of the per-frame SSPs of eq. (1)
     ssp = np.prod([np.exp(-p.sensing_factor * p.frame_s
                           * np.linalg.norm(start + (t / t_c) * (end - start) - tgt, axis=-1))
@@ -75,7 +60,26 @@ def test_cycle_equals_its_composition_by_hand(seed, method):
         np.testing.assert_allclose(getattr(res, f), getattr(ref, f), rtol=0, atol=EXACT_TOL)
     np.testing.assert_allclose(res.reward, ssp * (ref.u2d + ref.cellular), rtol=0,
                                atol=EXACT_TOL)
-    np.testing.assert_array_equal(res.rank, np.argsort(-(pu + pc), axis=-1, kind="stable"))
+    np.testing.assert_array_equal(res.rank, np.argsort(outage, axis=-1, kind="stable"))
+
+
+def test_allocation_ranks_by_outage_where_p_ts_rounds_to_one():
+    """Two UAVs over their devices, one frame, one subchannel: both P_ts round to 1.0, so a
+    ranking by P_ts would fall to the tie rule (UAV 0); the outage ranks the UAV whose device
+    is near the BS (lower cellular outage) first."""
+    p = Params(n_uavs=2, n_subchannels=1, t_trans=1)
+    dev = np.array([[-450.0, 0.0, 0.0], [60.0, 0.0, 0.0]])
+    above = dev + [0.0, 0.0, 100.0]
+    res = cycle(above, above, dev, dev, p)
+    score = res.pu + res.pc
+    # as P_ts the two differ by rounding only: a ranking by them would be left to rounding
+    assert np.all(np.abs(score - 1.0) <= 4 * np.finfo(float).eps)
+    outage = outage_total(above, dev, p)
+    assert outage[1] < outage[0]
+    assert res.rank[0].tolist() == [1, 0]
+    assert res.u2d[0] == 0.0 and res.u2d[1] + res.cellular[1] == pytest.approx(1.0)
+    ref = absorption(res.pu, res.pc, 1, scores=-outage[None])
+    np.testing.assert_array_equal(res.u2d, ref.u2d)
 
 
 @pytest.mark.parametrize("seed", [2, 3])

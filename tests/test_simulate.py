@@ -19,7 +19,7 @@ import pytest
 
 from u2dmarkov import Params, cycle, outage_total
 from u2dmarkov.simulate import ProtocolEstimate, simulate_protocol
-from u2dmarkov.topology import random_topology
+from u2dmarkov.topology import random_cycle
 
 #: z-bound of every comparison (see the module docstring for the false-alarm rate).
 Z_BOUND = 5.0
@@ -33,30 +33,17 @@ SEEDS = [0, 1, 2]
 FADINGS = ["paper", "power"]
 QUANTITIES = ("ssp", "u2d", "cellular", "reward")
 
-MOVES = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)],
-                 dtype=float)
-
-
 def start_geometry(params, rng):
     """The paper's start: UAVs over their devices at h_start, one lattice step each."""
-    top = random_topology(params, rng)
-    end = top.starts + params.delta * MOVES[rng.integers(0, 27, params.n_uavs)]
-    return top.starts, end, top.devices, top.targets
+    return random_cycle(params, rng, wander=0)
 
 
 def wandered_geometry(params, rng, wander=12):
-    """UAVs at a random lattice point within ``wander`` steps of their devices (heights on
-    the lattice in [h_min, h_max]), then one step: ``P_ts`` well below 1, both modes used.
-    Over the devices (:func:`start_geometry`) every P_ts is 1 to ~1e-12, so that family
-    checks sensing and the allocation order but hardly the mode split."""
-    top = random_topology(params, rng)
-    off = rng.integers(-wander, wander + 1, (params.n_uavs, 2)) * params.delta
-    n_h = int(round((params.h_max - params.h_min) / params.delta))
-    h = params.h_min + params.delta * rng.integers(0, n_h + 1, params.n_uavs)
-    start = np.column_stack([top.devices[:, :2] + off, h])
-    end = start + params.delta * MOVES[rng.integers(0, 27, params.n_uavs)]
-    end[:, 2] = np.clip(end[:, 2], params.h_min, params.h_max)
-    return start, end, top.devices, top.targets
+    """UAVs within ``wander`` lattice steps of their devices, then one step: ``P_ts`` well
+    below 1, both modes used.  Over the devices (:func:`start_geometry`) every P_ts is 1 to
+    ~1e-12, so that family checks sensing and the allocation order but hardly the mode
+    split."""
+    return random_cycle(params, rng, wander)
 
 
 def z_excess(est, res, field):

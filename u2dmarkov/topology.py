@@ -10,7 +10,13 @@ import numpy as np
 
 from ._validate import as_ground_positions, as_params
 
-__all__ = ["Topology", "uniform_disc", "random_topology", "make_topology"]
+__all__ = ["Topology", "uniform_disc", "random_topology", "make_topology", "LATTICE_MOVES",
+           "random_cycle"]
+
+#: The 27 unit lattice moves ``(dx, dy, dz)`` in ``itertools.product((-1, 0, 1), repeat=3)``
+#: order (the action order of :mod:`u2dmarkov.env`).
+LATTICE_MOVES = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1)
+                          for c in (-1, 0, 1)], dtype=float)
 
 
 def _check_rng(rng):
@@ -85,3 +91,36 @@ def random_topology(params=None, rng=None):
     devices = uniform_disc(p.n_uavs, p.cell_radius, rng)
     targets = uniform_disc(p.n_uavs, p.cell_radius, rng)
     return make_topology(devices, targets, p)
+
+
+def random_cycle(params=None, rng=None, wander=0):
+    """Seeded ``(start, end, devices, targets)`` of one cycle, arrays ``(N, 3)`` [m].
+
+    Devices and targets uniform in the disc (:func:`random_topology`).  With ``wander = 0``
+    each UAV starts over its device at ``h_start`` (the paper's start, where every ``P_ts``
+    is 1 to ~1e-12); otherwise at a random lattice point within ``wander`` steps of its
+    device with a random lattice height in ``[h_min, h_max]``, where both modes matter.
+    Then one random lattice move (of the 27), the height kept in range.
+
+    Examples
+    --------
+    >>> from u2dmarkov import Params
+    >>> s, e, d, t = random_cycle(Params(n_uavs=4), np.random.default_rng(0), wander=3)
+    >>> s.shape, bool(np.all(np.abs(e - s) <= 25.0))
+    ((4, 3), True)
+    """
+    p = as_params(params)
+    _check_rng(rng)
+    if isinstance(wander, bool) or not isinstance(wander, (int, np.integer)) or wander < 0:
+        raise ValueError(f"wander must be an integer >= 0 (lattice steps), got {wander!r}")
+    top = random_topology(p, rng)
+    if wander == 0:
+        start = top.starts
+    else:
+        off = rng.integers(-wander, wander + 1, (p.n_uavs, 2)) * p.delta
+        n_h = int(round((p.h_max - p.h_min) / p.delta))
+        h = p.h_min + p.delta * rng.integers(0, n_h + 1, p.n_uavs)
+        start = np.column_stack([top.devices[:, :2] + off, h])
+    end = start + p.delta * LATTICE_MOVES[rng.integers(0, 27, p.n_uavs)]
+    end[:, 2] = np.clip(end[:, 2], p.h_min, p.h_max)
+    return start, end, top.devices, top.targets

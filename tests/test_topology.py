@@ -1,0 +1,32 @@
+"""topology.random_cycle: the seeded cycle geometry shared by tests and benchmarks."""
+import numpy as np
+import pytest
+
+from u2dmarkov import Params
+from u2dmarkov.topology import LATTICE_MOVES, random_cycle
+
+
+@pytest.mark.parametrize("wander", [0, 3, 12])
+def test_random_cycle_bounds_and_determinism(wander):
+    p = Params()
+    s, e, d, t = random_cycle(p, np.random.default_rng(5), wander)
+    again = random_cycle(p, np.random.default_rng(5), wander)
+    for a, b in zip((s, e, d, t), again):
+        np.testing.assert_array_equal(a, b)
+    assert np.all(np.abs(s[:, :2] - d[:, :2]) <= wander * p.delta)       # within the wander
+    assert np.all(np.abs(e - s) <= p.delta) and np.all((e[:, 2] >= p.h_min) & (e[:, 2] <= p.h_max))
+    if wander == 0:
+        np.testing.assert_array_equal(s, d + [0, 0, p.h_start])
+    else:
+        assert set(np.unique((s[:, 2] - p.h_min) % p.delta)) == {0.0}    # lattice heights
+
+
+def test_lattice_moves_are_the_27_unit_moves_in_action_order():
+    from u2dmarkov.env import ACTIONS
+    np.testing.assert_array_equal(LATTICE_MOVES, ACTIONS)
+
+
+@pytest.mark.parametrize("wander", [-1, 1.5, True])
+def test_random_cycle_rejects_bad_wander(wander):
+    with pytest.raises(ValueError, match="wander must be an integer >= 0"):
+        random_cycle(Params(), np.random.default_rng(0), wander)
