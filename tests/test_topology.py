@@ -5,6 +5,9 @@ import pytest
 from u2dmarkov import Params
 from u2dmarkov.topology import LATTICE_MOVES, random_cycle
 
+#: Coordinates of up to ~500 m carry ~1e-13 m of rounding when a 25 m step is subtracted.
+ROUND_M = 1e-9
+
 
 @pytest.mark.parametrize("wander", [0, 3, 12])
 def test_random_cycle_bounds_and_determinism(wander):
@@ -13,8 +16,8 @@ def test_random_cycle_bounds_and_determinism(wander):
     again = random_cycle(p, np.random.default_rng(5), wander)
     for a, b in zip((s, e, d, t), again):
         np.testing.assert_array_equal(a, b)
-    assert np.all(np.abs(s[:, :2] - d[:, :2]) <= wander * p.delta)       # within the wander
-    assert np.all(np.abs(e - s) <= p.delta) and np.all((e[:, 2] >= p.h_min) & (e[:, 2] <= p.h_max))
+    assert np.all(np.abs(s[:, :2] - d[:, :2]) <= wander * p.delta + ROUND_M)       # within the wander
+    assert np.all(np.abs(e - s) <= p.delta + ROUND_M) and np.all((e[:, 2] >= p.h_min) & (e[:, 2] <= p.h_max))
     if wander == 0:
         np.testing.assert_array_equal(s, d + [0, 0, p.h_start])
     else:
