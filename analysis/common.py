@@ -8,36 +8,29 @@ it writes ``<name>.png`` and the tidy ``<name>.csv`` behind it into ``out_dir`` 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+matplotlib.use("Agg")   # a batch layer: never a window
+from u2dmarkov import files  # noqa: E402
+from u2dmarkov.files import atomic_write_text  # noqa: F401,E402 (re-exported)
+from u2dmarkov.plotting import (BS_STYLE, DEVICE_STYLE, TARGET_STYLE,  # noqa: F401
+                                caption_for, figure)
+from u2dmarkov.plotting import save_figure as _save_figure
+from u2dmarkov.progress import progress  # noqa: F401 (re-exported)
 
-__all__ = ["FIGURES_DIR", "Verdict", "out_path", "figure", "save_figure", "save_csv",
-           "progress", "caption_for", "write_report", "atomic_write_text", "BS_STYLE",
-           "DEVICE_STYLE", "TARGET_STYLE", "VERDICTS"]
+__all__ = ["FIGURES_DIR", "Verdict", "out_dir_or_default", "out_path", "figure",
+           "save_figure", "save_csv", "progress", "caption_for", "write_report",
+           "atomic_write_text", "BS_STYLE", "DEVICE_STYLE", "TARGET_STYLE", "VERDICTS"]
 
-#: Where figures go by default: ``figures/`` at the repository root.
-FIGURES_DIR = Path(__file__).resolve().parents[1] / "figures"
+#: Where figures go by default: ``figures/`` under the current directory (run the
+#: reproduction from the repository root to regenerate the committed ``figures/``).
+FIGURES_DIR = Path("figures")
 
 #: The allowed verdicts of a claim.
 VERDICTS = ("holds", "fails", "partly")
-
-#: Markers for the BS, the device and the target, the same in every map.
-BS_STYLE = dict(marker="^", color="black", markersize=9, linestyle="none", label="BS")
-DEVICE_STYLE = dict(marker="s", color="tab:blue", markeredgecolor="white", markersize=8,
-                    linestyle="none", label="device")
-TARGET_STYLE = dict(marker="*", color="tab:red", markeredgecolor="white", markersize=12,
-                    linestyle="none", label="target")
-
-_RC = {"figure.dpi": 110, "savefig.dpi": 110, "font.size": 9, "axes.grid": True,
-       "grid.alpha": 0.3, "axes.spines.top": False, "axes.spines.right": False,
-       "legend.frameon": False, "image.cmap": "viridis"}
 
 
 @dataclass
@@ -55,69 +48,26 @@ class Verdict:
             raise ValueError(f"verdict must be one of {VERDICTS}, got {self.verdict!r}")
 
 
-def out_path(out_dir, name) -> Path:
-    """``out_dir / name`` with ``out_dir`` (default :data:`FIGURES_DIR`) created."""
+def out_dir_or_default(out_dir) -> Path:
+    """``out_dir``, or :data:`FIGURES_DIR` for ``None``; created."""
     d = Path(out_dir) if out_dir is not None else FIGURES_DIR
     d.mkdir(parents=True, exist_ok=True)
-    return d / name
+    return d
 
 
-def figure(*args, **kwargs):
-    """``plt.subplots`` under the shared style."""
-    with plt.rc_context(_RC):
-        return plt.subplots(*args, constrained_layout=True, **kwargs)
-
-
-def caption_for(params, **extra) -> str:
-    """A one-line caption with the parameters that matter for a figure."""
-    items = [f"K_ri={params.rice_k_db:g} dB" if params.rice_k_model == "constant"
-             else "K_ri=K(h)", f"fading={params.fading}", f"R_th={params.r_th:g} bit/s/Hz",
-             f"P_u={params.p_uav_dbm:g} dBm", f"P_b={params.p_bs_dbm:g} dBm",
-             f"N0={params.noise_dbm:g} dBm", f"f_c={params.fc_ghz:g} GHz"]
-    items += [f"{k}={v}" for k, v in extra.items()]
-    return ", ".join(items)
-
-
-def atomic_write_text(path, text):
-    """Write ``text`` to ``path`` atomically (temp file in the same folder, then rename)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)  # mkstemp makes it 0600; figures and reports are for reading
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+def out_path(out_dir, name) -> Path:
+    """``out_dir / name`` with ``out_dir`` (default :data:`FIGURES_DIR`) created."""
+    return out_dir_or_default(out_dir) / name
 
 
 def save_csv(df, out_dir, name):
     """Write the tidy table behind a figure as ``<name>.csv``; returns its path."""
-    path = out_path(out_dir, f"{name}.csv")
-    atomic_write_text(path, df.to_csv(index=False))
-    return path
+    return files.save_csv(df, out_path(out_dir, f"{name}.csv"))
 
 
 def save_figure(fig, out_dir, name, caption=None, df=None):
-    """Save ``fig`` as ``<name>.png`` (with ``caption`` under it) and ``df`` as CSV."""
-    if caption:
-        fig.text(0.5, -0.01, caption, ha="center", va="top", fontsize=7, wrap=True)
-    path = out_path(out_dir, f"{name}.png")
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, bbox_inches="tight")
-    os.replace(tmp, path)
-    plt.close(fig)
-    if df is not None:
-        save_csv(df, out_dir, name)
-    return path
-
-
-def progress(iterable, desc, total=None, enable=True):
-    """A tqdm progress bar on stderr (silent when ``enable`` is false)."""
-    from tqdm.auto import tqdm
-
-    return tqdm(iterable, desc=desc, total=total, disable=not enable, leave=False)
+    """:func:`u2dmarkov.plotting.save_figure` into ``out_dir`` (default :data:`FIGURES_DIR`)."""
+    return _save_figure(fig, out_dir_or_default(out_dir), name, caption, df)
 
 
 def write_report(verdicts, out_dir, header="", timings=None):

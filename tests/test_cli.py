@@ -5,7 +5,6 @@ import sys
 
 import pytest
 
-from analysis import registry
 from u2dmarkov import cli
 
 SUBCOMMANDS = list(cli.COMMANDS)
@@ -88,70 +87,12 @@ def test_chain_geometry(capsys):
     assert code == 0 and "N = 2 UAVs" in out
 
 
-def test_reproduce_only_and_report(tmp_path, capsys, monkeypatch):
-    """reproduce --only runs the chosen analysis and writes REPORT.md with its timing."""
-    calls = []
-
-    def fake_main(out_dir=None, quick=False, seed=0):
-        calls.append((out_dir, quick, seed))
-        from analysis.common import Verdict
-        return [Verdict("c", "holds", {"x": 1.0})]
-
-    entry = registry.Analysis("fake", "analysis.fake_does_not_exist", "a fake")
-    monkeypatch.setattr(registry, "ANALYSES", registry.ANALYSES + (entry,))
-    monkeypatch.setattr(registry.Analysis, "load",
-                        lambda self: fake_main if self.name == "fake" else None)
-    code, out, _ = run(["reproduce", "--only", "fake", "--quick", "--seed", "4",
-                        "--out", str(tmp_path)], capsys)
-    assert code == 0 and calls == [(str(tmp_path), True, 4)]
-    report = (tmp_path / "REPORT.md").read_text()
-    assert "| c | **holds** | x = 1 |" in report and "| fake |" in report
-
-
-def test_quick_reproduce_never_overwrites_the_full_figures(tmp_path, capsys, monkeypatch):
-    """Without --out, --quick writes to FIGURES_DIR/quick and a full run to FIGURES_DIR."""
-    import analysis.common as common
-
-    calls = []
-
-    def fake_main(out_dir=None, quick=False, seed=0):
-        calls.append(out_dir)
-        from analysis.common import Verdict
-        return [Verdict("c", "holds", {})]
-
-    entry = registry.Analysis("fake", "analysis.fake_does_not_exist", "a fake")
-    monkeypatch.setattr(registry, "ANALYSES", registry.ANALYSES + (entry,))
-    monkeypatch.setattr(registry.Analysis, "load",
-                        lambda self: fake_main if self.name == "fake" else None)
-    monkeypatch.setattr(common, "FIGURES_DIR", tmp_path)
-    assert run(["reproduce", "--only", "fake", "--quick"], capsys)[0] == 0
-    assert run(["reproduce", "--only", "fake"], capsys)[0] == 0
-    assert calls == [str(tmp_path / "quick"), str(tmp_path)]
-    assert (tmp_path / "quick" / "REPORT.md").exists() and (tmp_path / "REPORT.md").exists()
-
-
-def test_reproduce_missing_module_is_reported(tmp_path, capsys, monkeypatch):
-    entry = registry.Analysis("ghost", "analysis.ghost_module_xyz", "missing")
-    monkeypatch.setattr(registry, "ANALYSES", (entry,))
-    code, out, err = run(["reproduce", "--only", "ghost", "--out", str(tmp_path)], capsys)
-    assert code == 1
-    assert "not available" in out and "Traceback" not in err
-    assert "ghost" in (tmp_path / "REPORT.md").read_text()
-
-
-def test_registry_select_order_and_learning():
-    assert [a.name for a in registry.select(["switching_map", "fig9_maps"])] == \
-        ["fig9_maps", "switching_map"]
-    assert not any(a.learning for a in registry.select())
-    assert any(a.learning for a in registry.select(with_learning=True))
-
-
 @pytest.mark.parametrize("argv", [
     ["map", "--rice-k-dbx", "3"],                   # unknown Params field
     ["map", "--altitude", "-5", "--grid", "5"],      # negative altitude
     ["map", "--n-uavs", "0", "--grid", "5"],         # invalid Params value
     ["map", "--fading", "weird"],                    # bad choice
-    ["reproduce", "--only", "no_such_analysis"],     # unknown analysis name
+    ["reproduce", "--quick"],                        # not a library command any more
     ["chain", "--pu", "[[0.9]]", "--pc", "[[0.5]]"],  # PU + PC > 1
     ["chain", "--pu", "[[0.3"],                      # malformed JSON
     ["switching", "--device", "1,2,3,4"],           # malformed point
@@ -179,7 +120,7 @@ def test_bad_scenario_files(tmp_path, capsys, content, suffix, needle):
 
 
 @pytest.mark.parametrize("argv", [["map", "--altitude", "-5"],
-                                  ["reproduce", "--only", "nope"]])
+                                  ["chain", "--pu", "[[0.9]]", "--pc", "[[0.5]]"]])
 def test_subprocess_bad_arguments(argv):
     r = subprocess.run([sys.executable, "-m", "u2dmarkov", *argv], capture_output=True,
                        text=True, timeout=120)

@@ -6,6 +6,7 @@ from hypothesis import given, strategies as st
 
 from analysis import fig9_maps as f9
 from analysis import switching_map as sm
+from u2dmarkov import maps
 from u2dmarkov import Params, absorption, cycle
 
 #: Kernel vs cycle()/absorption(): the two are different summations of the same finite
@@ -147,10 +148,10 @@ def test_switching_root_is_sign_change():
 
 def test_root_from_scan_no_crossing_and_crossing():
     l_grid = np.linspace(0, 100, 5)
-    assert sm._root_from_scan(None, l_grid, np.array([1, 1, 0.5, 0.1, 0.2]), 100, None,
+    assert maps._root_from_scan(None, l_grid, np.array([1, 1, 0.5, 0.1, 0.2]), 100, None,
                               "exact") == (pytest.approx(np.nan, nan_ok=True), 0)
     # exact zero at a sample is the root
-    assert sm._root_from_scan(None, l_grid, np.array([1, 0.5, 0.0, -0.1, -0.2]), 100,
+    assert maps._root_from_scan(None, l_grid, np.array([1, 0.5, 0.0, -0.1, -0.2]), 100,
                               None, "exact") == (50.0, 1)
 
 

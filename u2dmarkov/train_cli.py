@@ -75,7 +75,7 @@ _RUN_KEYS = ("algo", "seed", "topology_seed", "max_cycles", "hidden", "lr")
 
 def add_arguments(p):
     """The options of ``u2dmarkov train``."""
-    from analysis.learning_common import ALGOS
+    from .training import ALGOS
 
     p.add_argument("--algo", choices=ALGOS, help="learner (required)")
     p.add_argument("--episodes", type=int, help="training episodes, total (required)")
@@ -153,8 +153,9 @@ def _check(s):
 
 def run(args):
     """Run ``u2dmarkov train`` (module docstring); returns the exit status."""
-    from analysis import learning_common as L
-    from analysis.common import atomic_write_text, progress
+    from . import training as L
+    from .files import atomic_write_text, save_csv
+    from .progress import progress
 
     s, params = _settings(args, _DEFAULTS)
     if args.resume is not None:
@@ -211,7 +212,7 @@ def run(args):
     table = pd.DataFrame(res.per_agent, columns=env.possible_agents)
     table.insert(0, "total", res.curve)
     table.insert(0, "episode", np.arange(1, len(table) + 1))
-    table.to_csv(out / RETURNS, index=False)
+    save_csv(table, out / RETURNS)
     _plot(table, res.evaluation.total_utility, params, s, out)
     print(f"{algo}: {len(res.curve)} {'rounds' if algo == 'vi' else 'episodes'} in "
           f"{seconds:.1f} s; final greedy total utility {res.evaluation.total_utility:.6f} "
@@ -225,21 +226,10 @@ def run(args):
 
 
 def _plot(table, final, params, s, out):
-    from analysis.common import caption_for, figure, save_figure
+    from .plotting import plot_training_curve
 
-    fig, ax = figure(figsize=(6, 3.8))
-    x, y = table.episode.to_numpy(), table.total.to_numpy()
-    ax.plot(x, y, color="tab:grey", lw=0.7, label="training episode (discounted, total)")
-    w = max(1, len(y) // 20)
-    if len(y) >= w > 1:
-        ax.plot(x[w - 1:], np.convolve(y, np.ones(w) / w, mode="valid"), color="tab:red",
-                label=f"moving average ({w})")
-    ax.axhline(final, color="k", ls="--", lw=0.8, label=f"final greedy utility {final:.3f}")
-    ax.set(xlabel="round" if s["algo"] == "vi" else "episode", ylabel="total utility",
-           title=f"u2dmarkov train --algo {s['algo']} (seed {s['seed']})")
-    ax.legend(fontsize=7)
-    save_figure(fig, out, CURVE, caption_for(params, N=params.n_uavs, K=params.n_subchannels,
-                                             C=s["max_cycles"]))
+    plot_training_curve(table, final, params, s["algo"], s["seed"], s["max_cycles"], out, CURVE,
+                        unit="round" if s["algo"] == "vi" else "episode")
 
 
 if __name__ == "__main__":  # pragma: no cover
