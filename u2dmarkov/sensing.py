@@ -49,7 +49,7 @@ def ssp_frame(uav, target, params=None):
 
 
 def cycle_positions(start, end, t_cycle):
-    """Positions at frames ``t = 1 .. T_c`` of a cycle, eq. (9); shape ``(T_c, ..., 3)``.
+    """Positions at frames ``t = 1, ..., T_c`` of a cycle, eq. (9); shape ``(T_c, ..., 3)``.
 
     .. math::
         x(t) = x' + \\frac{t}{T_c} (x - x')
