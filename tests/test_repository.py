@@ -210,8 +210,10 @@ def test_outside_reference_exemptions_are_still_needed():
 
 
 def test_outside_pattern_catches_what_it_should():
-    bad = ["see ../" "shared/DESIGN.md", "DESIGN" ".md §2", "(DESIGN" " §2.3)",
-           "open('/" "work/shared/paper/x.txt')", "shared/" "paper/000.txt"]
+    # "|" is removed before matching, so that this file does not match its own examples
+    bad = [s.replace("|", "") for s in ("see ..|/shared/DES|IGN.md", "DES|IGN.md §2",
+                                        "(DES|IGN §2.3)", "open('/wo|rk/x/y.txt')",
+                                        "sha|red/paper/000.txt")]
     good = ["docs/errata.md, erratum 2", "the network/work/ folder", "homework/",
             "trajectory design", "docs/decisions.md#d13-the-multi-agent-dqn"]
     assert all(OUTSIDE.search(s) for s in bad)
