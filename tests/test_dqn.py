@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import os
+import pathlib
+import types
 import zipfile
 
 import numpy as np
@@ -11,14 +13,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from u2dmarkov import dqn
+from u2dmarkov import nn
 from u2dmarkov.checkpoint import atomic_savez
-from u2dmarkov.dqn import (HIDDEN_PRESETS, MLP, SGD, Adam, DQNAgent, DQNConfig,
-                           ExponentialSchedule, LinearSchedule, MultiAgentDQN, ReplayMemory,
-                           Transition, epsilon_greedy, huber_loss, masked_argmax, mse_loss,
-                           td_loss_and_grad, train_multi_agent)
+from u2dmarkov.dqn import (HIDDEN_PRESETS, MLP, SGD, Adam, DivergenceError, DQNAgent, DQNConfig,
+                           ExponentialSchedule, LinearSchedule, MLPStack, MultiAgentDQN,
+                           ReplayMemory, Transition, epsilon_greedy, huber_loss, masked_argmax,
+                           mse_loss, td_loss_and_grad, train_multi_agent)
 
 TINY32 = np.finfo(np.float32).tiny
+DATA = pathlib.Path(__file__).with_name("data")
+#: Discount of the standalone agents of these tests.
+RHO = 0.9
 
 
 # ---------------------------------------------------------------------------------------
@@ -36,10 +41,12 @@ class LineEnv:
     ``x / (L-1)`` of all agents.  The optimal policy walks straight to the goal and stays.
     """
 
-    def __init__(self, length=4, horizon=5, goals=(3, 0)):
+    def __init__(self, length=4, horizon=5, goals=(3, 0), discount=0.9, mask_dtype=bool):
         self.length, self.horizon, self.goals = length, horizon, tuple(goals)
         self.possible_agents = [f"uav_{k}" for k in range(len(goals))]
         self.agents = []
+        self.params = types.SimpleNamespace(discount=discount)   # what the learners read
+        self.mask_dtype = mask_dtype
 
     def _obs(self):
         vec = np.asarray(self.pos, float) / (self.length - 1)
@@ -53,7 +60,8 @@ class LineEnv:
         return m
 
     def _infos(self):
-        return {a: {"action_mask": self._mask(self.pos[k])} for k, a in enumerate(self.agents)}
+        return {a: {"action_mask": self._mask(self.pos[k]).astype(self.mask_dtype)}
+                for k, a in enumerate(self.agents)}
 
     def reset(self, seed=None, options=None):
         rng = np.random.default_rng(seed)
@@ -94,7 +102,7 @@ class LineEnv:
 
 TOY_CONFIG = DQNConfig(hidden=(64,), memory_size=1000, batch_size=32, target_update=10,
                        lr=3e-3, lr_decay=1.0, epsilon_decay_steps=300, learning_starts=32,
-                       discount=0.9, seed=3)
+                       seed=3)
 
 
 def _greedy_returns(team, env):
@@ -102,7 +110,7 @@ def _greedy_returns(team, env):
     got, best = [], []
     for start in np.ndindex(*(env.length,) * len(env.goals)):
         stats = team.run_episode(env, train=False, options={"start": start})
-        got.append([stats["returns"][a] for a in env.possible_agents])
+        got.append([stats["undiscounted"][a] for a in env.possible_agents])
         best.append(env.optimal_return(start))
     return float(np.mean(got)), float(np.mean(best))
 
@@ -113,7 +121,7 @@ def _all_arrays(team):
     for name, ag in team.agents.items():
         out[f"{name}.online"] = ag.online.params
         out[f"{name}.target"] = ag.target.params
-        for k, v in ag.optimizer.state_arrays().items():
+        for k, v in ag.optimizer_arrays().items():
             out[f"{name}.opt.{k}"] = v
         for k in ("obs", "action", "reward", "next_obs", "next_mask", "terminal"):
             out[f"{name}.mem.{k}"] = getattr(ag.memory, k)
@@ -131,7 +139,7 @@ def test_hidden_presets_are_the_papers():
 
 
 def test_mlp_init_needs_generator_and_is_deterministic():
-    with pytest.raises(ValueError, match="Generator"):
+    with pytest.raises(TypeError, match="Generator"):
         MLP((3, 4), None)
     a = MLP((3, 5, 2), np.random.default_rng(7))
     b = MLP((3, 5, 2), np.random.default_rng(7))
@@ -238,11 +246,11 @@ def test_adam_matches_hand_computed_steps():
 
 def test_adam_and_sgd_validate():
     p = np.zeros(3, np.float32)
-    with pytest.raises(ValueError, match="grad"):
+    with pytest.raises(TypeError, match="grad"):
         Adam(p).step(np.zeros(3))             # float64 grad for float32 params
     with pytest.raises(ValueError, match="betas"):
         Adam(p, betas=(0.9, 1.0))
-    with pytest.raises(ValueError, match="params"):
+    with pytest.raises(TypeError, match="params"):
         Adam([0.0, 1.0])
 
 
@@ -297,7 +305,7 @@ def test_schedules():
 def test_agent_advances_epsilon_and_lr_schedules():
     cfg = DQNConfig(hidden=(4,), epsilon_decay_steps=10, lr_decay=0.5, batch_size=2,
                     learning_starts=2)
-    ag = DQNAgent(2, 3, cfg)
+    ag = DQNAgent(2, 3, cfg, discount=RHO)
     mask = np.ones(3, bool)
     for _ in range(5):
         ag.act([0.0, 0.0], mask)
@@ -308,7 +316,8 @@ def test_agent_advances_epsilon_and_lr_schedules():
         ag.observe(Transition([0.0, 0.0], 1, 1.0, [0.0, 0.0], mask))
     lrs = []
     orig = ag.optimizer.step
-    ag.optimizer.step = lambda g, lr=None: (lrs.append(lr), orig(g, lr))
+    ag.optimizer.step = lambda g, lr=None, rows=None: (lrs.append(float(lr[0])),
+                                                       orig(g, lr, rows))
     for _ in range(3):
         ag.update()
     assert lrs == [1e-3, 5e-4, 2.5e-4] and ag.lr == pytest.approx(1.25e-4)
@@ -341,7 +350,7 @@ def test_masked_argmax_edge_cases():
         == [0, 0]
     with pytest.raises(ValueError, match="no available action"):
         masked_argmax([1.0, 2.0], [False, False])
-    with pytest.raises(ValueError, match="boolean"):
+    with pytest.raises(TypeError, match="boolean"):
         masked_argmax([1.0, 2.0], [1, 0])
 
 
@@ -350,7 +359,7 @@ def test_masked_argmax_edge_cases():
        epsilon=st.sampled_from([0.0, 0.5, 1.0]))
 def test_act_never_returns_masked_action(mask, seed, greedy, epsilon):
     cfg = DQNConfig(hidden=(8,), epsilon_start=epsilon, epsilon_end=epsilon, seed=seed)
-    ag = DQNAgent(3, 27, cfg)
+    ag = DQNAgent(3, 27, cfg, discount=RHO)
     ag.online.biases[-1][...] = np.linspace(5, -5, 27)      # prefers low indices
     mask = np.array(mask)
     for _ in range(5):
@@ -359,7 +368,7 @@ def test_act_never_returns_masked_action(mask, seed, greedy, epsilon):
 
 
 def test_act_rejects_bad_masks_and_observations():
-    ag = DQNAgent(2, 3, DQNConfig(hidden=(4,)))
+    ag = DQNAgent(2, 3, DQNConfig(hidden=(4,)), discount=RHO)
     with pytest.raises(ValueError, match="all False"):
         ag.act([0.0, 0.0], [False, False, False])
     with pytest.raises(ValueError, match="shape"):
@@ -370,7 +379,7 @@ def test_act_rejects_bad_masks_and_observations():
 
 def test_exploration_is_uniform_over_available_actions():
     cfg = DQNConfig(hidden=(4,), epsilon_start=1.0, epsilon_end=1.0)
-    ag = DQNAgent(1, 27, cfg)
+    ag = DQNAgent(1, 27, cfg, discount=RHO)
     mask = np.zeros(27, bool)
     mask[[2, 7, 20]] = True
     counts = np.bincount([ag.act([0.0], mask) for _ in range(3000)], minlength=27)
@@ -417,31 +426,32 @@ def test_replay_samples_only_filled_slots():
 # targets and target network
 # ---------------------------------------------------------------------------------------
 def test_td_target_uses_discount_next_mask_and_terminal():
-    cfg = DQNConfig(hidden=(5,), batch_size=4, learning_starts=1, discount=0.7)
-    ag = DQNAgent(2, 4, cfg)
+    cfg = DQNConfig(hidden=(5,), batch_size=4, learning_starts=1)
+    ag = DQNAgent(2, 4, cfg, discount=0.7)
     rng = np.random.default_rng(0)
     masks = [np.array([True, False, True, False]), np.array([False, True, False, False]),
              np.array([True, True, True, True]), np.array([False, False, True, True])]
     for k in range(4):
         ag.observe(Transition(rng.random(2), k, float(k), rng.random(2), masks[k],
                               terminal=(k == 2)))
-    b = ag._batch
-    ag.memory._sample_into(b, ag.rng)
-    ag._targets(b)
-    q_next = ag.target.forward(b.next_obs).astype(np.float64)
+    core = ag._core
+    core._sample(range(1))
+    y = core._targets(slice(0, 1))[0]
+    index = core._index[0]
+    q_next = ag.target.forward(ag.memory.next_obs[index]).astype(np.float64)
     for j in range(4):
-        i = b.index[j]
+        i = index[j]
         best = q_next[j][masks[i]].max()
-        expected = b.reward[j] + (0.0 if i == 2 else 0.7 * best)
-        assert b.target[j] == pytest.approx(expected, rel=1e-6, abs=1e-6)
+        expected = ag.memory.reward[i] + (0.0 if i == 2 else 0.7 * best)
+        assert y[j] == pytest.approx(expected, rel=1e-6, abs=1e-6)
     # the unmasked max differs somewhere, so masking is actually exercised
-    assert any(q_next[j].max() != q_next[j][masks[b.index[j]]].max() for j in range(4)
-               if b.index[j] != 2)
+    assert any(q_next[j].max() != q_next[j][masks[index[j]]].max() for j in range(4)
+               if index[j] != 2)
 
 
 def test_target_network_copied_every_tau_updates():
     cfg = DQNConfig(hidden=(6,), batch_size=4, learning_starts=4, target_update=5)
-    ag = DQNAgent(2, 3, cfg)
+    ag = DQNAgent(2, 3, cfg, discount=RHO)
     rng = np.random.default_rng(0)
     for _ in range(8):
         ag.observe(Transition(rng.random(2), int(rng.integers(3)), float(rng.random()),
@@ -458,7 +468,7 @@ def test_target_network_copied_every_tau_updates():
 
 
 def test_update_waits_for_learning_starts():
-    ag = DQNAgent(1, 2, DQNConfig(hidden=(3,), batch_size=2, learning_starts=3))
+    ag = DQNAgent(1, 2, DQNConfig(hidden=(3,), batch_size=2, learning_starts=3), discount=RHO)
     for k in range(3):
         assert ag.update() is None
         ag.observe(Transition([0.0], 0, 1.0, [0.0], [True, True]))
@@ -495,7 +505,7 @@ def test_adam_moments_never_subnormal_when_gradients_stop(threshold):
 
 def test_dead_relu_units_leave_no_subnormal_moments():
     cfg = DQNConfig(hidden=(16, 8), batch_size=8, learning_starts=8, memory_size=64)
-    ag = DQNAgent(3, 4, cfg)
+    ag = DQNAgent(3, 4, cfg, discount=RHO)
     rng = np.random.default_rng(0)
     for _ in range(64):
         ag.observe(Transition(rng.random(3), int(rng.integers(4)), float(rng.random()),
@@ -507,28 +517,31 @@ def test_dead_relu_units_leave_no_subnormal_moments():
     for k in range(1200):
         ag.update()
         assert _n_subnormal(ag.optimizer.m) == 0 and _n_subnormal(ag.optimizer.v) == 0
-    m_w0 = ag.optimizer.m[:ag.online.weights[0].size].reshape(3, 16)
+    m_w0 = ag.optimizer_arrays()["m"][:4 * 16].reshape(4, 16)   # [W; b] of layer 0
     assert not m_w0[:, dead].any()           # their moments decayed and were flushed
 
 
-def test_flush_period_is_safe_for_the_decay():
-    assert Adam(np.zeros(2, np.float32)).flush_every == 64
-    fast = Adam(np.zeros(2, np.float32), betas=(0.5, 0.999))
-    # a value at the threshold must stay normal until the next flush
-    assert 1e-30 * 0.5 ** fast.flush_every >= TINY32
-    assert Adam(np.zeros(2, np.float32), flush_threshold=0.0).flush_every == 0
+def test_flush_happens_in_every_step():
+    """A moment that falls below the threshold is zero after that very step (the fused
+    kernel flushes every step), while one above it is kept; with the flush off it stays."""
+    for threshold, kept in ((1e-30, False), (0.0, True)):
+        p = np.ones(2, np.float32)
+        opt = Adam(p, flush_threshold=threshold, betas=(0.5, 0.999))
+        opt.m[...] = [1.5e-30, 1e-20]          # one step of decay 0.5 takes the first below
+        opt.step(np.zeros(2, np.float32))
+        assert opt.m[1] == np.float32(0.5e-20)
+        assert (opt.m[0] != 0) == kept
 
 
 # ---------------------------------------------------------------------------------------
 # configuration
 # ---------------------------------------------------------------------------------------
 @pytest.mark.parametrize("field,value,match", [
-    ("memory_size", 0, "memory_size"), ("batch_size", 2.5, "batch_size"),
-    ("discount", 1.5, r"discount must be in \[0.0, 1.0\]"), ("lr", 0.0, "lr"),
+    ("memory_size", 0, "memory_size"), ("lr", 0.0, "lr"), ("lr", 1e30, r"lr must be in \(0.0, 1.0\]"),
     ("hidden", 2, r"hidden must be one of \(0, 1, 3, 5\)"), ("hidden", (10, 0), "hidden"),
     ("optimizer", "rmsprop", "optimizer must be one of"), ("loss", "l1", "loss"),
     ("adam_betas", (0.9,), "adam_betas"), ("flush_threshold", 1e-40, "flush_threshold"),
-    ("seed", -1, "seed"), ("target_update", True, "target_update"),
+    ("seed", -1, "seed"),
 ])
 def test_config_validation_names_field_and_value(field, value, match):
     with pytest.raises(ValueError, match=match) as info:
@@ -536,11 +549,18 @@ def test_config_validation_names_field_and_value(field, value, match):
     assert f"DQNConfig.{field}" in str(info.value) and repr(value)[:3] in str(info.value)
 
 
+@pytest.mark.parametrize("field,value", [("batch_size", 2.5), ("target_update", True),
+                                         ("lr", "1e-3"), ("hidden", "3")])
+def test_config_wrong_types_raise_type_error(field, value):
+    with pytest.raises(TypeError, match=f"DQNConfig.{field}"):
+        DQNConfig(**{field: value})
+
+
 def test_config_defaults_and_roundtrip():
     cfg = DQNConfig()
-    assert (cfg.memory_size, cfg.batch_size, cfg.target_update, cfg.discount, cfg.lr,
+    assert (cfg.memory_size, cfg.batch_size, cfg.target_update, cfg.lr,
             cfg.epsilon_start, cfg.epsilon_end, cfg.loss, cfg.optimizer, cfg.hidden) == \
-        (3000, 50, 30, 0.9, 1e-3, 1.0, 0.1, "mse", "adam", 3)
+        (3000, 50, 30, 1e-3, 1.0, 0.1, "mse", "adam", 3)
     other = DQNConfig(hidden=[7, 3], adam_betas=[0.8, 0.99])
     assert other.hidden == (7, 3)
     for c in (cfg, other):
@@ -554,7 +574,7 @@ def test_config_defaults_and_roundtrip():
 # ---------------------------------------------------------------------------------------
 def _trained_agent(n=30):
     cfg = DQNConfig(hidden=(8,), batch_size=4, learning_starts=4, memory_size=20)
-    ag = DQNAgent(2, 3, cfg)
+    ag = DQNAgent(2, 3, cfg, discount=RHO)
     rng = np.random.default_rng(0)
     for _ in range(n):
         m = np.array([True, rng.random() < 0.5, True])
@@ -598,14 +618,15 @@ def test_resumed_training_is_bit_identical(tmp_path):
     full = train_multi_agent(env, cfg, n_episodes=12)
     ckpt = tmp_path / "run.npz"
     half = train_multi_agent(LineEnv(), cfg, n_episodes=6, checkpoint_path=ckpt)
-    assert half.returns.shape == (6, 2)
+    assert half.undiscounted.shape == (6, 2)
     resumed = train_multi_agent(LineEnv(), cfg, n_episodes=12, resume_from=ckpt,
                                 checkpoint_path=ckpt)
     a, b = _all_arrays(full.trainer), _all_arrays(resumed.trainer)
     assert a.keys() == b.keys()
     for k in a:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
-    np.testing.assert_array_equal(full.returns, resumed.returns)
+    np.testing.assert_array_equal(full.undiscounted, resumed.undiscounted)
+    np.testing.assert_array_equal(full.discounted, resumed.discounted)
     np.testing.assert_array_equal(full.mean_loss, resumed.mean_loss)
     for name in full.trainer.agent_names:
         fa, ra = full.trainer.agents[name], resumed.trainer.agents[name]
@@ -692,12 +713,12 @@ def test_trainer_learns_the_toy_optimum():
     # 200 episodes = 1000 cycles: greedy is exactly optimal from every start for each of
     # the seeds 0..9 (checked when this test was written), so seed 3 is not a lucky pick.
     result = train_multi_agent(env, TOY_CONFIG, n_episodes=200)
-    assert result.returns.shape == (200, 2) and result.lengths.tolist() == [5] * 200
+    assert result.undiscounted.shape == (200, 2) and result.lengths.tolist() == [5] * 200
     learned, _ = _greedy_returns(result.trainer, env)
     assert untrained < 0.9 * optimum          # the task is not solved by chance
     assert learned >= 0.99 * optimum, (learned, optimum)
     # training returns improved as epsilon fell
-    assert result.total[-20:].mean() > result.total[:20].mean()
+    assert result.total_undiscounted[-20:].mean() > result.total_undiscounted[:20].mean()
 
 
 def test_trainer_callback_progress_and_checks(tmp_path, capsys):
@@ -705,9 +726,9 @@ def test_trainer_callback_progress_and_checks(tmp_path, capsys):
     seen = []
     res = train_multi_agent(env, TOY_CONFIG, n_episodes=10, progress=True,
                             callback=lambda e, s: seen.append(e) or e == 3)
-    assert seen == [0, 1, 2, 3] and res.returns.shape == (4, 2)
+    assert seen == [0, 1, 2, 3] and res.undiscounted.shape == (4, 2)
     assert "episode 1/10" in capsys.readouterr().err
-    assert np.all(res.discounted <= res.returns) and np.all(res.discounted > 0)
+    assert np.all(res.discounted <= res.undiscounted) and np.all(res.discounted > 0)
     with pytest.raises(ValueError, match="checkpoint_every needs"):
         train_multi_agent(env, TOY_CONFIG, 2, checkpoint_every=1)
     ckpt = tmp_path / "c.npz"
@@ -724,3 +745,334 @@ def test_missing_action_mask_is_reported():
             return {a: {} for a in self.agents}
     with pytest.raises(ValueError, match="action_mask"):
         train_multi_agent(NoMask(), TOY_CONFIG, 1)
+
+
+# ---------------------------------------------------------------------------------------
+# stacked networks: the team's batched pass against slow references
+# ---------------------------------------------------------------------------------------
+#: float32 against a float64 recomputation of the same update: unit roundoff 6e-8 through
+#: sums of <= 20 terms and two layers gives relative errors ~1e-6 of the loss and of the
+#: largest gradient entry; 1e-5 leaves a margin that a wrong index, row or term exceeds by
+#: orders of magnitude.
+REF_RTOL = 1e-5
+#: Adam applied to the same float32 gradient in float64: the step is ~lr = 1e-3 and the
+#: float32 evaluation errs by a few ulps of it and of the parameter (|p| < 1): 1e-7.
+ADAM_ATOL = 1e-7
+
+
+def _ref_forward(flat, sizes, x):
+    """Activations of an MLP in plain float64 NumPy from its flat parameters (MLP layout)."""
+    acts, off = [np.asarray(x, np.float64)], 0
+    for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
+        w = flat[off:off + a * b].reshape(a, b)
+        bias = flat[off + a * b:off + a * b + b]
+        off += a * b + b
+        z = acts[-1] @ w + bias
+        acts.append(np.maximum(z, 0.0) if i < len(sizes) - 2 else z)
+    return acts
+
+
+def _ref_backward(flat, sizes, acts, dout):
+    """d(sum dout * output) / d(flat) by textbook backpropagation (float64)."""
+    grads, offs, off = [], [], 0
+    for a, b in zip(sizes[:-1], sizes[1:]):
+        offs.append(off)
+        off += a * b + b
+    delta = dout
+    for i in range(len(sizes) - 2, -1, -1):
+        a, b = sizes[i], sizes[i + 1]
+        w = flat[offs[i]:offs[i] + a * b].reshape(a, b)
+        grads.append(np.concatenate([(acts[i].T @ delta).ravel(), delta.sum(axis=0)]))
+        delta = (delta @ w.T) * (acts[i] > 0)
+    return np.concatenate(grads[::-1])
+
+
+@pytest.mark.parametrize("shared", [True, False])
+def test_stacked_gradients_match_finite_differences(shared):
+    """Every network of a float64 MLPStack: analytic gradient of sum(c * output) against
+    central differences (h = 1e-6: truncation ~1e-12, rounding ~1e-10; 1e-6 relative)."""
+    rng = np.random.default_rng(4)
+    nets = MLPStack((5, 7, 4), [np.random.default_rng(k) for k in range(3)], dtype=np.float64)
+    nets.params[...] += 0.05 * rng.standard_normal(nets.params.shape)
+    x = rng.standard_normal((6, 5) if shared else (3, 6, 5))
+    c = rng.standard_normal((3, 6, 4))
+
+    def f():
+        return float(np.sum(c * nets.forward(x)))
+    f()
+    grad = nets.backward(c).copy()
+    for k in range(3):
+        idx = rng.choice(nets.n_params, 30, replace=False)
+        num = _numeric_grad(f, nets.params[k], idx, 1e-6)
+        np.testing.assert_allclose(grad[k, idx], num, rtol=1e-6, atol=1e-9)
+    assert np.abs(grad).max() > 1e-3
+
+
+def _filled_team(n_agents=3, sizes=(4, (16, 8), 5), discount=0.7, seed=11, **cfg):
+    obs_dim, hidden, n_act = sizes
+    config = DQNConfig(hidden=hidden, batch_size=6, learning_starts=6, memory_size=40,
+                       target_update=2, seed=seed, **cfg)
+    team = MultiAgentDQN([f"uav_{k}" for k in range(n_agents)], obs_dim, n_act, config,
+                         discount=discount)
+    rng = np.random.default_rng(seed)
+    for ag in team.agents.values():
+        for _ in range(25):
+            mask = rng.random(n_act) < 0.5
+            mask[rng.integers(n_act)] = True
+            ag.observe(Transition(rng.random(obs_dim), int(rng.integers(n_act)),
+                                  float(rng.standard_normal()), rng.random(obs_dim), mask,
+                                  terminal=bool(rng.random() < 0.2)))
+        ag.online.params[...] += 0.05 * rng.standard_normal(ag.online.n_params)
+    return team
+
+
+def _clone(rng):
+    bg = type(rng.bit_generator)()
+    bg.state = rng.bit_generator.state
+    return np.random.Generator(bg)
+
+
+@pytest.mark.parametrize("loss", ["mse", "huber"])
+def test_team_update_matches_float64_reference(loss):
+    """One batched update of a 3-agent team: per agent the mini-batch (from its own
+    generator), the masked discounted target, the loss and the gradient equal a plain
+    float64 recomputation, and the new weights are Adam's step on that gradient."""
+    team = _filled_team(loss=loss, huber_delta=0.3)
+    rho, sizes = team.discount, team.agents["uav_0"].online.sizes
+    before = {n: (ag.online.params.astype(np.float64), ag.target.params.astype(np.float64),
+                  _clone(ag.rng)) for n, ag in team.agents.items()}
+    losses = team.update()
+    for k, (name, ag) in enumerate(team.agents.items()):
+        online, target, rng = before[name]
+        mem = ag.memory
+        idx = rng.integers(0, len(mem), size=6)
+        np.testing.assert_array_equal(team._core._index[k], idx)
+        q_next = _ref_forward(target, sizes, mem.next_obs[idx])[-1]
+        best = np.where(mem.next_mask[idx], q_next, -np.inf).max(axis=1)
+        y = mem.reward[idx] + rho * np.where(mem.terminal[idx], 0.0, best)
+        acts = _ref_forward(online, sizes, mem.obs[idx])
+        d = acts[-1][np.arange(6), mem.action[idx]] - y
+        if loss == "mse":
+            value, g = np.mean(d ** 2), 2 * d / 6
+        else:
+            a = np.abs(d)
+            value = np.mean(np.where(a <= 0.3, 0.5 * d ** 2, 0.3 * (a - 0.15)))
+            g = np.clip(d, -0.3, 0.3) / 6
+        dout = np.zeros_like(acts[-1])
+        dout[np.arange(6), mem.action[idx]] = g
+        grad = _ref_backward(online, sizes, acts, dout)
+        assert losses[name] == pytest.approx(value, rel=REF_RTOL)
+        got = team._core.online.grad[k].astype(np.float64)
+        np.testing.assert_allclose(got, grad, rtol=0, atol=REF_RTOL * np.abs(grad).max())
+        # Adam's first step (t = 1) on the float32 gradient, in float64
+        m, v = 0.1 * got, 0.001 * got ** 2
+        step = 1e-3 * (m / 0.1) / (np.sqrt(v / 0.001) + 1e-8)
+        np.testing.assert_allclose(ag.online.params, online - step, rtol=0, atol=ADAM_ATOL)
+        assert ag.updates == 1 and ag.optimizer.t[k] == 1
+
+
+def test_team_in_one_pass_equals_agents_one_after_another():
+    """The team's stacked update gives what each agent, alone with the same generator,
+    gives: the rows do not interact (float32 results equal to rounding: 1e-6 relative)."""
+    team = _filled_team(n_agents=4)
+    alone = []
+    for name, ag in team.agents.items():
+        solo = DQNAgent(ag.obs_dim, ag.n_actions, ag.config, discount=team.discount)
+        solo._core.rngs[0] = _clone(ag.rng)
+        for attr in ("online", "target"):
+            getattr(solo, attr).params[...] = getattr(ag, attr).params
+        for key in ag.memory.fields:
+            getattr(solo.memory, key)[...] = getattr(ag.memory, key)
+        solo.memory.size, solo.memory.position = ag.memory.size, ag.memory.position
+        alone.append(solo)
+    for _ in range(5):
+        team_losses = team.update()
+        for solo, name in zip(alone, team.agent_names):
+            assert solo.update() == pytest.approx(team_losses[name], rel=1e-6)
+    for solo, ag in zip(alone, team.agents.values()):
+        np.testing.assert_allclose(ag.online.params, solo.online.params, rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(ag.target.params, solo.target.params, rtol=1e-6, atol=1e-7)
+        assert ag.rng.bit_generator.state == solo.rng.bit_generator.state
+
+
+def test_agents_that_do_not_act_do_not_update():
+    """An agent that is not live in a cycle keeps its whole state while the others learn."""
+    team = _filled_team()
+    snap = {k: v.copy() for k, v in _all_arrays(team).items() if k.startswith("uav_1")}
+    state = team.agents["uav_1"].rng.bit_generator.state
+    losses = team.update(["uav_0", "uav_2"])
+    assert losses["uav_1"] is None and losses["uav_0"] is not None
+    for k, v in _all_arrays(team).items():
+        if k.startswith("uav_1"):
+            np.testing.assert_array_equal(v, snap[k], err_msg=k)
+    assert team.agents["uav_1"].rng.bit_generator.state == state
+    assert (team.agents["uav_0"].updates, team.agents["uav_1"].updates) == (1, 0)
+
+
+def test_int8_action_masks_train_like_bool_masks():
+    """PettingZoo's int8 masks are accepted and mean the same as bool masks."""
+    cfg = TOY_CONFIG.replace(epsilon_decay_steps=40)
+    a = train_multi_agent(LineEnv(), cfg, n_episodes=4)
+    b = train_multi_agent(LineEnv(mask_dtype=np.int8), cfg, n_episodes=4)
+    np.testing.assert_array_equal(a.undiscounted, b.undiscounted)
+    np.testing.assert_array_equal(a.trainer.agents["uav_0"].online.params,
+                                  b.trainer.agents["uav_0"].online.params)
+
+
+# ---------------------------------------------------------------------------------------
+# the discount comes from the environment; returns named as such
+# ---------------------------------------------------------------------------------------
+def test_discount_is_the_environments():
+    assert "discount" not in {f.name for f in __import__("dataclasses").fields(DQNConfig)}
+    with pytest.raises(ValueError, match="Params.discount"):
+        DQNConfig.from_dict({**DQNConfig().to_dict(), "discount": 0.9})
+    env = LineEnv(discount=0.6)
+    res = train_multi_agent(env, TOY_CONFIG, n_episodes=2)
+    assert res.trainer.discount == 0.6
+    # the targets use it: recompute one agent's target by hand
+    core = res.trainer._core
+    core._sample(range(1))
+    y = core._targets(slice(0, 1))[0]
+    ag = res.trainer.agents["uav_0"]
+    idx = core._index[0]
+    q_next = ag.target.forward(ag.memory.next_obs[idx]).astype(np.float64)
+    best = np.where(ag.memory.next_mask[idx], q_next, -np.inf).max(axis=1)
+    np.testing.assert_allclose(y, ag.memory.reward[idx] + 0.6 * best, rtol=1e-6)
+    with pytest.raises(ValueError, match=r"discount=0.9 differs from the learner's 0.6"):
+        res.trainer.run_episode(LineEnv(discount=0.9))
+    bare = LineEnv()
+    bare.params = object()                   # an environment without Params.discount
+    with pytest.raises(ValueError, match="params.discount"):
+        train_multi_agent(bare, TOY_CONFIG, 1)
+
+
+def test_returns_are_named_and_the_discounted_one_is_recomputed():
+    """``discounted`` is sum_t rho^t r_t of the rewards the environment paid (recorded by a
+    wrapper), ``undiscounted`` their plain sum."""
+    class Recording(LineEnv):
+        def reset(self, seed=None, options=None):
+            self.paid = []
+            return super().reset(seed, options)
+
+        def step(self, actions):
+            out = super().step(actions)
+            self.paid.append([out[1][a] for a in self.possible_agents])
+            return out
+    env = Recording(discount=0.8)
+    team = MultiAgentDQN.from_env(env, TOY_CONFIG)
+    stats = team.run_episode(env)
+    r = np.array(env.paid)
+    w = 0.8 ** np.arange(len(r))
+    res = team.result()
+    np.testing.assert_allclose(res.discounted[0], w @ r, rtol=1e-12)
+    np.testing.assert_allclose(res.undiscounted[0], r.sum(axis=0), rtol=1e-12)
+    assert stats["discounted"]["uav_1"] == pytest.approx(w @ r[:, 1], rel=1e-12)
+    assert res.total_discounted[0] == pytest.approx((w @ r).sum(), rel=1e-12)
+
+
+def test_v010_checkpoint_loads_with_its_discount(tmp_path):
+    """A team checkpoint written by v0.1.0 (tests/data, made with that release: discount 0.8
+    inside its config, 3 episodes of the toy environment) loads, keeps training on an
+    environment with the same discount, and refuses another discount."""
+    path = DATA / "dqn_team_v0.1.0.npz"
+    team = MultiAgentDQN.load(path)
+    assert team.discount == 0.8 and team.episode == 3
+    assert team.config.hidden == (4,) and team.config.seed == 5
+    with np.load(path) as z:
+        np.testing.assert_array_equal(team.agents["uav_1"].online.params, z["agent1.online"])
+        np.testing.assert_array_equal(team.result().undiscounted, z["history.returns"])
+    assert team.agents["uav_0"].updates == 12
+    with pytest.raises(ValueError, match="differs from the learner's 0.8"):
+        team.run_episode(LineEnv(discount=0.9))
+    res = train_multi_agent(LineEnv(discount=0.8), None, n_episodes=5, resume_from=path,
+                            checkpoint_path=tmp_path / "c.npz")
+    assert res.undiscounted.shape == (5, 2) and res.trainer.agents["uav_0"].updates == 22
+    assert MultiAgentDQN.load(tmp_path / "c.npz").discount == 0.8
+
+
+# ---------------------------------------------------------------------------------------
+# training that cannot silently diverge
+# ---------------------------------------------------------------------------------------
+def test_divergence_error_is_a_floating_point_error():
+    assert issubclass(nn.DivergenceError, FloatingPointError)
+    assert issubclass(nn.DivergenceError, ArithmeticError)
+    assert DivergenceError is nn.DivergenceError
+
+
+@pytest.mark.parametrize("make", [lambda p: Adam(p, lr=0.1), lambda p: SGD(p, lr=0.1),
+                                  lambda p: SGD(p, lr=0.1, momentum=0.5)])
+def test_optimizers_stop_on_non_finite_gradient_or_weight(make):
+    p = np.ones((2, 3), np.float32)
+    opt = make(p)
+    g = np.zeros((2, 3), np.float32)
+    g[1, 2] = np.inf
+    with pytest.raises(DivergenceError, match=r"non-finite gradient in row\(s\) \[1\]"):
+        opt.step(g)
+    q = np.array([1.0, np.nan], np.float32)
+    with pytest.raises(DivergenceError, match="non-finite new parameters"):
+        make(q).step(np.ones(2, np.float32))
+
+
+def test_nan_weights_stop_training_naming_the_learner():
+    team = _filled_team()
+    team.agents["uav_2"].online.params[3] = np.nan
+    with pytest.raises(DivergenceError, match=r"learner 2: the TD loss is nan at update 1"):
+        team.update()
+
+
+def test_overflowing_rewards_stop_train_multi_agent(tmp_path):
+    """A reward of 1e38 makes the squared TD error overflow: the trainer raises instead of
+    training on, and leaves no checkpoint of the diverged state."""
+    class Huge(LineEnv):
+        def step(self, actions):
+            obs, r, te, tr, inf = super().step(actions)
+            return obs, {a: 1e38 for a in r}, te, tr, inf
+    ckpt = tmp_path / "c.npz"
+    with pytest.raises(ArithmeticError, match="TD loss is inf"):
+        train_multi_agent(Huge(), TOY_CONFIG, 20, checkpoint_path=ckpt)
+    assert not ckpt.exists()
+
+
+def test_checkpoints_with_non_finite_arrays_are_refused(tmp_path):
+    team = _filled_team()
+    team.update()
+    src = tmp_path / "team.npz"
+    team.save(src)
+    for key in ("agent1.online", "agent0.opt.v", "agent2.mem.reward"):
+        dst = tmp_path / f"{key}.npz"
+        with np.load(src, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        meta = json.loads(arrays.pop("meta").tobytes())
+        arrays[key] = arrays[key].copy()
+        arrays[key].flat[1] = np.inf if key.endswith("v") else np.nan
+        atomic_savez(dst, meta, arrays)
+        with pytest.raises(ValueError, match=rf"checkpoint '.*{key}.npz': array '{key}' holds "
+                                             r"1 non-finite value"):
+            MultiAgentDQN.load(dst)
+    net = MLP((2, 3), np.random.default_rng(0))
+    net.params[0] = np.inf
+    net.save(tmp_path / "w.npz")
+    with pytest.raises(ValueError, match="array 'params' holds 1 non-finite"):
+        MLP.load(tmp_path / "w.npz")
+
+
+def test_mean_loss_nan_of_episodes_without_updates_is_kept(tmp_path):
+    """Episodes before the first update have mean loss NaN: that is not a divergence."""
+    cfg = TOY_CONFIG.replace(learning_starts=1000)
+    res = train_multi_agent(LineEnv(), cfg, 2, checkpoint_path=tmp_path / "c.npz")
+    assert np.isnan(res.mean_loss).all()
+    back = MultiAgentDQN.load(tmp_path / "c.npz")
+    assert np.isnan(back.result().mean_loss).all()
+
+
+def test_learning_rates_are_bounded():
+    for bad in (0.0, -1e-3, 1.5, 1e30, np.inf, np.nan):
+        with pytest.raises(ValueError, match="lr must"):
+            DQNConfig(lr=bad)
+        with pytest.raises(ValueError, match="lr"):
+            Adam(np.zeros(2, np.float32), lr=bad)
+        with pytest.raises(ValueError, match="lr"):
+            SGD(np.zeros(2, np.float32), lr=bad)
+    assert DQNConfig(lr=1.0).lr == 1.0
+    with pytest.raises(ValueError, match=r"lr must be in \[0, 1\] for a step"):
+        Adam(np.zeros(2, np.float32)).step(np.zeros(2, np.float32), lr=2.0)

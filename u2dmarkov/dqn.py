@@ -1,20 +1,30 @@
 """Multi-agent deep Q-learning in NumPy (Section V-D, Algorithm 1; settings of Section VII).
 
-One :class:`DQNAgent` per UAV learns ``Q_i(s, a_i)`` on the *joint* state ``s`` (all UAVs'
-positions) with 27 outputs, one per lattice move, masked to the moves available at ``s``.
-:func:`train_multi_agent` runs Algorithm 1 for all UAVs of a PettingZoo-style parallel
-environment at once.  Everything is float32 NumPy; no deep-learning framework is needed.
+One learner per UAV learns ``Q_i(s, a_i)`` on the *joint* state ``s`` (all UAVs' positions)
+with 27 outputs, one per lattice move, masked to the moves available at ``s``.
+:class:`MultiAgentDQN` holds the learners of all UAVs; :func:`train_multi_agent` runs
+Algorithm 1 on a PettingZoo-style parallel environment.  Everything is float32 NumPy; no
+deep-learning framework is needed.  The cooperative variants (parameter sharing, VDN) are
+in :mod:`u2dmarkov.coop` and share this module's trainer protocol.
 
 Reading order (top to bottom): action selection, replay memory, configuration
-(:class:`DQNConfig`), the agent, the multi-agent trainer, checkpoints.  The network,
-optimisers, losses and schedules are in :mod:`u2dmarkov.nn` (re-exported here).
+(:class:`DQNConfig`), the learners' kernel (:class:`_DQNCore`), the single agent
+(:class:`DQNAgent`), the trainer protocol (:class:`TeamLearner`, :class:`TrainResult`),
+:class:`MultiAgentDQN`, :func:`train_multi_agent`, checkpoints.  The network, optimisers,
+losses and schedules are in :mod:`u2dmarkov.nn` (re-exported here).
 
-Decisions (``DESIGN.md`` §1, §2 item 3, and where the paper is silent):
+Decisions (``docs/decisions.md``; ``docs/errata.md`` for the paper's target):
 
 * **Target.** ``y = r + rho * (1 - terminal) * max_{a' valid in s'} Q_hat(s', a')``.  The
-  paper prints the target without ``rho``; we use the discount (DESIGN §2.3).  The max runs
-  over the actions available in ``s'`` only (the next state's mask is stored with the
-  transition).  Truncation (end of the cycle budget) is *not* terminal: it bootstraps.
+  paper prints the target without ``rho``; we use the discount (docs/errata.md, erratum 3).
+  The max runs over the actions available in ``s'`` only (the next state's mask is stored
+  with the transition).  Truncation (end of the cycle budget) is *not* terminal: it
+  bootstraps.
+* **The discount comes from the environment**, ``rho = env.params.discount``
+  (:class:`u2dmarkov.Params`), never from a second copy in the learner's configuration.
+  A trainer takes it from the first environment it runs on (or from ``discount=``) and
+  keeps it in its checkpoints; an environment with another discount is refused
+  (``ValueError``).
 * **Loss.** The paper sums squared errors over the mini-batch; we take the *mean*
   (``"mse"``: ``mean(d**2)``; ``"huber"``: ``mean(0.5 d**2 if |d| <= delta else
   delta (|d| - delta/2))``).  With Adam the scale hardly matters; with SGD it rescales the
@@ -24,27 +34,23 @@ Decisions (``DESIGN.md`` §1, §2 item 3, and where the paper is silent):
   duration not given; default 3000).  A random action is uniform over the *available* moves.
 * **Learning rate.** ``lr_t = lr * lr_decay ** t`` with ``t`` the number of gradient
   updates done (the paper: 1e-3, "decreases exponentially"; the rate is not given, default
-  ``lr_decay = 0.9998`` per update, a half-life of about 3466 updates).
+  ``lr_decay = 0.9998`` per update, a half-life of about 3466 updates).  ``0 < lr <= 1``
+  (:data:`u2dmarkov._nncheck.LR_MAX`).
 * **Ties** in the masked argmax go to the *lowest* action index (deterministic).
 * **Replay** samples uniformly *with replacement*; updates start once the memory holds
   ``learning_starts`` transitions (default: one mini-batch).
-* **Subnormals.** When ReLU units die their gradients are exactly zero and Adam's moments
-  decay geometrically (``m`` by ``beta1`` per step) into subnormal floats, which makes every
-  elementwise pass over them tens of times slower.  The optimisers flush ``|m|, |v| <
-  flush_threshold`` (1e-30) to zero every ``k`` steps, with ``k`` chosen from the decay rates
-  so that a moment at or above the threshold cannot decay below the smallest normal float
-  before the next flush (``k = 64`` for the defaults).  That costs about 1/64 of a full
-  flush per step and no subnormal ever appears through decay; values below 1e-30 contribute
-  less than ``lr * 1e-22`` to a step, so the trajectory is unchanged for practical purposes.
-* **Speed.** Parameters, gradients and Adam moments are flat float32 arrays, every
-  activation and mini-batch buffer is preallocated and the kernels write with ``out=``;
-  one update at the paper's sizes takes ~1.4 ms on one core (``analysis/bench_dqn.py``
-  compares it with PyTorch).  On a shared machine whose other cores are busy, a second
-  OpenBLAS thread mostly waits for a core (steps of 10-70 ms were seen); limit BLAS to one
-  thread there (``OPENBLAS_NUM_THREADS=1`` or ``threadpoolctl``).  This module never
-  changes the thread settings itself.
+* **The team updates together.**  The UAVs' networks are one :class:`~u2dmarkov.nn.MLPStack`
+  and one optimiser: every cycle each UAV stores its transition, then all UAVs make their
+  gradient step at once (a batched matrix product per layer over the agent axis).  Each UAV
+  still draws its mini-batch and its exploration from its own generator, so the result is
+  the same as UAVs updating one after the other.
+* **Divergence.**  A non-finite TD loss, gradient or weight stops training with
+  :class:`~u2dmarkov.nn.DivergenceError` naming the UAV; checkpoints holding non-finite
+  arrays are refused on load.
 * **Checkpoints** are ``.npz`` archives (never pickle) written atomically; they hold the
-  whole training state so that a resumed run is bit-for-bit the uninterrupted one.
+  whole training state so that a resumed run is bit-for-bit the uninterrupted one.  Files of
+  v0.1.0, whose configuration carried the discount, still load: that discount becomes the
+  trainer's and must match the environment's.
 """
 from __future__ import annotations
 
@@ -52,42 +58,27 @@ import dataclasses
 import math
 import numbers
 import sys
+import types
 from dataclasses import dataclass, field
 from typing import Callable, NamedTuple
 
 import numpy as np
 
+from ._nncheck import (as_mask, as_obs, check_choice, check_int, check_lr, check_real,
+                       check_rng)
+from .checkpoint import CHECKPOINT_VERSION, atomic_savez, read_npz, rng_from_state, rng_state
+from .nn import (_LOSSES, _OPTIMIZERS, MLP, SGD, Adam, CheckedReader, DivergenceError,
+                 ExponentialSchedule, LinearSchedule, MLPStack, _check_threshold, _loss,
+                 huber_loss, make_optimizer, mse_loss)
+
 __all__ = [
-    "HIDDEN_PRESETS", "N_ACTIONS", "CHECKPOINT_VERSION",
-    "MLP", "Adam", "SGD", "mse_loss", "huber_loss",
+    "HIDDEN_PRESETS", "N_ACTIONS", "CHECKPOINT_VERSION", "DivergenceError",
+    "MLP", "MLPStack", "Adam", "SGD", "mse_loss", "huber_loss",
     "LinearSchedule", "ExponentialSchedule",
     "masked_argmax", "epsilon_greedy",
     "Transition", "ReplayMemory", "DQNConfig", "DQNAgent", "td_loss_and_grad",
-    "MultiAgentDQN", "TrainResult", "train_multi_agent",
+    "TeamLearner", "MultiAgentDQN", "TrainResult", "train_multi_agent",
 ]
-
-from .checkpoint import (CHECKPOINT_VERSION, Reader, atomic_savez, read_npz,  # noqa: F401
-                         rng_from_state, rng_state)
-from .nn import (  # noqa: F401  (re-exported: the network layer lives in nn.py)
-    _check_int,
-    _check_real,
-    _check_choice,
-    _check_rng,
-    _as_mask,
-    _as_obs,
-    _Workspace,
-    MLP,
-    _check_threshold,
-    Adam,
-    SGD,
-    _mse,
-    _huber,
-    _LOSSES,
-    mse_loss,
-    huber_loss,
-    LinearSchedule,
-    ExponentialSchedule,
-)
 
 #: Hidden layers of the paper's Fig. 7(b), keyed by the number of hidden layers ``Z``.
 HIDDEN_PRESETS = {0: (), 1: (250,), 3: (500, 250, 120), 5: (500, 500, 250, 250, 120)}
@@ -95,6 +86,7 @@ HIDDEN_PRESETS = {0: (), 1: (250,), 3: (500, 250, 120), 5: (500, 500, 250, 250, 
 #: Number of lattice moves ``{-Delta, 0, Delta}^3`` (the network's output size).
 N_ACTIONS = 27
 
+_ALL = slice(None)
 
 
 # =======================================================================================
@@ -124,7 +116,7 @@ def masked_argmax(q, mask):
     qa = np.asarray(q, dtype=float)
     ma = np.asarray(mask)
     if ma.dtype != np.bool_:
-        raise ValueError(f"mask must be boolean, got dtype {ma.dtype}")
+        raise TypeError(f"mask must be boolean, got dtype {ma.dtype}")
     if qa.shape != ma.shape or qa.ndim not in (1, 2) or qa.shape[-1] == 0:
         raise ValueError(f"q and mask must have the same shape (A,) or (B, A), got "
                          f"{qa.shape} and {ma.shape}")
@@ -160,16 +152,45 @@ def epsilon_greedy(q, mask, epsilon, rng) -> int:
     qa = np.asarray(q, dtype=float)
     if qa.ndim != 1:
         raise ValueError(f"q must be a vector of action values, got shape {qa.shape}")
-    m = _as_mask(mask, qa.size)
-    eps = _check_real("epsilon", epsilon, 0.0, 1.0)
-    return _epsilon_greedy(qa, m, eps, _check_rng(rng))
+    m = as_mask(mask, qa.size)
+    eps = check_real("epsilon", epsilon, 0.0, 1.0)
+    return int(_epsilon_greedy(qa[None, :], m[None, :], [eps], [check_rng(rng)])[0])
 
 
-def _epsilon_greedy(q, mask, eps, rng):
-    if rng.random() < eps:
-        valid = np.flatnonzero(mask)
-        return int(valid[rng.integers(valid.size)])
-    return int(_masked_argmax(q[None, :], mask[None, :])[0])
+def _epsilon_greedy(q, masks, epsilons, rngs):
+    """Kernel: per row ``i`` one uniform from ``rngs[i]``; below ``epsilons[i]`` a uniform
+    available action (one more integer drawn), else the masked argmax.  Rows in order."""
+    out = _masked_argmax(q, masks)
+    for i, (eps, rng) in enumerate(zip(epsilons, rngs)):
+        if rng.random() < eps:
+            valid = np.flatnonzero(masks[i])
+            out[i] = valid[rng.integers(valid.size)]
+    return out
+
+
+def _masked_max(q, mask, invalid, out):
+    """``out = max over the last axis of q where mask``; ``q`` is scratch (overwritten)."""
+    np.logical_not(mask, out=invalid)
+    np.copyto(q, -np.inf, where=invalid)
+    np.max(q, axis=-1, out=out)
+    return out
+
+
+def _bootstrap(reward, terminal, discount, value):
+    """``r + rho (1 - terminal) value``: the TD target from the next state's value."""
+    return reward + discount * np.where(terminal, 0.0, value).astype(value.dtype)
+
+
+def _gather(q, actions):
+    """``q[..., actions]`` elementwise: ``(R, D, n_actions), (R, D) -> (R, D)``."""
+    return np.take_along_axis(q, actions[..., None], axis=-1)[..., 0]
+
+
+def _scatter(grad_out, actions, g):
+    """``grad_out = 0`` except ``grad_out[..., actions] = g`` (``g`` broadcast to actions)."""
+    grad_out.fill(0.0)
+    np.put_along_axis(grad_out, actions[..., None],
+                      np.broadcast_to(g, actions.shape)[..., None], axis=-1)
 
 
 # =======================================================================================
@@ -192,26 +213,51 @@ class Transition(NamedTuple):
     """True if ``s'`` is terminal (no bootstrap); a time-limit truncation is not terminal."""
 
 
-class _Batch:
-    """Preallocated mini-batch plus the scratch arrays of a DQN update."""
+class _Ring:
+    """Ring buffer of records in preallocated arrays, one per field; uniform sampling with
+    replacement.  ``spec`` maps field names to ``(shape of one record, dtype)``."""
 
-    def __init__(self, batch, obs_dim, n_actions):
-        self.index = np.zeros(batch, np.int64)
-        self.rows = np.arange(batch)
-        self.obs = np.zeros((batch, obs_dim), np.float32)
-        self.action = np.zeros(batch, np.int64)
-        self.reward = np.zeros(batch, np.float32)
-        self.next_obs = np.zeros((batch, obs_dim), np.float32)
-        self.next_mask = np.zeros((batch, n_actions), bool)
-        self.terminal = np.zeros(batch, bool)
-        self.not_terminal = np.zeros(batch, bool)
-        self.next_invalid = np.zeros((batch, n_actions), bool)
-        self.cont = np.zeros(batch, np.float32)         # rho (1 - terminal)
-        self.target = np.zeros(batch, np.float32)       # y
-        self.grad_out = np.zeros((batch, n_actions), np.float32)
+    def __init__(self, capacity, spec):
+        self.capacity = check_int("capacity", capacity, 1)
+        self.fields = tuple(spec)
+        for name, (shape, dtype) in spec.items():
+            setattr(self, name, np.zeros((self.capacity, *shape), dtype))
+        self.position = 0          # where the next record goes
+        self.size = 0              # how many are stored
+
+    def __len__(self):
+        return self.size
+
+    def _put(self, *values):
+        i = self.position
+        for name, value in zip(self.fields, values):
+            getattr(self, name)[i] = value
+        self.position = (i + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def _draw(self, rng, n):
+        return rng.integers(0, self.size, size=n)
+
+    def state(self) -> dict:
+        """Counters for a checkpoint (the arrays are the attributes themselves)."""
+        return {"position": self.position, "size": self.size}
+
+    def _arrays(self, prefix):
+        return {f"{prefix}{name}": getattr(self, name) for name in self.fields}
+
+    def _restore(self, meta, reader, prefix):
+        for name in self.fields:
+            arr = getattr(self, name)
+            arr[...] = reader.array(f"{prefix}{name}", arr.shape, arr.dtype)
+        size = reader.meta_get(meta, "size", int, lo=0)
+        position = reader.meta_get(meta, "position", int, lo=0)
+        if size > self.capacity or position >= self.capacity:
+            reader.fail(f"replay counters size={size}, position={position} exceed the "
+                        f"capacity {self.capacity}")
+        self.size, self.position = size, position
 
 
-class ReplayMemory:
+class ReplayMemory(_Ring):
     """Ring buffer of transitions in preallocated arrays; uniform sampling with replacement.
 
     When full, each new transition overwrites the oldest one.
@@ -237,87 +283,64 @@ class ReplayMemory:
     """
 
     def __init__(self, capacity, obs_dim, n_actions=N_ACTIONS):
-        self.capacity = _check_int("capacity", capacity, 1)
-        self.obs_dim = _check_int("obs_dim", obs_dim, 1)
-        self.n_actions = _check_int("n_actions", n_actions, 1)
-        self.obs = np.zeros((capacity, obs_dim), np.float32)
-        self.action = np.zeros(capacity, np.int64)
-        self.reward = np.zeros(capacity, np.float32)
-        self.next_obs = np.zeros((capacity, obs_dim), np.float32)
-        self.next_mask = np.zeros((capacity, n_actions), bool)
-        self.terminal = np.zeros(capacity, bool)
-        self.position = 0          # where the next transition goes
-        self.size = 0              # how many are stored
-
-    def __len__(self):
-        return self.size
+        self.obs_dim = check_int("obs_dim", obs_dim, 1)
+        self.n_actions = check_int("n_actions", n_actions, 1)
+        super().__init__(capacity, {"obs": ((obs_dim,), np.float32),
+                                    "action": ((), np.int64),
+                                    "reward": ((), np.float32),
+                                    "next_obs": ((obs_dim,), np.float32),
+                                    "next_mask": ((n_actions,), bool),
+                                    "terminal": ((), bool)})
 
     def add(self, transition: Transition) -> None:
         """Store one transition (validated), overwriting the oldest when full."""
         t = Transition(*transition)
-        obs = _as_obs(t.obs, self.obs_dim, "transition.obs")
-        nxt = _as_obs(t.next_obs, self.obs_dim, "transition.next_obs")
-        action = _check_int("transition.action", t.action, 0, self.n_actions - 1)
-        reward = _check_real("transition.reward", t.reward)
+        obs = as_obs(t.obs, self.obs_dim, "transition.obs")
+        nxt = as_obs(t.next_obs, self.obs_dim, "transition.next_obs")
+        action = check_int("transition.action", t.action, 0, self.n_actions - 1)
+        reward = check_real("transition.reward", t.reward)
         terminal = bool(t.terminal)
         # a terminal s' is never bootstrapped: store an all-True mask so the max stays finite
         mask = np.ones(self.n_actions, bool) if terminal else \
-            _as_mask(t.next_mask, self.n_actions, "transition.next_mask")
-        self._add(obs, action, reward, nxt, mask, terminal)
+            as_mask(t.next_mask, self.n_actions, "transition.next_mask")
+        self._put(obs, action, reward, nxt, mask, terminal)
 
-    def _add(self, obs, action, reward, next_obs, next_mask, terminal):
-        i = self.position
-        self.obs[i] = obs
-        self.action[i] = action
-        self.reward[i] = reward
-        self.next_obs[i] = next_obs
-        self.next_mask[i] = next_mask
-        self.terminal[i] = terminal
-        self.position = (i + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
-
-    def sample(self, batch_size, rng) -> "_Batch":
+    def sample(self, batch_size, rng):
         """A new mini-batch of ``batch_size`` uniform draws (with replacement).
 
         The result has arrays ``obs, action, reward, next_obs, next_mask, terminal`` and
         ``index`` (the slots drawn).
         """
-        n = _check_int("batch_size", batch_size, 1)
+        n = check_int("batch_size", batch_size, 1)
         if self.size == 0:
             raise ValueError("cannot sample from an empty replay memory")
-        batch = _Batch(n, self.obs_dim, self.n_actions)
-        self._sample_into(batch, _check_rng(rng))
-        return batch
+        idx = self._draw(check_rng(rng), n)
+        return types.SimpleNamespace(index=idx, **{name: getattr(self, name)[idx]
+                                                   for name in self.fields})
 
-    def _sample_into(self, b, rng):
-        b.index[...] = rng.integers(0, self.size, size=b.index.size)
-        np.take(self.obs, b.index, axis=0, out=b.obs)
-        np.take(self.action, b.index, out=b.action)
-        np.take(self.reward, b.index, out=b.reward)
-        np.take(self.next_obs, b.index, axis=0, out=b.next_obs)
-        np.take(self.next_mask, b.index, axis=0, out=b.next_mask)
-        np.take(self.terminal, b.index, out=b.terminal)
-
-    def state(self) -> dict:
-        """Counters for a checkpoint (the arrays are the attributes themselves)."""
-        return {"position": self.position, "size": self.size}
-
-
-_MEMORY_ARRAYS = ("obs", "action", "reward", "next_obs", "next_mask", "terminal")
+    def _sample_into(self, rng, n, obs, action, reward, next_obs, next_mask, terminal):
+        """Kernel: ``n`` draws written into the given arrays (``obs``/``next_obs`` may be
+        strided views, e.g. a network's input buffer)."""
+        idx = self._draw(rng, n)
+        for src, dst in ((self.obs, obs), (self.next_obs, next_obs)):
+            np.take(src, idx, axis=0, out=dst, mode="clip")
+        for src, dst in ((self.action, action), (self.reward, reward),
+                         (self.next_mask, next_mask), (self.terminal, terminal)):
+            np.take(src, idx, axis=0, out=dst, mode="clip")
+        return idx
 
 
 # =======================================================================================
 # Configuration
 # =======================================================================================
-_OPTIMIZERS = ("adam", "sgd")
-
-
 @dataclass(frozen=True)
 class DQNConfig:
-    """Hyper-parameters of the multi-agent DQN (Table III and Section VII; DESIGN §1).
+    """Hyper-parameters of the deep Q-learners (Table III and Section VII).
 
-    Every field is validated on construction; an invalid value raises ``ValueError``
-    naming the field, the value and what is allowed.
+    Every field is validated on construction: a value of the wrong type raises
+    ``TypeError``, an invalid value ``ValueError``, naming the field, the value and what is
+    allowed.  The discount ``rho`` is not a field: it is the environment's
+    ``Params.discount``.
 
     Examples
     --------
@@ -340,11 +363,8 @@ class DQNConfig:
     """Mini-batch size ``D`` (Table III), integer >= 1."""
     target_update: int = 30
     """Copy the online weights into the target network every ``tau`` updates (Table III)."""
-    discount: float = 0.9
-    """Discount ``rho`` in the target ``y = r + rho max Q_hat`` (Table III; DESIGN §2.3),
-    in [0, 1]."""
     lr: float = 1e-3
-    """Initial learning rate (Section VII), > 0."""
+    """Initial learning rate (Section VII), in (0, 1]."""
     lr_decay: float = 0.9998
     """Learning rate factor per update, ``lr_t = lr * lr_decay**t``, in (0, 1] (the paper's
     rate is not given; 0.9998 halves it every ~3466 updates)."""
@@ -377,40 +397,39 @@ class DQNConfig:
     def __post_init__(self):
         hidden = self.hidden
         if isinstance(hidden, numbers.Integral) and not isinstance(hidden, bool):
-            _check_choice("DQNConfig.hidden", int(hidden), tuple(HIDDEN_PRESETS))
-        elif isinstance(hidden, (tuple, list)):
-            if any(isinstance(h, bool) or not isinstance(h, numbers.Integral) or h < 1
-                   for h in hidden):
-                raise ValueError(f"DQNConfig.hidden must be a preset in {tuple(HIDDEN_PRESETS)} "
-                                 f"or a tuple of widths >= 1, got {hidden!r}")
+            check_choice("DQNConfig.hidden", int(hidden), tuple(HIDDEN_PRESETS))
+        elif isinstance(hidden, (tuple, list)) and all(
+                isinstance(h, numbers.Integral) and not isinstance(h, bool) and h >= 1
+                for h in hidden):
             object.__setattr__(self, "hidden", tuple(int(h) for h in hidden))
         else:
-            raise ValueError(f"DQNConfig.hidden must be a preset in {tuple(HIDDEN_PRESETS)} "
-                             f"or a tuple of widths >= 1, got {hidden!r}")
+            raise (ValueError if isinstance(hidden, (tuple, list, numbers.Integral))
+                   else TypeError)(f"DQNConfig.hidden must be a preset in "
+                                   f"{tuple(HIDDEN_PRESETS)} or a tuple of widths >= 1, "
+                                   f"got {hidden!r}")
         for name in ("memory_size", "batch_size", "target_update", "learning_starts"):
-            _check_int(f"DQNConfig.{name}", getattr(self, name), 1)
-        _check_int("DQNConfig.epsilon_decay_steps", self.epsilon_decay_steps, 0)
-        _check_int("DQNConfig.seed", self.seed, 0)
-        _check_real("DQNConfig.discount", self.discount, 0.0, 1.0)
-        _check_real("DQNConfig.lr", self.lr, 0.0, lo_open=True)
-        _check_real("DQNConfig.lr_decay", self.lr_decay, 0.0, 1.0, lo_open=True)
-        _check_real("DQNConfig.epsilon_start", self.epsilon_start, 0.0, 1.0)
-        _check_real("DQNConfig.epsilon_end", self.epsilon_end, 0.0, 1.0)
-        _check_choice("DQNConfig.loss", self.loss, _LOSSES)
-        _check_real("DQNConfig.huber_delta", self.huber_delta, 0.0, lo_open=True)
-        _check_choice("DQNConfig.optimizer", self.optimizer, _OPTIMIZERS)
+            check_int(f"DQNConfig.{name}", getattr(self, name), 1)
+        check_int("DQNConfig.epsilon_decay_steps", self.epsilon_decay_steps, 0)
+        check_int("DQNConfig.seed", self.seed, 0)
+        check_lr("DQNConfig.lr", self.lr)
+        check_real("DQNConfig.lr_decay", self.lr_decay, 0.0, 1.0, lo_open=True)
+        check_real("DQNConfig.epsilon_start", self.epsilon_start, 0.0, 1.0)
+        check_real("DQNConfig.epsilon_end", self.epsilon_end, 0.0, 1.0)
+        check_choice("DQNConfig.loss", self.loss, _LOSSES)
+        check_real("DQNConfig.huber_delta", self.huber_delta, 0.0, lo_open=True)
+        check_choice("DQNConfig.optimizer", self.optimizer, _OPTIMIZERS)
         betas = self.adam_betas
         if not isinstance(betas, (tuple, list)) or len(betas) != 2:
             raise ValueError(f"DQNConfig.adam_betas must be a pair (beta1, beta2), got {betas!r}")
         for k, b in enumerate(betas):
-            _check_real(f"DQNConfig.adam_betas[{k}]", b, 0.0, 1.0, hi_open=True)
+            check_real(f"DQNConfig.adam_betas[{k}]", b, 0.0, 1.0, hi_open=True)
         object.__setattr__(self, "adam_betas", (float(betas[0]), float(betas[1])))
-        _check_real("DQNConfig.adam_eps", self.adam_eps, 0.0, lo_open=True)
-        _check_real("DQNConfig.sgd_momentum", self.sgd_momentum, 0.0, 1.0, hi_open=True)
+        check_real("DQNConfig.adam_eps", self.adam_eps, 0.0, lo_open=True)
+        check_real("DQNConfig.sgd_momentum", self.sgd_momentum, 0.0, 1.0, hi_open=True)
         try:
             _check_threshold(self.flush_threshold, np.float32)
-        except ValueError as exc:
-            raise ValueError(f"DQNConfig.{exc}") from None
+        except (TypeError, ValueError) as exc:
+            raise type(exc)(f"DQNConfig.{exc}") from None
 
     @property
     def hidden_sizes(self) -> tuple:
@@ -438,13 +457,21 @@ class DQNConfig:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
-            raise ValueError(f"unknown DQNConfig field(s) {unknown}; allowed: {sorted(names)}")
+            hint = ("; the discount is the environment's Params.discount, not a DQNConfig "
+                    "field" if "discount" in unknown else "")
+            raise ValueError(f"unknown DQNConfig field(s) {unknown}; allowed: "
+                             f"{sorted(names)}{hint}")
         d = dict(d)
         if isinstance(d.get("hidden"), list):
             d["hidden"] = tuple(d["hidden"])
         if isinstance(d.get("adam_betas"), list):
             d["adam_betas"] = tuple(d["adam_betas"])
         return cls(**d)
+
+    def _optimizer(self, params):
+        return make_optimizer(self.optimizer, params, self.lr, betas=self.adam_betas,
+                              eps=self.adam_eps, momentum=self.sgd_momentum,
+                              flush_threshold=self.flush_threshold)
 
 
 def _config_diff(a: DQNConfig, b: DQNConfig):
@@ -453,14 +480,18 @@ def _config_diff(a: DQNConfig, b: DQNConfig):
             if getattr(a, f.name) != getattr(b, f.name)]
 
 
+def _check_discount(discount, name="discount"):
+    return None if discount is None else check_real(name, discount, 0.0, 1.0)
+
+
 # =======================================================================================
-# The agent
+# The learners' kernel: A independent deep Q-learners with stacked networks
 # =======================================================================================
 def td_loss_and_grad(net: MLP, obs, actions, targets, loss="mse", huber_delta=1.0):
     """Loss of ``Q(s, a)`` against targets ``y`` and its gradient w.r.t. ``net.params``.
 
     ``value = mean(l(Q(s_j, a_j) - y_j))`` over the batch; the gradient is left in
-    ``net.grad`` (returned as well).  This is the kernel :meth:`DQNAgent.update` runs.
+    ``net.grad`` (returned as well).  This is the kernel every DQN update runs.
 
     Parameters
     ----------
@@ -478,39 +509,180 @@ def td_loss_and_grad(net: MLP, obs, actions, targets, loss="mse", huber_delta=1.
         ``net.grad``.
     """
     if not isinstance(net, MLP):
-        raise ValueError(f"net must be an MLP, got {type(net).__name__}")
-    x = np.ascontiguousarray(np.asarray(obs, dtype=net.dtype))
+        raise TypeError(f"net must be an MLP, got {type(net).__name__}")
+    x = np.asarray(obs, dtype=net.dtype)
     if x.ndim != 2 or x.shape[1] != net.sizes[0] or x.shape[0] < 1:
         raise ValueError(f"obs must have shape (B, {net.sizes[0]}), got {x.shape}")
-    a = np.asarray(actions)
-    if a.shape != (x.shape[0],) or a.dtype.kind not in "iu" or \
-            np.any((a < 0) | (a >= net.sizes[-1])):
-        raise ValueError(f"actions must be {x.shape[0]} integers in [0, {net.sizes[-1]}), "
-                         f"got {a!r}")
+    a = _as_actions(actions, (x.shape[0],), net.sizes[-1])
     y = np.asarray(targets, dtype=net.dtype)
     if y.shape != (x.shape[0],):
         raise ValueError(f"targets must have shape ({x.shape[0]},), got {y.shape}")
-    _check_choice("loss", loss, _LOSSES)
-    delta = _check_real("huber_delta", huber_delta, 0.0, lo_open=True)
-    grad_out = np.zeros((x.shape[0], net.sizes[-1]), net.dtype)
-    value = _td_loss_grad(net, x, a.astype(np.int64), y, loss, delta,
-                          net._workspace(x.shape[0]), np.arange(x.shape[0]), grad_out)
-    return value, net.grad
+    check_choice("loss", loss, _LOSSES)
+    delta = check_real("huber_delta", huber_delta, 0.0, lo_open=True)
+    ws = net.stack._workspace(x.shape[0], shared=True)
+    ws.x[0, :, :-1] = x
+    grad_out = np.zeros((1, x.shape[0], net.sizes[-1]), net.dtype)
+    value = _td_loss_grad(net.stack, ws, _ALL, a[None], y[None], loss, delta, grad_out)
+    return float(value[0]), net.grad
 
 
-def _td_loss_grad(net, x, actions, y, loss, delta, ws, rows, grad_out):
-    """Kernel: forward with cache, loss of ``Q(s, a)`` vs ``y``, backward into ``net.grad``."""
-    q = net._forward(x, ws)
-    d = q[rows, actions] - y
-    value, g = _mse(d) if loss == "mse" else _huber(d, delta)
-    grad_out.fill(0.0)
-    grad_out[rows, actions] = g
-    net._backward(grad_out)
-    return value
+def _as_actions(actions, shape, n_actions):
+    a = np.asarray(actions)
+    if a.shape != shape or a.dtype.kind not in "iu" or np.any((a < 0) | (a >= n_actions)):
+        raise ValueError(f"actions must be integers in [0, {n_actions}) of shape {shape}, "
+                         f"got {a!r}")
+    return a.astype(np.int64)
 
 
+def _td_loss_grad(nets, ws, rows, actions, y, loss, delta, grad_out):
+    """Kernel: forward of networks ``rows`` on ``ws.x``, per-network mean loss of
+    ``Q(s, a) - y``, backward into their rows of ``nets.grad``; returns the losses."""
+    q = nets._forward(ws, rows)
+    values, g = _loss(_gather(q, actions) - y, loss, delta)
+    _scatter(grad_out, actions, g)
+    nets._backward(grad_out, rows)
+    return values
+
+
+class _DQNCore:
+    """``A`` independent deep Q-learners (Algorithm 1) sharing only their storage.
+
+    Learner ``k`` owns row ``k`` of the stacked online and target networks, of the
+    optimiser's state and of the update buffers, the replay memory ``memories[k]``, the
+    generator ``rngs[k]`` and the counters ``steps[k]``, ``updates[k]``.  All learners that
+    update in a cycle do so in one pass (batched GEMMs over the rows).
+    """
+
+    def __init__(self, obs_dim, n_actions, config, rngs, discount, memories=True):
+        self.config = cfg = config
+        self.obs_dim, self.n_actions = obs_dim, n_actions
+        self.rngs = list(rngs)
+        n = len(self.rngs)
+        self.online = MLPStack(cfg.layer_sizes(obs_dim, n_actions), self.rngs)
+        self.target = self.online.copy()
+        self.optimizer = cfg._optimizer(self.online.params)
+        self.memories = [ReplayMemory(cfg.memory_size, obs_dim, n_actions)
+                         for _ in range(n)] if memories else None
+        self.epsilon_schedule = LinearSchedule(cfg.epsilon_start, cfg.epsilon_end,
+                                               cfg.epsilon_decay_steps)
+        self.lr_schedule = ExponentialSchedule(cfg.lr, cfg.lr_decay)
+        self.discount = discount
+        self.steps = np.zeros(n, np.int64)
+        self.updates = np.zeros(n, np.int64)
+        d = cfg.batch_size
+        self._ws_act = self.online._workspace(1)
+        self._ws_online = self.online._workspace(d)
+        self._ws_target = self.target._workspace(d)
+        self._index = np.zeros((n, d), np.int64)
+        self._action = np.zeros((n, d), np.int64)
+        self._reward = np.zeros((n, d), np.float32)
+        self._next_mask = np.zeros((n, d, n_actions), bool)
+        self._invalid = np.zeros((n, d, n_actions), bool)
+        self._terminal = np.zeros((n, d), bool)
+        self._qmax = np.zeros((n, d), np.float32)        # max_{a'} Q_hat(s', a')
+        self._grad_out = np.zeros((n, d, n_actions), np.float32)
+
+    @property
+    def n_learners(self):
+        return len(self.rngs)
+
+    def q_values(self, obs):
+        """``Q_k(obs[k], .)`` for every learner: ``(A, obs_dim) -> (A, n_actions)`` (a view
+        of a scratch buffer)."""
+        ws = self._ws_act
+        ws.x[:, 0, :-1] = obs
+        return self.online._forward(ws)[:, 0, :]
+
+    def act(self, obs, masks, live, greedy):
+        """Actions of the learners ``live`` (bool ``(A,)``) for ``obs``, ``masks``; explorers
+        advance their epsilon schedule."""
+        q = self.q_values(obs)
+        rows = np.flatnonzero(live)
+        if greedy:
+            return _masked_argmax(q[rows], masks[rows]), rows
+        eps = [self.epsilon_schedule(s) for s in self.steps[rows]]
+        self.steps[rows] += 1
+        return _epsilon_greedy(q[rows], masks[rows], eps, [self.rngs[k] for k in rows]), rows
+
+    def update(self, active):
+        """One gradient step of every learner in ``active`` (bool ``(A,)``) whose memory holds
+        ``learning_starts`` transitions; returns the losses (NaN for the others)."""
+        ready = np.asarray(active) & (np.array([len(m) for m in self.memories])
+                                      >= self.config.learning_starts)
+        losses = np.full(self.n_learners, np.nan)
+        if ready.all():
+            losses[:] = self._update_rows(slice(0, self.n_learners))
+        else:
+            for k in np.flatnonzero(ready):
+                losses[k] = self._update_rows(slice(k, k + 1))[0]
+        return losses
+
+    def _update_rows(self, rows):
+        cfg = self.config
+        ks = range(*rows.indices(self.n_learners))
+        self._sample(ks)                                 # Algorithm 1, line 8
+        y = self._targets(rows)                          # line 9
+        values = _td_loss_grad(self.online, self._ws_online, rows, self._action[rows], y,
+                               cfg.loss, cfg.huber_delta, self._grad_out[rows])
+        if not np.isfinite(values).all():
+            raise DivergenceError(self._diverged(ks, values))
+        self.optimizer.step(self.online.grad, self.lr_rows(rows), rows=rows)   # line 10
+        self.updates[rows] += 1
+        self.copy_targets(rows)
+        return values
+
+    def _sample(self, ks):
+        """Mini-batches of the learners ``ks`` into the update buffers (slots drawn in
+        ``_index``)."""
+        for k in ks:
+            self._index[k] = self.memories[k]._sample_into(
+                self.rngs[k], self.config.batch_size, self._ws_online.x[k, :, :-1],
+                self._action[k], self._reward[k], self._ws_target.x[k, :, :-1],
+                self._next_mask[k], self._terminal[k])
+
+    def _targets(self, rows):
+        """``y = r + rho (1 - terminal) max_{a' available in s'} Q_hat(s', a')`` of the rows'
+        sampled batches."""
+        q_next = self.target._forward(self._ws_target, rows)         # scratch view
+        _masked_max(q_next, self._next_mask[rows], self._invalid[rows], self._qmax[rows])
+        return _bootstrap(self._reward[rows], self._terminal[rows], self.rho(),
+                          self._qmax[rows])
+
+    def rho(self):
+        """The discount, which must be known before the first update."""
+        if self.discount is None:
+            raise ValueError("the learner has no discount yet: run it on an environment "
+                             "(the discount is env.params.discount) or pass discount=")
+        return self.discount
+
+    def copy_targets(self, rows):
+        """Target networks of ``rows`` whose update count is a multiple of ``tau`` become
+        copies of the online ones."""
+        for k in range(*rows.indices(self.n_learners)):
+            if self.updates[k] % self.config.target_update == 0:
+                np.copyto(self.target.params[k], self.online.params[k])
+
+    def lr_rows(self, rows):
+        """Learning rates ``lr * lr_decay ** updates`` of ``rows``."""
+        cfg = self.config
+        return cfg.lr * cfg.lr_decay ** self.updates[rows].astype(float)
+
+    def _diverged(self, ks, values):
+        bad = [k for k, v in zip(ks, values) if not math.isfinite(v)]
+        k = bad[0]
+        return (f"learner {k}: the TD loss is {values[k - ks[0]]} at update "
+                f"{int(self.updates[k]) + 1} (learning rate {self.lr_schedule(self.updates[k]):g})"
+                f"; training diverged (too large a learning rate or rewards?)")
+
+
+# =======================================================================================
+# One agent
+# =======================================================================================
 class DQNAgent:
     """One UAV's deep Q-learner (Algorithm 1): online and target nets, replay, optimiser.
+
+    A standalone agent, or (``MultiAgentDQN.agents[name]``) a view of one learner of a team,
+    sharing the team's arrays.
 
     Parameters
     ----------
@@ -522,12 +694,17 @@ class DQNAgent:
     rng : numpy.random.Generator, optional
         Source of the initial weights, exploration and mini-batch sampling;
         ``np.random.default_rng(config.seed)`` if omitted.
+    discount : float
+        ``rho`` of the TD target, in [0, 1] (keyword; an environment's
+        ``params.discount``).
 
     Attributes
     ----------
     online, target : MLP
     memory : ReplayMemory
     optimizer : Adam or SGD
+        Over the learners' stacked parameters (shape ``(A, n)``; this agent's row is
+        :attr:`row`).
     steps : int
         Exploratory :meth:`act` calls so far (position of the epsilon schedule).
     updates : int
@@ -537,7 +714,7 @@ class DQNAgent:
     --------
     >>> import numpy as np
     >>> from u2dmarkov.dqn import DQNAgent, DQNConfig, Transition
-    >>> agent = DQNAgent(obs_dim=2, n_actions=3,
+    >>> agent = DQNAgent(obs_dim=2, n_actions=3, discount=0.9,
     ...                  config=DQNConfig(hidden=(8,), batch_size=4, learning_starts=4))
     >>> mask = np.array([True, False, True])
     >>> a = agent.act([0.1, 0.2], mask)
@@ -550,33 +727,52 @@ class DQNAgent:
     (1, True)
     """
 
-    def __init__(self, obs_dim, n_actions=N_ACTIONS, config=None, rng=None):
-        self.config = DQNConfig() if config is None else config
-        if not isinstance(self.config, DQNConfig):
-            raise ValueError(f"config must be a DQNConfig, got {type(config).__name__}")
-        self.obs_dim = _check_int("obs_dim", obs_dim, 1)
-        self.n_actions = _check_int("n_actions", n_actions, 1)
-        self.rng = np.random.default_rng(self.config.seed) if rng is None else _check_rng(rng)
-        cfg = self.config
-        self.online = MLP(cfg.layer_sizes(obs_dim, n_actions), self.rng)
-        self.target = self.online.copy()
-        self.memory = ReplayMemory(cfg.memory_size, obs_dim, n_actions)
-        if cfg.optimizer == "adam":
-            self.optimizer = Adam(self.online.params, cfg.lr, cfg.adam_betas, cfg.adam_eps,
-                                  cfg.flush_threshold)
-        else:
-            self.optimizer = SGD(self.online.params, cfg.lr, cfg.sgd_momentum,
-                                 cfg.flush_threshold)
-        self.epsilon_schedule = LinearSchedule(cfg.epsilon_start, cfg.epsilon_end,
-                                               cfg.epsilon_decay_steps)
-        self.lr_schedule = ExponentialSchedule(cfg.lr, cfg.lr_decay)
-        self.steps = 0
-        self.updates = 0
-        self._x1 = np.zeros((1, obs_dim), np.float32)
-        self._ws1 = _Workspace(self.online.sizes, 1, np.float32)
-        self._batch = _Batch(cfg.batch_size, obs_dim, n_actions)
-        self._ws_online = _Workspace(self.online.sizes, cfg.batch_size, np.float32)
-        self._ws_target = _Workspace(self.online.sizes, cfg.batch_size, np.float32)
+    def __init__(self, obs_dim, n_actions=N_ACTIONS, config=None, rng=None, *, discount):
+        config = DQNConfig() if config is None else config
+        if not isinstance(config, DQNConfig):
+            raise TypeError(f"config must be a DQNConfig, got {type(config).__name__}")
+        obs_dim = check_int("obs_dim", obs_dim, 1)
+        n_actions = check_int("n_actions", n_actions, 1)
+        rng = np.random.default_rng(config.seed) if rng is None else check_rng(rng)
+        self._bind(_DQNCore(obs_dim, n_actions, config, [rng],
+                            check_real("discount", discount, 0.0, 1.0)), 0)
+
+    def _bind(self, core, row):
+        self._core, self.row = core, row
+        self.online = MLP._of(core.online, row)
+        self.target = MLP._of(core.target, row)
+        self.memory = core.memories[row]
+        self._x = np.zeros((core.n_learners, core.obs_dim), np.float32)
+        self._mask = np.ones((core.n_learners, core.n_actions), bool)
+        self._live = np.zeros(core.n_learners, bool)
+        self._live[row] = True
+        return self
+
+    @classmethod
+    def _of(cls, core, row):
+        """Learner ``row`` of ``core`` as an agent sharing its arrays."""
+        return cls.__new__(cls)._bind(core, row)
+
+    config = property(lambda self: self._core.config)
+    obs_dim = property(lambda self: self._core.obs_dim)
+    n_actions = property(lambda self: self._core.n_actions)
+    optimizer = property(lambda self: self._core.optimizer)
+    discount = property(lambda self: self._core.discount)
+    epsilon_schedule = property(lambda self: self._core.epsilon_schedule)
+    lr_schedule = property(lambda self: self._core.lr_schedule)
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The generator of the exploration and mini-batch draws."""
+        return self._core.rngs[self.row]
+
+    @property
+    def steps(self) -> int:
+        return int(self._core.steps[self.row])
+
+    @property
+    def updates(self) -> int:
+        return int(self._core.updates[self.row])
 
     @property
     def epsilon(self) -> float:
@@ -588,13 +784,14 @@ class DQNAgent:
         """Learning rate of the next :meth:`update`."""
         return self.lr_schedule(self.updates)
 
+    def optimizer_arrays(self) -> dict:
+        """This agent's rows of the optimiser's state arrays (views)."""
+        return {k: v[self.row] for k, v in self.optimizer.state_arrays().items()}
+
     def q_values(self, obs) -> np.ndarray:
         """``Q(s, .)`` of the online network for one state (a new float32 array)."""
-        return self._q1(_as_obs(obs, self.obs_dim)).copy()
-
-    def _q1(self, obs):
-        self._x1[0] = obs
-        return self.online._forward(self._x1, self._ws1)[0]
+        self._x[self.row] = as_obs(obs, self.obs_dim)
+        return self._core.q_values(self._x)[self.row].copy()
 
     def act(self, obs, mask, greedy=False) -> int:
         """Choose an available action for state ``obs``.
@@ -603,16 +800,10 @@ class DQNAgent:
         ``greedy=True``: the masked argmax, no randomness, no schedule change.  The result
         is always an index where ``mask`` is True; an all-False mask raises ``ValueError``.
         """
-        x = _as_obs(obs, self.obs_dim)
-        m = _as_mask(mask, self.n_actions)
-        if greedy:
-            return int(_masked_argmax(self._q1(x)[None, :], m[None, :])[0])
-        eps = self.epsilon
-        self.steps += 1
-        if self.rng.random() < eps:                      # explore: uniform over available
-            valid = np.flatnonzero(m)
-            return int(valid[self.rng.integers(valid.size)])
-        return int(_masked_argmax(self._q1(x)[None, :], m[None, :])[0])
+        self._x[self.row] = as_obs(obs, self.obs_dim)
+        self._mask[self.row] = as_mask(mask, self.n_actions)
+        actions, _ = self._core.act(self._x, self._mask, self._live, greedy)
+        return int(actions[0])
 
     def observe(self, transition: Transition) -> None:
         """Store a transition ``(s, a, r, s', mask(s'), terminal)`` in the replay memory."""
@@ -623,112 +814,92 @@ class DQNAgent:
 
         Returns the loss before the step, or ``None`` while the memory holds fewer than
         ``config.learning_starts`` transitions.  Every ``config.target_update`` updates the
-        target network becomes a copy of the online one.
+        target network becomes a copy of the online one.  A non-finite loss, gradient or
+        weight raises :class:`~u2dmarkov.nn.DivergenceError`.
         """
-        cfg = self.config
-        if len(self.memory) < cfg.learning_starts:
-            return None
-        b = self._batch
-        self.memory._sample_into(b, self.rng)
-        self._targets(b)
-        loss = _td_loss_grad(self.online, b.obs, b.action, b.target, cfg.loss,
-                             cfg.huber_delta, self._ws_online, b.rows, b.grad_out)
-        self.optimizer.step(self.online.grad, self.lr_schedule(self.updates))
-        self.updates += 1
-        if self.updates % cfg.target_update == 0:
-            np.copyto(self.target.params, self.online.params)
-        return loss
-
-    def _targets(self, b):
-        """``y = r + rho (1 - terminal) max_{a' available in s'} Q_hat(s', a')``, into
-        ``b.target``."""
-        q_next = self.target._forward(b.next_obs, self._ws_target)    # scratch view
-        np.logical_not(b.next_mask, out=b.next_invalid)
-        np.copyto(q_next, -np.inf, where=b.next_invalid)
-        np.max(q_next, axis=1, out=b.target)
-        np.logical_not(b.terminal, out=b.not_terminal)
-        np.multiply(b.not_terminal, self.config.discount, out=b.cont)
-        np.multiply(b.target, b.cont, out=b.target)
-        np.add(b.target, b.reward, out=b.target)
+        loss = self._core.update(self._live)[self.row]
+        return None if math.isnan(loss) else float(loss)
 
     # ---- state for checkpoints -------------------------------------------------------------
     def _state(self, prefix):
-        meta = {"steps": self.steps, "updates": self.updates, "opt_t": self.optimizer.t,
-                "rng": rng_state(self.rng), **self.memory.state()}
+        core, k = self._core, self.row
+        meta = {"steps": self.steps, "updates": self.updates,
+                "opt_t": int(core.optimizer._t[k]), "rng": rng_state(self.rng),
+                **self.memory.state()}
         arrays = {f"{prefix}online": self.online.params, f"{prefix}target": self.target.params}
-        for k, v in self.optimizer.state_arrays().items():
-            arrays[f"{prefix}opt.{k}"] = v
-        for k in _MEMORY_ARRAYS:
-            arrays[f"{prefix}mem.{k}"] = getattr(self.memory, k)
+        for key, v in self.optimizer_arrays().items():
+            arrays[f"{prefix}opt.{key}"] = v
+        arrays.update(self.memory._arrays(f"{prefix}mem."))
         return meta, arrays
 
     def _restore(self, meta, reader, prefix):
-        self.online.params[...] = reader.array(f"{prefix}online", self.online.params.shape,
-                                               np.float32)
-        self.target.params[...] = reader.array(f"{prefix}target", self.target.params.shape,
-                                               np.float32)
-        for k, v in self.optimizer.state_arrays().items():
-            v[...] = reader.array(f"{prefix}opt.{k}", v.shape, v.dtype)
-        for k in _MEMORY_ARRAYS:
-            arr = getattr(self.memory, k)
-            arr[...] = reader.array(f"{prefix}mem.{k}", arr.shape, arr.dtype)
-        self.steps = reader.meta_get(meta, "steps", int, lo=0)
-        self.updates = reader.meta_get(meta, "updates", int, lo=0)
-        self.optimizer.t = reader.meta_get(meta, "opt_t", int, lo=0)
-        size = reader.meta_get(meta, "size", int, lo=0)
-        position = reader.meta_get(meta, "position", int, lo=0)
-        if size > self.memory.capacity or position >= self.memory.capacity:
-            reader.fail(f"replay counters size={size}, position={position} exceed the "
-                        f"capacity {self.memory.capacity}")
-        self.memory.size, self.memory.position = size, position
-        self.rng = rng_from_state(reader.meta_get(meta, "rng", dict), reader)
+        core, k = self._core, self.row
+        for name, arr in (("online", self.online.params), ("target", self.target.params),
+                          *((f"opt.{key}", v) for key, v in self.optimizer_arrays().items())):
+            arr[...] = reader.array(f"{prefix}{name}", arr.shape, arr.dtype)
+        self.memory._restore(meta, reader, f"{prefix}mem.")
+        core.steps[k] = reader.meta_get(meta, "steps", int, lo=0)
+        core.updates[k] = reader.meta_get(meta, "updates", int, lo=0)
+        core.optimizer._t[k] = reader.meta_get(meta, "opt_t", int, lo=0)
+        core.rngs[k] = rng_from_state(reader.meta_get(meta, "rng", dict), reader)
 
     def save(self, path) -> None:
         """Write the agent's whole state (nets, optimiser, memory, rng, counters) to ``path``."""
         meta, arrays = self._state("")
         meta = {"format": _FMT_AGENT, "version": CHECKPOINT_VERSION,
                 "config": self.config.to_dict(), "obs_dim": self.obs_dim,
-                "n_actions": self.n_actions, "agent": meta}
+                "n_actions": self.n_actions, "discount": self.discount, "agent": meta}
         atomic_savez(path, meta, arrays)
 
     @classmethod
     def load(cls, path, config=None) -> "DQNAgent":
-        """Read an agent written by :meth:`save`; ``config``, if given, must match the saved one."""
+        """Read an agent written by :meth:`save`; ``config``, if given, must match the saved one.
+
+        Non-finite arrays are refused (``ValueError`` naming the file and the array).
+        """
         meta, arrays = read_npz(path, _FMT_AGENT)
         reader = _Reader(path, arrays)
-        saved = reader.config(meta, config)
+        saved, discount = reader.config(meta, config)
+        if discount is None:
+            reader.fail("no discount recorded (an agent file needs one)")
         agent = cls(reader.meta_get(meta, "obs_dim", int, lo=1),
-                    reader.meta_get(meta, "n_actions", int, lo=1), saved)
+                    reader.meta_get(meta, "n_actions", int, lo=1), saved, discount=discount)
         agent._restore(reader.meta_get(meta, "agent", dict), reader, "")
         return agent
 
 
 # =======================================================================================
-# Multi-agent trainer (Algorithm 1 for every UAV)
+# The trainer protocol (independent, parameter-shared and value-decomposed learners)
 # =======================================================================================
 @dataclass
 class TrainResult:
-    """Per-episode statistics of :func:`train_multi_agent` (all episodes since the start,
-    including those before a resume), and the trained agents."""
+    """Per-episode statistics of a trainer (all episodes since the start, including those
+    before a resume), and the trained learners."""
 
     agent_names: tuple
     """Agent names, the column order of the arrays."""
-    returns: np.ndarray
-    """Undiscounted return per episode and agent, shape ``(E, N)``."""
+    undiscounted: np.ndarray
+    """Undiscounted return ``sum_n r^(n)`` per episode and agent, shape ``(E, N)``."""
     discounted: np.ndarray
     """Discounted return ``sum_n rho^n r^(n)`` (the paper's utility from the start state),
     shape ``(E, N)``."""
     lengths: np.ndarray
     """Cycles per episode, shape ``(E,)``."""
     mean_loss: np.ndarray
-    """Mean training loss per episode and agent (NaN where no update ran), shape ``(E, N)``."""
-    trainer: "MultiAgentDQN" = field(repr=False, default=None)
-    """The agents after training."""
+    """Mean training loss per episode and agent (NaN where no update ran), shape ``(E, N)``;
+    for a learner with one loss for the team (shared DQN, VDN) that loss in every column."""
+    trainer: "TeamLearner" = field(repr=False, default=None)
+    """The learners after training."""
 
     @property
-    def total(self) -> np.ndarray:
+    def total_undiscounted(self) -> np.ndarray:
         """Total (all agents) undiscounted return per episode, shape ``(E,)``."""
-        return self.returns.sum(axis=1)
+        return self.undiscounted.sum(axis=1)
+
+    @property
+    def total_discounted(self) -> np.ndarray:
+        """Total (all agents) discounted return per episode, shape ``(E,)``."""
+        return self.discounted.sum(axis=1)
 
 
 def _episode_seed(seed, episode):
@@ -736,152 +907,14 @@ def _episode_seed(seed, episode):
     return int(np.random.SeedSequence([seed, 0x5EED, episode]).generate_state(1)[0])
 
 
-class MultiAgentDQN:
-    """The agents of Algorithm 1: one :class:`DQNAgent` per UAV, all on the joint state.
-
-    Agent ``k`` gets its own generator from ``SeedSequence(seed).spawn``, and episode ``e``
-    resets the environment with a seed derived from ``(seed, e)``, so a run is determined by
-    ``seed`` and can be resumed from a checkpoint bit for bit.
-
-    Parameters
-    ----------
-    agent_names : sequence of str
-    obs_dim : int
-    n_actions : int, optional
-    config : DQNConfig, optional
-    seed : int, optional
-        ``config.seed`` if omitted.
-
-    Examples
-    --------
-    >>> from u2dmarkov.dqn import MultiAgentDQN, DQNConfig
-    >>> team = MultiAgentDQN(["uav_0", "uav_1"], obs_dim=6, config=DQNConfig(hidden=1))
-    >>> sorted(team.agents), team.agents["uav_0"].online.sizes
-    (['uav_0', 'uav_1'], (6, 250, 27))
-    """
-
-    def __init__(self, agent_names, obs_dim, n_actions=N_ACTIONS, config=None, seed=None):
-        self.config = DQNConfig() if config is None else config
-        if not isinstance(self.config, DQNConfig):
-            raise ValueError(f"config must be a DQNConfig, got {type(config).__name__}")
-        names = tuple(agent_names)
-        if not names or len(set(names)) != len(names) or \
-                not all(isinstance(n, str) for n in names):
-            raise ValueError(f"agent_names must be distinct strings, got {agent_names!r}")
-        self.agent_names = names
-        self.seed = self.config.seed if seed is None else _check_int("seed", seed, 0)
-        self.obs_dim = _check_int("obs_dim", obs_dim, 1)
-        self.n_actions = _check_int("n_actions", n_actions, 1)
-        children = np.random.SeedSequence(self.seed).spawn(len(names))
-        self.agents = {name: DQNAgent(obs_dim, n_actions, self.config,
-                                      np.random.default_rng(child))
-                       for name, child in zip(names, children)}
-        self.episode = 0
-        self._history = {"returns": [], "discounted": [], "lengths": [], "mean_loss": []}
-
-    def act(self, obs, infos, greedy=False) -> dict:
-        """Actions for every agent in ``obs`` (the mask from ``infos[name]["action_mask"]``)."""
-        return {name: self.agents[name].act(obs[name], _action_mask(infos, name), greedy)
-                for name in obs if name in self.agents}
-
-    def run_episode(self, env, *, train=True, max_cycles=None, options=None) -> dict:
-        """Play one episode; with ``train=True`` also store transitions and update every agent
-        once per cycle (Algorithm 1), and record the statistics.
-
-        Returns ``{"returns": {name: float}, "discounted": {...}, "length": int,
-        "mean_loss": {...}}``.
-        """
-        rho = self.config.discount
-        obs, infos = env.reset(seed=_episode_seed(self.seed, self.episode), options=options)
-        ret = {n: 0.0 for n in self.agent_names}
-        disc = {n: 0.0 for n in self.agent_names}
-        losses = {n: [] for n in self.agent_names}
-        t = 0
-        while list(env.agents) and (max_cycles is None or t < max_cycles):
-            actions = self.act({n: obs[n] for n in env.agents}, infos, greedy=not train)
-            next_obs, rewards, terms, truncs, next_infos = env.step(actions)
-            for name, action in actions.items():
-                r = float(rewards[name])
-                ret[name] += r
-                disc[name] += rho ** t * r
-                if train:
-                    terminal = bool(terms[name])
-                    mask = None if terminal else _action_mask(next_infos, name)
-                    agent = self.agents[name]
-                    agent.observe(Transition(obs[name], action, r, next_obs[name], mask,
-                                             terminal))
-                    loss = agent.update()
-                    if loss is not None:
-                        losses[name].append(loss)
-            obs, infos, t = next_obs, next_infos, t + 1
-            if all(terms[n] or truncs[n] for n in actions):
-                break
-        stats = {"returns": ret, "discounted": disc, "length": t,
-                 "mean_loss": {n: float(np.mean(v)) if v else math.nan
-                               for n, v in losses.items()}}
-        if train:
-            h = self._history
-            h["returns"].append([ret[n] for n in self.agent_names])
-            h["discounted"].append([disc[n] for n in self.agent_names])
-            h["lengths"].append(t)
-            h["mean_loss"].append([stats["mean_loss"][n] for n in self.agent_names])
-            self.episode += 1
-        return stats
-
-    def result(self) -> TrainResult:
-        """The statistics of all training episodes so far."""
-        n = len(self.agent_names)
-        h = self._history
-        return TrainResult(self.agent_names,
-                           np.array(h["returns"], float).reshape(-1, n),
-                           np.array(h["discounted"], float).reshape(-1, n),
-                           np.array(h["lengths"], np.int64),
-                           np.array(h["mean_loss"], float).reshape(-1, n), self)
-
-    # ---- checkpoints ---------------------------------------------------------------------
-    def save(self, path) -> None:
-        """Write the whole training state to ``path`` (``.npz``, atomic, no pickle)."""
-        res = self.result()
-        agent_meta, arrays = [], {}
-        for k, name in enumerate(self.agent_names):
-            meta, arr = self.agents[name]._state(f"agent{k}.")
-            agent_meta.append(meta)
-            arrays.update(arr)
-        arrays.update({"history.returns": res.returns, "history.discounted": res.discounted,
-                       "history.lengths": res.lengths, "history.mean_loss": res.mean_loss})
-        meta = {"format": _FMT_TEAM, "version": CHECKPOINT_VERSION,
-                "config": self.config.to_dict(), "agent_names": list(self.agent_names),
-                "obs_dim": self.obs_dim, "n_actions": self.n_actions, "seed": self.seed,
-                "episode": self.episode, "agents": agent_meta}
-        atomic_savez(path, meta, arrays)
-
-    @classmethod
-    def load(cls, path, config=None) -> "MultiAgentDQN":
-        """Read a state written by :meth:`save`; ``config``, if given, must match."""
-        meta, arrays = read_npz(path, _FMT_TEAM)
-        reader = _Reader(path, arrays)
-        saved = reader.config(meta, config)
-        names = reader.meta_get(meta, "agent_names", list)
-        agents_meta = reader.meta_get(meta, "agents", list)
-        if len(agents_meta) != len(names):
-            reader.fail(f"{len(agents_meta)} agent states for {len(names)} agent names")
-        try:
-            team = cls(names, reader.meta_get(meta, "obs_dim", int, lo=1),
-                       reader.meta_get(meta, "n_actions", int, lo=1), saved,
-                       reader.meta_get(meta, "seed", int, lo=0))
-        except ValueError as exc:
-            reader.fail(str(exc))
-        for k, name in enumerate(names):
-            if not isinstance(agents_meta[k], dict):
-                reader.fail(f"agent state {k} is not a mapping")
-            team.agents[name]._restore(agents_meta[k], reader, f"agent{k}.")
-        team.episode = reader.meta_get(meta, "episode", int, lo=0)
-        n = len(names)
-        h = {key: reader.array(f"history.{key}", (team.episode, n), np.float64)
-             for key in ("returns", "discounted", "mean_loss")}
-        h["lengths"] = reader.array("history.lengths", (team.episode,), np.int64)
-        team._history = {k: v.tolist() for k, v in h.items()}
-        return team
+def _env_discount(env):
+    """``env.params.discount``, validated."""
+    try:
+        rho = env.params.discount
+    except AttributeError:
+        raise ValueError("the environment has no params.discount: the discount rho of the "
+                         "TD targets is the environment's (u2dmarkov.Params.discount)") from None
+    return check_real("env.params.discount", rho, 0.0, 1.0)
 
 
 def _action_mask(infos, name):
@@ -892,10 +925,302 @@ def _action_mask(infos, name):
                          f"report the available actions of every live agent") from None
 
 
+class TeamLearner:
+    """What every multi-agent deep learner here shares: construction, episodes, statistics,
+    checkpoints.  Subclasses: :class:`MultiAgentDQN`, :class:`u2dmarkov.coop.SharedDQN`,
+    :class:`u2dmarkov.coop.VDN`.
+
+    A run is determined by ``seed`` (episode ``e`` resets the environment with a seed
+    derived from ``(seed, e)``; the learners' generators come from
+    ``SeedSequence(seed)``), so it can be resumed from a checkpoint bit for bit.
+
+    Parameters
+    ----------
+    agent_names : sequence of str
+    obs_dim : int
+    n_actions : int, optional
+    config : DQNConfig, optional
+    seed : int, optional
+        ``config.seed`` if omitted.
+    discount : float, optional
+        ``rho``; by default taken from the first environment :meth:`run_episode` sees
+        (``env.params.discount``).  Later environments must have the same.
+    """
+
+    _FORMAT = None
+
+    def __init__(self, agent_names, obs_dim, n_actions=N_ACTIONS, config=None, seed=None, *,
+                 discount=None):
+        self.config = DQNConfig() if config is None else config
+        if not isinstance(self.config, DQNConfig):
+            raise TypeError(f"config must be a DQNConfig, got {type(config).__name__}")
+        names = tuple(agent_names)
+        if not names or len(set(names)) != len(names) or \
+                not all(isinstance(n, str) for n in names):
+            raise ValueError(f"agent_names must be distinct strings, got {agent_names!r}")
+        self.agent_names = names
+        self._index = {n: k for k, n in enumerate(names)}
+        self.seed = self.config.seed if seed is None else check_int("seed", seed, 0)
+        self.obs_dim = check_int("obs_dim", obs_dim, 1)
+        self.n_actions = check_int("n_actions", n_actions, 1)
+        self.episode = 0
+        self._history = {"undiscounted": [], "discounted": [], "lengths": [], "mean_loss": []}
+        self._build(_check_discount(discount))
+
+    @classmethod
+    def from_env(cls, env, config=None, seed=None):
+        """A learner for ``env``'s agents, observation size and discount."""
+        cfg = DQNConfig() if config is None else config
+        team_seed = cfg.seed if seed is None else check_int("seed", seed, 0)
+        obs, _ = env.reset(seed=_episode_seed(team_seed, 0))
+        obs_dim = int(np.asarray(obs[next(iter(obs))]).size)
+        return cls(list(env.possible_agents), obs_dim, N_ACTIONS, cfg, team_seed,
+                   discount=_env_discount(env))
+
+    # ---- what a subclass provides ------------------------------------------------------
+    def _build(self, discount):
+        """Create the learners."""
+        raise NotImplementedError
+
+    @property
+    def discount(self):
+        """``rho`` of the TD targets (``None`` until the first environment is seen)."""
+        raise NotImplementedError
+
+    def _set_discount(self, rho):
+        raise NotImplementedError
+
+    @property
+    def epsilon(self) -> float:
+        """Exploration probability of the next exploratory action (of the first agent)."""
+        raise NotImplementedError
+
+    def act(self, obs, infos, greedy=False) -> dict:
+        """Actions for every agent in ``obs`` (the mask from ``infos[name]["action_mask"]``)."""
+        raise NotImplementedError
+
+    def _learn(self, obs, actions, rewards, next_obs, terms, next_infos) -> dict:
+        """Store the cycle's transitions, update; ``{name: loss or None}``."""
+        raise NotImplementedError
+
+    def _state(self):
+        """``(meta, arrays)`` of the learners for a checkpoint."""
+        raise NotImplementedError
+
+    def _restore(self, meta, reader):
+        raise NotImplementedError
+
+    # ---- shared --------------------------------------------------------------------------
+    def _live(self, obs, infos):
+        """Rows, observations ``(A, obs_dim)``, masks ``(A, n_actions)`` and the live flags
+        of the agents in ``obs`` (validated)."""
+        x = np.zeros((len(self.agent_names), self.obs_dim), np.float32)
+        masks = np.ones((len(self.agent_names), self.n_actions), bool)
+        live = np.zeros(len(self.agent_names), bool)
+        for name in obs:
+            k = self._index.get(name)
+            if k is not None:
+                x[k] = as_obs(obs[name], self.obs_dim, f"obs[{name!r}]")
+                masks[k] = as_mask(_action_mask(infos, name), self.n_actions,
+                                   f"infos[{name!r}]['action_mask']")
+                live[k] = True
+        return x, masks, live
+
+    def _bind_discount(self, env):
+        rho = _env_discount(env)
+        if self.discount is None:
+            self._set_discount(rho)
+        elif rho != self.discount:
+            raise ValueError(f"the environment's discount params.discount={rho!r} differs from "
+                             f"the learner's {self.discount!r} (taken from the first "
+                             f"environment it ran on, or from its checkpoint)")
+        return rho
+
+    def run_episode(self, env, *, train=True, max_cycles=None, options=None) -> dict:
+        """Play one episode; with ``train=True`` also store transitions and update once per
+        cycle (Algorithm 1), and record the statistics.
+
+        Returns ``{"undiscounted": {name: float}, "discounted": {...}, "length": int,
+        "mean_loss": {...}}``.
+        """
+        rho = self._bind_discount(env)
+        obs, infos = env.reset(seed=_episode_seed(self.seed, self.episode), options=options)
+        ret = {n: 0.0 for n in self.agent_names}
+        disc = {n: 0.0 for n in self.agent_names}
+        losses = {n: [] for n in self.agent_names}
+        t = 0
+        while list(env.agents) and (max_cycles is None or t < max_cycles):
+            actions = self.act({n: obs[n] for n in env.agents}, infos, greedy=not train)
+            next_obs, rewards, terms, truncs, next_infos = env.step(actions)
+            for name in actions:
+                r = float(rewards[name])
+                ret[name] += r
+                disc[name] += rho ** t * r
+            if train:
+                for name, loss in self._learn(obs, actions, rewards, next_obs, terms,
+                                              next_infos).items():
+                    if loss is not None:
+                        losses[name].append(loss)
+            obs, infos, t = next_obs, next_infos, t + 1
+            if all(terms[n] or truncs[n] for n in actions):
+                break
+        stats = {"undiscounted": ret, "discounted": disc, "length": t,
+                 "mean_loss": {n: float(np.mean(v)) if v else math.nan
+                               for n, v in losses.items()}}
+        if train:
+            h = self._history
+            for key in ("undiscounted", "discounted", "mean_loss"):
+                h[key].append([stats[key][n] for n in self.agent_names])
+            h["lengths"].append(t)
+            self.episode += 1
+        return stats
+
+    def result(self) -> TrainResult:
+        """The statistics of all training episodes so far."""
+        n = len(self.agent_names)
+        h = self._history
+        return TrainResult(self.agent_names,
+                           np.array(h["undiscounted"], float).reshape(-1, n),
+                           np.array(h["discounted"], float).reshape(-1, n),
+                           np.array(h["lengths"], np.int64),
+                           np.array(h["mean_loss"], float).reshape(-1, n), self)
+
+    def save(self, path) -> None:
+        """Write the whole training state to ``path`` (``.npz``, atomic, no pickle)."""
+        res = self.result()
+        meta, arrays = self._state()
+        arrays.update({"history.undiscounted": res.undiscounted,
+                       "history.discounted": res.discounted,
+                       "history.lengths": res.lengths, "history.mean_loss": res.mean_loss})
+        meta.update({"format": self._FORMAT, "version": CHECKPOINT_VERSION,
+                     "config": self.config.to_dict(), "agent_names": list(self.agent_names),
+                     "obs_dim": self.obs_dim, "n_actions": self.n_actions, "seed": self.seed,
+                     "episode": self.episode, "discount": self.discount})
+        atomic_savez(path, meta, arrays)
+
+    @classmethod
+    def load(cls, path, config=None):
+        """Read a state written by :meth:`save`; ``config``, if given, must match.
+
+        Arrays holding NaN or infinity are refused (``ValueError`` naming the file and the
+        array).
+        """
+        meta, arrays = read_npz(path, cls._FORMAT)
+        reader = _Reader(path, arrays)
+        saved, discount = reader.config(meta, config)
+        names = reader.meta_get(meta, "agent_names", list)
+        try:
+            team = cls(names, reader.meta_get(meta, "obs_dim", int, lo=1),
+                       reader.meta_get(meta, "n_actions", int, lo=1), saved,
+                       reader.meta_get(meta, "seed", int, lo=0), discount=discount)
+        except (TypeError, ValueError) as exc:
+            reader.fail(str(exc))
+        team._restore(meta, reader)
+        team.episode = reader.meta_get(meta, "episode", int, lo=0)
+        n = len(names)
+        # v0.1.0 files call the undiscounted returns "history.returns"
+        und = "history.undiscounted" if "history.undiscounted" in arrays else "history.returns"
+        h = {key: reader.array(name, (team.episode, n), np.float64, finite=key != "mean_loss")
+             for key, name in (("undiscounted", und), ("discounted", "history.discounted"),
+                               ("mean_loss", "history.mean_loss"))}
+        h["lengths"] = reader.array("history.lengths", (team.episode,), np.int64)
+        team._history = {k: v.tolist() for k, v in h.items()}
+        return team
+
+
+# =======================================================================================
+# Independent learners (Algorithm 1 for every UAV)
+# =======================================================================================
+class MultiAgentDQN(TeamLearner):
+    """The agents of Algorithm 1: one deep Q-learner per UAV, all on the joint state.
+
+    The learners are independent (each its own networks, replay memory, optimiser state and
+    generator from ``SeedSequence(seed).spawn``) but stored stacked, so the team makes its
+    gradient steps in one batched pass (module docstring).  Parameters: see
+    :class:`TeamLearner`.
+
+    Attributes
+    ----------
+    agents : dict
+        ``name -> DQNAgent``, views of the learners (sharing the team's arrays).
+
+    Examples
+    --------
+    >>> from u2dmarkov.dqn import MultiAgentDQN, DQNConfig
+    >>> team = MultiAgentDQN(["uav_0", "uav_1"], obs_dim=6, config=DQNConfig(hidden=1))
+    >>> sorted(team.agents), team.agents["uav_0"].online.sizes
+    (['uav_0', 'uav_1'], (6, 250, 27))
+    """
+
+    _FORMAT = "u2dmarkov.dqn.MultiAgentDQN"
+
+    def _build(self, discount):
+        children = np.random.SeedSequence(self.seed).spawn(len(self.agent_names))
+        self._core = _DQNCore(self.obs_dim, self.n_actions, self.config,
+                              [np.random.default_rng(c) for c in children], discount)
+        self.agents = {name: DQNAgent._of(self._core, k)
+                       for k, name in enumerate(self.agent_names)}
+
+    @property
+    def discount(self):
+        return self._core.discount
+
+    def _set_discount(self, rho):
+        self._core.discount = rho
+
+    @property
+    def epsilon(self) -> float:
+        return self._core.epsilon_schedule(int(self._core.steps[0]))
+
+    def act(self, obs, infos, greedy=False) -> dict:
+        """Actions for every agent in ``obs`` (the mask from ``infos[name]["action_mask"]``)."""
+        x, masks, live = self._live(obs, infos)
+        actions, rows = self._core.act(x, masks, live, greedy)
+        return {self.agent_names[k]: int(a) for k, a in zip(rows, actions)}
+
+    def update(self, agents=None) -> dict:
+        """One gradient step of every agent (or of the names in ``agents``) whose memory
+        holds ``config.learning_starts`` transitions, all in one batched pass; returns
+        ``{name: loss before the step, or None}``."""
+        active = np.ones(len(self.agent_names), bool) if agents is None else \
+            np.isin(self.agent_names, list(agents))
+        losses = self._core.update(active)
+        return {n: None if math.isnan(losses[k]) else float(losses[k])
+                for n, k in self._index.items()}
+
+    def _learn(self, obs, actions, rewards, next_obs, terms, next_infos):
+        active = np.zeros(len(self.agent_names), bool)
+        for name, action in actions.items():
+            terminal = bool(terms[name])
+            mask = None if terminal else _action_mask(next_infos, name)
+            k = self._index[name]
+            self._core.memories[k].add(Transition(obs[name], action, float(rewards[name]),
+                                                  next_obs[name], mask, terminal))
+        return self.update(actions)
+
+    def _state(self):
+        agent_meta, arrays = [], {}
+        for k, name in enumerate(self.agent_names):
+            meta, arr = self.agents[name]._state(f"agent{k}.")
+            agent_meta.append(meta)
+            arrays.update(arr)
+        return {"agents": agent_meta}, arrays
+
+    def _restore(self, meta, reader):
+        agents_meta = reader.meta_get(meta, "agents", list)
+        if len(agents_meta) != len(self.agent_names):
+            reader.fail(f"{len(agents_meta)} agent states for {len(self.agent_names)} agent "
+                        f"names")
+        for k, name in enumerate(self.agent_names):
+            if not isinstance(agents_meta[k], dict):
+                reader.fail(f"agent state {k} is not a mapping")
+            self.agents[name]._restore(agents_meta[k], reader, f"agent{k}.")
+
+
 def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles=None,
                       callback: Callable | None = None, progress=False,
                       checkpoint_path=None, checkpoint_every=None,
-                      resume_from=None) -> TrainResult:
+                      resume_from=None, learner=None) -> TrainResult:
     """Train one DQN per agent of ``env`` with Algorithm 1.
 
     Every cycle each agent picks an epsilon-greedy available action on the joint state, the
@@ -907,8 +1232,9 @@ def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles
     env
         PettingZoo-style parallel environment: ``possible_agents``, ``agents``,
         ``reset(seed, options) -> (obs, infos)``, ``step(actions) -> (obs, rewards,
-        terminations, truncations, infos)``; ``infos[name]["action_mask"]`` is the bool mask
-        of available actions, ``obs[name]`` the joint-state vector.
+        terminations, truncations, infos)``; ``infos[name]["action_mask"]`` is the mask
+        of available actions, ``obs[name]`` the joint-state vector, ``params.discount``
+        the discount ``rho``.
     config : DQNConfig, optional
     n_episodes : int
         Total number of training episodes (counting those before a resume).
@@ -919,7 +1245,7 @@ def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles
         environment ends the episode.
     callback : callable, optional
         ``callback(episode, stats)`` after every episode (``stats`` as returned by
-        :meth:`MultiAgentDQN.run_episode`); returning ``True`` stops training.
+        :meth:`TeamLearner.run_episode`); returning ``True`` stops training.
     progress : bool
         Print one line per episode to stderr.
     checkpoint_path : path, optional
@@ -929,40 +1255,44 @@ def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles
     resume_from : path, optional
         Continue from a state saved by a previous run (its config must equal ``config``
         if one is given).
+    learner : type, optional
+        The :class:`TeamLearner` to train: :class:`MultiAgentDQN` (default, independent
+        learners), :class:`u2dmarkov.coop.SharedDQN` or :class:`u2dmarkov.coop.VDN`.
 
     Returns
     -------
     TrainResult
+
+    Raises
+    ------
+    DivergenceError
+        When the loss, a gradient or a weight becomes NaN or infinite.
     """
-    n_episodes = _check_int("n_episodes", n_episodes, 0)
+    learner = MultiAgentDQN if learner is None else learner
+    if not (isinstance(learner, type) and issubclass(learner, TeamLearner)):
+        raise TypeError(f"learner must be a TeamLearner subclass, got {learner!r}")
+    n_episodes = check_int("n_episodes", n_episodes, 0)
     if max_cycles is not None:
-        _check_int("max_cycles", max_cycles, 1)
+        check_int("max_cycles", max_cycles, 1)
     if checkpoint_every is not None:
-        _check_int("checkpoint_every", checkpoint_every, 1)
+        check_int("checkpoint_every", checkpoint_every, 1)
         if checkpoint_path is None:
             raise ValueError("checkpoint_every needs a checkpoint_path")
     if resume_from is not None:
-        team = MultiAgentDQN.load(resume_from, config)
+        team = learner.load(resume_from, config)
         if seed is not None and seed != team.seed:
             raise ValueError(f"seed {seed} differs from the checkpoint's seed {team.seed}")
-        obs_dim = team.obs_dim
     else:
-        cfg = DQNConfig() if config is None else config
-        team_seed = cfg.seed if seed is None else _check_int("seed", seed, 0)
-        obs, _ = env.reset(seed=_episode_seed(team_seed, 0))
-        first = next(iter(obs))
-        obs_dim = int(np.asarray(obs[first]).size)
-        team = MultiAgentDQN(list(env.possible_agents), obs_dim, N_ACTIONS, cfg, team_seed)
+        team = learner.from_env(env, config, seed)
     if set(env.possible_agents) != set(team.agent_names):
         raise ValueError(f"env agents {list(env.possible_agents)} do not match the trainer's "
                          f"{list(team.agent_names)}")
     while team.episode < n_episodes:
         stats = team.run_episode(env, train=True, max_cycles=max_cycles)
         if progress:
-            total = sum(stats["returns"].values())
-            eps = team.agents[team.agent_names[0]].epsilon
+            total = sum(stats["undiscounted"].values())
             print(f"episode {team.episode}/{n_episodes}: total return {total:.4f}, "
-                  f"cycles {stats['length']}, epsilon {eps:.3f}", file=sys.stderr)
+                  f"cycles {stats['length']}, epsilon {team.epsilon:.3f}", file=sys.stderr)
         stop = callback is not None and callback(team.episode - 1, stats) is True
         if checkpoint_every is not None and team.episode % checkpoint_every == 0:
             team.save(checkpoint_path)
@@ -976,21 +1306,30 @@ def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles
 # =======================================================================================
 # Checkpoint files: .npz + JSON metadata, atomic writes, strict reads
 # =======================================================================================
-_FMT_MLP = "u2dmarkov.dqn.MLP"
 _FMT_AGENT = "u2dmarkov.dqn.DQNAgent"
-_FMT_TEAM = "u2dmarkov.dqn.MultiAgentDQN"
-class _Reader(Reader):
-    """A :class:`~u2dmarkov.checkpoint.Reader` that also checks a saved config."""
+
+
+class _Reader(CheckedReader):
+    """A :class:`~u2dmarkov.nn.CheckedReader` that also reads the saved config and discount."""
 
     def config(self, meta, expected):
+        """``(config, discount)``.  A v0.1.0 file keeps the discount in its config; it is
+        taken from there when the file has no ``discount`` entry of its own."""
+        d = dict(self.meta_get(meta, "config", dict))
+        legacy = d.pop("discount", None)
         try:
-            saved = DQNConfig.from_dict(self.meta_get(meta, "config", dict))
+            saved = DQNConfig.from_dict(d)
         except (TypeError, ValueError) as exc:
             self.fail(f"invalid config ({exc})")
+        discount = meta.get("discount", legacy)
+        try:
+            discount = _check_discount(discount, "discount")
+        except (TypeError, ValueError) as exc:
+            self.fail(str(exc))
         if expected is not None:
             if not isinstance(expected, DQNConfig):
-                raise ValueError(f"config must be a DQNConfig, got {type(expected).__name__}")
+                raise TypeError(f"config must be a DQNConfig, got {type(expected).__name__}")
             diff = _config_diff(saved, expected)
             if diff:
                 self.fail("config does not match the expected one: " + "; ".join(diff))
-        return saved
+        return saved, discount
