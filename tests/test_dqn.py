@@ -30,6 +30,7 @@ RHO = 0.9
 # A toy environment with a known optimum (PettingZoo-style parallel API)
 # ---------------------------------------------------------------------------------------
 _STAY, _LEFT, _RIGHT = 13, 4, 22          # moves (0,0,0), (-1,0,0), (+1,0,0) of the 27
+MOVES = {_LEFT: -1, _STAY: 0, _RIGHT: 1}
 
 
 class LineEnv:
@@ -73,14 +74,17 @@ class LineEnv:
         self.t = 0
         return self._obs(), self._infos()
 
+    def rewards(self, pos):
+        """Per-agent rewards after a joint move to ``pos``."""
+        return [1.0 - abs(x - g) / (self.length - 1) for x, g in zip(pos, self.goals)]
+
     def step(self, actions):
-        rewards = {}
         for k, a in enumerate(self.agents):
             act = int(actions[a])
             if not self._mask(self.pos[k])[act]:
                 raise ValueError(f"{a}: action {act} not available")
-            self.pos[k] += {_LEFT: -1, _STAY: 0, _RIGHT: 1}[act]
-            rewards[a] = 1.0 - abs(self.pos[k] - self.goals[k]) / (self.length - 1)
+            self.pos[k] += MOVES[act]
+        rewards = dict(zip(self.agents, self.rewards(self.pos)))
         self.t += 1
         done = self.t >= self.horizon
         obs, infos = self._obs(), self._infos()
@@ -168,21 +172,8 @@ def test_mlp_forward_matches_explicit_formula():
         net.forward(np.ones((2, 5)))
 
 
-def _numeric_grad(f, params, idx, h):
-    out = np.empty(len(idx))
-    for j, i in enumerate(idx):
-        old = params[i]
-        params[i] = old + h
-        fp = f()
-        params[i] = old - h
-        fm = f()
-        params[i] = old
-        out[j] = (fp - fm) / (2 * h)
-    return out
-
-
 @pytest.mark.parametrize("loss", ["mse", "huber"])
-def test_td_gradient_matches_finite_differences_float64(loss):
+def test_td_gradient_matches_finite_differences_float64(loss, numeric_grad):
     """Analytic gradient of the DQN loss (the kernel update() runs) vs central differences.
 
     In float64 with h = 1e-6 the truncation error is O(h^2) ~ 1e-12 and the rounding error
@@ -198,7 +189,7 @@ def test_td_gradient_matches_finite_differences_float64(loss):
     value, grad = td_loss_and_grad(net, x, a, y, loss)
     grad = grad.copy()
     idx = rng.choice(net.n_params, 150, replace=False)
-    num = _numeric_grad(lambda: td_loss_and_grad(net, x, a, y, loss)[0], net.params, idx, 1e-6)
+    num = numeric_grad(lambda: td_loss_and_grad(net, x, a, y, loss)[0], net.params, idx, 1e-6)
     np.testing.assert_allclose(grad[idx], num, rtol=1e-6, atol=1e-9)
     assert np.abs(grad).max() > 1e-3          # the check is not vacuous
 
@@ -788,7 +779,7 @@ def _ref_backward(flat, sizes, acts, dout):
 
 
 @pytest.mark.parametrize("shared", [True, False])
-def test_stacked_gradients_match_finite_differences(shared):
+def test_stacked_gradients_match_finite_differences(shared, numeric_grad):
     """Every network of a float64 MLPStack: analytic gradient of sum(c * output) against
     central differences (h = 1e-6: truncation ~1e-12, rounding ~1e-10; 1e-6 relative)."""
     rng = np.random.default_rng(4)
@@ -803,7 +794,7 @@ def test_stacked_gradients_match_finite_differences(shared):
     grad = nets.backward(c).copy()
     for k in range(3):
         idx = rng.choice(nets.n_params, 30, replace=False)
-        num = _numeric_grad(f, nets.params[k], idx, 1e-6)
+        num = numeric_grad(f, nets.params[k], idx, 1e-6)
         np.testing.assert_allclose(grad[k, idx], num, rtol=1e-6, atol=1e-9)
     assert np.abs(grad).max() > 1e-3
 
@@ -826,21 +817,15 @@ def _filled_team(n_agents=3, sizes=(4, (16, 8), 5), discount=0.7, seed=11, **cfg
     return team
 
 
-def _clone(rng):
-    bg = type(rng.bit_generator)()
-    bg.state = rng.bit_generator.state
-    return np.random.Generator(bg)
-
-
 @pytest.mark.parametrize("loss", ["mse", "huber"])
-def test_team_update_matches_float64_reference(loss):
+def test_team_update_matches_float64_reference(loss, clone_rng):
     """One batched update of a 3-agent team: per agent the mini-batch (from its own
     generator), the masked discounted target, the loss and the gradient equal a plain
     float64 recomputation, and the new weights are Adam's step on that gradient."""
     team = _filled_team(loss=loss, huber_delta=0.3)
     rho, sizes = team.discount, team.agents["uav_0"].online.sizes
     before = {n: (ag.online.params.astype(np.float64), ag.target.params.astype(np.float64),
-                  _clone(ag.rng)) for n, ag in team.agents.items()}
+                  clone_rng(ag.rng)) for n, ag in team.agents.items()}
     losses = team.update()
     for k, (name, ag) in enumerate(team.agents.items()):
         online, target, rng = before[name]
@@ -871,14 +856,14 @@ def test_team_update_matches_float64_reference(loss):
         assert ag.updates == 1 and ag.optimizer.t[k] == 1
 
 
-def test_team_in_one_pass_equals_agents_one_after_another():
+def test_team_in_one_pass_equals_agents_one_after_another(clone_rng):
     """The team's stacked update gives what each agent, alone with the same generator,
     gives: the rows do not interact (float32 results equal to rounding: 1e-6 relative)."""
     team = _filled_team(n_agents=4)
     alone = []
     for name, ag in team.agents.items():
         solo = DQNAgent(ag.obs_dim, ag.n_actions, ag.config, discount=team.discount)
-        solo._core.rngs[0] = _clone(ag.rng)
+        solo._core.rngs[0] = clone_rng(ag.rng)
         for attr in ("online", "target"):
             getattr(solo, attr).params[...] = getattr(ag, attr).params
         for key in ag.memory.fields:

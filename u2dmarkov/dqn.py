@@ -979,20 +979,7 @@ class TeamLearner:
 
     # ---- what a subclass provides ------------------------------------------------------
     def _build(self, discount):
-        """Create the learners."""
-        raise NotImplementedError
-
-    @property
-    def discount(self):
-        """``rho`` of the TD targets (``None`` until the first environment is seen)."""
-        raise NotImplementedError
-
-    def _set_discount(self, rho):
-        raise NotImplementedError
-
-    @property
-    def epsilon(self) -> float:
-        """Exploration probability of the next exploratory action (of the first agent)."""
+        """Create the learners, among them ``self._core`` (a :class:`_DQNCore`)."""
         raise NotImplementedError
 
     def act(self, obs, infos, greedy=False) -> dict:
@@ -1011,6 +998,16 @@ class TeamLearner:
         raise NotImplementedError
 
     # ---- shared --------------------------------------------------------------------------
+    @property
+    def discount(self):
+        """``rho`` of the TD targets (``None`` until the first environment is seen)."""
+        return self._core.discount
+
+    @property
+    def epsilon(self) -> float:
+        """Exploration probability of the next exploratory action (of the first agent)."""
+        return self._core.epsilon_schedule(int(self._core.steps[0]))
+
     def _live(self, obs, infos):
         """Rows, observations ``(A, obs_dim)``, masks ``(A, n_actions)`` and the live flags
         of the agents in ``obs`` (validated)."""
@@ -1029,7 +1026,7 @@ class TeamLearner:
     def _bind_discount(self, env):
         rho = _env_discount(env)
         if self.discount is None:
-            self._set_discount(rho)
+            self._core.discount = rho
         elif rho != self.discount:
             raise ValueError(f"the environment's discount params.discount={rho!r} differs from "
                              f"the learner's {self.discount!r} (taken from the first "
@@ -1160,17 +1157,6 @@ class MultiAgentDQN(TeamLearner):
                               [np.random.default_rng(c) for c in children], discount)
         self.agents = {name: DQNAgent._of(self._core, k)
                        for k, name in enumerate(self.agent_names)}
-
-    @property
-    def discount(self):
-        return self._core.discount
-
-    def _set_discount(self, rho):
-        self._core.discount = rho
-
-    @property
-    def epsilon(self) -> float:
-        return self._core.epsilon_schedule(int(self._core.steps[0]))
 
     def act(self, obs, infos, greedy=False) -> dict:
         """Actions for every agent in ``obs`` (the mask from ``infos[name]["action_mask"]``)."""
