@@ -1,21 +1,40 @@
-"""Benchmark of one DQN update step: u2dmarkov.dqn (NumPy) against PyTorch CPU.
+"""Benchmark of the DQN update: u2dmarkov (NumPy) against PyTorch CPU, one agent and a team.
 
 The step is the one of Algorithm 1 at the paper's sizes: mini-batch D = 50 drawn from a
-full replay memory of M = 3000, network 30-500-250-120-27 (Z = 3), target-network forward
-on s' with the next-state action mask and max, MSE loss on Q(s, a), backward, Adam.
-Both sides run with the same BLAS/intra-op thread count (``--threads``, default 1: on a
-shared machine a second BLAS thread mostly waits for a busy core), and are timed in
-alternating blocks so that load changes hit both alike.  Prints medians and the ratio.
+full replay memory of M = 3000, network 30-500-250-120-27 (Z = 3), float32, the target
+network's forward on s' with the next-state action mask and max (the masked double-forward
+target), MSE loss on Q(s, a), backward, Adam.  Compared, at 1 and 2 threads:
 
-A second part shows that the step time stays flat when ReLU units die: after 100 steps
-60 % of the units of the first two hidden layers are killed (bias -1e3), so their
-gradients are exactly 0 and Adam's first moment decays geometrically.  Without the
-subnormal flush (``flush_threshold=0``) the moments turn subnormal and the step slows down;
-with the default flush it does not.
+* ``numpy 1``: one :class:`u2dmarkov.dqn.DQNAgent` update;
+* ``numpy 10``: one :meth:`u2dmarkov.dqn.MultiAgentDQN.update` of a 10-agent team (the
+  agents' networks stacked, one batched pass), reported per agent-update;
+* ``torch 1 (fused)`` / ``torch 1 (default)``: the same step in PyTorch with
+  ``Adam(fused=True)``, its fastest CPU Adam, and with the default (for-each) Adam;
+* ``torch 10 (fused)``: ten such PyTorch agents updated one after the other, per
+  agent-update.
 
-PyTorch is optional (``pip install torch``); without it only the NumPy side runs.
+Threads are pinned alike for both libraries: ``threadpoolctl`` limits every BLAS/OpenMP
+pool loaded in the process (NumPy's OpenBLAS, PyTorch's MKL and OpenMP) and
+``torch.set_num_threads`` sets PyTorch's intra-op pool.  Variants are timed in alternating
+blocks so that load changes on a shared machine hit all alike; the medians of per-step wall
+times are printed with the CPU time per step (``time.process_time``, all threads of the
+process).  The GEMM floor is the update's FLOP count divided by the peak single-precision
+GEMM rate measured with the same pinning; beside it the time of the update's own GEMMs
+alone at their real shapes.
 
-Run: ``python3 analysis/bench_dqn.py [--threads N] [--steps N] [--drift-steps N]``.
+Targets (issue 10): ``numpy 1 <= 0.8 x torch 1 (fused)`` at one thread; the team's cost per
+agent-update ``<= 1.2 x`` the single agent's.
+
+A last part shows that the step time stays flat when ReLU units die: after 100 steps 60 %
+of the units of the first two hidden layers are killed (bias -1e3), so their gradients are
+exactly 0 and Adam's moments decay geometrically.  Without the subnormal flush
+(``--no-flush-run``, ``flush_threshold=0``) the moments turn subnormal and the step slows
+down; with the default flush it does not.
+
+Needs ``pip install -e '.[bench]'`` (threadpoolctl; torch==2.13.0 for the comparison: without
+torch only the NumPy side runs).
+
+Run: ``python3 -m analysis.bench_dqn [--threads 1 2] [--steps N] [--drift-steps N]``.
 """
 from __future__ import annotations
 
@@ -25,38 +44,50 @@ import time
 
 import numpy as np
 
-from u2dmarkov.dqn import DQNAgent, DQNConfig
+try:
+    from threadpoolctl import threadpool_info, threadpool_limits
+except ImportError as exc:                   # pragma: no cover - declared in the bench extra
+    raise SystemExit("bench_dqn needs threadpoolctl to pin BLAS threads on both sides: "
+                     "pip install -e '.[bench]'") from exc
 
-OBS_DIM, N_ACTIONS, MEMORY, BATCH = 30, 27, 3000, 50
+from u2dmarkov.dqn import DQNAgent, DQNConfig, MultiAgentDQN
+
+OBS_DIM, N_ACTIONS, MEMORY, BATCH, TEAM = 30, 27, 3000, 50, 10
+SIZES = (OBS_DIM, 500, 250, 120, N_ACTIONS)
+DISCOUNT, LR, LR_DECAY, TAU = 0.9, 1e-3, 0.9998, 30
+
+
+def update_flops(sizes=SIZES, batch=BATCH):
+    """FLOPs of one update's GEMMs: forward of the online and of the target network,
+    weight gradients of every layer, input gradients of every layer but the first."""
+    macs = sum(a * b for a, b in zip(sizes[:-1], sizes[1:]))
+    first = sizes[0] * sizes[1]
+    return 2 * batch * (3 * macs + (macs - first))
 
 
 # ---------------------------------------------------------------------------------------
-# environment: BLAS and threads
+# threads
 # ---------------------------------------------------------------------------------------
-def _blas_report(threads):
-    """Limit BLAS threads to ``threads`` (threadpoolctl if available) and describe BLAS."""
-    try:
-        from threadpoolctl import threadpool_info, threadpool_limits
-    except ImportError:
-        threadpool_limits = threadpool_info = None
-    if threadpool_limits is not None:
-        limiter = threadpool_limits(limits=threads)
-        pools = [f"{p.get('internal_api')} {p.get('version')} ({p.get('architecture')}), "
-                 f"{p.get('num_threads')} threads" for p in threadpool_info()
-                 if p.get("user_api") == "blas"]
-        return limiter, "; ".join(pools) or "no BLAS pool found by threadpoolctl"
-    try:
-        cfg = np.show_config(mode="dicts")["Build Dependencies"]["blas"]
-        desc = f"{cfg.get('name')} {cfg.get('version')}"
-    except Exception:          # noqa: BLE001 - purely informational
-        desc = "unknown BLAS"
-    env = {k: os.environ[k] for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
-                                      "MKL_NUM_THREADS") if k in os.environ}
-    return None, (f"{desc}; threadpoolctl missing, cannot limit threads at run time "
-                  f"(environment: {env or 'no *_NUM_THREADS set'}, {os.cpu_count()} CPUs)")
+def describe_pools():
+    """The thread pools threadpoolctl sees (BLAS and OpenMP), one line each."""
+    return [f"{p.get('user_api')}: {p.get('internal_api')} {p.get('version')} "
+            f"({p.get('architecture', p.get('prefix'))}), {p.get('num_threads')} threads"
+            for p in threadpool_info()]
 
 
-def _fill_memory(rng):
+def pin(threads, torch):
+    """Limit every pool to ``threads`` and PyTorch's intra-op pool alike; returns the
+    threadpoolctl limiter (restore with ``.restore_original_limits()``)."""
+    limiter = threadpool_limits(limits=threads)
+    if torch is not None:
+        torch.set_num_threads(threads)
+    return limiter
+
+
+# ---------------------------------------------------------------------------------------
+# the NumPy side
+# ---------------------------------------------------------------------------------------
+def fill_memory(rng):
     """Random transitions: states in [0, 1], ~70 % of moves available, 5 % terminal."""
     obs = rng.random((MEMORY, OBS_DIM)).astype(np.float32)
     nxt = rng.random((MEMORY, OBS_DIM)).astype(np.float32)
@@ -68,33 +99,44 @@ def _fill_memory(rng):
     return obs, act, rew, nxt, mask, term
 
 
-def _numpy_agent(data, **overrides):
-    agent = DQNAgent(OBS_DIM, N_ACTIONS, DQNConfig(**overrides))
-    mem = agent.memory
+def _load_memory(memory, data):
     for name, arr in zip(("obs", "action", "reward", "next_obs", "next_mask", "terminal"), data):
-        getattr(mem, name)[...] = arr
-    mem.size, mem.position = MEMORY, 0
+        getattr(memory, name)[...] = arr
+    memory.size, memory.position = MEMORY, 0
+
+
+def numpy_agent(data, **overrides):
+    agent = DQNAgent(OBS_DIM, N_ACTIONS, DQNConfig(**overrides), discount=DISCOUNT)
+    _load_memory(agent.memory, data)
     return agent
+
+
+def numpy_team(data, n=TEAM):
+    team = MultiAgentDQN([f"uav_{k}" for k in range(n)], OBS_DIM, N_ACTIONS, DQNConfig(),
+                         discount=DISCOUNT)
+    for agent in team.agents.values():
+        _load_memory(agent.memory, data)
+    return team
 
 
 # ---------------------------------------------------------------------------------------
 # the PyTorch step (imported lazily; torch is never a dependency of the library)
 # ---------------------------------------------------------------------------------------
-def _torch_step_factory(torch, data, threads, seed=0):
+def torch_step_factory(torch, data, fused, seed=0):
+    """One DQN update in PyTorch, the same computation as ``DQNAgent.update``."""
     nn = torch.nn
-    torch.set_num_threads(threads)
     torch.manual_seed(seed)
-    sizes = (OBS_DIM, 500, 250, 120, N_ACTIONS)
-    layers = []
-    for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
-        layers.append(nn.Linear(a, b))
-        if i < len(sizes) - 2:
-            layers.append(nn.ReLU())
-    q_net = nn.Sequential(*layers)
-    target = nn.Sequential(*[type(m)(m.in_features, m.out_features) if isinstance(m, nn.Linear)
-                             else nn.ReLU() for m in layers])
+
+    def mlp():
+        layers = []
+        for i, (a, b) in enumerate(zip(SIZES[:-1], SIZES[1:])):
+            layers.append(nn.Linear(a, b))
+            if i < len(SIZES) - 2:
+                layers.append(nn.ReLU())
+        return nn.Sequential(*layers)
+    q_net, target = mlp(), mlp()
     target.load_state_dict(q_net.state_dict())
-    opt = torch.optim.Adam(q_net.parameters(), lr=1e-3)
+    opt = torch.optim.Adam(q_net.parameters(), lr=LR, fused=fused)
     obs, act, rew, nxt, mask, term = (torch.from_numpy(np.ascontiguousarray(a)) for a in data)
     act = act.long()
     not_term = (~term).float()
@@ -107,108 +149,190 @@ def _torch_step_factory(torch, data, threads, seed=0):
         m2, nt = mask[idx], not_term[idx]
         with torch.no_grad():
             q2 = target(s2).masked_fill_(~m2, float("-inf")).max(dim=1).values
-            y = r + 0.9 * nt * q2
+            y = r + DISCOUNT * nt * q2
         q = q_net(s).gather(1, a[:, None]).squeeze(1)
         loss = torch.nn.functional.mse_loss(q, y)
         opt.zero_grad()
         loss.backward()
         for g in opt.param_groups:
-            g["lr"] = 1e-3 * 0.9998 ** state["updates"]
+            g["lr"] = LR * LR_DECAY ** state["updates"]
         opt.step()
         state["updates"] += 1
-        if state["updates"] % 30 == 0:
+        if state["updates"] % TAU == 0:
             target.load_state_dict(q_net.state_dict())
         return loss
 
     return step
 
 
-def _time_block(fn, n):
+# ---------------------------------------------------------------------------------------
+# timing
+# ---------------------------------------------------------------------------------------
+def _time_block(fn, n, per):
+    """Per-call wall times / ``per`` and the CPU time per call / ``per`` of ``n`` calls."""
     out = np.empty(n)
+    c0 = time.process_time()
     for i in range(n):
         t0 = time.perf_counter()
         fn()
-        out[i] = time.perf_counter() - t0
-    return out
+        out[i] = (time.perf_counter() - t0) / per
+    return out, (time.process_time() - c0) / (n * per)
 
 
-def compare_with_torch(threads, steps, rng):
-    """Median step time [ms] of NumPy and (if available) PyTorch, timed in alternation."""
-    data = _fill_memory(rng)
-    agent = _numpy_agent(data)
-    try:
-        import torch
-    except ImportError:
-        torch = None
-        print("PyTorch not installed: skipping the comparison (pip install torch)")
-    torch_step = None if torch is None else _torch_step_factory(torch, data, threads)
-    for _ in range(50):                                   # warm-up
-        agent.update()
-        if torch_step is not None:
-            torch_step()
-    block = 100
-    t_np, t_torch = [], []
+def time_variants(variants, steps, block=50):
+    """``{name: (median wall [ms], median CPU [ms])}`` per agent-update, timed in
+    alternating blocks; ``variants`` maps names to ``(fn, updates per call)``."""
+    for fn, _ in variants.values():               # warm-up (JIT, caches, allocations)
+        for _ in range(20):
+            fn()
+    walls = {k: [] for k in variants}
+    cpus = {k: [] for k in variants}
     for _ in range(max(1, steps // block)):
-        t_np.append(_time_block(agent.update, block))
-        if torch_step is not None:
-            t_torch.append(_time_block(torch_step, block))
-    med_np = 1e3 * float(np.median(np.concatenate(t_np)))
-    print(f"NumPy   DQN step: median {med_np:.3f} ms over {block * len(t_np)} steps")
-    if torch_step is None:
-        return med_np, None
-    med_t = 1e3 * float(np.median(np.concatenate(t_torch)))
-    print(f"PyTorch DQN step: median {med_t:.3f} ms over {block * len(t_torch)} steps "
-          f"(torch {torch.__version__}, {torch.get_num_threads()} intra-op threads)")
-    print(f"ratio NumPy / PyTorch = {med_np / med_t:.3f}  (goal <= 0.8)")
-    return med_np, med_t
+        for name, (fn, per) in variants.items():
+            n = max(1, block // per)
+            w, c = _time_block(fn, n, per)
+            walls[name].append(w)
+            cpus[name].append(c)
+    return {k: (1e3 * float(np.median(np.concatenate(walls[k]))),
+                1e3 * float(np.median(cpus[k]))) for k in variants}
 
 
-def step_time_drift(steps, rng, flush_threshold):
-    """Median step time [ms] early and late when units die after 100 steps."""
-    agent = _numpy_agent(_fill_memory(rng), flush_threshold=flush_threshold)
-    times = np.empty(steps)
-    kill = np.random.default_rng(1)
-    for i in range(steps):
-        if i == 100:                                     # kill 60 % of two hidden layers
-            for b in agent.online.biases[:2]:
-                b[kill.random(b.size) < 0.6] = -1e3
-            agent.target.copy_from(agent.online)
+def gemm_rates(repeats=30):
+    """Median time [ms] of the update's GEMMs at their real shapes (NumPy) and the peak
+    single-precision GEMM rate [GFLOP/s] (1024^3)."""
+    rng = np.random.default_rng(0)
+    n = 1024
+    a, b = (rng.random((n, n), dtype=np.float32) for _ in range(2))
+    c = np.empty_like(a)
+    for _ in range(3):
+        np.matmul(a, b, out=c)
+    t = []
+    for _ in range(repeats):
         t0 = time.perf_counter()
-        agent.update()
-        times[i] = time.perf_counter() - t0
-    early = 1e3 * float(np.median(times[200:700]))
-    late = 1e3 * float(np.median(times[-500:]))
-    m = agent.optimizer.m
-    sub = int(np.count_nonzero((m != 0) & (np.abs(m) < np.finfo(np.float32).tiny)))
-    label = "flush on " if flush_threshold else "flush off"
-    print(f"{label} ({steps} steps): early median {early:.3f} ms (steps 200-700), late "
-          f"{late:.3f} ms (last 500), late/early {late / early:.2f}, subnormals in m: {sub}")
-    return early, late
+        np.matmul(a, b, out=c)
+        t.append(time.perf_counter() - t0)
+    peak = 2 * n ** 3 / float(np.median(t)) / 1e9
+    shapes = []                      # (m, k, n) of every GEMM of one update
+    for i, (fan_in, fan_out) in enumerate(zip(SIZES[:-1], SIZES[1:])):
+        shapes += [(BATCH, fan_in, fan_out)] * 2 + [(fan_in, BATCH, fan_out)]
+        if i > 0:
+            shapes.append((BATCH, fan_out, fan_in))
+    mats = [(rng.random((m, k), dtype=np.float32), rng.random((k, q), dtype=np.float32),
+             np.empty((m, q), np.float32)) for m, k, q in shapes]
+
+    def all_gemms():
+        for x, y, z in mats:
+            np.matmul(x, y, out=z)
+    for _ in range(10):
+        all_gemms()
+    t = []
+    for _ in range(repeats * 10):
+        t0 = time.perf_counter()
+        all_gemms()
+        t.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(t)), peak
+
+
+def compare(threads, steps, torch):
+    """One pinned comparison; prints the table and returns ``{name: (wall, cpu)}``."""
+    limiter = pin(threads, torch)
+    try:
+        data = fill_memory(np.random.default_rng(0))
+        agent, team = numpy_agent(data), numpy_team(data)
+        variants = {"numpy 1": (agent.update, 1), f"numpy {TEAM}": (team.update, TEAM)}
+        if torch is not None:
+            variants["torch 1 (fused)"] = (torch_step_factory(torch, data, True), 1)
+            variants["torch 1 (default)"] = (torch_step_factory(torch, data, False), 1)
+            steps_t = [torch_step_factory(torch, data, True, seed=k) for k in range(TEAM)]
+
+            def torch_team():
+                for s in steps_t:
+                    s()
+            variants[f"torch {TEAM} (fused)"] = (torch_team, TEAM)
+        res = time_variants(variants, steps)
+        gemm_ms, peak = gemm_rates()
+        floor = update_flops() / (peak * 1e9) * 1e3
+        print(f"\n== {threads} thread(s): " + "; ".join(describe_pools())
+              + (f"; torch intra-op {torch.get_num_threads()}" if torch is not None else ""))
+        print(f"{'variant':<22}{'median wall [ms]':>18}{'CPU [ms]':>11}   (per agent-update)")
+        for name, (wall, cpu) in res.items():
+            print(f"{name:<22}{wall:>18.3f}{cpu:>11.3f}")
+        print(f"GEMM floor: {update_flops() / 1e6:.1f} MFLOP / {peak:.0f} GFLOP/s peak = "
+              f"{floor:.3f} ms; the update's GEMMs alone at batch {BATCH}: {gemm_ms:.3f} ms")
+        one, tm = res["numpy 1"][0], res[f"numpy {TEAM}"][0]
+        print(f"ratio team/single (NumPy, per update) = {tm / one:.3f}  (target <= 1.2)")
+        if torch is not None:
+            fused, default = res["torch 1 (fused)"][0], res["torch 1 (default)"][0]
+            print(f"ratio NumPy / PyTorch fused   = {one / fused:.3f}"
+                  + ("  (target <= 0.8)" if threads == 1 else ""))
+            print(f"ratio NumPy / PyTorch default = {one / default:.3f}")
+            print(f"ratio NumPy team / PyTorch team (fused, in turn) = "
+                  f"{tm / res[f'torch {TEAM} (fused)'][0]:.3f}")
+        print(f"update / GEMM floor = {one / floor:.2f}; update / its GEMMs = "
+              f"{one / gemm_ms:.2f}")
+        return res
+    finally:
+        limiter.restore_original_limits()
+
+
+def step_time_drift(steps, thresholds, threads=1):
+    """Median step time [ms] early and late when units die after 100 steps, one agent per
+    flush threshold, the agents stepped in alternation (so load changes hit all alike)."""
+    limiter = pin(threads, None)
+    try:
+        data = fill_memory(np.random.default_rng(0))
+        agents = [numpy_agent(data, flush_threshold=t) for t in thresholds]
+        times = np.empty((len(agents), steps))
+        for i in range(steps):
+            for j, agent in enumerate(agents):
+                if i == 100:                             # kill 60 % of two hidden layers
+                    kill = np.random.default_rng(1)
+                    for b in agent.online.biases[:2]:
+                        b[kill.random(b.size) < 0.6] = -1e3
+                    agent.target.copy_from(agent.online)
+                t0 = time.perf_counter()
+                agent.update()
+                times[j, i] = time.perf_counter() - t0
+    finally:
+        limiter.restore_original_limits()
+    out = []
+    for t, agent, row in zip(thresholds, agents, times):
+        early = 1e3 * float(np.median(row[200:700]))
+        late = 1e3 * float(np.median(row[-500:]))
+        m = agent.optimizer.m
+        sub = int(np.count_nonzero((m != 0) & (np.abs(m) < np.finfo(np.float32).tiny)))
+        print(f"flush {'on ' if t else 'off'} ({steps} steps): early median {early:.3f} ms "
+              f"(steps 200-700), late {late:.3f} ms (last 500), late/early "
+              f"{late / early:.2f}, subnormals in m: {sub}")
+        out.append((early, late))
+    return out
 
 
 def main(argv=None):
     """Run the benchmark; see the module docstring."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--threads", type=int, default=1,
-                        help="BLAS / torch intra-op threads for both sides (default 1)")
-    parser.add_argument("--steps", type=int, default=2000, help="timed steps per side")
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2],
+                        help="BLAS / torch intra-op threads for both sides (default 1 2)")
+    parser.add_argument("--steps", type=int, default=1500,
+                        help="timed agent-updates per variant and thread count")
     parser.add_argument("--drift-steps", type=int, default=5000,
                         help="steps of the dead-unit run (0 skips it)")
     parser.add_argument("--no-flush-run", action="store_true",
                         help="also run the dead-unit test with the flush disabled")
     args = parser.parse_args(argv)
-    limiter, blas = _blas_report(args.threads)
-    print(f"numpy {np.__version__}; BLAS: {blas}")
-    print(f"OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', '(unset)')}; "
-          f"threads requested for both sides: {args.threads}")
-    rng = np.random.default_rng(0)
-    compare_with_torch(args.threads, args.steps, rng)
+    try:
+        import torch
+    except ImportError:
+        torch = None
+        print("PyTorch not installed: NumPy only (pip install torch==2.13.0)")
+    print(f"numpy {np.__version__}"
+          + (f", torch {torch.__version__}" if torch is not None else "")
+          + f"; {os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.2f}")
+    for threads in args.threads:
+        compare(threads, args.steps, torch)
     if args.drift_steps:
-        step_time_drift(args.drift_steps, rng, 1e-30)
-        if args.no_flush_run:
-            step_time_drift(args.drift_steps, rng, 0.0)
-    if limiter is not None:
-        limiter.restore_original_limits()
+        print()
+        step_time_drift(args.drift_steps, (1e-30, 0.0) if args.no_flush_run else (1e-30,))
 
 
 if __name__ == "__main__":
