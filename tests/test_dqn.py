@@ -1061,3 +1061,36 @@ def test_learning_rates_are_bounded():
     assert DQNConfig(lr=1.0).lr == 1.0
     with pytest.raises(ValueError, match=r"lr must be in \[0, 1\] for a step"):
         Adam(np.zeros(2, np.float32)).step(np.zeros(2, np.float32), lr=2.0)
+
+
+def test_v010_agent_checkpoint_loads_with_its_discount():
+    """A DQNAgent file of v0.1.0 (tests/data: discount 0.7 in its config, 5 updates, 6
+    exploratory steps) loads with that discount and continues."""
+    path = DATA / "dqn_agent_v0.1.0.npz"
+    ag = DQNAgent.load(path)
+    assert (ag.discount, ag.updates, ag.steps, ag.config.seed) == (0.7, 5, 6, 2)
+    with np.load(path) as z:
+        np.testing.assert_array_equal(ag.online.params, z["online"])
+        np.testing.assert_array_equal(ag.optimizer_arrays()["v"], z["opt.v"])
+    assert ag.update() is not None and ag.updates == 6
+
+
+@settings(max_examples=25)
+@given(sizes=st.lists(st.integers(1, 9), min_size=2, max_size=4), n_nets=st.integers(1, 4),
+       batch=st.integers(1, 5), shared=st.booleans(), seed=st.integers(0, 2 ** 16))
+def test_stacked_pass_matches_per_network_reference(sizes, n_nets, batch, shared, seed):
+    """Any layer sizes, number of networks and batch: the stacked forward and backward
+    (float64) equal the textbook per-network recomputation (to rounding: 1e-12)."""
+    rng = np.random.default_rng(seed)
+    nets = MLPStack(sizes, [np.random.default_rng(seed + k) for k in range(n_nets)],
+                    dtype=np.float64)
+    nets.params[...] += 0.1 * rng.standard_normal(nets.params.shape)
+    x = rng.standard_normal((batch, sizes[0]) if shared else (n_nets, batch, sizes[0]))
+    c = rng.standard_normal((n_nets, batch, sizes[-1]))
+    out = nets.forward(x)
+    grad = nets.backward(c)
+    for k in range(n_nets):
+        acts = _ref_forward(nets.params[k], sizes, x if shared else x[k])
+        np.testing.assert_allclose(out[k], acts[-1], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(grad[k], _ref_backward(nets.params[k], sizes, acts, c[k]),
+                                   rtol=1e-12, atol=1e-12)
