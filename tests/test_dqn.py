@@ -1001,7 +1001,19 @@ def test_optimizers_stop_on_non_finite_gradient_or_weight(make):
 def test_nan_weights_stop_training_naming_the_learner():
     team = _filled_team()
     team.agents["uav_2"].online.params[3] = np.nan
-    with pytest.raises(DivergenceError, match=r"learner 2: the TD loss is nan at update 1"):
+    with pytest.raises(DivergenceError, match=r"uav_2: the TD loss is nan at update 1"):
+        team.update()
+    # a non-finite gradient with a finite loss (injected): the optimiser's error, with names
+    team = _filled_team()
+    team._core.online.grad[...] = 0.0
+    orig = team._core.online._backward
+
+    def poisoned(delta, rows=slice(None)):
+        orig(delta, rows)
+        team._core.online.grad[1, 5] = np.inf
+    team._core.online._backward = poisoned
+    with pytest.raises(DivergenceError, match=r"non-finite gradient in row\(s\) \[1\].*"
+                                              r"'uav_1'"):
         team.update()
 
 

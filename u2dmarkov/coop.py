@@ -91,7 +91,7 @@ class SharedDQN(TeamLearner):
                                          learning_starts=a * cfg.learning_starts)
         self._core = _DQNCore(self.obs_dim + a, self.n_actions, self.pooled_config,
                               [np.random.default_rng(np.random.SeedSequence(self.seed))],
-                              discount)
+                              discount, labels=["the shared network"])
         self.learner = DQNAgent._of(self._core, 0)
         self._ids = np.eye(a, dtype=np.float32)
 
@@ -307,7 +307,7 @@ class VDN(TeamLearner):
         children = np.random.SeedSequence(self.seed).spawn(a + 1)
         self._core = _DQNCore(self.obs_dim, self.n_actions, cfg,
                               [np.random.default_rng(c) for c in children[:a]], discount,
-                              memories=False)
+                              memories=False, labels=self.agent_names)
         self.rng = np.random.default_rng(children[a])
         self.memory = _JointMemory(cfg.memory_size, a, self.obs_dim, self.n_actions)
         core = self._core
@@ -376,7 +376,10 @@ class VDN(TeamLearner):
             raise DivergenceError(f"VDN: the team TD loss is {value} at update "
                                   f"{self.updates + 1}; training diverged (too large a "
                                   f"learning rate or rewards?)")
-        core.optimizer.step(core.online.grad, core.lr_rows(_ALL))
+        try:
+            core.optimizer.step(core.online.grad, core.lr_rows(_ALL))
+        except DivergenceError as exc:
+            raise DivergenceError(f"VDN: {exc} (rows: {list(self.agent_names)})") from None
         core.updates += 1
         core.copy_targets(_ALL)
         return float(value)

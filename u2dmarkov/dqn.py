@@ -553,11 +553,12 @@ class _DQNCore:
     update in a cycle do so in one pass (batched GEMMs over the rows).
     """
 
-    def __init__(self, obs_dim, n_actions, config, rngs, discount, memories=True):
+    def __init__(self, obs_dim, n_actions, config, rngs, discount, memories=True, labels=None):
         self.config = cfg = config
         self.obs_dim, self.n_actions = obs_dim, n_actions
         self.rngs = list(rngs)
         n = len(self.rngs)
+        self.labels = [f"learner {k}" for k in range(n)] if labels is None else list(labels)
         self.online = MLPStack(cfg.layer_sizes(obs_dim, n_actions), self.rngs)
         self.target = self.online.copy()
         self.optimizer = cfg._optimizer(self.online.params)
@@ -626,7 +627,11 @@ class _DQNCore:
                                cfg.loss, cfg.huber_delta, self._grad_out[rows])
         if not np.isfinite(values).all():
             raise DivergenceError(self._diverged(ks, values))
-        self.optimizer.step(self.online.grad, self.lr_rows(rows), rows=rows)   # line 10
+        try:
+            self.optimizer.step(self.online.grad, self.lr_rows(rows), rows=rows)   # line 10
+        except DivergenceError as exc:
+            raise DivergenceError(f"{exc} (rows {list(ks)}: {[self.labels[k] for k in ks]})"
+                                  ) from None
         self.updates[rows] += 1
         self.copy_targets(rows)
         return values
@@ -670,7 +675,7 @@ class _DQNCore:
     def _diverged(self, ks, values):
         bad = [k for k, v in zip(ks, values) if not math.isfinite(v)]
         k = bad[0]
-        return (f"learner {k}: the TD loss is {values[k - ks[0]]} at update "
+        return (f"{self.labels[k]}: the TD loss is {values[k - ks[0]]} at update "
                 f"{int(self.updates[k]) + 1} (learning rate {self.lr_schedule(self.updates[k]):g})"
                 f"; training diverged (too large a learning rate or rewards?)")
 
@@ -1154,7 +1159,8 @@ class MultiAgentDQN(TeamLearner):
     def _build(self, discount):
         children = np.random.SeedSequence(self.seed).spawn(len(self.agent_names))
         self._core = _DQNCore(self.obs_dim, self.n_actions, self.config,
-                              [np.random.default_rng(c) for c in children], discount)
+                              [np.random.default_rng(c) for c in children], discount,
+                              labels=self.agent_names)
         self.agents = {name: DQNAgent._of(self._core, k)
                        for k, name in enumerate(self.agent_names)}
 
@@ -1175,7 +1181,6 @@ class MultiAgentDQN(TeamLearner):
                 for n, k in self._index.items()}
 
     def _learn(self, obs, actions, rewards, next_obs, terms, next_infos):
-        active = np.zeros(len(self.agent_names), bool)
         for name, action in actions.items():
             terminal = bool(terms[name])
             mask = None if terminal else _action_mask(next_infos, name)
