@@ -64,8 +64,13 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from ._nncheck import (as_mask, as_obs, check_choice, check_int, check_lr, check_real,
-                       check_rng)
+from ._nncheck import as_mask as _as_mask
+from ._nncheck import as_obs as _as_obs
+from ._nncheck import check_choice as _check_choice
+from ._nncheck import check_int as _check_int
+from ._nncheck import check_lr as _check_lr
+from ._nncheck import check_real as _check_real
+from ._nncheck import check_rng as _check_rng
 from .checkpoint import CHECKPOINT_VERSION, atomic_savez, read_npz, rng_from_state, rng_state
 from .nn import (_LOSSES, _OPTIMIZERS, MLP, SGD, Adam, CheckedReader, DivergenceError,
                  ExponentialSchedule, LinearSchedule, MLPStack, _check_threshold, _loss,
@@ -152,9 +157,9 @@ def epsilon_greedy(q, mask, epsilon, rng) -> int:
     qa = np.asarray(q, dtype=float)
     if qa.ndim != 1:
         raise ValueError(f"q must be a vector of action values, got shape {qa.shape}")
-    m = as_mask(mask, qa.size)
-    eps = check_real("epsilon", epsilon, 0.0, 1.0)
-    return int(_epsilon_greedy(qa[None, :], m[None, :], [eps], [check_rng(rng)])[0])
+    m = _as_mask(mask, qa.size)
+    eps = _check_real("epsilon", epsilon, 0.0, 1.0)
+    return int(_epsilon_greedy(qa[None, :], m[None, :], [eps], [_check_rng(rng)])[0])
 
 
 def _epsilon_greedy(q, masks, epsilons, rngs):
@@ -218,7 +223,7 @@ class _Ring:
     replacement.  ``spec`` maps field names to ``(shape of one record, dtype)``."""
 
     def __init__(self, capacity, spec):
-        self.capacity = check_int("capacity", capacity, 1)
+        self.capacity = _check_int("capacity", capacity, 1)
         self.fields = tuple(spec)
         for name, (shape, dtype) in spec.items():
             setattr(self, name, np.zeros((self.capacity, *shape), dtype))
@@ -283,8 +288,8 @@ class ReplayMemory(_Ring):
     """
 
     def __init__(self, capacity, obs_dim, n_actions=N_ACTIONS):
-        self.obs_dim = check_int("obs_dim", obs_dim, 1)
-        self.n_actions = check_int("n_actions", n_actions, 1)
+        self.obs_dim = _check_int("obs_dim", obs_dim, 1)
+        self.n_actions = _check_int("n_actions", n_actions, 1)
         super().__init__(capacity, {"obs": ((obs_dim,), np.float32),
                                     "action": ((), np.int64),
                                     "reward": ((), np.float32),
@@ -295,14 +300,14 @@ class ReplayMemory(_Ring):
     def add(self, transition: Transition) -> None:
         """Store one transition (validated), overwriting the oldest when full."""
         t = Transition(*transition)
-        obs = as_obs(t.obs, self.obs_dim, "transition.obs")
-        nxt = as_obs(t.next_obs, self.obs_dim, "transition.next_obs")
-        action = check_int("transition.action", t.action, 0, self.n_actions - 1)
-        reward = check_real("transition.reward", t.reward)
+        obs = _as_obs(t.obs, self.obs_dim, "transition.obs")
+        nxt = _as_obs(t.next_obs, self.obs_dim, "transition.next_obs")
+        action = _check_int("transition.action", t.action, 0, self.n_actions - 1)
+        reward = _check_real("transition.reward", t.reward)
         terminal = bool(t.terminal)
         # a terminal s' is never bootstrapped: store an all-True mask so the max stays finite
         mask = np.ones(self.n_actions, bool) if terminal else \
-            as_mask(t.next_mask, self.n_actions, "transition.next_mask")
+            _as_mask(t.next_mask, self.n_actions, "transition.next_mask")
         self._put(obs, action, reward, nxt, mask, terminal)
 
     def sample(self, batch_size, rng):
@@ -311,10 +316,10 @@ class ReplayMemory(_Ring):
         The result has arrays ``obs, action, reward, next_obs, next_mask, terminal`` and
         ``index`` (the slots drawn).
         """
-        n = check_int("batch_size", batch_size, 1)
+        n = _check_int("batch_size", batch_size, 1)
         if self.size == 0:
             raise ValueError("cannot sample from an empty replay memory")
-        idx = self._draw(check_rng(rng), n)
+        idx = self._draw(_check_rng(rng), n)
         return types.SimpleNamespace(index=idx, **{name: getattr(self, name)[idx]
                                                    for name in self.fields})
 
@@ -397,7 +402,7 @@ class DQNConfig:
     def __post_init__(self):
         hidden = self.hidden
         if isinstance(hidden, numbers.Integral) and not isinstance(hidden, bool):
-            check_choice("DQNConfig.hidden", int(hidden), tuple(HIDDEN_PRESETS))
+            _check_choice("DQNConfig.hidden", int(hidden), tuple(HIDDEN_PRESETS))
         elif isinstance(hidden, (tuple, list)) and all(
                 isinstance(h, numbers.Integral) and not isinstance(h, bool) and h >= 1
                 for h in hidden):
@@ -408,24 +413,24 @@ class DQNConfig:
                                    f"{tuple(HIDDEN_PRESETS)} or a tuple of widths >= 1, "
                                    f"got {hidden!r}")
         for name in ("memory_size", "batch_size", "target_update", "learning_starts"):
-            check_int(f"DQNConfig.{name}", getattr(self, name), 1)
-        check_int("DQNConfig.epsilon_decay_steps", self.epsilon_decay_steps, 0)
-        check_int("DQNConfig.seed", self.seed, 0)
-        check_lr("DQNConfig.lr", self.lr)
-        check_real("DQNConfig.lr_decay", self.lr_decay, 0.0, 1.0, lo_open=True)
-        check_real("DQNConfig.epsilon_start", self.epsilon_start, 0.0, 1.0)
-        check_real("DQNConfig.epsilon_end", self.epsilon_end, 0.0, 1.0)
-        check_choice("DQNConfig.loss", self.loss, _LOSSES)
-        check_real("DQNConfig.huber_delta", self.huber_delta, 0.0, lo_open=True)
-        check_choice("DQNConfig.optimizer", self.optimizer, _OPTIMIZERS)
+            _check_int(f"DQNConfig.{name}", getattr(self, name), 1)
+        _check_int("DQNConfig.epsilon_decay_steps", self.epsilon_decay_steps, 0)
+        _check_int("DQNConfig.seed", self.seed, 0)
+        _check_lr("DQNConfig.lr", self.lr)
+        _check_real("DQNConfig.lr_decay", self.lr_decay, 0.0, 1.0, lo_open=True)
+        _check_real("DQNConfig.epsilon_start", self.epsilon_start, 0.0, 1.0)
+        _check_real("DQNConfig.epsilon_end", self.epsilon_end, 0.0, 1.0)
+        _check_choice("DQNConfig.loss", self.loss, _LOSSES)
+        _check_real("DQNConfig.huber_delta", self.huber_delta, 0.0, lo_open=True)
+        _check_choice("DQNConfig.optimizer", self.optimizer, _OPTIMIZERS)
         betas = self.adam_betas
         if not isinstance(betas, (tuple, list)) or len(betas) != 2:
             raise ValueError(f"DQNConfig.adam_betas must be a pair (beta1, beta2), got {betas!r}")
         for k, b in enumerate(betas):
-            check_real(f"DQNConfig.adam_betas[{k}]", b, 0.0, 1.0, hi_open=True)
+            _check_real(f"DQNConfig.adam_betas[{k}]", b, 0.0, 1.0, hi_open=True)
         object.__setattr__(self, "adam_betas", (float(betas[0]), float(betas[1])))
-        check_real("DQNConfig.adam_eps", self.adam_eps, 0.0, lo_open=True)
-        check_real("DQNConfig.sgd_momentum", self.sgd_momentum, 0.0, 1.0, hi_open=True)
+        _check_real("DQNConfig.adam_eps", self.adam_eps, 0.0, lo_open=True)
+        _check_real("DQNConfig.sgd_momentum", self.sgd_momentum, 0.0, 1.0, hi_open=True)
         try:
             _check_threshold(self.flush_threshold, np.float32)
         except (TypeError, ValueError) as exc:
@@ -481,7 +486,7 @@ def _config_diff(a: DQNConfig, b: DQNConfig):
 
 
 def _check_discount(discount, name="discount"):
-    return None if discount is None else check_real(name, discount, 0.0, 1.0)
+    return None if discount is None else _check_real(name, discount, 0.0, 1.0)
 
 
 # =======================================================================================
@@ -517,8 +522,8 @@ def td_loss_and_grad(net: MLP, obs, actions, targets, loss="mse", huber_delta=1.
     y = np.asarray(targets, dtype=net.dtype)
     if y.shape != (x.shape[0],):
         raise ValueError(f"targets must have shape ({x.shape[0]},), got {y.shape}")
-    check_choice("loss", loss, _LOSSES)
-    delta = check_real("huber_delta", huber_delta, 0.0, lo_open=True)
+    _check_choice("loss", loss, _LOSSES)
+    delta = _check_real("huber_delta", huber_delta, 0.0, lo_open=True)
     ws = net.stack._workspace(x.shape[0], shared=True)
     ws.x[0, :, :-1] = x
     grad_out = np.zeros((1, x.shape[0], net.sizes[-1]), net.dtype)
@@ -736,11 +741,11 @@ class DQNAgent:
         config = DQNConfig() if config is None else config
         if not isinstance(config, DQNConfig):
             raise TypeError(f"config must be a DQNConfig, got {type(config).__name__}")
-        obs_dim = check_int("obs_dim", obs_dim, 1)
-        n_actions = check_int("n_actions", n_actions, 1)
-        rng = np.random.default_rng(config.seed) if rng is None else check_rng(rng)
+        obs_dim = _check_int("obs_dim", obs_dim, 1)
+        n_actions = _check_int("n_actions", n_actions, 1)
+        rng = np.random.default_rng(config.seed) if rng is None else _check_rng(rng)
         self._bind(_DQNCore(obs_dim, n_actions, config, [rng],
-                            check_real("discount", discount, 0.0, 1.0)), 0)
+                            _check_real("discount", discount, 0.0, 1.0)), 0)
 
     def _bind(self, core, row):
         self._core, self.row = core, row
@@ -795,7 +800,7 @@ class DQNAgent:
 
     def q_values(self, obs) -> np.ndarray:
         """``Q(s, .)`` of the online network for one state (a new float32 array)."""
-        self._x[self.row] = as_obs(obs, self.obs_dim)
+        self._x[self.row] = _as_obs(obs, self.obs_dim)
         return self._core.q_values(self._x)[self.row].copy()
 
     def act(self, obs, mask, greedy=False) -> int:
@@ -805,8 +810,8 @@ class DQNAgent:
         ``greedy=True``: the masked argmax, no randomness, no schedule change.  The result
         is always an index where ``mask`` is True; an all-False mask raises ``ValueError``.
         """
-        self._x[self.row] = as_obs(obs, self.obs_dim)
-        self._mask[self.row] = as_mask(mask, self.n_actions)
+        self._x[self.row] = _as_obs(obs, self.obs_dim)
+        self._mask[self.row] = _as_mask(mask, self.n_actions)
         actions, _ = self._core.act(self._x, self._mask, self._live, greedy)
         return int(actions[0])
 
@@ -919,7 +924,7 @@ def _env_discount(env):
     except AttributeError:
         raise ValueError("the environment has no params.discount: the discount rho of the "
                          "TD targets is the environment's (u2dmarkov.Params.discount)") from None
-    return check_real("env.params.discount", rho, 0.0, 1.0)
+    return _check_real("env.params.discount", rho, 0.0, 1.0)
 
 
 def _action_mask(infos, name):
@@ -965,9 +970,9 @@ class TeamLearner:
             raise ValueError(f"agent_names must be distinct strings, got {agent_names!r}")
         self.agent_names = names
         self._index = {n: k for k, n in enumerate(names)}
-        self.seed = self.config.seed if seed is None else check_int("seed", seed, 0)
-        self.obs_dim = check_int("obs_dim", obs_dim, 1)
-        self.n_actions = check_int("n_actions", n_actions, 1)
+        self.seed = self.config.seed if seed is None else _check_int("seed", seed, 0)
+        self.obs_dim = _check_int("obs_dim", obs_dim, 1)
+        self.n_actions = _check_int("n_actions", n_actions, 1)
         self.episode = 0
         self._history = {"undiscounted": [], "discounted": [], "lengths": [], "mean_loss": []}
         self._build(_check_discount(discount))
@@ -976,7 +981,7 @@ class TeamLearner:
     def from_env(cls, env, config=None, seed=None):
         """A learner for ``env``'s agents, observation size and discount."""
         cfg = DQNConfig() if config is None else config
-        team_seed = cfg.seed if seed is None else check_int("seed", seed, 0)
+        team_seed = cfg.seed if seed is None else _check_int("seed", seed, 0)
         obs, _ = env.reset(seed=_episode_seed(team_seed, 0))
         obs_dim = int(np.asarray(obs[next(iter(obs))]).size)
         return cls(list(env.possible_agents), obs_dim, N_ACTIONS, cfg, team_seed,
@@ -1022,8 +1027,8 @@ class TeamLearner:
         for name in obs:
             k = self._index.get(name)
             if k is not None:
-                x[k] = as_obs(obs[name], self.obs_dim, f"obs[{name!r}]")
-                masks[k] = as_mask(_action_mask(infos, name), self.n_actions,
+                x[k] = _as_obs(obs[name], self.obs_dim, f"obs[{name!r}]")
+                masks[k] = _as_mask(_action_mask(infos, name), self.n_actions,
                                    f"infos[{name!r}]['action_mask']")
                 live[k] = True
         return x, masks, live
@@ -1262,11 +1267,11 @@ def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles
     learner = MultiAgentDQN if learner is None else learner
     if not (isinstance(learner, type) and issubclass(learner, TeamLearner)):
         raise TypeError(f"learner must be a TeamLearner subclass, got {learner!r}")
-    n_episodes = check_int("n_episodes", n_episodes, 0)
+    n_episodes = _check_int("n_episodes", n_episodes, 0)
     if max_cycles is not None:
-        check_int("max_cycles", max_cycles, 1)
+        _check_int("max_cycles", max_cycles, 1)
     if checkpoint_every is not None:
-        check_int("checkpoint_every", checkpoint_every, 1)
+        _check_int("checkpoint_every", checkpoint_every, 1)
         if checkpoint_path is None:
             raise ValueError("checkpoint_every needs a checkpoint_path")
     if resume_from is not None:
