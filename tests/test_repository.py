@@ -55,7 +55,6 @@ KNOWN_OUTSIDE_REFERENCES = frozenset({
     "u2dmarkov/__init__.py",
     "u2dmarkov/baselines.py",
     "u2dmarkov/chain.py",
-    "u2dmarkov/dqn.py",
     "u2dmarkov/env.py",
     "u2dmarkov/fading.py",
     "u2dmarkov/params.py",
