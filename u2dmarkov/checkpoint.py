@@ -2,18 +2,20 @@
 
 Never pickle: arrays go through ``np.savez`` and are read with ``allow_pickle=False``; the
 metadata is JSON in a ``uint8`` entry.  A write goes to a synced temp file in the same
-folder and is renamed over the target, so a checkpoint is never half-written.  Every
-problem on reading is a ``ValueError`` naming the file and what is wrong.
+folder and is renamed over the target (:mod:`u2dmarkov.files`), so a checkpoint is never
+half-written.  Every problem on reading is a ``ValueError`` naming the file and what is
+wrong.
 """
 from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 import zlib
 
 import numpy as np
+
+from .files import atomic_writer
 
 __all__ = ["CHECKPOINT_VERSION", "atomic_savez", "read_npz", "Reader", "rng_state",
            "rng_from_state"]
@@ -41,31 +43,13 @@ def rng_from_state(state, reader):
 
 
 def atomic_savez(path, meta, arrays):
-    """Write ``arrays`` and JSON ``meta`` to ``path``: synced temp file, then ``os.replace``."""
-    path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
+    """Write ``arrays`` and JSON ``meta`` to ``path`` atomically and durably
+    (:class:`u2dmarkov.files.atomic_writer`: a unique temp file, synced, then renamed)."""
     payload = {"meta": np.frombuffer(json.dumps(meta).encode("utf-8"), np.uint8)}
     payload.update(arrays)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=".npz")
-    try:
-        with os.fdopen(fd, "wb") as f:
+    with atomic_writer(path, durable=True) as tmp:
+        with open(tmp, "wb") as f:
             np.savez(f, **payload)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    try:                                   # make the rename durable (best effort)
-        dfd = os.open(directory, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
-    except OSError:
-        pass
 
 
 def read_npz(path, fmt):

@@ -1,29 +1,49 @@
-"""Writing result files safely: atomic, unique temporary names, readable by all.
+"""Writing result files safely: output folders checked first, atomic writes under unique
+temporary names, stale temporaries cleaned, compact tables.
 
-Every file the toolkit writes (CSV, PNG, JSON, checkpoints) goes through here: the bytes
-are written to a temporary file with a *unique* name in the destination folder, then
-renamed over the destination (:func:`os.replace`, atomic on POSIX).  Two processes
-writing the same path therefore each leave a whole file (the last rename wins), and an
-interrupted write leaves at most a ``<name>.*.tmp`` file that :func:`clean_stale_temps`
-removes on the next run.
+Every file the toolkit writes (CSV, PNG, JSON, checkpoints) goes through
+:class:`atomic_writer`: the bytes go to a temporary file with a *unique* name in the
+destination folder, ``<name>.<pid>.<random>.tmp``, which is then renamed over the
+destination (:func:`os.replace`, atomic on POSIX).  Two processes writing the same path
+therefore each leave a whole file (the last rename wins); an exception or Ctrl-C removes the
+temporary file, and a process killed outright (SIGKILL, power loss) leaves at most one
+``*.tmp`` file per write in flight, which :func:`clean_stale_temps` removes -- every command
+calls it through :func:`prepare_output_dir` before writing into a folder.  A temporary file
+is *stale* when the process named by its ``<pid>`` no longer runs (so a concurrent writer's
+file in progress is never touched).
+
+Tables: :func:`save_table` writes ``.csv`` at full precision (``repr`` round trip) or
+``.csv.gz`` -- gzip, floats at :data:`TABLE_DIGITS` significant digits, a fixed gzip
+timestamp so equal tables give equal bytes -- which ``pandas.read_csv`` reads directly.
 """
 from __future__ import annotations
 
+import gzip
 import os
+import re
 import tempfile
 from pathlib import Path
 
-__all__ = ["TEMP_SUFFIX", "atomic_write_bytes", "atomic_write_text", "atomic_writer",
-           "save_csv"]
+__all__ = ["TEMP_SUFFIX", "TABLE_DIGITS", "atomic_writer", "atomic_write_bytes",
+           "atomic_write_text", "save_csv", "save_table", "clean_stale_temps",
+           "prepare_output_dir", "check_output_files"]
 
-#: Suffix of every temporary file written here (``<name>.<random>.tmp``).
+#: Suffix of every temporary file written here (``<name>.<pid>.<random>.tmp``).
 TEMP_SUFFIX = ".tmp"
+#: Significant digits of the floats in a ``.csv.gz`` table: 1e-10 relative, far below every
+#: effect reported (the mode-probability integral itself is held to ~1e-9) and half the
+#: size of the 17 digits of a full-precision CSV before compression.
+TABLE_DIGITS = 10
+_TEMP_RE = re.compile(r"^(?P<name>.+)\.(?P<pid>\d+)\.(?P<rand>[A-Za-z0-9_]+)" +
+                      re.escape(TEMP_SUFFIX) + "$")
 
 
 class atomic_writer:
     """Context manager yielding a unique temporary path beside ``path``; on a clean exit
     the temporary file is made readable by all (0644) and renamed onto ``path``, on an
-    exception it is removed.
+    exception (Ctrl-C included) it is removed.
+
+    ``durable=True`` also flushes the file and the folder to disk (checkpoints).
 
     Examples
     --------
@@ -35,13 +55,14 @@ class atomic_writer:
     ('hello', ['a.txt'])
     """
 
-    def __init__(self, path, suffix=TEMP_SUFFIX):
+    def __init__(self, path, durable=False):
         self.path = Path(path)
-        self.suffix = suffix
+        self.durable = bool(durable)
 
     def __enter__(self) -> Path:
-        fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=self.path.name + ".",
-                                   suffix=self.suffix)
+        fd, tmp = tempfile.mkstemp(dir=self.path.parent,
+                                   prefix=f"{self.path.name}.{os.getpid()}.",
+                                   suffix=TEMP_SUFFIX)
         os.close(fd)
         self.tmp = Path(tmp)
         return self.tmp
@@ -49,14 +70,29 @@ class atomic_writer:
     def __exit__(self, exc_type, exc, tb):
         if exc_type is None:
             try:
+                if self.durable:
+                    _fsync(self.tmp, os.O_RDONLY)
                 os.chmod(self.tmp, 0o644)   # mkstemp makes it 0600; results are for reading
                 os.replace(self.tmp, self.path)
             except BaseException:
                 self.tmp.unlink(missing_ok=True)
                 raise
+            if self.durable:
+                try:                        # make the rename durable (best effort)
+                    _fsync(self.path.parent, os.O_RDONLY)
+                except OSError:
+                    pass
         else:
             self.tmp.unlink(missing_ok=True)
         return False
+
+
+def _fsync(path, flags):
+    fd = os.open(path, flags)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def atomic_write_bytes(path, data: bytes) -> Path:
@@ -72,5 +108,122 @@ def atomic_write_text(path, text: str) -> Path:
 
 
 def save_csv(df, path) -> Path:
-    """Write a DataFrame as CSV (no index) to ``path`` atomically; returns ``path``."""
+    """Write a DataFrame as CSV (no index, full precision) to ``path`` atomically."""
     return atomic_write_text(path, df.to_csv(index=False))
+
+
+def save_table(df, path) -> Path:
+    """Write a DataFrame to ``path`` atomically, in the format its name asks for.
+
+    ``*.csv.gz``: gzip-compressed CSV with floats at :data:`TABLE_DIGITS` significant
+    digits and gzip timestamp 0 (the same table gives the same bytes); ``*.csv``: plain CSV
+    at full precision.  ``pandas.read_csv`` reads both.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, pandas as pd
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> df = pd.DataFrame({"x": [1 / 3, 2.0], "n": [1, 2]})
+    >>> _ = save_table(df, d / "t.csv.gz")
+    >>> pd.read_csv(d / "t.csv.gz").x.tolist()
+    [0.3333333333, 2.0]
+    """
+    path = Path(path)
+    name = path.name.lower()
+    if name.endswith(".csv.gz"):
+        text = df.to_csv(index=False, float_format=f"%.{TABLE_DIGITS}g")
+        return atomic_write_bytes(path, gzip.compress(text.encode("utf-8"), mtime=0))
+    if name.endswith(".csv"):
+        return save_csv(df, path)
+    raise ValueError(f"table path must end in .csv or .csv.gz, got {str(path)!r}")
+
+
+def _alive(pid):
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, OSError):
+        return True                         # exists (another user's) or cannot tell: keep
+    return True
+
+
+def clean_stale_temps(folder) -> list:
+    """Remove the temporary files of :class:`atomic_writer` in ``folder`` whose writing
+    process no longer runs (killed mid-write); returns the removed paths.
+
+    A file whose process still runs (a concurrent writer) is left alone; so is any file
+    not named ``<name>.<pid>.<random>.tmp``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "map.png.999999999.abc_x1yz.tmp").write_bytes(b"half a PNG")  # no such pid
+    >>> [p.name for p in clean_stale_temps(d)], list(d.iterdir())
+    (['map.png.999999999.abc_x1yz.tmp'], [])
+    """
+    removed = []
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    for entry in entries:
+        m = _TEMP_RE.match(entry.name)
+        if m is None or not entry.is_file(follow_symlinks=False):
+            continue
+        if _alive(int(m["pid"])):
+            continue
+        try:
+            os.unlink(entry.path)
+        except FileNotFoundError:
+            continue                        # another cleaner was first
+        removed.append(Path(entry.path))
+    return removed
+
+
+def prepare_output_dir(path, names=()) -> Path:
+    """Check an output folder *before* any work, create it, clean its stale temporaries.
+
+    Raises ``ValueError`` naming the path if it is a file, lies under a file, cannot be
+    created, or cannot be written (checked by creating and removing a temporary file there,
+    which also works where permission bits say nothing, e.g. for root), or if one of
+    ``names`` (the files the command will write there) exists and is not a regular file.
+
+    Returns the folder as a :class:`~pathlib.Path`.
+    """
+    d = Path(path)
+    if d.exists() and not d.is_dir():
+        raise ValueError(f"{str(d)!r} is a file, not a folder")
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise ValueError(f"{str(d)!r} cannot be created: a part of it is a file") from None
+    except OSError as exc:
+        raise ValueError(f"{str(d)!r} cannot be created ({exc.strerror})") from None
+    try:
+        with atomic_writer(d / ".u2dmarkov-write-check"):
+            raise _Probe
+    except _Probe:
+        pass
+    except OSError as exc:
+        raise ValueError(f"{str(d)!r} is not writable ({exc.strerror})") from None
+    clean_stale_temps(d)
+    check_output_files(d, names)
+    return d
+
+
+class _Probe(Exception):
+    """Abandons the probe write of :func:`prepare_output_dir` (its temp file is removed)."""
+
+
+def check_output_files(folder, names):
+    """``ValueError`` if a file to be written, ``folder / name``, exists and is not a
+    regular file (a folder of that name would make the final rename fail after the work)."""
+    for name in names:
+        p = Path(folder) / name
+        if p.exists() and not p.is_file():
+            raise ValueError(f"{str(p)!r} exists and is not a regular file; remove it or "
+                             "choose another output folder")
