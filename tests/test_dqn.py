@@ -16,7 +16,7 @@ from u2dmarkov.checkpoint import atomic_savez
 from u2dmarkov.dqn import (HIDDEN_PRESETS, MLP, SGD, Adam, DQNAgent, DQNConfig,
                            ExponentialSchedule, LinearSchedule, MultiAgentDQN, ReplayMemory,
                            Transition, epsilon_greedy, huber_loss, masked_argmax, mse_loss,
-                           td_loss_and_grad, train_multi_agent)
+                           STOP_TRAINING, td_loss_and_grad, train_multi_agent)
 
 TINY32 = np.finfo(np.float32).tiny
 
@@ -704,7 +704,9 @@ def test_trainer_callback_progress_and_checks(tmp_path, capsys):
     env = LineEnv()
     seen = []
     res = train_multi_agent(env, TOY_CONFIG, n_episodes=10, progress=True,
-                            callback=lambda e, s: seen.append(e) or e == 3)
+                            callback=lambda e, s: seen.append(e) or (STOP_TRAINING if e == 3
+                                                                     else e == 1))
+    # only STOP_TRAINING stops (True, as a tqdm bar's update() returns, does not)
     assert seen == [0, 1, 2, 3] and res.returns.shape == (4, 2)
     assert "episode 1/10" in capsys.readouterr().err
     assert np.all(res.discounted <= res.returns) and np.all(res.discounted > 0)

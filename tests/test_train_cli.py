@@ -93,13 +93,31 @@ def test_vi_one_uav_is_the_optimum(tmp_path, capsys):
     assert u == pytest.approx(float(utility(r, env.params.discount)), rel=REL)
 
 
-def test_dqn_resume_is_bit_for_bit(tmp_path, capsys):
-    args = [*TINY, "--hidden", "1", "--seed", "3"]
+def test_dqn_resume_is_bit_for_bit(tmp_path, capsys, monkeypatch):
+    """A run resumed from its periodic checkpoint after episode 3 (copied aside when it was
+    written, as a killed run leaves it) ends exactly as the uninterrupted 6-episode run."""
+    import shutil
+
+    from u2dmarkov import training
+
+    args = [*TINY, "--hidden", "1", "--seed", "3", "--checkpoint-every", "3"]
     full, half, res = tmp_path / "full", tmp_path / "half", tmp_path / "res"
+    original = training.run_learner
+
+    def keep_episode_3(*a, on_checkpoint=None, **k):
+        def copy(team):
+            on_checkpoint(team)
+            if team.episode == 3:
+                half.mkdir()
+                for f in ("checkpoint.npz", "checkpoint.json"):
+                    shutil.copy(full / f, half / f)
+        return original(*a, on_checkpoint=copy, **k)
+
+    monkeypatch.setattr(training, "run_learner", keep_episode_3)
     assert run(["train", "--algo", "dqn", "--episodes", "6", "--out", str(full), *args],
                capsys)[0] == 0
-    assert run(["train", "--algo", "dqn", "--episodes", "3", "--out", str(half), *args],
-               capsys)[0] == 0
+    monkeypatch.setattr(training, "run_learner", original)
+    assert json.loads((half / "checkpoint.json").read_text())["checkpoint_episode"] == 3
     code, _, err = run(["train", "--algo", "dqn", "--episodes", "6", "--out", str(res),
                         "--resume", str(half / "checkpoint.npz"), "--quiet"], capsys)
     assert code == 0, err
@@ -111,6 +129,22 @@ def test_dqn_resume_is_bit_for_bit(tmp_path, capsys):
     ma = json.loads((full / "checkpoint.json").read_text())
     mb = json.loads((res / "checkpoint.json").read_text())
     assert ma["result"]["total_utility"] == mb["result"]["total_utility"]
+
+
+def test_extending_a_run_keeps_its_schedule(tmp_path, capsys):
+    """--episodes beyond the first run's plan continues with the first run's config (its
+    epsilon schedule was fixed by the planned episodes, u2dmarkov.training.dqn_config)."""
+    from u2dmarkov.training import dqn_config
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert run(["train", "--algo", "dqn", "--episodes", "3", "--out", str(a), *TINY],
+               capsys)[0] == 0
+    code, _, err = run(["train", "--algo", "dqn", "--episodes", "6", "--out", str(b),
+                        "--resume", str(a / "checkpoint.npz"), "--quiet"], capsys)
+    assert code == 0, err
+    meta = json.loads((b / "checkpoint.json").read_text())
+    assert meta["config"] == dqn_config(3, 1e-3, 0, 3, 5).to_dict()
+    assert meta["result"]["episodes_done"] == 6 and meta["run"]["episodes"] == 3
 
 
 def assert_one_line_error(code, err, *fragments):
@@ -159,3 +193,233 @@ def test_bad_resume_exit_2(tmp_path, capsys):
     code, _, err = run(["train", "--algo", "dqn", "--episodes", "4", "--resume", ck,
                         "--out", str(tmp_path / "c"), "--quiet"], capsys)
     assert_one_line_error(code, err, "corrupt")
+
+
+# ---------------------------------------------------------------------------------------
+# as people run it: progress bar drawn, killed and resumed, bad metadata, divergence
+# ---------------------------------------------------------------------------------------
+import os  # noqa: E402
+import re  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+#: TINY without --quiet: the progress bar is drawn, as a person runs the command.
+TINY_BAR = [a for a in TINY if a != "--quiet"]
+#: Subprocess tests wait at most this long [s].
+TIMEOUT = 300
+
+
+def command(*argv):
+    return [sys.executable, "-m", "u2dmarkov", "train", *argv]
+
+
+def test_train_under_a_terminal_trains_every_episode(tmp_path):
+    """Under a pseudo-terminal the tqdm bar redraws, and its update() returns True: the
+    run must still train all 150 episodes (it used to stop after the first)."""
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    # a terminal has a size (tqdm draws nothing on a 0-column one): 24 x 100
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    p = subprocess.Popen(command("--algo", "dqn", "--episodes", "150", "--hidden", "0",
+                                 "--out", str(tmp_path), *TINY_BAR),
+                         stdin=slave, stdout=slave, stderr=slave, close_fds=True)
+    os.close(slave)
+    screen = b""
+    while True:
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:              # EIO: the child closed the terminal
+            break
+        if not chunk:
+            break
+        screen += chunk
+    os.close(master)
+    assert p.wait(timeout=TIMEOUT) == 0, screen[-2000:]
+    text = screen.decode(errors="replace")
+    assert re.search(r"train dqn.*\d+/150", text), text[-2000:]     # the bar was drawn
+    assert "dqn: 150 episodes" in text
+    meta = json.loads((tmp_path / "checkpoint.json").read_text())
+    assert meta["result"]["episodes_done"] == 150 == meta["checkpoint_episode"]
+    assert len(pd.read_csv(tmp_path / "returns.csv")) == 150
+
+
+def _arrays(path):
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def test_kill_9_after_a_periodic_checkpoint_resumes_bit_for_bit(tmp_path):
+    """A first run killed (SIGKILL) after its first periodic checkpoint resumes, in place,
+    to exactly the uninterrupted run: returns, every array of the final state, utility."""
+    args = ["--algo", "dqn", "--episodes", "150", "--checkpoint-every", "1", "--seed", "4",
+            "--hidden", "0", *TINY]
+    full, cut = tmp_path / "full", tmp_path / "cut"
+    p = subprocess.Popen(command(*args, "--out", str(cut)), stdout=subprocess.DEVNULL,
+                         stderr=subprocess.PIPE)
+    meta_path, t0 = cut / "checkpoint.json", time.monotonic()
+    while True:                                   # wait for the first periodic checkpoint
+        try:
+            if json.loads(meta_path.read_text())["checkpoint_episode"] >= 1:
+                break
+        except (OSError, ValueError):
+            pass
+        assert p.poll() is None, p.stderr.read()
+        assert time.monotonic() - t0 < TIMEOUT
+        time.sleep(0.005)
+    p.kill()
+    p.wait(timeout=TIMEOUT)
+    p.stderr.close()
+    killed_at = json.loads(meta_path.read_text())["checkpoint_episode"]
+    assert 1 <= killed_at < 150                    # killed mid-run
+    r = subprocess.run(command(*args, "--out", str(full)), capture_output=True, text=True,
+                       timeout=TIMEOUT)
+    assert r.returncode == 0, r.stderr
+    # resume in place, repeating options equal to the checkpoint's
+    r = subprocess.run(command("--resume", str(cut / "checkpoint.npz"), "--episodes", "150",
+                               "--out", str(cut), "--seed", "4", "--n-uavs", "2", "--quiet"),
+                       capture_output=True, text=True, timeout=TIMEOUT)
+    assert r.returncode == 0, r.stderr
+    assert (full / "returns.csv").read_bytes() == (cut / "returns.csv").read_bytes()
+    a, b = _arrays(full / "checkpoint.npz"), _arrays(cut / "checkpoint.npz")
+    assert a.keys() == b.keys()
+    for k in a:
+        assert np.array_equal(a[k], b[k], equal_nan=True), k
+    ma = json.loads((full / "checkpoint.json").read_text())
+    mb = json.loads((cut / "checkpoint.json").read_text())
+    assert ma["result"]["total_utility"] == mb["result"]["total_utility"]
+    assert ma["run"] == mb["run"] and ma["config"] == mb["config"]
+    assert not [n for n in os.listdir(cut) if n.endswith(".tmp")]
+
+
+def test_periodic_checkpoints_carry_their_metadata(tmp_path, capsys):
+    """checkpoint.json is rewritten with every periodic checkpoint, consistent with it."""
+    from u2dmarkov import training
+
+    seen = []
+    original = training.run_learner
+
+    def spy(*a, on_checkpoint=None, **k):
+        def check(team):
+            on_checkpoint(team)
+            meta = json.loads((tmp_path / "checkpoint.json").read_text())
+            saved = MultiAgentDQN.load(tmp_path / "checkpoint.npz")
+            seen.append((meta["checkpoint_episode"], saved.episode))
+        return original(*a, on_checkpoint=check, **k)
+
+    import pytest as _pytest
+    with _pytest.MonkeyPatch.context() as mp:
+        mp.setattr(training, "run_learner", spy)
+        code, _, err = run(["train", "--algo", "dqn", "--episodes", "5", "--checkpoint-every",
+                            "2", "--out", str(tmp_path), *TINY], capsys)
+    assert code == 0, err
+    assert seen == [(2, 2), (4, 4), (5, 5)]
+
+
+def test_resume_accepts_options_equal_to_the_checkpoints(tmp_path, capsys):
+    a = tmp_path / "a"
+    assert run(["train", "--algo", "dqn", "--episodes", "2", "--out", str(a), *TINY],
+               capsys)[0] == 0
+    code, _, err = run(["train", "--algo", "dqn", "--episodes", "3", "--resume",
+                        str(a / "checkpoint.npz"), "--out", str(tmp_path / "b"), "--hidden",
+                        "3", "--lr", "0.001", "--seed", "0", "--topology-seed", "0",
+                        "--max-cycles", "5", "--n-uavs", "2", "--cell-radius", "60",
+                        "--quiet"], capsys)
+    assert code == 0, err
+    assert json.loads((tmp_path / "b" / "checkpoint.json").read_text())["result"][
+        "episodes_done"] == 3
+
+
+@pytest.mark.parametrize("edit, fragment", [
+    (lambda m: m["run"].update(seed="zero"), "run.seed"),
+    (lambda m: m["run"].update(seed=-1), "run.seed"),
+    (lambda m: m["run"].update(algo="sarsa"), "run.algo"),
+    (lambda m: m["run"].update(max_cycles=0), "run.max_cycles"),
+    (lambda m: m["run"].update(lr=1e30), "run.lr"),
+    (lambda m: m["run"].update(hidden="3"), "run.hidden"),
+    (lambda m: m["run"].update(devices=[[1, 2]]), "run.devices"),
+    (lambda m: m["run"].pop("topology_seed"), "run.topology_seed"),
+    (lambda m: m.update(run=[1, 2]), "'run'"),
+    (lambda m: m.update(checkpoint_episode=-3), "checkpoint_episode"),
+    (lambda m: m.update(params={"n_uavs": 0}), "params"),
+    (lambda m: m.update(params="Table III"), "params"),
+    (lambda m: m.update(version=1), "version 1"),
+    (lambda m: m.update(format="other"), "format"),
+    (b"\xff\xfe not utf-8", "unreadable"),
+    (b'{"format": "u2dmarkov.train", ', "unreadable"),
+])
+def test_malformed_checkpoint_json_is_one_line_exit_2(edit, fragment, tmp_path, capsys):
+    a = tmp_path / "a"
+    assert run(["train", "--algo", "dqn", "--episodes", "2", "--out", str(a), *TINY],
+               capsys)[0] == 0
+    path = a / "checkpoint.json"
+    if isinstance(edit, bytes):
+        path.write_bytes(edit)
+    else:
+        meta = json.loads(path.read_text())
+        edit(meta)
+        path.write_text(json.dumps(meta))
+    code, _, err = run(["train", "--episodes", "3", "--resume", str(a / "checkpoint.npz"),
+                        "--out", str(tmp_path / "b"), "--quiet"], capsys)
+    assert_one_line_error(code, err, fragment, str(path))
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["--algo", "dqn", "--episodes", "2", "--lr", "1e30"], "--lr"),
+    (["--algo", "pg", "--episodes", "2", "--lr", "0"], "--lr"),
+    (["--algo", "dqn", "--episodes", "2", "--lr", "nan"], "--lr"),
+    (["--algo", "dqn", "--episodes", "2", "--device", "0,10"], "--target"),
+    (["--algo", "dqn", "--episodes", "2", "--device", "0,10", "--target", "0,20"], "n_uavs"),
+    (["--algo", "dqn", "--episodes", "2", "--n-uavs", "1", "--device", "0,900", "--target",
+      "0,20"], "outside the cell"),
+    (["--algo", "dqn", "--episodes", "2", "--n-uavs", "1", "--device", "0,10", "--target",
+      "600,0"], "outside the cell"),
+])
+def test_more_bad_arguments_exit_2(argv, fragment, tmp_path, capsys):
+    code, _, err = run(["train", *argv, "--out", str(tmp_path), "--quiet"], capsys)
+    assert_one_line_error(code, err, fragment)
+
+
+def test_bad_out_is_found_before_training(tmp_path, capsys, monkeypatch):
+    from u2dmarkov import training
+
+    monkeypatch.setattr(training, "run_learner", lambda *a, **k: pytest.fail("trained"))
+    f = tmp_path / "file"
+    f.write_text("x")
+    code, _, err = run(["train", "--algo", "dqn", "--episodes", "2", "--out", str(f), *TINY],
+                       capsys)
+    assert_one_line_error(code, err, "--out", "is a file")
+
+
+def test_divergence_is_one_line_exit_1(tmp_path, capsys, monkeypatch):
+    """An ArithmeticError from training (u2dmarkov.nn.DivergenceError is a
+    FloatingPointError) ends the command with one line and exit status 1."""
+    from u2dmarkov import training
+
+    def diverge(*a, **k):
+        raise FloatingPointError("UAV uav_0: non-finite loss at update 7")
+    monkeypatch.setattr(training, "run_learner", diverge)
+    code, _, err = run(["train", "--algo", "dqn", "--episodes", "2", "--out", str(tmp_path),
+                        *TINY], capsys)
+    assert code == 1
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "non-finite loss" in lines[0] and "Traceback" not in err
+
+
+def test_explicit_topology_from_devices_and_targets(tmp_path, capsys):
+    code, _, err = run(["train", "--algo", "vi", "--episodes", "1", "--out", str(tmp_path),
+                        *TINY, "--n-uavs", "1", "--device", "-40,10", "--target", "30,-20"],
+                       capsys)
+    assert code == 0, err
+    meta = json.loads((tmp_path / "checkpoint.json").read_text())
+    assert meta["run"]["devices"] == [[-40.0, 10.0, 0.0]]
+    env = LatticeEnv.from_positions(meta["run"]["devices"], meta["run"]["targets"],
+                                    Params.from_dict(meta["params"]), max_cycles=5)
+    with np.load(tmp_path / "checkpoint.npz", allow_pickle=False) as z:
+        tr = z["trajectory"]
+    assert env.total_utility(tr[:, None, :]) == pytest.approx(
+        meta["result"]["total_utility"], rel=REL)

@@ -2,10 +2,11 @@
 
 Formulas broadcast like ``scipy.special``; modules follow the paper's sections
 (``params``, ``channel``, ``fading``, ``sensing``, ``transmission``, ``chain``,
-``simulate``, ``env``, ``dqn``, ``baselines``).  See ``../shared/DESIGN.md`` §4 for the
-contract of the names below.  The learning layer lives in the submodules
+``simulate``, ``env``, ``dqn``, ``baselines``); ``docs/model.md`` gives every formula by
+the paper's equation number.  The learning layer lives in the submodules
 :mod:`u2dmarkov.env`, :mod:`u2dmarkov.dqn` and :mod:`u2dmarkov.baselines` (it imports the
-chain; the chain never imports it).
+chain; the chain never imports it); :class:`LatticeEnv` is imported on first use, so
+``import u2dmarkov`` (and the ``u2dmarkov`` command's parser) stays free of it.
 """
 from .params import Params
 from .channel import (los_probability, pathloss_free_space, pathloss_ground, pathloss_los,
@@ -21,9 +22,8 @@ from .chain import (Absorption, CycleResult, absorption, allocate, cycle, format
                     utility)
 from .simulate import ChainEstimate, ProtocolEstimate, simulate_chain, simulate_protocol
 from .topology import Topology, make_topology, random_topology, uniform_disc
-from .env import LatticeEnv
 
-__version__ = "0.1.0"
+__version__ = "0.2.0.dev0"
 
 __all__ = [
     "Params",
@@ -38,3 +38,15 @@ __all__ = [
     "ChainEstimate", "simulate_chain", "ProtocolEstimate", "simulate_protocol",
     "Topology", "make_topology", "random_topology", "uniform_disc", "LatticeEnv",
 ]
+
+
+def __getattr__(name):          # PEP 562: the learning layer on first use
+    if name == "LatticeEnv":
+        from .env import LatticeEnv
+
+        return LatticeEnv
+    raise AttributeError(f"module 'u2dmarkov' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | {"LatticeEnv"})

@@ -12,36 +12,37 @@ repository (``python3 -m analysis``), which the library never imports.
 
 Every :class:`~u2dmarkov.Params` field is an option (``--r-th 1.5``, ``--fading power``,
 ...); geometry and parameters can also come from a JSON/TOML scenario file
-(:mod:`u2dmarkov.scenario`); command-line options override the file.  Bad arguments print
-one line ``u2dmarkov: error: ...`` on stderr and exit with status 2 (no traceback);
-``--debug`` shows the traceback instead.
+(:mod:`u2dmarkov.scenario`); command-line options override the file.
+
+Before any work every command checks its input and its output paths: ``--out`` must be a
+folder it can create and write (:func:`u2dmarkov.files.prepare_output_dir`, which also
+removes temporary files left by killed runs), ``--name`` a plain file stem, devices and
+targets inside the cell, sizes within :data:`MAX_MAP_GRID`, :data:`MAX_SWITCH_GRID`,
+:data:`MAX_SAMPLES`, :data:`MAX_FRAMES` and :data:`MAX_CHAIN_WORK`.  Exit statuses: 0 done,
+1 the computation failed (training diverged), 2 bad input -- one line ``u2dmarkov: error:
+...`` on stderr, no traceback (``--debug`` shows it) --, 130 interrupted.  Every file is
+written atomically (:mod:`u2dmarkov.files`).
 
 Adding a subcommand is one entry in :data:`COMMANDS`: ``name -> Command(help,
 add_arguments, run)``, where ``add_arguments(parser)`` adds its options and ``run(args)``
-returns the exit status; either may be a ``"module:function"`` string, imported when the
-parser is built, e.g. a future
-``"train": Command("train the multi-agent DQN", "u2dmarkov.train_cli:add_arguments",
-"u2dmarkov.train_cli:run")``.
+returns the exit status; either may be a ``"module:function"`` string.  Building the
+parser must stay light (no matplotlib, no learning stack): a subcommand imports its
+computation inside ``run``, and the shared option helpers live in :mod:`u2dmarkov.cliutil`.
 """
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import importlib
 import json
+import os
 import sys
 import time
 from typing import Callable, NamedTuple, Union
 
-import numpy as np
+from .cliutil import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, Parser, UsageError, add_common, check_in_cell, check_int, check_name,
+                      check_type, output_dir, point, point_value, settings)
 
-from .params import FADING_CONVENTIONS, RICE_K_MODELS, Params
-from .scenario import load_scenario, params_from
-
-__all__ = ["Command", "COMMANDS", "UsageError", "build_parser", "main"]
-
-EXIT_USAGE = 2
-EXIT_FAILED = 1
+__all__ = ["Command", "COMMANDS", "UsageError", "build_parser", "main", "MAX_MAP_GRID",
+           "MAX_SWITCH_GRID", "MAX_SAMPLES", "MAX_FRAMES", "MAX_CHAIN_WORK"]
 
 #: Illustrative per-frame probabilities of ``chain --matrix`` without ``--pu/--pc``: the
 #: paper's example size N = 3, K = 1, T_t = 2 (the paper prints no numbers).
@@ -49,15 +50,22 @@ EXAMPLE_PU = [[0.3, 0.5, 0.1], [0.6, 0.2, 0.4]]
 EXAMPLE_PC = [[0.2, 0.3, 0.1], [0.1, 0.2, 0.3]]
 #: ``--matrix`` prints 3^N rows a frame: keep it readable.
 MATRIX_PRINT_MAX_UAVS = 4
-
-
-class UsageError(Exception):
-    """A bad command line (turned into one line on stderr and exit status 2)."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, no usage block
-        raise UsageError(f"{self.prog}: error: {message}")
+#: ``map --grid`` at most 1001 points per axis: 786 000 points in the disc, ~30 s and
+#: ~0.5 GB here (201 takes 1.1 s); a figure cannot show more.
+MAX_MAP_GRID = 1001
+#: ``switching --grid`` at most 201 (31 000 devices, one root search each: ~2 min here with
+#: the default samples) and ``--samples`` at most 201 scan points per line (the scan only
+#: brackets the roots, which brentq then refines to ROOT_XTOL).
+MAX_SWITCH_GRID = 201
+MAX_SAMPLES = 201
+#: ``chain``: at most 256 frames T_t (the recursion descends one Python frame per
+#: transmission frame; Python's default limit is 1000), and at most 5e6 units of work,
+#: estimated as ``sum_t min(2^(K t), 2^N) * min(N, K T_t)`` (each frame, the outcomes of
+#: the <= K served UAVs multiply the reachable pending sets by at most 2^K, and there are
+#: at most 2^N; each set carries a row over the UAVs that can be served): measured 4 s and
+#: 0.4 GB at 3e6 on this machine; 1.3e7 took 15 s and 1.2 GB, 8e7 ran out of memory.
+MAX_FRAMES = 256
+MAX_CHAIN_WORK = 5_000_000
 
 
 class Command(NamedTuple):
@@ -71,156 +79,86 @@ class Command(NamedTuple):
 def _resolve(ref):
     if callable(ref):
         return ref
+    import importlib
+
     mod, _, attr = ref.partition(":")
     return getattr(importlib.import_module(mod), attr)
 
 
-# --------------------------------------------------------------------------- options
-def _point(text):
-    """``"X,Y"`` or ``"X,Y,Z"`` [m] -> a tuple of 3 floats (``Z = 0`` if omitted)."""
-    try:
-        vals = [float(v) for v in str(text).split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected X,Y or X,Y,Z in metres, got {text!r}")
-    if len(vals) not in (2, 3):
-        raise argparse.ArgumentTypeError(f"expected X,Y or X,Y,Z in metres, got {text!r}")
-    return tuple(vals + [0.0] * (3 - len(vals)))
-
-
-def _point_value(value, key):
-    """A scenario value (list of 2-3 numbers or an "X,Y" string) -> a 3-tuple."""
-    if isinstance(value, str):
-        try:
-            return _point(value)
-        except argparse.ArgumentTypeError as exc:
-            raise ValueError(f"{key}: {exc}") from None
-    if (isinstance(value, (list, tuple)) and len(value) in (2, 3)
-            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
-        return tuple(float(v) for v in value) + (0.0,) * (3 - len(value))
-    raise ValueError(f"{key} must be [x, y] or [x, y, z] in metres, got {value!r}")
-
-
-_FIELD_TYPES = {"int": int, "float": float, "str": str}
-_FIELD_CHOICES = {"fading": FADING_CONVENTIONS, "rice_k_model": RICE_K_MODELS}
-
-
-def _add_params_options(parser):
-    """One option per :class:`Params` field (``--r-th``...), default: not given."""
-    g = parser.add_argument_group("model parameters (Params fields; default: Table III)")
-    for f in dataclasses.fields(Params):
-        g.add_argument("--" + f.name.replace("_", "-"), dest="param_" + f.name,
-                       type=_FIELD_TYPES[f.type], choices=_FIELD_CHOICES.get(f.name),
-                       default=None, metavar=f.name.upper() if f.name not in _FIELD_CHOICES
-                       else None, help=f"Params.{f.name} (default {f.default!r})")
-
-
-def _add_common(parser, out=True):
-    parser.add_argument("--scenario", metavar="FILE",
-                        help="JSON or TOML file with keys of this command and a 'params' "
-                             "table; options on the command line override it")
-    if out:
-        parser.add_argument("--out", metavar="DIR", default=".",
-                            help="output folder for the PNG and CSV (default: .)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    _add_params_options(parser)
-
-
-def _settings(args, defaults, points=()):
-    """Defaults, overlaid by the scenario file, overlaid by explicit options.
-
-    Returns ``(settings, params)``.
-    """
-    got = dict(defaults)
-    fields = {}
-    if args.scenario:
-        data = load_scenario(args.scenario, defaults.keys())
-        fields.update(data.pop("params", {}))
-        got.update(data)
-    for key in defaults:
-        val = getattr(args, key, None)
-        if val is not None:
-            got[key] = val
-    for key in points:
-        if got.get(key) is not None:
-            got[key] = _point_value(got[key], key)
-    for f in dataclasses.fields(Params):
-        val = getattr(args, "param_" + f.name, None)
-        if val is not None:
-            fields[f.name] = val
-    return got, params_from(fields)
-
-
-def _check_type(settings, key, kind):
-    val = settings[key]
-    ok = (isinstance(val, kind) and not isinstance(val, bool)) if kind is not bool \
-        else isinstance(val, bool)
-    if kind is float:
-        ok = isinstance(val, (int, float)) and not isinstance(val, bool)
-    if not ok:
-        raise ValueError(f"{key} must be {kind.__name__}, got {val!r}")
-    return float(val) if kind is float else val
-
-
 # --------------------------------------------------------------------------- map
 _MAP_DEFAULTS = dict(device=(-350.0, -150.0, 0.0), target=(50.0, -200.0, 0.0),
-                     altitude=100.0, grid=201, seed=0, threshold=0.6, method="exact")
+                     altitude=100.0, grid=201, seed=0, threshold=0.6, method="exact",
+                     name="map")
+#: The table of ``map`` (a 201 x 201 grid by default): gzip CSV at 10 significant digits
+#: (u2dmarkov.files.save_table); ``switching`` writes plain CSV (one row per device).
+TABLE, SWITCH_TABLE = ".csv.gz", ".csv"
 
 
 def _map_args(p):
-    p.add_argument("--device", type=_point, help="the UAV's device X,Y [m] (default -350,-150)")
-    p.add_argument("--target", type=_point, help="its sensing target X,Y [m] (default 50,-200)")
+    p.add_argument("--device", type=point, help="the UAV's device X,Y [m] (default -350,-150)")
+    p.add_argument("--target", type=point, help="its sensing target X,Y [m] (default 50,-200)")
     p.add_argument("--altitude", type=float, help="UAV altitude [m] (default 100)")
-    p.add_argument("--grid", type=int, help="points per axis (default 201)")
+    p.add_argument("--grid", type=int,
+                   help=f"points per axis, 3..{MAX_MAP_GRID} (default 201)")
     p.add_argument("--seed", type=int, help="seed of the other UAVs' devices (default 0)")
     p.add_argument("--threshold", type=float,
                    help="dominance threshold in (0.5, 1]; below it 'mixed' (default 0.6)")
     p.add_argument("--method", choices=("exact", "paper"), help="Proposition 1 form")
-    p.add_argument("--name", default="map", help="output file stem (default: map)")
-    _add_common(p)
+    p.add_argument("--name", help="output file stem inside --out (default: map)")
+    add_common(p)
 
 
 def _map(args):
+    s, params = settings(args, _MAP_DEFAULTS, points=("device", "target"))
+    name = check_name(check_type(s, "name", str))
+    grid = check_int(s, "grid", 3, MAX_MAP_GRID, "786 000 points in the cell, ~30 s")
+    check_in_cell(s["device"], params, "--device")
+    check_in_cell(s["target"], params, "--target")
+    out = output_dir(args.out, (name + ".png", name + TABLE))
+
     from .maps import STATES, plane_map
     from .plotting import plot_plane_map
 
-    s, params = _settings(args, _MAP_DEFAULTS, points=("device", "target"))
-    m = plane_map(s["device"], s["target"], _check_type(s, "altitude", float), params,
-                  _check_type(s, "grid", int), _check_type(s, "seed", int),
-                  _check_type(s, "threshold", float), s["method"], show=not args.quiet)
-    path = plot_plane_map(m, args.out, args.name)
-    counts = np.bincount(m.df.state, minlength=4) / len(m.df)
-    print(f"{s['grid']}x{s['grid']} map, {len(m.df)} points in the cell, {m.seconds:.2f} s")
-    for name, f in zip(STATES + ("mixed",), counts):
-        print(f"  {name:9s} dominates {100 * f:5.1f} % of the cell")
-    print(f"wrote {path} and {path.with_suffix('.csv')}")
+    m = plane_map(s["device"], s["target"], check_type(s, "altitude", float), params,
+                  grid, check_type(s, "seed", int), check_type(s, "threshold", float),
+                  s["method"], show=not args.quiet)
+    path = plot_plane_map(m, out, name, table=TABLE)
+    counts = [float((m.df.state == k).mean()) for k in range(len(STATES) + 1)]
+    print(f"{grid}x{grid} map, {len(m.df)} points in the cell, {m.seconds:.2f} s")
+    for label, f in zip(STATES + ("mixed",), counts):
+        print(f"  {label:9s} dominates {100 * f:5.1f} % of the cell")
+    print(f"wrote {path} and {out / (name + TABLE)}")
     return 0
 
 
 # --------------------------------------------------------------------------- switching
-_SWITCH_DEFAULTS = dict(device=None, altitude=100.0, grid=41, samples=41, method="exact")
+_SWITCH_DEFAULTS = dict(device=None, altitude=100.0, grid=41, samples=41, method="exact",
+                        name="switching")
 
 
 def _switching_args(p):
-    p.add_argument("--device", type=_point,
+    p.add_argument("--device", type=point,
                    help="one device X,Y [m]: print its switching point instead of a map")
     p.add_argument("--altitude", type=float, help="UAV altitude [m] (default 100)")
-    p.add_argument("--grid", type=int, help="device grid points per axis (default 41)")
+    p.add_argument("--grid", type=int,
+                   help=f"device grid points per axis, 2..{MAX_SWITCH_GRID} (default 41)")
     p.add_argument("--samples", type=int,
-                   help="scan points on each device-BS line before brentq (default 41)")
+                   help=f"scan points on each device-BS line before brentq, "
+                        f"3..{MAX_SAMPLES} (default 41)")
     p.add_argument("--method", choices=("exact", "paper"), help="Proposition 1 form")
-    p.add_argument("--name", default="switching", help="output file stem (default: switching)")
-    _add_common(p)
+    p.add_argument("--name", help="output file stem inside --out (default: switching)")
+    add_common(p)
 
 
 def _switching(args):
-    from . import maps as sm
-    from .plotting import plot_switching
-
-    s, params = _settings(args, _SWITCH_DEFAULTS, points=("device",))
-    alt = _check_type(s, "altitude", float)
-    samples = _check_type(s, "samples", int)
+    s, params = settings(args, _SWITCH_DEFAULTS, points=("device",))
+    alt = check_type(s, "altitude", float)
+    samples = check_int(s, "samples", 3, MAX_SAMPLES, "the scan only brackets the roots")
     if s["device"] is not None:
-        l2d, frac, n = sm.switching_point(s["device"], alt, params, samples, s["method"])
+        check_in_cell(s["device"], params, "--device")
+        from .maps import switching_point
+
+        l2d, frac, n = switching_point(s["device"], alt, params, samples, s["method"])
         if n == 0:
             print(f"device {s['device'][:2]}: PU - PC does not change sign on the "
                   "device-BS line (no switching point)")
@@ -228,19 +166,23 @@ def _switching(args):
             print(f"device {s['device'][:2]}: switching point at L_2D = {l2d:.2f} m from the "
                   f"device = {frac:.4f} of L_BD ({n} sign change(s) on the scan)")
         return 0
-    grid = _check_type(s, "grid", int)
-    if grid < 2:
-        raise ValueError(f"grid must be an integer >= 2, got {grid}")
+    grid = check_int(s, "grid", 2, MAX_SWITCH_GRID, "31 000 devices, ~2 min")
+    name = check_name(check_type(s, "name", str))
+    out = output_dir(args.out, (name + ".png", name + SWITCH_TABLE))
+
+    from . import maps as sm
+    from .plotting import plot_switching
+
     t0 = time.perf_counter()
     df = sm.switching_table(sm.device_grid(grid, params.cell_radius), alt, params, samples,
                             s["method"], show=not args.quiet)
-    path = plot_switching(df, params, alt, samples, args.out, args.name)
+    path = plot_switching(df, params, alt, samples, out, name, table=SWITCH_TABLE)
     nums = sm.switching_summary(df)
     print(f"{len(df)} devices in {time.perf_counter() - t0:.1f} s: "
           f"{100 * nums['frac_with_switch']:.1f} % have a switching point (sign change of "
           "PU - PC along the device-BS line)")
     print("  " + ", ".join(f"{k} = {x:.4g}" for k, x in nums.items()))
-    print(f"wrote {path} and {path.with_suffix('.csv')}")
+    print(f"wrote {path} and {out / (name + SWITCH_TABLE)}")
     return 0
 
 
@@ -259,9 +201,9 @@ def _json_matrix(text):
 def _chain_args(p):
     p.add_argument("--pu", type=_json_matrix, help="PU per frame and UAV, JSON (T_t x N)")
     p.add_argument("--pc", type=_json_matrix, help="PC per frame and UAV, JSON (T_t x N)")
-    p.add_argument("--uav", dest="uavs", type=_point, action="append",
+    p.add_argument("--uav", dest="uavs", type=point, action="append",
                    help="a hovering UAV X,Y,Z [m] (repeat; with --dev per UAV)")
-    p.add_argument("--dev", dest="devices", type=_point, action="append",
+    p.add_argument("--dev", dest="devices", type=point, action="append",
                    help="that UAV's device X,Y [m] (repeat, same order as --uav)")
     p.add_argument("--chain-method", choices=("recursion", "matrix"),
                    help="inner-chain method (default recursion)")
@@ -269,42 +211,84 @@ def _chain_args(p):
                    help="print the explicit transition matrices with state labels "
                         f"(N <= {MATRIX_PRINT_MAX_UAVS}; without --pu/--pc: the paper's "
                         "example size N=3, K=1, T_t=2 with illustrative values)")
-    _add_common(p, out=False)
+    add_common(p, out=False)
+
+
+def chain_work(n_uavs, n_subchannels, n_frames):
+    """The work estimate of :data:`MAX_CHAIN_WORK` for an inner chain of that size.
+
+    Examples
+    --------
+    >>> chain_work(10, 2, 2), chain_work(1000, 4, 4)
+    (20, 69904)
+    """
+    sets = sum(2 ** min(n_subchannels * t, n_uavs) for t in range(n_frames))
+    return sets * min(n_uavs, n_subchannels * n_frames)
+
+
+def _check_chain_size(t_t, n, k):
+    if t_t > MAX_FRAMES:
+        raise ValueError(f"the inner chain has {t_t} frames; at most {MAX_FRAMES} here (one "
+                         "Python frame of recursion per transmission frame)")
+    work = chain_work(n, k, t_t)
+    if work > MAX_CHAIN_WORK:
+        raise ValueError(f"an inner chain of N = {n} UAVs, K = {k}, T_t = {t_t} frames may "
+                         f"reach ~{work:.2g} units of work, over the limit of "
+                         f"{MAX_CHAIN_WORK:.0e} (memory); use u2dmarkov.absorption from "
+                         "Python for larger cases")
+
+
+def _shape(matrix, key):
+    if not (isinstance(matrix, list) and matrix and all(isinstance(r, list) for r in matrix)):
+        raise ValueError(f"--{key} must be a JSON array of frames, each an array of UAVs "
+                         f"(T_t x N), got {json.dumps(matrix)[:60]}")
+    return len(matrix), len(matrix[0])
 
 
 def _chain(args):
-    import pandas as pd
-
-    from .chain import absorption, format_matrix, inner_transition_matrices, state_labels
-    from .transmission import mode_probabilities
-
-    s, params = _settings(args, _CHAIN_DEFAULTS)
+    s, params = settings(args, _CHAIN_DEFAULTS)
     geometry = s["uavs"] is not None or s["devices"] is not None
     given = s["pu"] is not None or s["pc"] is not None
     if geometry and given:
         raise ValueError("give either --pu/--pc or --uav/--dev, not both")
     k = params.n_subchannels
     if geometry:
-        uavs = [_point_value(u, "uav") for u in (s["uavs"] or [])]
-        devs = [_point_value(d, "dev") for d in (s["devices"] or [])]
+        uavs = [point_value(u, "uav") for u in (s["uavs"] or [])]
+        devs = [check_in_cell(point_value(d, "dev"), params, "--dev")
+                for d in (s["devices"] or [])]
         if len(uavs) != len(devs) or not uavs:
             raise ValueError(f"give one --dev per --uav, got {len(uavs)} --uav and "
                              f"{len(devs)} --dev")
-        pu, pc = mode_probabilities(np.array(uavs), np.array(devs), params)
-        pu = np.tile(np.atleast_1d(pu), (params.t_trans, 1))
-        pc = np.tile(np.atleast_1d(pc), (params.t_trans, 1))
+        _check_chain_size(params.t_trans, len(uavs), k)
     elif given:
         if s["pu"] is None or s["pc"] is None:
             raise ValueError("give both --pu and --pc")
+        _check_chain_size(*_shape(s["pu"], "pu"), k)
+        _shape(s["pc"], "pc")
         pu, pc = s["pu"], s["pc"]
     elif args.matrix:
         pu, pc, k = EXAMPLE_PU, EXAMPLE_PC, (k if args.param_n_subchannels else 1)
     else:
         raise ValueError("give --pu and --pc, or --uav/--dev pairs, or --matrix")
+
+    import numpy as np
+    import pandas as pd
+
+    from .chain import absorption, format_matrix, inner_transition_matrices, state_labels
+
+    if geometry:
+        from .transmission import mode_probabilities
+
+        pu, pc = mode_probabilities(np.array(uavs), np.array(devs), params)
+        pu = np.tile(np.atleast_1d(pu), (params.t_trans, 1))
+        pc = np.tile(np.atleast_1d(pc), (params.t_trans, 1))
     res = absorption(pu, pc, k, s["chain_method"])
     pu, pc = np.asarray(pu, dtype=float), np.asarray(pc, dtype=float)
     t_t, n = pu.shape
-    table = {"UAV": np.arange(1, n + 1)}
+    if args.matrix and n > MATRIX_PRINT_MAX_UAVS:
+        raise ValueError(f"--matrix prints 3^N rows a frame; N must be <= "
+                         f"{MATRIX_PRINT_MAX_UAVS}, got {n}")
+    table = {"UAV": np.arange(n)}
     for t in range(t_t):
         table[f"PU(t={t + 1})"] = pu[t]
         table[f"PC(t={t + 1})"] = pc[t]
@@ -313,9 +297,6 @@ def _chain(args):
           f"({res.method}); allocation by PU + PC, ties to the lower index")
     print(pd.DataFrame(table).to_string(index=False, float_format=lambda x: f"{x:.6f}"))
     if args.matrix:
-        if n > MATRIX_PRINT_MAX_UAVS:
-            raise ValueError(f"--matrix prints 3^N rows a frame; N must be <= "
-                             f"{MATRIX_PRINT_MAX_UAVS}, got {n}")
         labels = state_labels(n)
         for t, mat in enumerate(inner_transition_matrices(pu, pc, k)):
             print(f"\nframe {t + 1} (T_s + {t + 1}): row state -> next state: probability")
@@ -332,18 +313,27 @@ COMMANDS = {
                          _switching_args, _switching),
     "chain": Command("inner-chain absorption for given PU/PC or a geometry; --matrix",
                      _chain_args, _chain),
-    "train": Command("train a learner (dqn/pg/iql/vi); checkpoint, curve, utility", "u2dmarkov.train_cli:add_arguments", "u2dmarkov.train_cli:run"),
+    "train": Command("train a learner (dqn/pg/iql/vi); checkpoint, curve, utility",
+                     "u2dmarkov.train_cli:add_arguments", "u2dmarkov.train_cli:run"),
 }
 
 
+def _version():
+    from . import __version__
+
+    return f"u2dmarkov {__version__}"
+
+
 def build_parser():
-    """The argparse parser with every subcommand of :data:`COMMANDS`."""
-    parser = _Parser(prog="u2dmarkov",
-                     description="Cellular UAV-to-device communications (Wu, Zhang, Wu, "
-                                 "Song): maps, switching points, inner chain, training.")
+    """The argparse parser with every subcommand of :data:`COMMANDS` (imports nothing
+    heavy: each subcommand imports what it needs when it runs)."""
+    parser = Parser(prog="u2dmarkov",
+                    description="Cellular UAV-to-device communications (Wu, Zhang, Wu, "
+                                "Song): maps, switching points, inner chain, training.")
+    parser.add_argument("--version", action="version", version=_version())
     parser.add_argument("--debug", action="store_true",
                         help="show tracebacks instead of one-line errors")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for name, cmd in COMMANDS.items():
         p = sub.add_parser(name, help=cmd.help, description=cmd.help)
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
@@ -372,8 +362,31 @@ def _join_negative_points(argv):
     return out
 
 
+def _error(message):
+    msg = message.splitlines()[0] if message else "error"
+    if not msg.startswith("u2dmarkov"):
+        msg = f"u2dmarkov: error: {msg}"
+    print(msg, file=sys.stderr)
+
+
+def _silence_stdout():
+    """After a broken pipe: point stdout at /dev/null so the exit flush stays quiet."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def main(argv=None):
-    """Entry point of ``u2dmarkov``; returns the exit status (0 ok, 1 failed, 2 usage)."""
+    """Entry point of ``u2dmarkov``; returns the exit status.
+
+    0 done; 1 the computation failed (an ``ArithmeticError`` such as
+    ``u2dmarkov.nn.DivergenceError``: one line on stderr); 2 bad input (one line on stderr,
+    no traceback: bad options, files, sizes, a closed output pipe); 130 interrupted (Ctrl-C).
+    ``--debug`` re-raises instead.
+    """
     argv = _join_negative_points(sys.argv[1:] if argv is None else list(argv))
     debug = "--debug" in argv
     try:
@@ -381,15 +394,27 @@ def main(argv=None):
         if args.command is None:
             raise UsageError("u2dmarkov: error: give a command: " + ", ".join(COMMANDS)
                              + " (see u2dmarkov --help)")
-        return _resolve(args._run)(args)
+        code = _resolve(args._run)(args)
+        sys.stdout.flush()          # a closed pipe shows here, not at interpreter exit
+        return code
+    except BrokenPipeError:
+        _silence_stdout()
+        if debug:
+            raise
+        _error("standard output was closed before the output was written (broken pipe)")
+        return EXIT_USAGE
     except (UsageError, ValueError, TypeError) as exc:
         if debug:
             raise
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        if not msg.startswith("u2dmarkov"):
-            msg = f"u2dmarkov: error: {msg}"
-        print(msg, file=sys.stderr)
+        _error(str(exc) or type(exc).__name__)
         return EXIT_USAGE
+    except ArithmeticError as exc:
+        if debug:
+            raise
+        _error(f"{type(exc).__name__}: {exc}")
+        return EXIT_FAILED
     except KeyboardInterrupt:
+        if debug:
+            raise
         print("u2dmarkov: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED

@@ -63,7 +63,7 @@ __all__ = [
     "LinearSchedule", "ExponentialSchedule",
     "masked_argmax", "epsilon_greedy",
     "Transition", "ReplayMemory", "DQNConfig", "DQNAgent", "td_loss_and_grad",
-    "MultiAgentDQN", "TrainResult", "train_multi_agent",
+    "MultiAgentDQN", "TrainResult", "train_multi_agent", "STOP_TRAINING",
 ]
 
 from .checkpoint import (CHECKPOINT_VERSION, Reader, atomic_savez, read_npz,  # noqa: F401
@@ -892,10 +892,15 @@ def _action_mask(infos, name):
                          f"report the available actions of every live agent") from None
 
 
+#: Returned by a :func:`train_multi_agent` callback to stop training (a unique object: no
+#: other return value, True included, stops it).
+STOP_TRAINING = object()
+
+
 def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles=None,
                       callback: Callable | None = None, progress=False,
                       checkpoint_path=None, checkpoint_every=None,
-                      resume_from=None) -> TrainResult:
+                      resume_from=None, on_checkpoint=None) -> TrainResult:
     """Train one DQN per agent of ``env`` with Algorithm 1.
 
     Every cycle each agent picks an epsilon-greedy available action on the joint state, the
@@ -919,13 +924,18 @@ def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles
         environment ends the episode.
     callback : callable, optional
         ``callback(episode, stats)`` after every episode (``stats`` as returned by
-        :meth:`MultiAgentDQN.run_episode`); returning ``True`` stops training.
+        :meth:`MultiAgentDQN.run_episode`); returning :data:`STOP_TRAINING` stops training,
+        any other return value is ignored (a progress bar's ``update()`` returns True when
+        it redraws: that must not stop training).
     progress : bool
         Print one line per episode to stderr.
     checkpoint_path : path, optional
         Where to save the training state (after every ``checkpoint_every`` episodes and at
         the end).
     checkpoint_every : int, optional
+    on_checkpoint : callable, optional
+        ``on_checkpoint(trainer)`` right after every save to ``checkpoint_path`` (periodic
+        and final), e.g. to write run metadata beside the checkpoint.
     resume_from : path, optional
         Continue from a state saved by a previous run (its config must equal ``config``
         if one is given).
@@ -963,13 +973,17 @@ def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles
             eps = team.agents[team.agent_names[0]].epsilon
             print(f"episode {team.episode}/{n_episodes}: total return {total:.4f}, "
                   f"cycles {stats['length']}, epsilon {eps:.3f}", file=sys.stderr)
-        stop = callback is not None and callback(team.episode - 1, stats) is True
+        stop = callback is not None and callback(team.episode - 1, stats) is STOP_TRAINING
         if checkpoint_every is not None and team.episode % checkpoint_every == 0:
             team.save(checkpoint_path)
+            if on_checkpoint is not None:
+                on_checkpoint(team)
         if stop:
             break
     if checkpoint_path is not None:
         team.save(checkpoint_path)
+        if on_checkpoint is not None:
+            on_checkpoint(team)
     return team.result()
 
 

@@ -5,7 +5,12 @@ Importing this module imports matplotlib (whatever backend the user has; figures
 ever saved, never shown); nothing else in the library does, so commands that draw nothing
 stay light.
 Figures are written with :func:`save_figure`: atomically, under a unique temporary name,
-with the caption under the plot and the tidy table behind it beside it.  No ``plt.show()``.
+with the caption under the plot and the tidy table behind it beside it (``.csv`` or
+``.csv.gz``, :func:`u2dmarkov.files.save_table`).  No ``plt.show()``.
+
+Colours are colour-blind safe: lines and categories use the Okabe-Ito palette
+(:data:`PALETTE`, the default colour cycle of :func:`figure`), continuous maps viridis /
+cividis, signed maps the blue-red ``RdBu_r``; no red-green pairs.
 """
 from __future__ import annotations
 
@@ -14,31 +19,48 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .files import atomic_writer, save_csv
+from cycler import cycler
+from matplotlib.ticker import MaxNLocator
+
+from .files import atomic_writer, save_table
 from .maps import ROOT_XTOL, STATES
 
-__all__ = ["BS_STYLE", "DEVICE_STYLE", "TARGET_STYLE", "STATE_COLORS", "figure",
-           "caption_for", "save_figure", "plot_plane_map", "plot_line_map",
+__all__ = ["PALETTE", "BS_STYLE", "DEVICE_STYLE", "TARGET_STYLE", "STATE_COLORS", "figure",
+           "integer_ticks", "caption_for", "save_figure", "plot_plane_map", "plot_line_map",
            "plot_switching", "plot_training_curve"]
 
-#: Markers for the BS, the device and the target, the same in every map.
-BS_STYLE = dict(marker="^", color="black", markersize=9, linestyle="none", label="BS")
-DEVICE_STYLE = dict(marker="s", color="tab:blue", markeredgecolor="white", markersize=8,
+#: The Okabe-Ito palette (distinguishable under the common colour-vision deficiencies).
+PALETTE = {"blue": "#0072B2", "orange": "#E69F00", "green": "#009E73",
+           "vermillion": "#D55E00", "purple": "#CC79A7", "sky": "#56B4E9",
+           "yellow": "#F0E442", "black": "#000000", "grey": "#999999"}
+#: Markers for the BS, the device and the target, the same in every map (black edges, so
+#: they show on every colour of a map).
+BS_STYLE = dict(marker="^", color="black", markeredgecolor="white", markersize=9,
+                linestyle="none", label="BS")
+DEVICE_STYLE = dict(marker="s", color=PALETTE["sky"], markeredgecolor="black", markersize=8,
                     linestyle="none", label="device")
-TARGET_STYLE = dict(marker="*", color="tab:red", markeredgecolor="white", markersize=12,
-                    linestyle="none", label="target")
-#: Colours of the states of :data:`u2dmarkov.maps.STATES` and of "mixed".
-STATE_COLORS = ("tab:blue", "tab:orange", "tab:red", "0.75")
+TARGET_STYLE = dict(marker="*", color=PALETTE["yellow"], markeredgecolor="black",
+                    markersize=13, linestyle="none", label="target")
+#: Colours of the states of :data:`u2dmarkov.maps.STATES` (U2D, cellular, failure) and of
+#: "mixed".
+STATE_COLORS = (PALETTE["blue"], PALETTE["orange"], PALETTE["purple"], "0.85")
 
 _RC = {"figure.dpi": 110, "savefig.dpi": 110, "font.size": 9, "axes.grid": True,
        "grid.alpha": 0.3, "axes.spines.top": False, "axes.spines.right": False,
-       "legend.frameon": False, "image.cmap": "viridis"}
+       "legend.frameon": False, "image.cmap": "viridis",
+       "axes.prop_cycle": cycler(color=[PALETTE[c] for c in (
+           "blue", "vermillion", "green", "orange", "purple", "sky", "black", "yellow")])}
 
 
 def figure(*args, **kwargs):
     """``plt.subplots`` under the shared style."""
     with plt.rc_context(_RC):
         return plt.subplots(*args, constrained_layout=True, **kwargs)
+
+
+def integer_ticks(axis):
+    """Integer ticks only on ``axis`` (``ax.xaxis``): for counts such as K."""
+    axis.set_major_locator(MaxNLocator(integer=True))
 
 
 def caption_for(params, **extra) -> str:
@@ -51,21 +73,22 @@ def caption_for(params, **extra) -> str:
     return ", ".join(items)
 
 
-def save_figure(fig, out_dir, name, caption=None, df=None) -> Path:
+def save_figure(fig, out_dir, name, caption=None, df=None, table=".csv") -> Path:
     """Save ``fig`` as ``out_dir/<name>.png`` (with ``caption`` under it) and ``df`` as
-    ``out_dir/<name>.csv``; both atomic.  ``out_dir`` is created.  Returns the PNG path."""
+    ``out_dir/<name><table>`` (``table`` ``".csv"`` or ``".csv.gz"``); both atomic, under
+    unique temporary names.  ``out_dir`` is created.  Returns the PNG path."""
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
     if caption:
         fig.text(0.5, -0.01, caption, ha="center", va="top", fontsize=7, wrap=True)
     path = d / f"{name}.png"
     try:
-        with atomic_writer(path, suffix=".tmp.png") as tmp:
+        with atomic_writer(path) as tmp:
             fig.savefig(tmp, bbox_inches="tight", format="png")
     finally:
         plt.close(fig)
     if df is not None:
-        save_csv(df, d / f"{name}.csv")
+        save_table(df, d / f"{name}{table}")
     return path
 
 
@@ -85,7 +108,7 @@ def _to_image(values, mask_shape, inside):
     return img
 
 
-def plot_plane_map(m, out_dir=".", name="fig9a_map"):
+def plot_plane_map(m, out_dir=".", name="fig9a_map", table=".csv.gz"):
     """Fig. 9(a) figure: dominant state, ``p^u_ts``, ``p^c_ts``, ``p_tf``, ``p_ss``, valid."""
     ax_x, ax_y = m.axes
     xx, yy = np.meshgrid(ax_x, ax_y)
@@ -117,15 +140,15 @@ def plot_plane_map(m, out_dir=".", name="fig9a_map"):
         ax.grid(False)
     h0, _ = axs[0, 0].get_legend_handles_labels()
     fig.legend(handles=handles + h0, fontsize=8, loc="outside upper center", ncol=9)
-    cap = ("Fig. 9(a): transmission part of UAV 1 hovering at each point (inner chain); "
+    cap = ("Fig. 9(a): transmission part of UAV 0 (uav_0) hovering at each point (inner chain); "
            + _others_text(m) + caption_for(
                m.params, N=m.params.n_uavs, K=m.params.n_subchannels,
                T_t=m.params.t_trans, h=f"{m.meta['altitude']:g} m", method=m.meta["method"],
                grid=f"{len(ax_x)}x{len(ax_y)}"))
-    return save_figure(fig, out_dir, name, cap, d)
+    return save_figure(fig, out_dir, name, cap, d, table)
 
 
-def plot_line_map(m, out_dir=".", name="fig9b_map"):
+def plot_line_map(m, out_dir=".", name="fig9b_map", table=".csv.gz"):
     """Fig. 9(b) figure: dominant state and the three probabilities over (L_BD, L_BT)."""
     ax_x, ax_y = m.axes
     shape = (len(ax_y), len(ax_x))
@@ -155,12 +178,12 @@ def plot_line_map(m, out_dir=".", name="fig9b_map"):
         ax.grid(False)
     h0, _ = axs[0, 0].get_legend_handles_labels()
     fig.legend(handles=handles + h0, fontsize=8, loc="outside upper center", ncol=9)
-    cap = ("Fig. 9(b): UAV 1 hovering over its target; BS, device, target collinear on the ray "
+    cap = ("Fig. 9(b): UAV 0 (uav_0) hovering over its target; BS, device, target collinear on the ray "
            f"at {m.meta['ray_deg']:g} deg; " + _others_text(m) + "dotted: regions of conclusions 1-3 (band |L_BD-L_BT| < 50 m, two corner boxes). "
            + caption_for(m.params, N=m.params.n_uavs, K=m.params.n_subchannels,
            T_t=m.params.t_trans, h=f"{m.meta['altitude']:g} m",
            method=m.meta["method"], grid=f"{len(ax_x)}x{len(ax_y)}"))
-    return save_figure(fig, out_dir, name, cap, d)
+    return save_figure(fig, out_dir, name, cap, d, table)
 
 
 def _others_text(m):
@@ -177,7 +200,8 @@ def _rect(x0, x1, y0, y1):
     return Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls=":", lw=1.2, ec="black")
 
 
-def plot_switching(df, params, altitude, n_grid, out_dir=".", name="switching_map"):
+def plot_switching(df, params, altitude, n_grid, out_dir=".", name="switching_map",
+                   table=".csv"):
     """Map of the switching fraction over device positions, and fraction against ``L_BD``."""
     from matplotlib.patches import Circle
 
@@ -188,7 +212,7 @@ def plot_switching(df, params, altitude, n_grid, out_dir=".", name="switching_ma
                     marker="s", label="device (colour: switch fraction)")
     fig.colorbar(sc, ax=a0, label="switching point L_2D / L_BD [-]")
     nos = df[~df.has_switch]
-    a0.plot(nos.x, nos.y, "x", color="tab:red", ms=5, ls="none",
+    a0.plot(nos.x, nos.y, "x", color=PALETTE["vermillion"], ms=5, ls="none",
             label=f"no switch ({len(nos)} devices)")
     a0.add_patch(Circle((0, 0), r, fill=False, ls="--", color="0.5"))
     a0.plot(0, 0, **BS_STYLE)
@@ -198,16 +222,17 @@ def plot_switching(df, params, altitude, n_grid, out_dir=".", name="switching_ma
     a0.legend(fontsize=7, loc="upper right", frameon=True)
     a1.plot(sw.l_bd, sw.fraction, "o", ms=3, label="first sign change")
     multi = df[df.n_sign_changes > 1]
-    a1.plot(multi.l_bd, multi.fraction, "o", mfc="none", mec="tab:red", ms=6,
+    a1.plot(multi.l_bd, multi.fraction, "o", mfc="none", mec=PALETTE["vermillion"], ms=6,
             label="more than one sign change")
-    a1.plot(nos.l_bd, np.zeros(len(nos)), "x", color="tab:red", ms=5, label="no switch (at 0)")
+    a1.plot(nos.l_bd, np.zeros(len(nos)), "x", color=PALETTE["vermillion"], ms=5,
+            label="no switch (at 0)")
     a1.set(xlabel="BS-device distance L_BD [m]", ylabel="switching point L_2D / L_BD [-]",
            ylim=(-0.05, 1.05), title="switching fraction against L_BD")
     a1.legend(fontsize=7)
     cap = (f"Single UAV at {altitude:g} m on the device-BS segment; roots of PU - PC by brentq "
            f"(xtol {ROOT_XTOL} m) on brackets of a {n_grid}-point scan. "
            + caption_for(params))
-    return save_figure(fig, out_dir, name, cap, df)
+    return save_figure(fig, out_dir, name, cap, df, table)
 
 
 def plot_training_curve(table, final, params, algo, seed, max_cycles, out_dir,
@@ -216,10 +241,11 @@ def plot_training_curve(table, final, params, algo, seed, max_cycles, out_dir,
     and the final greedy utility (``table`` has columns ``episode`` and ``total``)."""
     fig, ax = figure(figsize=(6, 3.8))
     x, y = table.episode.to_numpy(), table.total.to_numpy()
-    ax.plot(x, y, color="tab:grey", lw=0.7, label="training episode (discounted, total)")
+    ax.plot(x, y, color=PALETTE["grey"], lw=0.7, label="training episode (discounted, total)")
     w = max(1, len(y) // 20)
     if len(y) >= w > 1:
-        ax.plot(x[w - 1:], np.convolve(y, np.ones(w) / w, mode="valid"), color="tab:red",
+        ax.plot(x[w - 1:], np.convolve(y, np.ones(w) / w, mode="valid"),
+                color=PALETTE["vermillion"],
                 label=f"moving average ({w})")
     ax.axhline(final, color="k", ls="--", lw=0.8, label=f"final greedy utility {final:.3f}")
     ax.set(xlabel=unit, ylabel="total utility",

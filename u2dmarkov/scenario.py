@@ -3,8 +3,9 @@
 A scenario is a table of keys; ``"params"`` holds :class:`~u2dmarkov.Params` fields, the
 other keys are command options (``device``, ``target``, ``altitude``, ``grid``, ``seed``,
 ...).  Each command states which keys it accepts; an unknown key, a malformed file or a
-value of the wrong kind raises ``ValueError`` naming the file and the key.  Options given
-on the command line override the file.
+value of the wrong kind raises ``ValueError`` naming the file and the key.  Files are
+UTF-8 (TOML requires it; JSON files are read the same way).  Options given on the command
+line override the file.
 
 Example (TOML)::
 
@@ -29,9 +30,12 @@ __all__ = ["load_scenario", "params_from"]
 def _read(path):
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_bytes().decode("utf-8")
     except OSError as exc:
         raise ValueError(f"cannot read scenario file {str(path)!r}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"scenario file {str(path)!r} is not UTF-8 text (byte "
+                         f"{exc.object[exc.start]:#04x} at offset {exc.start})") from None
     suffix = path.suffix.lower()
     if suffix == ".json":
         try:

@@ -105,7 +105,7 @@ class LearnerRun:
 
 def run_learner(env, algo, n_episodes, seed=0, *, config=None, hidden=3, lr=None,
                 pg_hidden=(64,), eval_every=None, on_episode=None, checkpoint_path=None,
-                checkpoint_every=None, resume_from=None) -> LearnerRun:
+                checkpoint_every=None, resume_from=None, on_checkpoint=None) -> LearnerRun:
     """Train ``algo`` in ``dqn, pg, iql, vi`` on ``env`` and evaluate it greedily.
 
     ``dqn``: :func:`u2dmarkov.dqn.train_multi_agent` (``config`` or :func:`dqn_config`), with
@@ -116,7 +116,14 @@ def run_learner(env, algo, n_episodes, seed=0, *, config=None, hidden=3, lr=None
     0.5).  ``vi``: the exact optimum --
     ``N = 1``: :func:`solve_uav` (value iteration); ``N > 1``: :func:`iterated_best_response`
     with ``max_rounds = n_episodes`` (the curve is the total utility after each round).
-    ``on_episode()`` is called once per training episode (progress bars).
+    ``on_episode()`` is called once per training episode (progress bars); its return value
+    is ignored (a tqdm bar's ``update()`` returns True when it redraws: that must never stop
+    training).  ``on_checkpoint(trainer)`` is called after every DQN checkpoint written to
+    ``checkpoint_path`` (periodic and final), e.g. to write metadata beside it.
+
+    This is the one learner configuration of the toolkit: ``u2dmarkov train`` and the
+    reproduction layer's figures both call it, so the same seed, episodes and set-up give
+    the same run.
     """
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
@@ -128,10 +135,14 @@ def run_learner(env, algo, n_episodes, seed=0, *, config=None, hidden=3, lr=None
         cfg = config if config is not None else dqn_config(
             hidden, 1e-3 if lr is None else lr, seed, n_episodes, env.max_cycles)
         if eval_every is None:
-            cb = (lambda e, s: tick()) if tick else None
+            def cb(episode, stats):    # returns None: never "stop"
+                tick()
+
             res = train_multi_agent(env, cfg if resume_from is None else config, n_episodes,
-                                    seed=seed, callback=cb, checkpoint_path=checkpoint_path,
-                                    checkpoint_every=checkpoint_every, resume_from=resume_from)
+                                    seed=seed, callback=cb if tick else None,
+                                    checkpoint_path=checkpoint_path,
+                                    checkpoint_every=checkpoint_every, resume_from=resume_from,
+                                    on_checkpoint=on_checkpoint)
             trainer = res.trainer
             per_agent = res.discounted
         else:
