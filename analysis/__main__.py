@@ -5,9 +5,13 @@
     python3 -m analysis [--quick] [--out DIR] [--seed S] [--with-learning] [--only NAME ...]
     python3 -m analysis --list
 
-Run it from the repository root: output goes to ``./figures`` (``./figures/quick`` with
-``--quick``, so a quick run never overwrites the full figures) unless ``--out`` is given.
-Bad arguments print one line on stderr and exit 2; Ctrl-C exits 130.
+Run it from the repository root: output goes to ``./figures`` under the current directory
+(``./figures/quick`` with ``--quick``, so a quick run never overwrites the full figures)
+unless ``--out`` is given.  A run merges its verdicts into the folder's ``REPORT.md`` /
+``report.json`` (:func:`analysis.registry.run_all`): ``--only`` and ``--quick`` never drop
+other verdicts, and the learning verdicts are recomputed from the stored runs' tables when
+the learning experiments are not run.  Bad arguments (and a bad ``--out``, checked before any
+work) print one line on stderr and exit 2; Ctrl-C exits 130.
 """
 from __future__ import annotations
 
@@ -50,15 +54,22 @@ def build_parser():
 
 def run(args):
     from analysis import registry
-    from analysis.common import FIGURES_DIR
+    from analysis.common import FIGURES_DIR, REPORT_JSON, REPORT_MD
+    from u2dmarkov.files import prepare_output_dir
 
     if args.list:
         for a in registry.ANALYSES:
             print(f"{a.name:22s} {'(learning) ' if a.learning else ''}{a.description}")
         return 0
     chosen = registry.select(args.only, args.with_learning)  # ValueError for unknown names
+    if args.seed < 0:
+        raise ValueError(f"--seed must be an integer >= 0, got {args.seed}")
     if args.out is None:
         args.out = str(FIGURES_DIR / "quick" if args.quick else FIGURES_DIR)
+    try:                          # checked (and stale temp files removed) before any work
+        prepare_output_dir(args.out, (REPORT_MD, REPORT_JSON))
+    except ValueError as exc:
+        raise ValueError(f"--out {args.out}: {exc}") from None
     log = (lambda msg: print(msg, file=sys.stderr, flush=True))
     res = registry.run_all(chosen, args.out, args.quick, args.seed, log=log, debug=args.debug)
     counts = {k: sum(v.verdict == k for v in res.verdicts) for k in ("holds", "partly",

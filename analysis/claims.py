@@ -263,7 +263,7 @@ def sign_change_roots(f, grid, args=(), atol=0.0, values=None, xtol=ROOT_XTOL):
     ``f`` is sampled on ``grid`` (or ``values`` are used), sign changes are bracketed by
     :func:`sign_change_brackets`, and each bracket is refined on ``f`` itself (not on the
     samples) by :func:`scipy.optimize.elementwise.find_root`.  Roots are sign changes,
-    not stationary points (DESIGN.md §2, erratum 2).
+    not stationary points (docs/errata.md, erratum 2).
 
     Parameters
     ----------

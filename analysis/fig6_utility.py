@@ -1,6 +1,6 @@
 """Fig. 6: total utility against the number of subchannels K for the three learners.
 
-Learners (DESIGN.md §1 "Learning"): the multi-agent **DQN** of Algorithm 1 (Z = 3, lr 1e-3),
+Learners (docs/decisions.md, D21): the multi-agent **DQN** of Algorithm 1 (Z = 3, lr 1e-3),
 **PG** (REINFORCE with a baseline, :func:`u2dmarkov.baselines.train_pg`) and single-agent
 **IQL** (each UAV Q-learns on its own position, :func:`u2dmarkov.baselines.train_iql`); fixed
 baselines: **hover** over the device and **to-target** (fly straight to the target, hover);
@@ -35,9 +35,11 @@ from u2dmarkov import Params
 from u2dmarkov.baselines import evaluate, hover_policy, iterated_best_response, to_target_policy
 
 from . import learning_common as L
-from .common import Verdict, caption_for, figure, progress, save_figure
+from .common import (PALETTE, Verdict, caption_for, figure, integer_ticks, out_path, progress,
+                     save_figure)
 
-__all__ = ["main", "run_case", "LEARNERS", "EPISODES", "QUICK_EPISODES"]
+__all__ = ["main", "run_case", "verdicts", "from_stored", "LEARNERS", "EPISODES",
+           "QUICK_EPISODES"]
 
 NAME = "fig6_utility"
 LEARNERS = ("dqn", "pg", "iql")
@@ -108,6 +110,17 @@ def main(out_dir=None, quick=False, seed=0, workers=1):
     return verdicts(df, name + ".png")
 
 
+def from_stored(out_dir=None, quick=False):
+    """The verdicts recomputed from a stored ``fig6_utility[_quick].csv`` in ``out_dir``,
+    and the figure redrawn from it (no training); returns ``(verdicts, [csv name])``.
+    ``FileNotFoundError`` if the table is not there."""
+    name = NAME + ("_quick" if quick else "")
+    df = pd.read_csv(out_path(out_dir, name + ".csv"))
+    _plot(df, QUICK if quick else FULL, QUICK_EPISODES if quick else EPISODES, out_dir, name,
+          quick)
+    return verdicts(df, name + ".png"), [name + ".csv"]
+
+
 def summary(df):
     """Mean, sd, min, max of the total utility per (algo, K)."""
     return df.groupby(["algo", "K"]).total_utility.agg(["mean", "std", "min", "max"])
@@ -145,11 +158,12 @@ def verdicts(df, png):
     return v
 
 
-_STYLE = {"dqn": dict(color="tab:red", marker="o"), "pg": dict(color="tab:blue", marker="s"),
-          "iql": dict(color="tab:green", marker="^"),
-          "hover": dict(color="grey", ls="--", marker=""),
+_STYLE = {"dqn": dict(color=PALETTE["vermillion"], marker="o"),
+          "pg": dict(color=PALETTE["blue"], marker="s"),
+          "iql": dict(color=PALETTE["orange"], marker="^"),
+          "hover": dict(color=PALETTE["grey"], ls="--", marker=""),
           "to-target": dict(color="black", ls=":", marker=""),
-          "ibr": dict(color="tab:purple", ls="-.", marker="")}
+          "ibr": dict(color=PALETTE["purple"], ls="-.", marker="")}
 _LABEL = {"dqn": "multi-agent DQN", "pg": "policy gradient", "iql": "single-agent Q-learning",
           "hover": "hover (baseline)", "to-target": "to target (baseline)",
           "ibr": "iterated best response (exact, reference)"}
@@ -174,6 +188,8 @@ def _plot(df, st, episodes, out_dir, name, quick):
     ax[1].set(xlabel="number of subchannels K", ylabel="UAV 0 utility / exact best response",
               title="(b) fraction of the exact single-UAV optimum", ylim=(0, 1.02))
     ax[1].legend(fontsize=7)
+    for a in ax:
+        integer_ticks(a.xaxis)
     p = Params(n_uavs=st["n_uavs"], cell_radius=st["radius"])
     cap = caption_for(p, N=st["n_uavs"], C=st["cycles"], topologies=st["n_topologies"],
                       Z=st["hidden"], episodes="/".join(f"{a}:{e}" for a, e in episodes.items()),

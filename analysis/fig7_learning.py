@@ -29,9 +29,9 @@ import pandas as pd
 from u2dmarkov import Params
 
 from . import learning_common as L
-from .common import Verdict, caption_for, figure, progress, save_figure
+from .common import PALETTE, Verdict, caption_for, figure, out_path, progress, save_figure
 
-__all__ = ["main", "LEARNING_RATES", "HIDDEN", "verdicts"]
+__all__ = ["main", "LEARNING_RATES", "HIDDEN", "verdicts", "from_stored"]
 
 NAME = "fig7_learning"
 LEARNING_RATES = (1e-2, 1e-3, 1e-4)
@@ -78,6 +78,18 @@ def main(out_dir=None, quick=False, seed=0):
     return verdicts(df, name + ".png")
 
 
+def from_stored(out_dir=None, quick=False):
+    """The verdicts recomputed from a stored ``fig7_learning[_quick].csv`` in ``out_dir``,
+    and the figure redrawn from it (no training); returns ``(verdicts, [csv name])``.
+    ``FileNotFoundError`` if the table is not there."""
+    name = NAME + ("_quick" if quick else "")
+    df = pd.read_csv(out_path(out_dir, name + ".csv"))
+    st = QUICK if quick else FULL
+    params = Params(n_uavs=st["n_uavs"], cell_radius=st["radius"])
+    _plot(df, params, st, int(df.episode.max()), out_dir, name, quick)
+    return verdicts(df, name + ".png"), [name + ".csv"]
+
+
 def verdicts(df, png):
     """The Fig. 7 verdicts from the tidy table (recomputable from the CSV)."""
     final = df.groupby("variant").final_utility.first()
@@ -113,13 +125,16 @@ def verdicts(df, png):
 def _plot(df, params, st, n_ep, out_dir, name, quick):
     fig, ax = figure(1, 2, figsize=(11, 4.2), sharey=True)
     w = max(1, n_ep // 20)
-    colors = iter(["tab:red", "tab:orange", "tab:brown", "tab:cyan", "tab:olive", "tab:pink",
-                   "tab:purple"])
+    # the baseline variant (lr 1e-3, Z = 3) has one colour in both panels
+    colors = {"PG": "blue", f"lr={BASE_LR:g}": "orange", f"Z={BASE_Z}": "orange"}
+    spare = iter(["vermillion", "green", "sky", "purple", "black", "grey"])
     for panel, a in (("a", ax[0]), ("b", ax[1])):
         for label, g in df[(df.panel == panel) | ((df.variant == "PG") & (panel == "a"))] \
                 .groupby("variant", sort=False):
             g = g.sort_values("episode")
-            color = "tab:blue" if label == "PG" else next(colors)
+            if label not in colors:
+                colors[label] = next(spare)
+            color = PALETTE[colors[label]]
             ma = np.convolve(g.train_return, np.ones(w) / w, mode="valid")
             name_ = "policy gradient (benchmark)" if label == "PG" else f"DQN {label}"
             a.plot(g.episode.to_numpy()[w - 1:], ma, color=color, label=name_ + " (training)")

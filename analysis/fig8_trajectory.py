@@ -32,14 +32,15 @@ import numpy as np
 import pandas as pd
 
 from u2dmarkov import Params
-from u2dmarkov.baselines import evaluate, solve_uav
+from u2dmarkov.baselines import solve_uav
 from u2dmarkov.env import LatticeEnv
 
 from . import learning_common as L
-from .common import (BS_STYLE, DEVICE_STYLE, TARGET_STYLE, Verdict, caption_for, figure,
-                     save_figure)
+from .common import (BS_STYLE, DEVICE_STYLE, PALETTE, TARGET_STYLE, Verdict, caption_for,
+                     figure, integer_ticks, out_path, save_figure)
 
-__all__ = ["main", "DEVICE", "TARGET", "FIRST_LEG", "trajectory_table"]
+__all__ = ["main", "verdicts", "from_stored", "DEVICE", "TARGET", "FIRST_LEG", "CYCLES",
+           "EXACT", "trajectory_table"]
 
 NAME = "fig8_trajectory"
 #: The paper's Fig. 8 geometry [m].
@@ -51,6 +52,10 @@ FIRST_LEG = 5
 PAPER_SWITCH = 9
 DQN_EPISODES, QUICK_DQN_EPISODES = 300, 20
 QUICK_RADIUS = 400.0
+#: Episode length [cycles] (the paper's Fig. 8 shows 30).
+CYCLES = 30
+#: Policy label of the exact optimum in the table.
+EXACT = "exact optimum (VI)"
 
 
 def trajectory_table(env, trajectory, policy_name):
@@ -85,25 +90,50 @@ def _claims(df, delta):
 
 def main(out_dir=None, quick=False, seed=0):
     """Fig. 8 (module docstring); ``quick``: 400 m cell, short DQN training."""
-    params = Params(n_uavs=1, cell_radius=QUICK_RADIUS if quick else 500.0)
-    env = LatticeEnv.from_positions([DEVICE], [TARGET], params, max_cycles=30)
+    params = _params(quick)
+    env = LatticeEnv.from_positions([DEVICE], [TARGET], params, max_cycles=CYCLES)
     opt = solve_uav(env, 0, "hover")
-    tables = [trajectory_table(env, opt.trajectory, "exact optimum (VI)")]
     n_ep = QUICK_DQN_EPISODES if quick else DQN_EPISODES
     run = L.run_learner(env, "dqn", n_ep, seed, hidden=3)
-    tables.append(trajectory_table(env, run.evaluation.trajectory[:, 0], f"DQN ({n_ep} ep.)"))
+    tables = [trajectory_table(env, opt.trajectory, EXACT),
+              trajectory_table(env, run.evaluation.trajectory[:, 0], f"DQN ({n_ep} ep.)")]
+    tables[0]["utility"] = opt.utility
+    tables[1]["utility"] = run.evaluation.total_utility
     df = pd.concat(tables, ignore_index=True)
-    df["utility"] = df.policy.map({tables[0].policy[0]: opt.utility,
-                                   tables[1].policy[0]: run.evaluation.total_utility})
-    delta = params.delta
-    c_vi, c_dqn = (_claims(t, delta) for t in tables)
-    fig_name = NAME + ("_quick" if quick else "")
-    _plot(df, params, out_dir, fig_name, opt.utility, run.evaluation.total_utility, c_vi,
-          quick, n_ep)
-    png = fig_name + ".png"
-    dq = {"DQN utility": run.evaluation.total_utility, "exact utility": opt.utility,
-          "DQN / exact": run.evaluation.total_utility / opt.utility}
-    v = [
+    name = NAME + ("_quick" if quick else "")
+    _plot(df, params, out_dir, name, quick, n_ep)
+    return verdicts(df, name + ".png", params.delta)
+
+
+def _params(quick):
+    return Params(n_uavs=1, cell_radius=QUICK_RADIUS if quick else 500.0)
+
+
+def from_stored(out_dir=None, quick=False):
+    """The verdicts recomputed from a stored ``fig8_trajectory[_quick].csv`` in ``out_dir``,
+    and the figure redrawn from it (no training); returns ``(verdicts, [csv name])``.
+    ``FileNotFoundError`` if the table is not there."""
+    name = NAME + ("_quick" if quick else "")
+    df = pd.read_csv(out_path(out_dir, name + ".csv"))
+    params = _params(quick)
+    _plot(df, params, out_dir, name, quick, QUICK_DQN_EPISODES if quick else DQN_EPISODES)
+    return verdicts(df, name + ".png", params.delta), [name + ".csv"]
+
+
+def _split(df):
+    exact = df[df.policy == EXACT].reset_index(drop=True)
+    dqn = df[df.policy != EXACT].reset_index(drop=True)
+    return exact, dqn
+
+
+def verdicts(df, png, delta=25.0):
+    """The Fig. 8 verdicts from the per-cycle table (recomputable from the CSV; ``delta``
+    is the lattice step [m]): the claims on the exact trajectory, the DQN's beside them."""
+    exact, dqn = _split(df)
+    c_vi, c_dqn = _claims(exact, delta), _claims(dqn, delta)
+    u_opt, u_dqn = float(exact.utility.iloc[0]), float(dqn.utility.iloc[0])
+    dq = {"DQN utility": u_dqn, "exact utility": u_opt, "DQN / exact": u_dqn / u_opt}
+    return [
         Verdict("Fig. 8: the UAV first flies towards its sensing target (distance to the target "
                 f"decreases in each of the first {FIRST_LEG} cycles)",
                 "holds" if c_vi["first"] else ("partly" if c_vi["d_leg"] < c_vi["d0"]
@@ -130,27 +160,28 @@ def main(out_dir=None, quick=False, seed=0):
                  "DQN PU-PC sign changes": str(c_dqn["switch"]),
                  "paper's switching cycle": PAPER_SWITCH}, png),
     ]
-    return v
 
 
-def _plot(df, params, out_dir, name, u_opt, u_dqn, c_vi, quick, n_ep):
+def _plot(df, params, out_dir, name, quick, n_ep):
+    exact, dqn = _split(df)
+    u_opt, u_dqn = float(exact.utility.iloc[0]), float(dqn.utility.iloc[0])
+    c_vi = _claims(exact, params.delta)
     fig, ax = figure(1, 3, figsize=(13, 4.2))
     dev, tgt = np.array(DEVICE), np.array(TARGET)
     tri = np.array([[0, 0], dev[:2], tgt[:2], [0, 0]])
-    styles = {0: dict(color="tab:green", marker="o", ms=3), 1: dict(color="tab:purple",
-                                                                    marker="x", ms=3,
-                                                                    alpha=0.7)}
+    styles = {0: dict(color=PALETTE["green"], marker="o", ms=3),
+              1: dict(color=PALETTE["purple"], marker="x", ms=3, alpha=0.8)}
     for k, (pol, g) in enumerate(df.groupby("policy", sort=False)):
         st = styles[k]
         ax[0].plot(g.x_m, g.y_m, label=pol, **st)
         ax[1].plot(g.x_m, g.z_m, label=pol, **st)
         if k == 0:
             c = g.cycle
-            ax[2].plot(c, g.p_u, color="tab:blue", label="P^u")
-            ax[2].plot(c, g.p_c, color="tab:orange", label="P^c")
-            ax[2].plot(c, g.p_ts, color="tab:green", label="P_ts")
-            ax[2].plot(c, g.mode_u, color="tab:blue", ls=":", label="PU (mode)")
-            ax[2].plot(c, g.mode_c, color="tab:orange", ls=":", label="PC (mode)")
+            ax[2].plot(c, g.p_u, color=PALETTE["blue"], label="P^u")
+            ax[2].plot(c, g.p_c, color=PALETTE["vermillion"], label="P^c")
+            ax[2].plot(c, g.p_ts, color="black", label="P_ts")
+            ax[2].plot(c, g.mode_u, color=PALETTE["blue"], ls=":", label="PU (mode)")
+            ax[2].plot(c, g.mode_c, color=PALETTE["vermillion"], ls=":", label="PC (mode)")
     ax[0].plot(*tri.T, color="grey", lw=0.8, ls="--", label="BS-device-target triangle")
     ax[0].plot(0, 0, **BS_STYLE)
     ax[0].plot(*dev[:2], **DEVICE_STYLE)
@@ -166,7 +197,8 @@ def _plot(df, params, out_dir, name, u_opt, u_dqn, c_vi, quick, n_ep):
     ax[2].set(xlabel="cycle c (position at the start of the cycle)", ylabel="probability",
               title="(b) STPs along the exact trajectory", ylim=(-0.02, 1.02))
     ax[2].legend(fontsize=7)
-    cap = caption_for(params, N=1, K=params.n_subchannels, C=30,
+    integer_ticks(ax[2].xaxis)
+    cap = caption_for(params, N=1, K=params.n_subchannels, C=CYCLES,
                       U_exact=f"{u_opt:.3f}", U_dqn=f"{u_dqn:.3f} ({n_ep} ep.)")
     if quick:
         cap = "QUICK (400 m cell, short DQN): " + cap

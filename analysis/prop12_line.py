@@ -22,7 +22,7 @@ fading convention (curves sampled on a dense grid of ``L_2D``):
     ``|dP/dL_2D|`` (the proof's "absolute value of the slope").
 (c) "there is a switching point" -- ``PU - PC`` (exact mode probabilities) changes sign
     exactly once, from U2D to cellular (:func:`analysis.claims.sign_change_roots`, roots of
-    the continuous function, not stationary points: DESIGN.md §2 erratum 2); the crossing
+    the continuous function, not stationary points: docs/errata.md, erratum 2); the crossing
     of ``P^u - P^c`` is reported beside it.
 (d) "the UAV at the switching point is more likely to fail" -- literally: ``P_ts`` at the
     switching point is below ``P_ts`` at both ends of the line; and the stronger reading
@@ -31,8 +31,9 @@ fading convention (curves sampled on a dense grid of ``L_2D``):
     Both need (c).
 
 Outputs: ``prop12_line.png/.csv`` (the headline line, both conventions),
-``prop12_sweep.png/.csv`` (verdict heat maps over (altitude, D), one row per line in the
-CSV) and ``prop12_counterexamples.png/.csv`` (one failing line per failing claim).
+``prop12_sweep.png/.csv.gz`` (verdict heat maps over (altitude, D), one row per line in the
+table; gzip CSV at 10 significant digits) and ``prop12_counterexamples.png/.csv`` (one
+failing line per failing claim).
 """
 from __future__ import annotations
 
@@ -44,7 +45,7 @@ import pandas as pd
 import u2dmarkov as um
 
 from . import claims as C
-from .common import Verdict, caption_for, figure, progress, save_csv, save_figure
+from .common import PALETTE, Verdict, caption_for, figure, progress, save_figure
 
 __all__ = ["main", "line_geometry", "line_curves", "analyse_lines", "CLAIMS",
            "MONOTONE_TOL", "TIE_TOL", "GAP_TOL", "HEADLINE_D"]
@@ -226,12 +227,12 @@ def sweep(grid, progress_bar=True):
 
 
 # ---- figures ----------------------------------------------------------------------------
-_CURVES = (("pu_stp", "$P^u_{ts}$ (U2D STP)", "tab:blue", "-", 1.2),
-           ("pc_stp", "$P^c_{ts}$ (cellular STP)", "tab:red", "-", 1.2),
-           ("PU", "$\\mathbb{P}^u$ (exact)", "tab:blue", "-", 2.6),
-           ("PC", "$\\mathbb{P}^c$ (exact)", "tab:red", "-", 2.6),
-           ("PU_paper", "$\\mathbb{P}^u$ (Prop. 1 printed)", "tab:cyan", "--", 1.2),
-           ("PC_paper", "$\\mathbb{P}^c$ (Prop. 1 printed)", "tab:orange", "--", 1.2),
+_CURVES = (("pu_stp", "$P^u_{ts}$ (U2D STP)", PALETTE["blue"], "-", 1.2),
+           ("pc_stp", "$P^c_{ts}$ (cellular STP)", PALETTE["vermillion"], "-", 1.2),
+           ("PU", "$\\mathbb{P}^u$ (exact)", PALETTE["blue"], "-", 2.6),
+           ("PC", "$\\mathbb{P}^c$ (exact)", PALETTE["vermillion"], "-", 2.6),
+           ("PU_paper", "$\\mathbb{P}^u$ (Prop. 1 printed)", PALETTE["sky"], "--", 1.2),
+           ("PC_paper", "$\\mathbb{P}^c$ (Prop. 1 printed)", PALETTE["orange"], "--", 1.2),
            ("pts", "$P_{ts}$", "black", ":", 1.8))
 
 
@@ -252,10 +253,11 @@ def _draw_line(ax, l2d, curves, row, title):
            ylabel="probability [-]", ylim=(-0.02, 1.02), xlim=(0, l2d[-1]))
     # P_ts is often 1 to many digits: its complement on a log axis shows where failure peaks
     ax2 = ax.twinx()
-    ax2.semilogy(l2d, np.maximum(1.0 - curves["pts"], _LOG_FLOOR), color="tab:green",
+    ax2.semilogy(l2d, np.maximum(1.0 - curves["pts"], _LOG_FLOOR), color=PALETTE["purple"],
                  ls="-.", lw=1.0)
-    ax2.set_ylabel("failure $1 - P_{ts}$ (green, log) [-]", fontsize=7, color="tab:green")
-    ax2.tick_params(axis="y", labelsize=6, colors="tab:green")
+    ax2.set_ylabel("failure $1 - P_{ts}$ (purple, log) [-]", fontsize=7,
+                   color=PALETTE["purple"])
+    ax2.tick_params(axis="y", labelsize=6, colors=PALETTE["purple"])
     ax2.grid(False)
 
 
@@ -288,10 +290,11 @@ def _heatmaps(df, out_dir, grid):
     im = None
     for ax, (key, label) in zip(axes.ravel(), CLAIMS.items()):
         frac = g[key].mean().unstack("d_m").reindex(index=hs, columns=ds).to_numpy()
-        im = ax.imshow(frac, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="RdYlGn",
+        im = ax.imshow(frac, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="cividis",
                        extent=(-0.5, ds.size - 0.5, -0.5, hs.size - 0.5))
-        for (i, j), v in np.ndenumerate(frac):
-            ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=6)
+        for (i, j), v in np.ndenumerate(frac):    # dark text on the light end, light on dark
+            ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=6,
+                    color="black" if v >= 0.5 else "white")
         ax.set_title(f"{label}\nholds on {df[key].mean():.0%} of the sweep", fontsize=8)
         ax.set_xticks(range(ds.size), [f"{v:g}" for v in ds], fontsize=6, rotation=90)
         ax.set_yticks(range(hs.size), [f"{v:g}" for v in hs], fontsize=7)
@@ -306,7 +309,7 @@ def _heatmaps(df, out_dir, grid):
            f"{grid.get('n_line', N_LINE_FULL)} samples of L_2D per line; tolerances: "
            f"monotone {MONOTONE_TOL:g}, tie {TIE_TOL:g}, gap {GAP_TOL:g} m; "
            "P_u=10 dBm, P_b=41 dBm, N0=-85 dBm, f_c=2 GHz")
-    save_figure(fig, out_dir, "prop12_sweep", caption=cap, df=df)
+    save_figure(fig, out_dir, "prop12_sweep", caption=cap, df=df, table=".csv.gz")
 
 
 def _closest_to_default(rows):

@@ -3,7 +3,7 @@
 The UAV flies at 100 m over the cell plane; the device is the paper's Fig. 9(a) device
 ``(-350, -150, 0)``.  At every grid point inside the cell disc we evaluate the mode
 probabilities given a subchannel with ``method="exact"`` (the event probabilities) and
-``method="paper"`` (Proposition 1 as printed, DESIGN.md §2 erratum 1) and map
+``method="paper"`` (Proposition 1 as printed, docs/errata.md, erratum 1) and map
 ``PU_paper - PU_exact`` and ``PC_paper - PC_exact``.  Both forms give ``PU + PC = P_ts``,
 so the two maps are each other's negative; both are drawn because each is a claim.
 
@@ -13,9 +13,9 @@ points uniform in the disc confirms which form is right: the exact values must l
 :data:`Z_BOUND` standard errors of the Monte Carlo, and the printed ones outside it
 wherever their error exceeds ``2 * Z_BOUND`` standard errors.
 
-Outputs ``prop1_error.png`` (default fading convention), ``prop1_error.csv`` (both
-conventions, one row per grid point in the disc) and ``prop1_error_mc.csv`` (one row per
-Monte Carlo point, method and quantity).
+Outputs ``prop1_error.png`` (default fading convention), ``prop1_error.csv.gz`` (both
+conventions, one row per grid point in the disc; gzip CSV at 10 significant digits) and
+``prop1_error_mc.csv`` (one row per Monte Carlo point, method and quantity).
 """
 from __future__ import annotations
 
@@ -51,13 +51,6 @@ NUMERIC_TOL = 1e-6
 #: An error of one percentage point in a success probability is one a reader of the
 #: paper's figures would see and a trajectory optimiser would act on.
 PRACTICAL_TOL = 1e-2
-
-
-def _sig(a, digits=7):
-    """Round to ``digits`` significant digits (keeps the CSV small; 1e-7 relative is far
-    below every effect reported).  Via the decimal string, so the CSV prints it short."""
-    fmt = f"{{:.{digits}g}}".format
-    return np.array([float(fmt(v)) for v in np.asarray(a, dtype=float).ravel()])
 
 
 def error_map(params, n_grid, device=DEVICE, height=UAV_HEIGHT):
@@ -226,9 +219,9 @@ def main(out_dir=None, quick=False, seed=0):
         xx, yy = np.meshgrid(m["x"], m["y"])
         frames.append(pd.DataFrame(dict(
             fading=fading, x_m=xx[inside], y_m=yy[inside], h_m=UAV_HEIGHT,
-            **{k: _sig(m[k][inside]) for k in ("pu_exact", "pc_exact", "pu_paper", "pc_paper")},
-            err_u=_sig((m["pu_paper"] - m["pu_exact"])[inside]),
-            err_c=_sig((m["pc_paper"] - m["pc_exact"])[inside]))))
+            **{k: m[k][inside] for k in ("pu_exact", "pc_exact", "pu_paper", "pc_paper")},
+            err_u=(m["pu_paper"] - m["pu_exact"])[inside],
+            err_c=(m["pc_paper"] - m["pc_exact"])[inside])))
         pts = np.vstack([[s["argmax"][0], s["argmax"][1], UAV_HEIGHT], random_pts])
         mc = mc_check(pts, p, device, n_draws, rng)
         mc.insert(0, "fading", fading)
@@ -237,7 +230,7 @@ def main(out_dir=None, quick=False, seed=0):
     mc = pd.concat(mcs, ignore_index=True)
     save_csv(mc, out_dir, f"{NAME}_mc")
     _plot(maps[base.fading], base, mc[mc.fading == base.fading], out_dir, device, n_grid)
-    save_csv(df, out_dir, NAME)
+    save_csv(df, out_dir, NAME, table=".csv.gz")
     return _verdicts(summaries, mc, base.fading)
 
 
@@ -274,5 +267,5 @@ def _verdicts(summaries, mc, default_fading):
                  "holds" if zmax <= Z_BOUND else "fails",
                  {"max |z| (exact)": zmax, "z-bound": Z_BOUND, "tests": len(exact),
                   "draws per point": int(exact.draws.iloc[0])},
-                 fig, "DESIGN.md §1 Mode selection; analysis/prop1_error.py")
+                 fig, "docs/decisions.md, D3 (mode selection); analysis/prop1_error.py")
     return [v1, v2]

@@ -38,10 +38,10 @@ from u2dmarkov.env import LatticeEnv
 from u2dmarkov.topology import random_topology
 
 from . import learning_common as L
-from .common import (BS_STYLE, DEVICE_STYLE, TARGET_STYLE, Verdict, caption_for, figure,
-                     progress, save_csv, save_figure)
+from .common import (BS_STYLE, DEVICE_STYLE, PALETTE, TARGET_STYLE, Verdict, caption_for,
+                     figure, out_path, progress, save_csv, save_figure)
 
-__all__ = ["main", "analyse_trajectory", "verdicts", "N_CONFIGS", "N_DQN"]
+__all__ = ["main", "analyse_trajectory", "verdicts", "from_stored", "N_CONFIGS", "N_DQN"]
 
 NAME = "prop34_trajectories"
 N_CONFIGS, N_QUICK = 100, 12
@@ -105,6 +105,19 @@ def main(out_dir=None, quick=False, seed=0):
     return verdicts(df, name + ".png")
 
 
+def from_stored(out_dir=None, quick=False):
+    """The verdicts recomputed from a stored ``prop34_trajectories[_quick].csv`` (and its
+    ``_paths`` table) in ``out_dir``, and the figure redrawn from them (no training);
+    returns ``(verdicts, [csv names])``.  ``FileNotFoundError`` if they are not there."""
+    name = NAME + ("_quick" if quick else "")
+    used = [name + ".csv", name + "_paths.csv"]
+    df, path_df = (pd.read_csv(out_path(out_dir, f)) for f in used)
+    params = Params(n_uavs=1, cell_radius=L.QUICK_RADIUS if quick else 500.0)
+    _plot(df, path_df, params, out_dir, name, quick,
+          DQN_EPISODES_QUICK if quick else DQN_EPISODES)
+    return verdicts(df, name + ".png"), used
+
+
 def verdicts(df, png):
     """The verdicts from the result table (recomputable from the CSV): Proposition 3 and
     Proposition 4 (within the 30 cycles) per policy, and Proposition 4 in the limit (the
@@ -153,7 +166,8 @@ def _plot(df, path_df, params, out_dir, name, quick, n_ep):
     n_bad = min(N_DRAWN, len(bad))
     fig, ax = figure(2, 4, figsize=(14, 7))
     ax = ax.ravel()
-    for pol, color in (("exact", "tab:green"), ("dqn", "tab:purple")):
+    colors = (("exact", PALETTE["green"]), ("dqn", PALETTE["purple"]))
+    for pol, color in colors:
         g = df[df.policy == pol]
         if len(g):
             ax[0].hist(g.max_dist_m, bins=20, alpha=0.6, color=color, label=pol)
@@ -162,7 +176,7 @@ def _plot(df, path_df, params, out_dir, name, quick, n_ep):
               title="Prop. 3: worst excursion per trajectory")
     ax[0].legend(fontsize=7)
     cats = ["fixed", "to-and-fro", "wanders"]
-    for j, (pol, color) in enumerate((("exact", "tab:green"), ("dqn", "tab:purple"))):
+    for j, (pol, color) in enumerate(colors):
         g = df[df.policy == pol]
         if len(g):
             frac = [float((g.settle == c).mean()) for c in cats]
@@ -179,7 +193,7 @@ def _plot(df, path_df, params, out_dir, name, quick, n_ep):
         p = path_df[(path_df.config == r.config) & (path_df.policy == r.policy)]
         tri = np.array([[0, 0], [r.device_x, r.device_y], [r.target_x, r.target_y], [0, 0]])
         a.plot(*tri.T, color="grey", ls="--", lw=0.8)
-        a.plot(p.x_m, p.y_m, "o-", ms=2.5, color="tab:red")
+        a.plot(p.x_m, p.y_m, "o-", ms=2.5, color=PALETTE["vermillion"])
         a.plot(0, 0, **BS_STYLE)
         a.plot(r.device_x, r.device_y, **DEVICE_STYLE)
         a.plot(r.target_x, r.target_y, **TARGET_STYLE)

@@ -1,11 +1,19 @@
-"""The ordered list of analyses that ``u2dmarkov reproduce`` runs, and the runner.
+"""The ordered list of analyses that ``python3 -m analysis`` runs, and the runner.
 
 Each entry names a module by its import path; the module is imported only when the analysis
 runs (:mod:`importlib`), so a module that does not exist yet or fails to import gives a
 clear :class:`AnalysisUnavailable` for that analysis alone.  Adding an analysis is one line
 in :data:`ANALYSES`; its module must expose ``main(out_dir=None, quick=False, seed=0) ->
-list[Verdict]``.  ``learning=True`` marks the (slow) learning experiments, which
-``reproduce`` runs only with ``--with-learning``.
+list[Verdict]``.  ``learning=True`` marks the (slow) learning experiments, which run only
+with ``--with-learning``; their modules also expose ``from_stored(out_dir, quick) ->
+(verdicts, files)``, the verdicts recomputed (and the figure redrawn) from the tables a
+run stored in the folder.
+
+One report per folder (:func:`run_all`): a run merges its verdicts into the folder's
+``report.json``/``REPORT.md`` instead of replacing them.  The analyses it runs replace their
+own verdicts; a learning analysis it does not run has its verdicts recomputed from its
+stored tables when they are there; every other analysis keeps the verdicts of the run that
+last produced them.  Each verdict carries that run (:func:`analysis.common.provenance`).
 """
 from __future__ import annotations
 
@@ -15,7 +23,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from analysis.common import Verdict, write_report
+from analysis.common import Verdict, provenance, read_report, write_report
 
 __all__ = ["Analysis", "ANALYSES", "AnalysisUnavailable", "names", "get", "select",
            "RunResult", "run_all"]
@@ -50,7 +58,7 @@ class Analysis:
         return main
 
 
-#: Every analysis, in the order ``reproduce`` runs them (and REPORT.md lists them).
+#: Every analysis, in the order ``python3 -m analysis`` runs them (and REPORT.md lists them).
 ANALYSES = (
     Analysis("prop1_error", "analysis.prop1_error",
              "Proposition 1: printed vs exact mode probabilities over the cell, Monte Carlo check"),
@@ -115,14 +123,48 @@ class RunResult:
         return not self.errors
 
 
+def _recompute(a, out_dir, quick, previous, log, debug):
+    """The verdicts of learning analysis ``a`` recomputed from the tables stored in
+    ``out_dir``, with the run that produced those tables (from ``previous``); None if it
+    has no stored tables there."""
+    try:
+        mod = importlib.import_module(a.module)
+        from_stored = getattr(mod, "from_stored")
+        verdicts, used = from_stored(out_dir, quick)
+    except FileNotFoundError:
+        return None
+    except Exception as exc:  # noqa: BLE001 -- reported; the previous verdicts stay
+        if debug:
+            raise
+        log(f"[{a.name}] stored tables not usable: {type(exc).__name__}: {exc}")
+        return None
+    origin = next((dict(v.run) for v in previous if v.analysis == a.name and v.run), {})
+    origin.pop("from", None)
+    origin.pop("recomputed", None)
+    if not origin:
+        origin = {"mode": "quick" if quick else "full", "seed": None, "date": None,
+                  "commit": None}
+    origin.update({"from": ", ".join(used), "recomputed": provenance(quick, None)["date"]})
+    for v in verdicts:
+        v.analysis, v.run = a.name, dict(origin)
+    log(f"[{a.name}] {len(verdicts)} verdict(s) recomputed from {', '.join(used)}")
+    return verdicts
+
+
 def run_all(analyses, out_dir=None, quick=False, seed=0, log=print, debug=False):
-    """Run ``analyses``, time each, write ``REPORT.md``; an analysis that fails is reported.
+    """Run ``analyses``, time each, merge their verdicts into the folder's report.
 
     A failing analysis (unavailable module or an exception) is recorded in
-    ``RunResult.errors`` and in the report, and the others still run; ``debug=True``
-    re-raises instead (with the traceback).
+    ``RunResult.errors`` and in the report's header (its earlier verdicts, if any, stay,
+    labelled with their own run), and the others still run; ``debug=True`` re-raises
+    instead (with the traceback).  Learning analyses not run are recomputed from their
+    stored tables when present (module docstring).  ``RunResult.verdicts`` holds this run's
+    verdicts only.
     """
     res = RunResult()
+    previous = read_report(out_dir)
+    chosen = {a.name for a in analyses}
+    fresh = {}
     t_all = time.perf_counter()
     for a in analyses:
         log(f"[{a.name}] {a.description}")
@@ -137,23 +179,53 @@ def run_all(analyses, out_dir=None, quick=False, seed=0, log=print, debug=False)
             continue
         finally:
             res.timings[a.name] = time.perf_counter() - t0
+        run = provenance(quick, seed)
         for v in verdicts:
             if not isinstance(v, Verdict):
                 raise TypeError(f"analysis {a.name!r} returned {type(v).__name__}, "
                                 "not Verdict")
-            if not v.source:
-                v.source = a.name
+            v.source = v.source or a.name
+            v.analysis, v.run = a.name, dict(run)
+        fresh[a.name] = verdicts
         res.verdicts += verdicts
         log(f"[{a.name}] {len(verdicts)} verdict(s) in {res.timings[a.name]:.1f} s")
     total = time.perf_counter() - t_all
-    header = [f"`u2dmarkov reproduce{' --quick' if quick else ''} --seed {seed}`: "
-              f"{len(res.verdicts)} verdicts from {len(analyses) - len(res.errors)} of "
-              f"{len(analyses)} analyses in {total:.1f} s (Python {platform.python_version()}, "
-              f"{sys.platform}).",
-              "", "Verdicts: **holds** / **partly** / **fails**; the numbers are those behind "
-              "each verdict (fractions are of the stated region or sample)."]
+    merged, kept, recomputed = [], [], []
+    known = [a.name for a in ANALYSES] + sorted(
+        {v.analysis for v in previous if v.analysis and v.analysis not in names()}
+        | {n for n in fresh if n not in names()})
+    by_name = {a.name: a for a in ANALYSES}
+    for name in known:
+        if name in fresh:
+            merged += fresh[name]
+            continue
+        a = by_name.get(name)
+        again = (_recompute(a, out_dir, quick, previous, log, debug)
+                 if a is not None and a.learning and name not in chosen else None)
+        if again is not None:
+            merged += again
+            recomputed.append(name)
+            continue
+        old = [v for v in previous if v.analysis == name]
+        if old:
+            merged += old
+            kept.append(name)
+    ran = [a.name for a in analyses if a.name in fresh]
+    cmd = "python3 -m analysis" + (" --quick" if quick else "") + f" --seed {seed}"
+    header = [f"Written by `{cmd}` ({provenance(quick, seed)['date']}, Python "
+              f"{platform.python_version()}, {sys.platform}): this run produced "
+              f"{len(res.verdicts)} verdicts from {', '.join(ran) or 'no analysis'} in "
+              f"{total:.1f} s."]
+    if recomputed:
+        header.append("Recomputed from the stored tables in this folder (no re-training): "
+                      + ", ".join(recomputed) + ".")
+    if kept:
+        header.append("Kept from earlier runs: " + ", ".join(kept) + ".")
+    header += ["", "Verdicts: **holds** / **partly** / **fails**; the numbers are those behind "
+               "each verdict (fractions are of the stated region or sample); the run column "
+               "says which run produced each verdict."]
     if res.errors:
-        header += ["", "Not run:"] + [f"- {k}: {v}" for k, v in res.errors.items()]
+        header += ["", "Not run this time:"] + [f"- {k}: {v}" for k, v in res.errors.items()]
     timings = dict(res.timings, total=total)
-    write_report(res.verdicts, out_dir, header="\n".join(header), timings=timings)
+    write_report(merged, out_dir, header="\n".join(header), timings=timings)
     return res

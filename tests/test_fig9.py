@@ -159,7 +159,7 @@ def test_fig9_main_quick(tmp_path):
     verdicts = f9.main(tmp_path, quick=True, show=False)
     for name in ("fig9a_map", "fig9b_map", "fig9a_map_alone", "fig9b_map_alone"):
         assert (tmp_path / f"{name}.png").stat().st_size > 0
-        df = pd.read_csv(tmp_path / f"{name}.csv")
+        df = pd.read_csv(tmp_path / f"{name}.csv.gz")   # gzip CSV, 10 significant digits
         assert np.allclose(df.u2d + df.cellular + df.failed, 1.0)
     assert len(verdicts) == 13
 

@@ -255,3 +255,48 @@ def test_prop34_outputs_and_verdicts(prop34):
     assert [(v.claim, v.verdict, v.numbers) for v in again] == \
         [(v.claim, v.verdict, v.numbers) for v in verdicts]
     assert (df[df.policy == "dqn"].fraction_of_exact <= 1 + 1e-12).all()
+
+
+# ---------------------------------------------------------------- verdicts from stored runs
+@pytest.mark.parametrize("which", ["fig6", "fig7", "fig8", "prop34"])
+def test_from_stored_recomputes_the_verdicts_and_redraws(which, request):
+    """Each learning analysis recomputes its verdicts from the tables a run stored (what
+    ``python3 -m analysis`` does when it does not train), equal to the run's own, and redraws
+    its figure from them."""
+    out, verdicts = request.getfixturevalue(which)
+    module = {"fig6": fig6_utility, "fig7": fig7_learning, "fig8": fig8_trajectory,
+              "prop34": prop34_trajectories}[which]
+    png = out / f"{module.NAME}_quick.png"
+    png.unlink()
+    again, used = module.from_stored(out, quick=True)
+    _same_verdicts(verdicts, again)
+    assert png.stat().st_size > 0 and all((out / f).is_file() for f in used)
+    with pytest.raises(FileNotFoundError):
+        module.from_stored(out / "empty", quick=True)
+
+
+def test_train_cli_reproduces_the_fig8_dqn_run(fig8, tmp_path, capsys):
+    """`u2dmarkov train` with Fig. 8's seed, episodes and set-up trains the very same DQN as
+    the quick Fig. 8: the same greedy utility (bit for bit) and trajectory."""
+    from u2dmarkov import cli
+    from u2dmarkov.baselines import evaluate
+    from u2dmarkov.dqn import MultiAgentDQN
+
+    out, _ = fig8
+    df = pd.read_csv(out / "fig8_trajectory_quick.csv")
+    dqn = df[~df.policy.str.startswith("exact")].sort_values("cycle")
+    argv = ["train", "--algo", "dqn", "--episodes", str(fig8_trajectory.QUICK_DQN_EPISODES),
+            "--seed", "0", "--n-uavs", "1", "--cell-radius", str(fig8_trajectory.QUICK_RADIUS),
+            "--device", "{},{}".format(*fig8_trajectory.DEVICE[:2]),
+            "--target", "{},{}".format(*fig8_trajectory.TARGET[:2]),
+            "--max-cycles", str(fig8_trajectory.CYCLES), "--out", str(tmp_path), "--quiet"]
+    assert cli.main(argv) == 0, capsys.readouterr().err
+    meta = __import__("json").loads((tmp_path / "checkpoint.json").read_text())
+    assert meta["result"]["total_utility"] == dqn.utility.iloc[0]     # CSV: repr round trip
+    team = MultiAgentDQN.load(tmp_path / "checkpoint.npz")
+    env = LatticeEnv.from_positions([fig8_trajectory.DEVICE], [fig8_trajectory.TARGET],
+                                    um.Params(n_uavs=1,
+                                              cell_radius=fig8_trajectory.QUICK_RADIUS),
+                                    max_cycles=fig8_trajectory.CYCLES)
+    ev = evaluate(env, lambda o, i: team.act(o, i, greedy=True))
+    np.testing.assert_array_equal(ev.trajectory[:, 0], dqn[["x_m", "y_m", "z_m"]].to_numpy())

@@ -7,8 +7,9 @@ import pytest
 import u2dmarkov as um
 from analysis import prop1_error, prop12_line
 
-#: The CSVs round to 7 significant digits (prop1_error._sig): relative agreement 1e-6.
-CSV_REL = 1e-6
+#: The gridded tables (.csv.gz) round to u2dmarkov.files.TABLE_DIGITS = 10 significant
+#: digits: relative agreement 1e-9 (a factor 10 above the rounding).
+CSV_REL = 1e-9
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +27,7 @@ def p12(tmp_path_factory):
 # ---- Proposition 1 across the cell ------------------------------------------------------
 def test_prop1_writes_outputs_and_claims(p1):
     out, verdicts = p1
-    for f in ("prop1_error.png", "prop1_error.csv", "prop1_error_mc.csv"):
+    for f in ("prop1_error.png", "prop1_error.csv.gz", "prop1_error_mc.csv"):
         assert (out / f).stat().st_size > 0
     assert verdicts[0].claim.startswith("Proposition 1 (as printed) gives the mode")
     assert "Monte Carlo" in verdicts[1].claim
@@ -35,7 +36,7 @@ def test_prop1_writes_outputs_and_claims(p1):
 
 def test_prop1_numbers_match_csv(p1):
     out, (v1, v2) = p1
-    df = pd.read_csv(out / "prop1_error.csv")
+    df = pd.read_csv(out / "prop1_error.csv.gz")
     assert set(df.fading) == {"paper", "power"}
     # the map is inside the disc only
     assert np.all(np.hypot(df.x_m, df.y_m) <= um.Params().cell_radius * (1 + 1e-9))
@@ -44,9 +45,9 @@ def test_prop1_numbers_match_csv(p1):
         assert v1.numbers[f"max |PU err| ({f})"] > 0
         assert v1.numbers[f"max |PU err| ({f})"] == pytest.approx(err.max(), rel=CSV_REL)
         assert v1.numbers[f"mean |PU err| over disc ({f})"] == pytest.approx(err.mean(),
-                                                                             rel=1e-5)
+                                                                             rel=CSV_REL)
         # both forms give PU + PC = P_ts, so the cellular error mirrors the U2D error
-        np.testing.assert_allclose(g.err_c, -g.err_u, atol=1e-7)
+        np.testing.assert_allclose(g.err_c, -g.err_u, atol=CSV_REL)
     worst = max(v1.numbers[f"max |PU err| ({f})"] for f in ("paper", "power"))
     assert (v1.verdict == "fails") == (worst > prop1_error.PRACTICAL_TOL
                                        and v1.numbers["MC points with printed error > 2 "
@@ -71,9 +72,9 @@ def test_prop1_monte_carlo_consistent_with_verdicts(p1):
 # ---- Propositions 1-2 along the line ----------------------------------------------------
 def test_prop12_writes_outputs_and_claims(p12):
     out, verdicts = p12
-    for f in ("prop12_line", "prop12_sweep"):
+    for f, table in (("prop12_line", ".csv"), ("prop12_sweep", ".csv.gz")):
         assert (out / f"{f}.png").stat().st_size > 0
-        assert (out / f"{f}.csv").stat().st_size > 0
+        assert (out / f"{f}{table}").stat().st_size > 0
     text = " ".join(v.claim for v in verdicts)
     for part in ("2(a)", "2(b)", "2(c)", "2(d)"):
         assert part in text
@@ -82,7 +83,7 @@ def test_prop12_writes_outputs_and_claims(p12):
 
 def test_prop12_verdicts_match_sweep_fractions(p12):
     out, verdicts = p12
-    df = pd.read_csv(out / "prop12_sweep.csv")
+    df = pd.read_csv(out / "prop12_sweep.csv.gz")
     keys = ["a_monotone", "a_strict", "b_width", "c_mode", "d_literal", "d_minimum",
             "d_literal_stp", "d_minimum_stp"]
     for v, k in zip(verdicts, keys):
@@ -131,7 +132,7 @@ def test_prop12_headline_minimiser_is_below_every_sample(p12):
 
 def test_prop12_counterexamples_fail_their_claim(p12):
     out, _ = p12
-    df = pd.read_csv(out / "prop12_sweep.csv")
+    df = pd.read_csv(out / "prop12_sweep.csv.gz")
     failing = [k for k in prop12_line.CLAIMS if not df[k].all()]
     if not failing:
         assert not (out / "prop12_counterexamples.png").exists()
