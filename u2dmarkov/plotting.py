@@ -26,7 +26,7 @@ from .files import atomic_writer, save_table
 from .maps import ROOT_XTOL, STATES
 
 __all__ = ["PALETTE", "BS_STYLE", "DEVICE_STYLE", "TARGET_STYLE", "STATE_COLORS", "figure",
-           "integer_ticks", "caption_for", "save_figure", "plot_plane_map", "plot_line_map",
+           "integer_ticks", "caption_for", "fit_titles", "save_figure", "plot_plane_map", "plot_line_map",
            "plot_switching", "plot_training_curve"]
 
 #: The Okabe-Ito palette (distinguishable under the common colour-vision deficiencies).
@@ -73,12 +73,42 @@ def caption_for(params, **extra) -> str:
     return ", ".join(items)
 
 
+def fit_titles(fig, max_rounds=3):
+    """Wrap every axes title wider than its axes onto more lines, so that no title runs
+    over a neighbouring colour bar or panel; returns the number of titles wrapped."""
+    import textwrap
+
+    wrapped = 0
+    for _ in range(max_rounds):
+        fig.canvas.draw()
+        changed = False
+        for ax in fig.axes:
+            t = ax.title
+            text = t.get_text()
+            if not text or not t.get_visible():
+                continue
+            width = t.get_window_extent().width
+            room = ax.get_window_extent().width
+            if width <= room * 1.02 or room <= 0:
+                continue
+            longest = max(len(line) for line in text.splitlines())
+            chars = max(8, int(longest * room / width * 0.95))
+            t.set_text("\n".join(textwrap.fill(line, chars) for line in text.splitlines()))
+            wrapped += 1
+            changed = True
+        if not changed:
+            break
+    return wrapped
+
+
 def save_figure(fig, out_dir, name, caption=None, df=None, table=".csv") -> Path:
     """Save ``fig`` as ``out_dir/<name>.png`` (with ``caption`` under it) and ``df`` as
     ``out_dir/<name><table>`` (``table`` ``".csv"`` or ``".csv.gz"``); both atomic, under
-    unique temporary names.  ``out_dir`` is created.  Returns the PNG path."""
+    unique temporary names.  ``out_dir`` is created.  Titles wider than their axes are
+    wrapped (:func:`fit_titles`).  Returns the PNG path."""
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
+    fit_titles(fig)
     if caption:
         fig.text(0.5, -0.01, caption, ha="center", va="top", fontsize=7, wrap=True)
     path = d / f"{name}.png"

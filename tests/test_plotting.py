@@ -1,0 +1,74 @@
+"""The figure style: titles fit their axes, colour maps and colours are colour-blind safe
+(a scan of every plotting source), integer ticks, whole PNG files."""
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+from u2dmarkov import plotting
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Every file that draws: the library's plots and the reproduction layer's figures.
+PLOTTING_SOURCES = [ROOT / "u2dmarkov" / "plotting.py"] + sorted(
+    p for p in (ROOT / "analysis").glob("*.py")
+    if not p.name.startswith(("bench_", "timing", "__")))
+#: Colour maps allowed: perceptually uniform and colour-blind safe (viridis, cividis) and the
+#: blue-red diverging map for signed errors (no red-green pair).
+ALLOWED_CMAPS = {"viridis", "cividis", "RdBu", "RdBu_r"}
+
+
+def _string_constants(tree):
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            yield node.value
+
+
+@pytest.mark.parametrize("path", PLOTTING_SOURCES, ids=lambda p: p.name)
+def test_colour_maps_and_colours_are_colour_blind_safe(path):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.keyword) and node.arg == "cmap" and \
+                isinstance(node.value, ast.Constant):
+            assert node.value.value in ALLOWED_CMAPS, (path.name, node.value.value)
+        if isinstance(node, ast.Dict):
+            for k, v in zip(node.keys, node.values):
+                if isinstance(k, ast.Constant) and k.value == "image.cmap":
+                    assert v.value in ALLOWED_CMAPS
+    # matplotlib's named colours (tab:red, tab:green, red, lime) are not used: PALETTE
+    # (whose key "green" is Okabe-Ito's bluish green) instead
+    bad = [s for s in _string_constants(tree) if re.fullmatch(r"tab:\w+", s)
+           or s in ("red", "lime", "darkgreen", "forestgreen")]
+    assert not bad, (path.name, bad)
+
+
+def test_palette_is_okabe_ito():
+    assert plotting.PALETTE["blue"] == "#0072B2" and plotting.PALETTE["orange"] == "#E69F00"
+    assert set(plotting.STATE_COLORS[:3]) <= set(plotting.PALETTE.values())
+
+
+def test_long_titles_are_wrapped_inside_their_axes(tmp_path):
+    fig, axs = plotting.figure(1, 3, figsize=(9, 3))
+    for ax in axs:
+        im = ax.imshow([[0, 1], [1, 0]])
+        fig.colorbar(im, ax=ax)
+    axs[1].set_title("a title that is much too long for the narrow panel it stands over")
+    axs[2].set_title("short")
+    assert plotting.fit_titles(fig) >= 1
+    fig.canvas.draw()
+    for ax in axs:
+        t, a = ax.title.get_window_extent(), ax.get_window_extent()
+        assert t.width <= 1.02 * a.width, ax.title.get_text()
+    assert axs[2].title.get_text() == "short"
+    path = plotting.save_figure(fig, tmp_path, "t")
+    data = path.read_bytes()
+    assert data.startswith(b"\x89PNG") and data.endswith(b"IEND\xaeB`\x82")
+
+
+def test_integer_ticks():
+    fig, ax = plotting.figure()
+    ax.plot([1, 2, 3, 4, 5], [0, 1, 0, 1, 0])
+    plotting.integer_ticks(ax.xaxis)
+    fig.canvas.draw()
+    ticks = ax.get_xticks()
+    assert all(float(t).is_integer() for t in ticks)
