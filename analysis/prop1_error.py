@@ -14,7 +14,8 @@ points uniform in the disc confirms which form is right: the exact values must l
 wherever their error exceeds ``2 * Z_BOUND`` standard errors.
 
 Outputs ``prop1_error.png`` (default fading convention), ``prop1_error.csv.gz`` (both
-conventions, one row per grid point in the disc; gzip CSV at 10 significant digits) and
+conventions, one row per grid point in the disc; gzip CSV at 10 significant digits; the
+errors are ``pu_paper - pu_exact`` and ``pc_paper - pc_exact``, not stored twice) and
 ``prop1_error_mc.csv`` (one row per Monte Carlo point, method and quantity).
 """
 from __future__ import annotations
@@ -219,9 +220,7 @@ def main(out_dir=None, quick=False, seed=0):
         xx, yy = np.meshgrid(m["x"], m["y"])
         frames.append(pd.DataFrame(dict(
             fading=fading, x_m=xx[inside], y_m=yy[inside], h_m=UAV_HEIGHT,
-            **{k: m[k][inside] for k in ("pu_exact", "pc_exact", "pu_paper", "pc_paper")},
-            err_u=(m["pu_paper"] - m["pu_exact"])[inside],
-            err_c=(m["pc_paper"] - m["pc_exact"])[inside])))
+            **{k: m[k][inside] for k in ("pu_exact", "pc_exact", "pu_paper", "pc_paper")})))
         pts = np.vstack([[s["argmax"][0], s["argmax"][1], UAV_HEIGHT], random_pts])
         mc = mc_check(pts, p, device, n_draws, rng)
         mc.insert(0, "fading", fading)

@@ -47,7 +47,8 @@ def test_prop1_numbers_match_csv(p1):
         assert v1.numbers[f"mean |PU err| over disc ({f})"] == pytest.approx(err.mean(),
                                                                              rel=CSV_REL)
         # both forms give PU + PC = P_ts, so the cellular error mirrors the U2D error
-        np.testing.assert_allclose(g.err_c, -g.err_u, atol=CSV_REL)
+        np.testing.assert_allclose(g.pc_paper - g.pc_exact, -(g.pu_paper - g.pu_exact),
+                                   atol=CSV_REL)
     worst = max(v1.numbers[f"max |PU err| ({f})"] for f in ("paper", "power"))
     assert (v1.verdict == "fails") == (worst > prop1_error.PRACTICAL_TOL
                                        and v1.numbers["MC points with printed error > 2 "
