@@ -10,7 +10,11 @@ from pathlib import Path
 
 import pytest
 
-PACKAGE = Path(__file__).resolve().parents[1] / "u2dmarkov"
+import u2dmarkov
+
+#: The package under test: the checkout's, or the installed wheel's when the tests run
+#: against an installed package (.ci/run).
+PACKAGE = Path(u2dmarkov.__file__).resolve().parent
 FORBIDDEN = "analysis"
 
 
@@ -32,7 +36,9 @@ def _imported_names(tree):
 
 
 def _library_modules():
-    return sorted(PACKAGE.rglob("*.py"))
+    mods = sorted(PACKAGE.rglob("*.py"))
+    assert len(mods) > 10, PACKAGE             # the scan sees the whole package
+    return mods
 
 
 @pytest.mark.parametrize("path", _library_modules(), ids=lambda p: p.name)

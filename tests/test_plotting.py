@@ -9,8 +9,9 @@ import pytest
 from u2dmarkov import plotting
 
 ROOT = Path(__file__).resolve().parents[1]
-#: Every file that draws: the library's plots and the reproduction layer's figures.
-PLOTTING_SOURCES = [ROOT / "u2dmarkov" / "plotting.py"] + sorted(
+#: Every file that draws: the library's plots (the module under test, checkout or wheel)
+#: and the reproduction layer's figures.
+PLOTTING_SOURCES = [Path(plotting.__file__)] + sorted(
     p for p in (ROOT / "analysis").glob("*.py")
     if not p.name.startswith(("bench_", "timing", "__")))
 #: Colour maps allowed: perceptually uniform and colour-blind safe (viridis, cividis) and the
