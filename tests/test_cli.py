@@ -364,3 +364,14 @@ def test_concurrent_writers_leave_whole_files(tmp_path):
     df = pd.read_csv(out / "map.csv.gz")
     assert len(df) == 1257 and np.isfinite(df.u2d).all()    # 41x41 grid: 1257 in the disc
     assert leftovers(out) == []
+
+
+def test_a_local_folder_named_analysis_does_not_matter(tmp_path):
+    """The library never imports the reproduction layer: a folder ``analysis/`` (here one
+    that fails on import) in the current directory changes nothing."""
+    (tmp_path / "analysis").mkdir()
+    (tmp_path / "analysis" / "__init__.py").write_text("raise ImportError('not ours')\n")
+    r = subprocess.run(command("map", "--grid", "5", "--out", "o", "--quiet"), cwd=tmp_path,
+                       capture_output=True, text=True, timeout=TIMEOUT)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "o" / "map.png").is_file()

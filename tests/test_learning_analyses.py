@@ -275,28 +275,32 @@ def test_from_stored_recomputes_the_verdicts_and_redraws(which, request):
         module.from_stored(out / "empty", quick=True)
 
 
-def test_train_cli_reproduces_the_fig8_dqn_run(fig8, tmp_path, capsys):
-    """`u2dmarkov train` with Fig. 8's seed, episodes and set-up trains the very same DQN as
-    the quick Fig. 8: the same greedy utility (bit for bit) and trajectory."""
+def test_train_cli_reproduces_a_figure_dqn_run(prop34, tmp_path, capsys):
+    """`u2dmarkov train` with a figure's seed, episodes and set-up trains the very same DQN
+    as the figure: here the quick Propositions 3-4 DQN of configuration 0 (one UAV, 100 m
+    cell, seed 0; Fig. 8 builds its DQN the same way, with 20 episodes on a 400 m cell):
+    the same greedy utility, bit for bit, and the same trajectory."""
     from u2dmarkov import cli
     from u2dmarkov.baselines import evaluate
     from u2dmarkov.dqn import MultiAgentDQN
 
-    out, _ = fig8
-    df = pd.read_csv(out / "fig8_trajectory_quick.csv")
-    dqn = df[~df.policy.str.startswith("exact")].sort_values("cycle")
-    argv = ["train", "--algo", "dqn", "--episodes", str(fig8_trajectory.QUICK_DQN_EPISODES),
-            "--seed", "0", "--n-uavs", "1", "--cell-radius", str(fig8_trajectory.QUICK_RADIUS),
-            "--device", "{},{}".format(*fig8_trajectory.DEVICE[:2]),
-            "--target", "{},{}".format(*fig8_trajectory.TARGET[:2]),
-            "--max-cycles", str(fig8_trajectory.CYCLES), "--out", str(tmp_path), "--quiet"]
+    out, _ = prop34
+    rows = pd.read_csv(out / "prop34_trajectories_quick.csv")
+    paths = pd.read_csv(out / "prop34_trajectories_quick_paths.csv")
+    r = rows[(rows.config == 0) & (rows.policy == "dqn")].iloc[0]
+    path = paths[(paths.config == 0) & (paths.policy == "dqn")].sort_values("cycle")
+    argv = ["train", "--algo", "dqn", "--episodes",
+            str(prop34_trajectories.DQN_EPISODES_QUICK), "--seed", "0", "--n-uavs", "1",
+            "--cell-radius", repr(L.QUICK_RADIUS),
+            "--device", f"{float(r.device_x)!r},{float(r.device_y)!r}",
+            "--target", f"{float(r.target_x)!r},{float(r.target_y)!r}", "--max-cycles", "30",
+            "--out", str(tmp_path), "--quiet"]
     assert cli.main(argv) == 0, capsys.readouterr().err
     meta = __import__("json").loads((tmp_path / "checkpoint.json").read_text())
-    assert meta["result"]["total_utility"] == dqn.utility.iloc[0]     # CSV: repr round trip
+    assert meta["result"]["total_utility"] == r.utility             # CSV: repr round trip
     team = MultiAgentDQN.load(tmp_path / "checkpoint.npz")
-    env = LatticeEnv.from_positions([fig8_trajectory.DEVICE], [fig8_trajectory.TARGET],
-                                    um.Params(n_uavs=1,
-                                              cell_radius=fig8_trajectory.QUICK_RADIUS),
-                                    max_cycles=fig8_trajectory.CYCLES)
+    p = um.Params(n_uavs=1, cell_radius=L.QUICK_RADIUS)
+    env = LatticeEnv.from_positions([[r.device_x, r.device_y, 0.0]],
+                                    [[r.target_x, r.target_y, 0.0]], p, max_cycles=30)
     ev = evaluate(env, lambda o, i: team.act(o, i, greedy=True))
-    np.testing.assert_array_equal(ev.trajectory[:, 0], dqn[["x_m", "y_m", "z_m"]].to_numpy())
+    np.testing.assert_array_equal(ev.trajectory[:, 0], path[["x_m", "y_m", "z_m"]].to_numpy())
