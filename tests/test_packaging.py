@@ -112,6 +112,7 @@ def test_no_file_points_outside_the_repository():
     assert not bad, bad
 
 
+@in_checkout
 def test_readme_links_resolve():
     """Every relative link of the README names a file of the repository (docs/ links are
     checked once docs/ is there)."""
