@@ -15,10 +15,10 @@ from hypothesis import strategies as st
 
 from u2dmarkov import nn
 from u2dmarkov.checkpoint import atomic_savez
-from u2dmarkov.dqn import (HIDDEN_PRESETS, MLP, SGD, Adam, DivergenceError, DQNAgent, DQNConfig,
-                           ExponentialSchedule, LinearSchedule, MLPStack, MultiAgentDQN,
-                           ReplayMemory, Transition, epsilon_greedy, huber_loss, masked_argmax,
-                           mse_loss, td_loss_and_grad, train_multi_agent)
+from u2dmarkov.dqn import (HIDDEN_PRESETS, MLP, SGD, STOP_TRAINING, Adam, DivergenceError,
+                           DQNAgent, DQNConfig, ExponentialSchedule, LinearSchedule, MLPStack,
+                           MultiAgentDQN, ReplayMemory, Transition, epsilon_greedy, huber_loss,
+                           masked_argmax, mse_loss, td_loss_and_grad, train_multi_agent)
 
 TINY32 = np.finfo(np.float32).tiny
 DATA = pathlib.Path(__file__).with_name("data")
@@ -716,7 +716,9 @@ def test_trainer_callback_progress_and_checks(tmp_path, capsys):
     env = LineEnv()
     seen = []
     res = train_multi_agent(env, TOY_CONFIG, n_episodes=10, progress=True,
-                            callback=lambda e, s: seen.append(e) or e == 3)
+                            callback=lambda e, s: seen.append(e) or (STOP_TRAINING if e == 3
+                                                                     else e == 1))
+    # only STOP_TRAINING stops (True, as a tqdm bar's update() returns, does not)
     assert seen == [0, 1, 2, 3] and res.undiscounted.shape == (4, 2)
     assert "episode 1/10" in capsys.readouterr().err
     assert np.all(res.discounted <= res.undiscounted) and np.all(res.discounted > 0)

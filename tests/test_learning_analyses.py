@@ -255,3 +255,52 @@ def test_prop34_outputs_and_verdicts(prop34):
     assert [(v.claim, v.verdict, v.numbers) for v in again] == \
         [(v.claim, v.verdict, v.numbers) for v in verdicts]
     assert (df[df.policy == "dqn"].fraction_of_exact <= 1 + 1e-12).all()
+
+
+# ---------------------------------------------------------------- verdicts from stored runs
+@pytest.mark.parametrize("which", ["fig6", "fig7", "fig8", "prop34"])
+def test_from_stored_recomputes_the_verdicts_and_redraws(which, request):
+    """Each learning analysis recomputes its verdicts from the tables a run stored (what
+    ``python3 -m analysis`` does when it does not train), equal to the run's own, and redraws
+    its figure from them."""
+    out, verdicts = request.getfixturevalue(which)
+    module = {"fig6": fig6_utility, "fig7": fig7_learning, "fig8": fig8_trajectory,
+              "prop34": prop34_trajectories}[which]
+    png = out / f"{module.NAME}_quick.png"
+    png.unlink()
+    again, used = module.from_stored(out, quick=True)
+    _same_verdicts(verdicts, again)
+    assert png.stat().st_size > 0 and all((out / f).is_file() for f in used)
+    with pytest.raises(FileNotFoundError):
+        module.from_stored(out / "empty", quick=True)
+
+
+def test_train_cli_reproduces_a_figure_dqn_run(prop34, tmp_path, capsys):
+    """`u2dmarkov train` with a figure's seed, episodes and set-up trains the very same DQN
+    as the figure: here the quick Propositions 3-4 DQN of configuration 0 (one UAV, 100 m
+    cell, seed 0; Fig. 8 builds its DQN the same way, with 20 episodes on a 400 m cell):
+    the same greedy utility, bit for bit, and the same trajectory."""
+    from u2dmarkov import cli
+    from u2dmarkov.baselines import evaluate
+    from u2dmarkov.dqn import MultiAgentDQN
+
+    out, _ = prop34
+    rows = pd.read_csv(out / "prop34_trajectories_quick.csv")
+    paths = pd.read_csv(out / "prop34_trajectories_quick_paths.csv")
+    r = rows[(rows.config == 0) & (rows.policy == "dqn")].iloc[0]
+    path = paths[(paths.config == 0) & (paths.policy == "dqn")].sort_values("cycle")
+    argv = ["train", "--algo", "dqn", "--episodes",
+            str(prop34_trajectories.DQN_EPISODES_QUICK), "--seed", "0", "--n-uavs", "1",
+            "--cell-radius", repr(L.QUICK_RADIUS),
+            "--device", f"{float(r.device_x)!r},{float(r.device_y)!r}",
+            "--target", f"{float(r.target_x)!r},{float(r.target_y)!r}", "--max-cycles", "30",
+            "--out", str(tmp_path), "--quiet"]
+    assert cli.main(argv) == 0, capsys.readouterr().err
+    meta = __import__("json").loads((tmp_path / "checkpoint.json").read_text())
+    assert meta["result"]["total_utility"] == r.utility             # CSV: repr round trip
+    team = MultiAgentDQN.load(tmp_path / "checkpoint.npz")
+    p = um.Params(n_uavs=1, cell_radius=L.QUICK_RADIUS)
+    env = LatticeEnv.from_positions([[r.device_x, r.device_y, 0.0]],
+                                    [[r.target_x, r.target_y, 0.0]], p, max_cycles=30)
+    ev = evaluate(env, lambda o, i: team.act(o, i, greedy=True))
+    np.testing.assert_array_equal(ev.trajectory[:, 0], path[["x_m", "y_m", "z_m"]].to_numpy())

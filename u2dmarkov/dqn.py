@@ -82,7 +82,7 @@ __all__ = [
     "LinearSchedule", "ExponentialSchedule",
     "masked_argmax", "epsilon_greedy",
     "Transition", "ReplayMemory", "DQNConfig", "DQNAgent", "td_loss_and_grad",
-    "TeamLearner", "MultiAgentDQN", "TrainResult", "train_multi_agent",
+    "TeamLearner", "MultiAgentDQN", "TrainResult", "train_multi_agent", "STOP_TRAINING",
 ]
 
 #: Hidden layers of the paper's Fig. 7(b), keyed by the number of hidden layers ``Z``.
@@ -1213,10 +1213,15 @@ class MultiAgentDQN(TeamLearner):
             self.agents[name]._restore(agents_meta[k], reader, f"agent{k}.")
 
 
+#: Returned by a :func:`train_multi_agent` callback to stop training (a unique object: no
+#: other return value, True included, stops it).
+STOP_TRAINING = object()
+
+
 def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles=None,
                       callback: Callable | None = None, progress=False,
                       checkpoint_path=None, checkpoint_every=None,
-                      resume_from=None, learner=None) -> TrainResult:
+                      resume_from=None, learner=None, on_checkpoint=None) -> TrainResult:
     """Train one DQN per agent of ``env`` with Algorithm 1.
 
     Every cycle each agent picks an epsilon-greedy available action on the joint state, the
@@ -1241,13 +1246,18 @@ def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles
         environment ends the episode.
     callback : callable, optional
         ``callback(episode, stats)`` after every episode (``stats`` as returned by
-        :meth:`TeamLearner.run_episode`); returning ``True`` stops training.
+        :meth:`TeamLearner.run_episode`); returning :data:`STOP_TRAINING` stops training,
+        any other return value is ignored (a progress bar's ``update()`` returns True when
+        it redraws: that must not stop training).
     progress : bool
         Print one line per episode to stderr.
     checkpoint_path : path, optional
         Where to save the training state (after every ``checkpoint_every`` episodes and at
         the end).
     checkpoint_every : int, optional
+    on_checkpoint : callable, optional
+        ``on_checkpoint(trainer)`` right after every save to ``checkpoint_path`` (periodic
+        and final), e.g. to write run metadata beside the checkpoint.
     resume_from : path, optional
         Continue from a state saved by a previous run (its config must equal ``config``
         if one is given).
@@ -1289,13 +1299,17 @@ def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles
             total = sum(stats["undiscounted"].values())
             print(f"episode {team.episode}/{n_episodes}: total return {total:.4f}, "
                   f"cycles {stats['length']}, epsilon {team.epsilon:.3f}", file=sys.stderr)
-        stop = callback is not None and callback(team.episode - 1, stats) is True
+        stop = callback is not None and callback(team.episode - 1, stats) is STOP_TRAINING
         if checkpoint_every is not None and team.episode % checkpoint_every == 0:
             team.save(checkpoint_path)
+            if on_checkpoint is not None:
+                on_checkpoint(team)
         if stop:
             break
     if checkpoint_path is not None:
         team.save(checkpoint_path)
+        if on_checkpoint is not None:
+            on_checkpoint(team)
     return team.result()
 
 
