@@ -44,15 +44,8 @@ OUTSIDE = re.compile("|".join([
 #: they are merged, ``test_outside_reference_exemptions_are_still_needed`` names every
 #: entry to delete here.  Nothing may be added to this list.
 KNOWN_OUTSIDE_REFERENCES = frozenset({
-    "README.md",
-    "analysis/claims.py",
-    "analysis/fig6_utility.py",
-    "analysis/prop12_line.py",
-    "analysis/prop1_error.py",
-    "figures/report.json",
     "tests/test_chain.py",
     "tests/test_transmission.py",
-    "u2dmarkov/__init__.py",
     "u2dmarkov/baselines.py",
     "u2dmarkov/chain.py",
     "u2dmarkov/env.py",
