@@ -52,7 +52,10 @@ nitpicky = True
 # some docstrings name a sibling object by its short name (``train_pg`` for
 # ``u2dmarkov.baselines.train_pg``), which renders as plain text.  Fully qualified names
 # ``u2dmarkov.<module>.<name>`` -- what docs/*.md uses -- must resolve.
-nitpick_ignore_regex = [(r"py:.*", r"(?!u2dmarkov\.).*")]
+nitpick_ignore_regex = [(r"py:.*", r"(?!u2dmarkov\.).*"),
+                        # private names (a base class such as ``nn._Optimizer``, a private
+                        # module's constant) are not on the API pages by design
+                        (r"py:.*", r"u2dmarkov(\.\w+)*\._\w+(\.\w+)*")]
 # numpydoc turns a module's "References" section into citations; a docstring that lists
 # references without citing them in its text (fading.py) would otherwise warn.
 suppress_warnings = ["ref.citation"]
