@@ -1,4 +1,4 @@
-"""Benchmark of u2dmarkov.fading.marcum_q1 against scipy.stats.ncx2.sf.
+"""Benchmark of u2dmarkov.marcum.marcum_q1 against scipy.stats.ncx2.sf.
 
 Prints the median cost per point over 10^5 typical points (a in [0, 12], b in
 [0, 15], and the STP case a = sqrt(2K), K = 15 dB), and the largest relative error
@@ -15,7 +15,7 @@ import mpmath as mp
 import numpy as np
 from scipy import stats
 
-from u2dmarkov.fading import marcum_q1, marcum_q1_cdf
+from u2dmarkov.marcum import marcum_q1, marcum_q1_cdf
 from u2dmarkov.reference import marcum_q1_mp
 
 N_POINTS = 100_000

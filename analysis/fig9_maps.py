@@ -14,13 +14,12 @@ import numpy as np
 from analysis.common import Verdict, out_dir_or_default
 from u2dmarkov import Params
 from u2dmarkov.maps import (DOMINANCE_THRESHOLD, FIG9A_DEVICE, FIG9A_TARGET, MIXED,  # noqa: F401
-                            STATES, PlaneMap, classify, hover_states, line_map,
-                            other_uav_devices, plane_map, served_coefficients)
+                            STATES, PlaneMap, classify, line_map, other_uav_devices, plane_map)
 from u2dmarkov.plotting import STATE_COLORS, plot_line_map, plot_plane_map  # noqa: F401
 
 __all__ = ["DOMINANCE_THRESHOLD", "STATES", "STATE_COLORS", "MIXED", "FIG9A_DEVICE",
            "FIG9A_TARGET", "CLAIM_HOLDS_FRACTION", "CLAIM_PARTLY_FRACTION",
-           "served_coefficients", "hover_states", "classify", "other_uav_devices",
+           "classify", "other_uav_devices",
            "PlaneMap", "plane_map", "line_map", "region_verdict", "plot_plane_map",
            "plot_line_map", "main"]
 

@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, strategies as st
 
 import u2dmarkov as um
-from u2dmarkov.baselines import (VI_TOL, evaluate, focal_absorption, hover_policy,
+from u2dmarkov.chain import focal_absorption
+from u2dmarkov.baselines import (VI_TOL, evaluate, hover_policy,
                                  iterated_best_response, solve_uav, to_target_policy,
                                  train_iql, train_pg)
 from u2dmarkov.env import ACTIONS, HOVER, N_ACTIONS, LatticeEnv

@@ -61,7 +61,7 @@ def random_chain(rng, t, n, scale=1.0):
 @given(chains())
 def test_recursion_equals_matrix_with_ties(case):
     pu, pc, k = case
-    assert_same(absorption(pu, pc, k), absorption(pu, pc, k, method="matrix"))
+    assert_same(absorption(pu, pc, k), absorption(pu, pc, k, algorithm="matrix"))
 
 
 @settings(deadline=None)
@@ -69,7 +69,7 @@ def test_recursion_equals_matrix_with_ties(case):
 def test_recursion_equals_matrix_generic(case):
     pu, pc, k = case
     rec = absorption(pu, pc, k)
-    assert_same(rec, absorption(pu, pc, k, method="matrix"))
+    assert_same(rec, absorption(pu, pc, k, algorithm="matrix"))
     np.testing.assert_allclose(rec.u2d + rec.cellular + rec.failed, 1.0, atol=EXACT_TOL)
 
 
@@ -91,7 +91,7 @@ def test_padding_with_unservable_uavs_changes_nothing():
     """Zero-probability UAVs never change the others; exercises both set-up paths."""
     rng = np.random.default_rng(3)
     pu, pc = random_chain(rng, 3, 6)
-    ref = absorption(pu, pc, 2, method="matrix")
+    ref = absorption(pu, pc, 2, algorithm="matrix")
     for n_total in (40, 1000):  # Python set-up with compaction / NumPy set-up
         idx = np.sort(rng.choice(n_total, size=6, replace=False))
         PU, PC = np.zeros((3, n_total)), np.zeros((3, n_total))
@@ -111,7 +111,7 @@ def test_single_uav():
     u2d = 0.3 + 0.5 * 0.5 + 0.5 * 0.4 * 0.25
     cell = 0.2 + 0.5 * 0.1 + 0.5 * 0.4 * 0.5
     for method in ("recursion", "matrix"):
-        r = absorption(pu, pc, 1, method=method)
+        r = absorption(pu, pc, 1, algorithm=method)
         np.testing.assert_allclose([r.u2d[0], r.cellular[0], r.failed[0]],
                                    [u2d, cell, 1 - u2d - cell], atol=EXACT_TOL)
 
@@ -122,7 +122,7 @@ def test_two_uavs_one_subchannel_same_leader(method):
     pu = np.array([[0.2, 0.5], [0.4, 0.5]])
     pc = np.array([[0.1, 0.2], [0.2, 0.3]])
     s = pu + pc
-    r = absorption(pu, pc, 1, method=method)
+    r = absorption(pu, pc, 1, algorithm=method)
     # UAV 1: served in frame 1; if it failed it is still the best in frame 2
     np.testing.assert_allclose(r.u2d[1], pu[0, 1] + (1 - s[0, 1]) * pu[1, 1], atol=EXACT_TOL)
     np.testing.assert_allclose(r.cellular[1], pc[0, 1] + (1 - s[0, 1]) * pc[1, 1],
@@ -138,7 +138,7 @@ def test_two_uavs_one_subchannel_leader_changes(method):
     # whether or not UAV 1 succeeded
     pu = np.array([[0.2, 0.5], [0.4, 0.3]])
     pc = np.array([[0.1, 0.2], [0.2, 0.1]])
-    r = absorption(pu, pc, 1, method=method)
+    r = absorption(pu, pc, 1, algorithm=method)
     np.testing.assert_allclose(r.u2d, [pu[1, 0], pu[0, 1]], atol=EXACT_TOL)
     np.testing.assert_allclose(r.cellular, [pc[1, 0], pc[0, 1]], atol=EXACT_TOL)
 
@@ -147,7 +147,7 @@ def test_two_uavs_one_subchannel_leader_changes(method):
 def test_two_uavs_tie_goes_to_lower_index(method):
     pu = np.array([[0.25, 0.5]])
     pc = np.array([[0.5, 0.25]])  # both score 0.75 exactly
-    r = absorption(pu, pc, 1, method=method)
+    r = absorption(pu, pc, 1, algorithm=method)
     np.testing.assert_allclose(r.u2d, [0.25, 0.0], atol=EXACT_TOL)
     np.testing.assert_allclose(r.failed, [0.25, 1.0], atol=EXACT_TOL)
 
@@ -157,7 +157,7 @@ def test_two_uavs_two_subchannels(method):
     pu = np.array([[0.2, 0.5], [0.4, 0.3]])
     pc = np.array([[0.1, 0.2], [0.2, 0.1]])
     s = pu + pc
-    r = absorption(pu, pc, 2, method=method)
+    r = absorption(pu, pc, 2, algorithm=method)
     # no competition: each UAV on its own
     np.testing.assert_allclose(r.u2d, pu[0] + (1 - s[0]) * pu[1], atol=EXACT_TOL)
     np.testing.assert_allclose(r.cellular, pc[0] + (1 - s[0]) * pc[1], atol=EXACT_TOL)
@@ -174,7 +174,7 @@ PAPER_PC = np.array([[0.2, 0.3, 0.1], [0.25, 0.375, 0.5]])
 def test_paper_example_closed_form(method):
     pu, pc = PAPER_PU, PAPER_PC
     s = pu + pc
-    r = absorption(pu, pc, 1, method=method)
+    r = absorption(pu, pc, 1, algorithm=method)
     u2d = [s[0, 1] * pu[1, 0], pu[0, 1] + (1 - s[0, 1]) * pu[1, 1], 0.0]
     cell = [s[0, 1] * pc[1, 0], pc[0, 1] + (1 - s[0, 1]) * pc[1, 1], 0.0]
     np.testing.assert_allclose(r.u2d, u2d, atol=EXACT_TOL)
@@ -257,7 +257,7 @@ def test_large_n_exact_and_cheap():
 
 def test_result_is_frozen_and_read_only():
     r = absorption(PAPER_PU, PAPER_PC, 1)
-    assert isinstance(r, Absorption) and r.method == "recursion"
+    assert isinstance(r, Absorption) and r.algorithm == "recursion"
     with pytest.raises(AttributeError):
         r.u2d = np.zeros(3)
     with pytest.raises(ValueError):
@@ -349,7 +349,7 @@ def test_accepts_sum_above_one_within_rounding():
     pc = np.nextafter(np.nextafter(0.5, 1.0), 1.0)  # 2 ulps above 0.5: sum = 1 + eps
     assert 1.0 < pu + pc <= 1.0 + PROB_SUM_TOL
     for method in ("recursion", "matrix"):
-        r = absorption([[pu]], [[pc]], 1, method=method)
+        r = absorption([[pu]], [[pc]], 1, algorithm=method)
         assert abs(r.failed[0]) <= PROB_SUM_TOL
 
 
@@ -370,25 +370,27 @@ def test_accepts_numpy_integer_k():
     assert_same(a, absorption(GOOD_PU, GOOD_PC, 1))
 
 
-def test_rejects_unknown_method():
-    with pytest.raises(ValueError, match="method must be one of"):
-        absorption(GOOD_PU, GOOD_PC, 1, method="exact")
+def test_rejects_unknown_algorithm():
+    with pytest.raises(ValueError, match="algorithm must be one of"):
+        absorption(GOOD_PU, GOOD_PC, 1, algorithm="exact")
+    with pytest.raises(TypeError, match="method"):     # v0.1.0's name is gone (issue 9)
+        absorption(GOOD_PU, GOOD_PC, 1, method="recursion")
 
 
 def test_matrix_refuses_too_many_uavs():
     n = MATRIX_MAX_UAVS + 1
-    with pytest.raises(ValueError, match=r"N <= MATRIX_MAX_UAVS.*method=\"recursion\""):
-        absorption(np.full((1, n), 0.1), np.full((1, n), 0.1), 1, method="matrix")
+    with pytest.raises(ValueError, match=r"N <= MATRIX_MAX_UAVS.*algorithm=\"recursion\""):
+        absorption(np.full((1, n), 0.1), np.full((1, n), 0.1), 1, algorithm="matrix")
 
 
 def test_matrix_refuses_over_memory_budget():
     n, k, t = 14, 14, 4
     assert matrix_nbytes(n, k, t) > MATRIX_MAX_BYTES
     pu = np.full((t, n), 0.1)
-    with pytest.raises(ValueError, match=r"GiB.*MATRIX_MAX_BYTES.*method=\"recursion\""):
+    with pytest.raises(ValueError, match=r"GiB.*MATRIX_MAX_BYTES.*algorithm=\"recursion\""):
         inner_transition_matrices(pu, pu, k)
     with pytest.raises(ValueError, match="MATRIX_MAX_BYTES"):
-        absorption(pu, pu, k, method="matrix")
+        absorption(pu, pu, k, algorithm="matrix")
     absorption(pu, pu, k)  # the recursion has no such limit
 
 
@@ -439,10 +441,18 @@ def test_monte_carlo_same_seed_same_result():
     assert not np.array_equal(a.u2d, c.u2d)
 
 
-@pytest.mark.parametrize("rng", [None, 42, np.random.RandomState(0)])
+@pytest.mark.parametrize("rng", [None, np.random.RandomState(0), 1.5, True])
 def test_monte_carlo_rejects_non_generator(rng):
     with pytest.raises(TypeError, match="rng must be a numpy.random.Generator"):
         simulate_chain(GOOD_PU, GOOD_PC, 1, 10, rng)
+
+
+def test_monte_carlo_takes_a_seed_or_seed_sequence():
+    a = simulate_chain(GOOD_PU, GOOD_PC, 1, 500, 42)
+    b = simulate_chain(GOOD_PU, GOOD_PC, 1, 500, np.random.default_rng(42))
+    c = simulate_chain(GOOD_PU, GOOD_PC, 1, 500, np.random.SeedSequence(42))
+    np.testing.assert_array_equal(a.u2d, b.u2d)
+    np.testing.assert_array_equal(a.u2d, c.u2d)
 
 
 def test_monte_carlo_validates_runs_and_inputs():
@@ -482,7 +492,7 @@ def test_scores_recursion_equals_matrix(n, t_t, k, seed):
 
 def test_scores_validation():
     pu, pc = np.array([[0.3, 0.6]]), np.array([[0.1, 0.2]])
-    with pytest.raises(ValueError, match="scores must have the shape of PU"):
+    with pytest.raises(ValueError, match="scores must have the shape"):
         absorption(pu, pc, 1, scores=[0.0, 1.0])
     with pytest.raises(ValueError, match="scores must be finite"):
         absorption(pu, pc, 1, scores=[[np.nan, 1.0]])

@@ -103,7 +103,7 @@ def test_bad_distance_raises(d):
 
 
 def test_air_geometry():
-    d2d, d3d, h = air_geometry([0, 0, 10], [30, 40, 110])
+    d2d, d3d, h = air_geometry([30, 40, 110], [0, 0, 10])     # the UAV first
     assert (d2d, d3d, h) == (50.0, pytest.approx(math.hypot(50, 100)), 110.0)
 
 

@@ -14,7 +14,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import u2dmarkov.chain as chain
-import u2dmarkov.transmission as transmission
+import u2dmarkov.link as link
 from u2dmarkov import Params, absorption, cycle, mode_probabilities, ssp_cycle, utility
 from u2dmarkov.chain import PROB_SUM_TOL, ROW_SUM_TOL
 from u2dmarkov.topology import random_cycle
@@ -144,7 +144,7 @@ def test_matrix_equals_recursion(n, k, t):
     p = Params(n_uavs=n, n_subchannels=k, t_trans=t)
     g = geometry(p, 10 + n)
     rec = cycle(*g, p)
-    mat = cycle(*g, p, chain_method="matrix")
+    mat = cycle(*g, p, algorithm="matrix")
     for f in ("u2d", "cellular", "failed", "reward"):
         np.testing.assert_allclose(getattr(mat, f), getattr(rec, f), rtol=0, atol=CHAIN_TOL)
 
@@ -156,9 +156,14 @@ def test_rounding_level_negative_failed_is_clipped(monkeypatch):
     assert absorption(pu, pc, 1).failed[0] < 0.0
     # ... and cycle() returns it clipped to 0, the rest untouched
     p = Params(n_uavs=1, n_subchannels=1, t_trans=1)
-    monkeypatch.setattr(transmission, "mode_probabilities",
-                        lambda uav, dev, params, method: (np.full(uav.shape[:-1], 0.5),
-                                                          np.full(uav.shape[:-1], pc[0, 0])))
+    real = chain._cycle_state
+
+    def fake(start, end, devices, targets, params, method):
+        st = real(start, end, devices, targets, params, method)
+        return link.CycleState(st.positions, st.ssp, np.full(st.pu.shape, 0.5),
+                               np.full(st.pc.shape, pc[0, 0]), st.score)
+
+    monkeypatch.setattr(chain, "_cycle_state", fake)
     res = cycle(*geometry(p, 0), p)
     assert res.failed[0] == 0.0
     assert res.u2d[0] == 0.5 and res.cellular[0] == pc[0, 0]
@@ -167,13 +172,13 @@ def test_rounding_level_negative_failed_is_clipped(monkeypatch):
 def test_beyond_rounding_is_an_internal_error(monkeypatch):
     p = Params(n_uavs=2, n_subchannels=1)
     g = geometry(p, 0)
-    real = chain.absorption
+    real = chain._absorb
 
-    def broken(pu, pc, k, method, scores=None):
-        r = real(pu, pc, k, method, scores)
-        return chain.Absorption(r.u2d, r.cellular, r.failed - 1e-9, r.method)
+    def broken(*args, **kwargs):
+        u2d, cell, fail = real(*args, **kwargs)
+        return u2d, cell, fail - 1e-9
 
-    monkeypatch.setattr(chain, "absorption", broken)
+    monkeypatch.setattr(chain, "_absorb", broken)
     with pytest.raises(FloatingPointError, match="failed"):
         cycle(*g, p)
 
@@ -200,7 +205,7 @@ def test_rejects_n_not_params_n_uavs():
 
 @pytest.mark.parametrize("kw,arg", [({"method": "Exact"}, "method"),
                                     ({"method": None}, "method"),
-                                    ({"chain_method": "matrices"}, "chain_method")])
+                                    ({"algorithm": "matrices"}, "algorithm")])
 def test_rejects_bad_method_names(kw, arg):
     with pytest.raises(ValueError, match=arg):
         cycle(UAV2, UAV2, GND2, GND2, P2, **kw)
@@ -259,8 +264,8 @@ def test_utility_batches_over_leading_axes():
     ([0.5, np.inf], 0.9, ValueError, "finite"),
     ([0.5], 1.5, ValueError, "discount"),
     ([0.5], -0.1, ValueError, "discount"),
-    ([0.5], True, ValueError, "discount"),
-    ([0.5], "0.9", ValueError, "discount"),
+    ([0.5], True, TypeError, "discount"),
+    ([0.5], "0.9", TypeError, "discount"),
     (["a"], 0.9, TypeError, "rewards"),
 ])
 def test_utility_validation(rewards, discount, err, match):

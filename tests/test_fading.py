@@ -28,6 +28,7 @@ from hypothesis import given, strategies as st
 from scipy import integrate, stats
 
 from u2dmarkov import fading as fd
+from u2dmarkov import marcum as mq
 
 #: Relative-error contract of marcum_q1 / marcum_q1_cdf (the task's requirement).
 #: Measured max is ~2e-13, set by the rounding of (b-a)^2/2 in exp(-(b-a)^2/2) when
@@ -152,8 +153,8 @@ def test_reference_table_accuracy():
     rows = _parse_table()
     a = np.array([r[0] for r in rows])
     b = np.array([r[1] for r in rows])
-    q = fd.marcum_q1(a, b)
-    p = fd.marcum_q1_cdf(a, b)
+    q = mq.marcum_q1(a, b)
+    p = mq.marcum_q1_cdf(a, b)
     worst = max((_rel_err(q[i], r[2]), "Q1", r[0], r[1]) for i, r in enumerate(rows))
     assert worst[0] <= RTOL, worst
     worst = max((_rel_err(p[i], r[3]), "1-Q1", r[0], r[1]) for i, r in enumerate(rows))
@@ -193,29 +194,34 @@ def test_where_scipy_fails():
     # ncx2.sf returns exactly 0 for true values 1e-300 .. 1e-190
     a, b = 3.0, 40.0
     assert stats.ncx2.sf(b * b, 2, a * a) == 0.0
-    assert _rel_err(fd.marcum_q1(a, b), _q1_mp(a, b)[0]) <= RTOL
+    assert _rel_err(mq.marcum_q1(a, b), _q1_mp(a, b)[0]) <= RTOL
     # ncx2.cdf returns 0 for b << a, a >= 15, true value ~1e-50
     a, b = 16.0, 0.5
     assert stats.ncx2.cdf(b * b, 2, a * a) == 0.0
-    assert _rel_err(fd.marcum_q1_cdf(a, b), _q1_mp(a, b)[1]) <= RTOL
+    assert _rel_err(mq.marcum_q1_cdf(a, b), _q1_mp(a, b)[1]) <= RTOL
     # OverflowError of ncx2 for a > 18.4 and b < 1.7e-4: we give the right value
     a, b = 20.0, 1e-4
-    assert _rel_err(fd.marcum_q1_cdf(a, b), _q1_mp(a, b)[1]) <= RTOL
-    assert fd.marcum_q1(a, b) == 1.0
+    assert _rel_err(mq.marcum_q1_cdf(a, b), _q1_mp(a, b)[1]) <= RTOL
+    assert mq.marcum_q1(a, b) == 1.0
+
+
+def _libm(f, x):
+    """``f`` of the C library elementwise (NumPy's own SIMD exp differs by an ulp)."""
+    return np.array([f(v) for v in np.ravel(x)]).reshape(np.shape(x))
 
 
 def test_edge_cases_exact():
     b = np.linspace(0, 60, 121)
-    np.testing.assert_array_equal(fd.marcum_q1(0.0, b), np.exp(-b * b / 2))
-    np.testing.assert_array_equal(fd.marcum_q1_cdf(0.0, b), -np.expm1(-b * b / 2))
+    np.testing.assert_array_equal(mq.marcum_q1(0.0, b), _libm(math.exp, -b * b / 2))
+    np.testing.assert_array_equal(mq.marcum_q1_cdf(0.0, b), -_libm(math.expm1, -b * b / 2))
     a = np.array([0.0, 1e-300, 1.0, 50.0, 1e10])
-    np.testing.assert_array_equal(fd.marcum_q1(a, 0.0), 1.0)
-    np.testing.assert_array_equal(fd.marcum_q1_cdf(a, 0.0), 0.0)
+    np.testing.assert_array_equal(mq.marcum_q1(a, 0.0), 1.0)
+    np.testing.assert_array_equal(mq.marcum_q1_cdf(a, 0.0), 0.0)
     # a = b: Q1(a, a) = (1 + exp(-a^2) I0(a^2)) / 2
     for a in (0.3, 4.0, 12.0, 45.0):
         ref = (1 + mp.besseli(0, a * a) * mp.exp(-a * a)) / 2
-        assert _rel_err(fd.marcum_q1(a, a), ref) <= RTOL
-        assert _rel_err(fd.marcum_q1_cdf(a, a), 1 - ref) <= RTOL
+        assert _rel_err(mq.marcum_q1(a, a), ref) <= RTOL
+        assert _rel_err(mq.marcum_q1_cdf(a, a), 1 - ref) <= RTOL
 
 
 def test_extreme_inputs_are_sane():
@@ -224,19 +230,19 @@ def test_extreme_inputs_are_sane():
     a, b = np.meshgrid(vals, vals)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        q = fd.marcum_q1(a, b)
-        p = fd.marcum_q1_cdf(a, b)
+        q = mq.marcum_q1(a, b)
+        p = mq.marcum_q1_cdf(a, b)
     for arr in (q, p):
         assert np.all(np.isfinite(arr)) and np.all(arr >= 0) and np.all(arr <= 1)
     np.testing.assert_allclose(q + p, 1.0, rtol=0, atol=4e-16)
     # far out of the tested domain the values still follow the Gaussian limit
-    assert fd.marcum_q1(1e8, 1e8 + 100) == 0.0 and fd.marcum_q1(1e8, 1e8 - 100) == 1.0
-    assert abs(fd.marcum_q1(1e6, 1e6) - 0.5) < 1e-6
+    assert mq.marcum_q1(1e8, 1e8 + 100) == 0.0 and mq.marcum_q1(1e8, 1e8 - 100) == 1.0
+    assert abs(mq.marcum_q1(1e6, 1e6) - 0.5) < 1e-6
 
 
 @given(st.floats(0, 60), st.floats(0, 60))
 def test_q_plus_cdf_is_one_and_in_range(a, b):
-    q, p = fd.marcum_q1(a, b), fd.marcum_q1_cdf(a, b)
+    q, p = mq.marcum_q1(a, b), mq.marcum_q1_cdf(a, b)
     assert 0.0 <= q <= 1.0 and 0.0 <= p <= 1.0
     assert abs(q + p - 1.0) <= 4e-16
 
@@ -244,9 +250,9 @@ def test_q_plus_cdf_is_one_and_in_range(a, b):
 @given(st.floats(0, 50), st.floats(0, 59), st.floats(1e-6, 1.0))
 def test_q1_monotone(a, b, step):
     # non-increasing in b, non-decreasing in a (up to rounding, 1e-15 relative)
-    q = fd.marcum_q1(a, b)
-    assert fd.marcum_q1(a, b + step) <= q * (1 + 1e-15)
-    assert fd.marcum_q1(a + step, b) >= q * (1 - 1e-15)
+    q = mq.marcum_q1(a, b)
+    assert mq.marcum_q1(a, b + step) <= q * (1 + 1e-15)
+    assert mq.marcum_q1(a + step, b) >= q * (1 - 1e-15)
 
 
 def test_few_point_path_matches_array_path():
@@ -257,30 +263,41 @@ def test_few_point_path_matches_array_path():
                         rng.uniform(0, 15, 300), rng.uniform(0, 3, 100)])
     b[:5] = 0.0
     a[5:10] = 0.0
-    q, p = fd.marcum_q1(a, b), fd.marcum_q1_cdf(a, b)
-    q1 = np.array([fd.marcum_q1(x, y) for x, y in zip(a, b)])
-    p1 = np.array([fd.marcum_q1_cdf(x, y) for x, y in zip(a, b)])
+    q, p = mq.marcum_q1(a, b), mq.marcum_q1_cdf(a, b)
+    q1 = np.array([mq.marcum_q1(x, y) for x, y in zip(a, b)])
+    p1 = np.array([mq.marcum_q1_cdf(x, y) for x, y in zip(a, b)])
     np.testing.assert_allclose(q1, q, rtol=2e-15, atol=0)
     np.testing.assert_allclose(p1, p, rtol=2e-15, atol=0)
 
 
 def test_broadcasting_and_scalars():
-    out = fd.marcum_q1(np.array([[0.5], [1.0], [2.0]]), np.array([0.0, 1.0, 2.0, 3.0]))
+    out = mq.marcum_q1(np.array([[0.5], [1.0], [2.0]]), np.array([0.0, 1.0, 2.0, 3.0]))
     assert out.shape == (3, 4)
-    s = fd.marcum_q1(1.0, 2.0)
+    s = mq.marcum_q1(1.0, 2.0)
     assert np.ndim(s) == 0 and isinstance(s, (float, np.floating))
-    assert np.ndim(fd.marcum_q1_cdf(np.float64(1.0), 2)) == 0
-    assert fd.marcum_q1(np.zeros((0,)), 1.0).shape == (0,)
-    np.testing.assert_allclose(fd.marcum_q1([1.0, 2.0], 1.5),
-                               [fd.marcum_q1(1.0, 1.5), fd.marcum_q1(2.0, 1.5)], rtol=0)
+    assert np.ndim(mq.marcum_q1_cdf(np.float64(1.0), 2)) == 0
+    assert mq.marcum_q1(np.zeros((0,)), 1.0).shape == (0,)
+    np.testing.assert_allclose(mq.marcum_q1([1.0, 2.0], 1.5),
+                               [mq.marcum_q1(1.0, 1.5), mq.marcum_q1(2.0, 1.5)], rtol=0)
 
 
-@pytest.mark.parametrize("func", [fd.marcum_q1, fd.marcum_q1_cdf])
+@pytest.mark.parametrize("func", [mq.marcum_q1, mq.marcum_q1_cdf])
 @pytest.mark.parametrize("a, b, name", [(-1.0, 1.0, "a"), (1.0, -0.5, "b"),
                                         (np.nan, 1.0, "a"), (1.0, np.inf, "b"),
-                                        (1 + 2j, 1.0, "a"), ([1.0, -2.0], 1.0, "a")])
+                                        ([1.0, -2.0], 1.0, "a")])
 def test_marcum_bad_input(func, a, b, name):
     with pytest.raises(ValueError, match=rf"^{name} must"):
+        func(a, b)
+
+
+@pytest.mark.parametrize("func", [mq.marcum_q1, mq.marcum_q1_cdf])
+@pytest.mark.parametrize("a, b, name", [(1 + 2j, 1.0, "a"), (1.0, True, "b"),
+                                        (np.array([True, False]), 1.0, "a"), ("1", 1.0, "a"),
+                                        (1.0, [1.0, "x"], "b"), (None, 1.0, "a")])
+def test_marcum_wrong_types(func, a, b, name):
+    """Complex, bool and str are a TypeError naming the argument (v0.1.0: complex was a
+    ValueError, bool was taken as 0/1)."""
+    with pytest.raises(TypeError, match=rf"^{name} must"):
         func(a, b)
 
 
@@ -338,7 +355,7 @@ def test_rice_k0_is_rayleigh_of_same_mean_power():
     np.testing.assert_array_equal(fd.rice_cdf(x, 0.0, "power"), fd.rayleigh_cdf(x, "power"))
     np.testing.assert_array_equal(fd.rice_pdf(x, 0.0, "power"), fd.rayleigh_pdf(x, "power"))
     # paper convention: Rice amplitude with Omega = 1 is Rayleigh with sigma^2 = 1/2
-    np.testing.assert_array_equal(fd.rice_sf(x, 0.0, "paper"), np.exp(-x * x))
+    np.testing.assert_array_equal(fd.rice_sf(x, 0.0, "paper"), _libm(math.exp, -x * x))
     # K -> 0 is continuous
     for fading in ("paper", "power"):
         np.testing.assert_allclose(fd.rice_sf(x, 1e-9, fading), fd.rice_sf(x, 0.0, fading),

@@ -7,7 +7,7 @@ from hypothesis import given, strategies as st
 from analysis import fig9_maps as f9
 from analysis import switching_map as sm
 from u2dmarkov import maps
-from u2dmarkov import Params, absorption, cycle
+from u2dmarkov import Params, absorption, cycle, focal_absorption
 
 #: Kernel vs cycle()/absorption(): the two are different summations of the same finite
 #: sums of products of probabilities, so they agree to rounding; 1e-12 is ~5000 ulps of 1.
@@ -44,18 +44,29 @@ def test_line_map_matches_cycle():
         assert abs(row.cellular - res.cellular[0]) <= KERNEL_TOL
 
 
+def _hover(pu, pc, i, k, t_t, sc=None):
+    """The focal kernel's hovering special case: every frame the same."""
+    others = np.delete(np.arange(pu.size), i)
+    team_u, team_c = np.tile(pu, (t_t, 1)), np.tile(pc, (t_t, 1))
+    kw = {} if sc is None else dict(score_focal=np.full((1, t_t), sc[i]),
+                                    score_team=np.tile(sc, (t_t, 1)))
+    u, c = focal_absorption(np.full((1, t_t), pu[i]), np.full((1, t_t), pc[i]), team_u,
+                            team_c, k, i, **kw)
+    assert others.size == pu.size - 1
+    return u[0], c[0], 1.0 - u[0] - c[0]
+
+
 @given(n=st.integers(1, 7), k=st.integers(1, 3), t_t=st.integers(1, 3),
        index_frac=st.floats(0, 1), seed=st.integers(0, 10_000),
        ties=st.booleans())
-def test_hover_states_matches_absorption(n, k, t_t, index_frac, seed, ties):
+def test_hovering_focal_kernel_matches_absorption(n, k, t_t, index_frac, seed, ties):
     """Random hovering scores (some tied) against the chain's own recursion."""
     rng = np.random.default_rng(seed)
     tot = rng.choice([0.3, 0.7], n) if ties else rng.random(n)
     pu = tot * rng.random(n)
     pc = tot - pu
     i = min(int(index_frac * n), n - 1)
-    others = np.delete(np.arange(n), i)
-    u, c, fl = f9.hover_states(pu[i], pc[i], pu[others], pc[others], k, t_t, index=i)
+    u, c, fl = _hover(pu, pc, i, k, t_t)
     ref = absorption(np.tile(pu, (t_t, 1)), np.tile(pc, (t_t, 1)), k)
     assert abs(u - ref.u2d[i]) <= KERNEL_TOL
     assert abs(c - ref.cellular[i]) <= KERNEL_TOL
@@ -64,7 +75,8 @@ def test_hover_states_matches_absorption(n, k, t_t, index_frac, seed, ties):
 
 @given(n=st.integers(1, 7), k=st.integers(1, 3), t_t=st.integers(1, 3),
        index_frac=st.floats(0, 1), seed=st.integers(0, 10_000))
-def test_hover_states_with_ranking_scores_matches_absorption(n, k, t_t, index_frac, seed):
+def test_hovering_focal_kernel_with_ranking_scores_matches_absorption(n, k, t_t, index_frac,
+                                                                      seed):
     """Ranking by separate scores (as cycle() does with the outage), ties included."""
     rng = np.random.default_rng(seed)
     tot = rng.random(n)
@@ -72,9 +84,7 @@ def test_hover_states_with_ranking_scores_matches_absorption(n, k, t_t, index_fr
     pc = tot - pu
     sc = rng.choice([-1e-15, -1e-16, 0.0], n)
     i = min(int(index_frac * n), n - 1)
-    others = np.delete(np.arange(n), i)
-    u, c, fl = f9.hover_states(pu[i], pc[i], pu[others], pc[others], k, t_t, index=i,
-                               score=sc[i], score_others=sc[others])
+    u, c, fl = _hover(pu, pc, i, k, t_t, sc)
     ref = absorption(np.tile(pu, (t_t, 1)), np.tile(pc, (t_t, 1)), k,
                      scores=np.tile(sc, (t_t, 1)))
     assert abs(u - ref.u2d[i]) <= KERNEL_TOL
@@ -82,13 +92,16 @@ def test_hover_states_with_ranking_scores_matches_absorption(n, k, t_t, index_fr
     assert abs(fl - ref.failed[i]) <= KERNEL_TOL
 
 
-def test_served_coefficients_closed_form():
-    # K = 1, T_t = 2, one UAV ahead succeeding w.p. s: served in frame 2 iff it succeeded
-    s = 0.37
-    c = f9.served_coefficients([s], 1, 2)
-    np.testing.assert_allclose(c, [[1.0, 1.0], [s, 0.0]], rtol=0, atol=1e-15)
+def test_hovering_focal_closed_form():
+    """K = 1, T_t = 2, one UAV ahead succeeding w.p. s: the focal UAV is served in frame 2
+    only, iff the one ahead succeeded in frame 1."""
+    s, pu, pc = 0.37, 0.2, 0.1                      # the focal UAV (P_ts 0.3) ranks second
+    u, c, fl = _hover(np.array([0.2, pu]), np.array([s - 0.2, pc]), 1, 1, 2)
+    assert u == pytest.approx(s * pu, abs=1e-15) and c == pytest.approx(s * pc, abs=1e-15)
     # r >= K T_t ahead: never served
-    assert np.all(f9.served_coefficients([0.9] * 5, 2, 2)[4:] == 0.0)
+    tot = np.array([0.9] * 5 + [0.5])
+    u, c, fl = _hover(tot / 2, tot / 2, 5, 2, 2)
+    assert u == c == 0.0 and fl == 1.0
 
 
 def test_classify_constructed():

@@ -68,12 +68,39 @@ def test_powers_finite(field, value):
         Params(**{field: value})
 
 
-@pytest.mark.parametrize("field", ["fc_ghz", "h_bs", "sensing_factor", "frame_s", "r_th",
-                                   "delta", "v_max", "cell_radius"])
+@pytest.mark.parametrize("field", ["sensing_factor", "frame_s", "delta", "v_max",
+                                   "cell_radius"])
 @pytest.mark.parametrize("value", [0.0, -1.0])
 def test_positive_fields(field, value):
     with pytest.raises(ValueError, match=f"Params.{field} must be > 0"):
         Params(**{field: value})
+
+
+# ---- bounds of the link budget (issue 9 item 4: each failed on v0.1.0, which accepted
+# the value and then raised deep in a table or returned NaN) ------------------------------
+@pytest.mark.parametrize("field, value, match", [
+    ("p_uav_dbm", 1e300, r"Params.p_uav_dbm must be in \[-60, 80\]"),
+    ("p_uav_dbm", -61.0, r"Params.p_uav_dbm must be in \[-60, 80\]"),
+    ("p_bs_dbm", 81.0, r"Params.p_bs_dbm must be in \[-60, 80\]"),
+    ("noise_dbm", 1.0, r"Params.noise_dbm must be in \[-200, 0\]"),
+    ("noise_dbm", -1e300, r"Params.noise_dbm must be in \[-200, 0\]"),
+    ("fc_ghz", 0.0, r"Params.fc_ghz must be in \[0.1, 100\]"),
+    ("fc_ghz", 1e-300, r"Params.fc_ghz must be in \[0.1, 100\]"),
+    ("fc_ghz", 1e6, r"Params.fc_ghz must be in \[0.1, 100\]"),
+    ("r_th", 0.0, r"Params.r_th must be in \(0, 50\]"),
+    ("r_th", 1e3, r"Params.r_th must be in \(0, 50\]"),
+    ("h_bs", 0.0, r"Params.h_bs must be in \(0, 22.5\] m"),
+    ("h_bs", 30.0, r"Params.h_bs must be in \(0, 22.5\] m \(below every UAV height"),
+])
+def test_link_budget_fields_are_bounded(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        Params(**{field: value})
+
+
+def test_link_budget_bounds_are_inclusive():
+    p = Params(p_uav_dbm=80.0, p_bs_dbm=-60.0, noise_dbm=-200.0, fc_ghz=100.0, r_th=50.0,
+               h_bs=22.5)
+    assert (p.p_uav_dbm, p.h_bs) == (80.0, 22.5)
 
 
 @pytest.mark.parametrize("field", ["fc_ghz", "r_th", "discount", "h_min", "rice_k_db"])

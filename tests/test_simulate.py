@@ -181,10 +181,16 @@ GND2 = np.array([[0.0, 50.0, 0.0], [100.0, 50.0, 0.0]])
 RNG = np.random.default_rng
 
 
-@pytest.mark.parametrize("rng", [None, 0, np.random.RandomState(0), "seed"])
+@pytest.mark.parametrize("rng", [None, 0.5, np.random.RandomState(0), "seed"])
 def test_rejects_non_generator(rng):
     with pytest.raises(TypeError, match="rng"):
         simulate_protocol(UAV2, UAV2, GND2, GND2, P2, 10, rng)
+
+
+def test_seed_is_a_generator_of_that_seed():
+    a = simulate_protocol(UAV2, UAV2, GND2, GND2, P2, 200, 3)
+    b = simulate_protocol(UAV2, UAV2, GND2, GND2, P2, 200, RNG(3))
+    np.testing.assert_array_equal(a.reward, b.reward)
 
 
 @pytest.mark.parametrize("n_runs,err", [(0, ValueError), (-3, ValueError), (1.5, TypeError),

@@ -53,7 +53,7 @@ MP_MODE = {
 
 def _stp_mp(rx, tx, beta, p):
     """P_a(rx, tx, beta) at 30 digits from the Marcum series."""
-    p_los, xi_l, xi_n, k = link_parameters(np.asarray(rx, float), np.asarray(tx, float), p)
+    p_los, xi_l, xi_n, k = link_parameters(tx, rx, p)
     with mp.workdps(30):
         ex = mp.mpf(2) ** beta - 1
         x_l, x_n = ex / xi_l, ex / xi_n
@@ -72,7 +72,7 @@ def test_stp_air_against_mpmath(fading, uav):
     p = Params(fading=fading)
     for rx, beta in ((DEVICE, 1.0), (np.array(p.bs_position), 2.0), (DEVICE, 3.5)):
         ref = _stp_mp(rx, uav, beta, p)
-        assert stp_air(rx, uav, beta, p) == pytest.approx(float(ref), rel=STP_REL, abs=1e-300)
+        assert stp_air(uav, rx, beta, p) == pytest.approx(float(ref), rel=STP_REL, abs=1e-300)
 
 
 @pytest.mark.parametrize("fading", ["paper", "power"])
@@ -221,9 +221,9 @@ def test_stps_fall_with_distance_at_fixed_altitude(x, y, h, fading):
 def test_outage_rises_with_threshold(b1, b2, geo):
     uav, dev = geo
     lo, hi = sorted((b1, b2))
-    assert stp_air(dev, uav, hi) <= stp_air(dev, uav, lo)
-    assert rate_sf_cellular(hi, uav, dev) <= rate_sf_cellular(lo, uav, dev)
-    assert rate_sf_u2d(lo, uav, dev) == stp_air(dev, uav, lo)
+    assert stp_air(uav, dev, hi) <= stp_air(uav, dev, lo)
+    assert rate_sf_cellular(uav, dev, hi) <= rate_sf_cellular(uav, dev, lo)
+    assert rate_sf_u2d(uav, dev, lo) == stp_air(uav, dev, lo)
 
 
 def test_broadcasting_shapes_and_scalars():
@@ -265,15 +265,15 @@ def test_bad_positions():
         mode_probabilities(UAV, [np.nan, 0, 0])
     with pytest.raises(ValueError, match="uav heights must be in the UMi-AV"):
         mode_probabilities([0, 0, 10], DEVICE)
-    with pytest.raises(ValueError, match="tx heights"):
-        stp_air(DEVICE, [0, 0, 400], 1.0)
+    with pytest.raises(ValueError, match="uav heights"):
+        stp_air([0, 0, 400], DEVICE, 1.0)
 
 
 def test_bad_threshold_and_method():
     with pytest.raises(ValueError, match="beta must be finite and >= 0"):
-        stp_air(DEVICE, UAV, -1.0)
+        stp_air(UAV, DEVICE, -1.0)
     with pytest.raises(ValueError, match="y must be finite and >= 0"):
-        rate_sf_cellular(np.nan, UAV, DEVICE)
+        rate_sf_cellular(UAV, DEVICE, np.nan)
     with pytest.raises(ValueError, match="method must be one of"):
         mode_probabilities(UAV, DEVICE, method="approx")
     with pytest.raises(TypeError, match="params must be a u2dmarkov.Params"):

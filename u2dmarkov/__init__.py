@@ -1,24 +1,28 @@
 """u2dmarkov: cellular UAV-to-device communications, after Wu, Zhang, Wu and Song.
 
 Formulas broadcast like ``scipy.special``; modules follow the paper's sections
-(``params``, ``channel``, ``fading``, ``sensing``, ``transmission``, ``chain``,
-``simulate``, ``env``, ``dqn``, ``baselines``).  See ``../shared/DESIGN.md`` §4 for the
-contract of the names below.  The learning layer lives in the submodules
+(``params``, ``channel``, ``fading``, ``marcum``, ``sensing``, ``link``, ``transmission``,
+``chain``, ``simulate``, ``env``, ``dqn``, ``baselines``); docs/model.md gives every formula
+by the paper's equation number.  The per-cycle arithmetic is one compiled kernel
+(:mod:`u2dmarkov.link`) that every consumer calls; argument checks live in
+:mod:`u2dmarkov.validation`.  The learning layer lives in the submodules
 :mod:`u2dmarkov.env`, :mod:`u2dmarkov.dqn` and :mod:`u2dmarkov.baselines` (it imports the
 chain; the chain never imports it).
 """
 from .params import Params
 from .channel import (los_probability, pathloss_free_space, pathloss_ground, pathloss_los,
                       pathloss_nlos)
-from .fading import (marcum_q1, marcum_q1_cdf, rate_pdf_los, rate_pdf_nlos, rayleigh_cdf,
-                     rayleigh_pdf, rayleigh_sf, rice_cdf, rice_pdf, rice_sf)
+from .marcum import marcum_q1, marcum_q1_cdf
+from .fading import (rate_pdf_los, rate_pdf_nlos, rayleigh_cdf, rayleigh_pdf, rayleigh_sf,
+                     rice_cdf, rice_pdf, rice_sf)
 from .sensing import cycle_positions, ssp_cycle, ssp_frame
+from .link import CycleState, LinkState, cycle_state, link_state
 from .transmission import (mode_probabilities, outage_cellular, outage_total, outage_u2d,
                            rate_sf_cellular, rate_sf_u2d, stp_air, stp_cellular, stp_ground,
                            stp_total, stp_u2d)
-from .chain import (Absorption, CycleResult, absorption, allocate, cycle, format_matrix,
-                    inner_transition_matrices, matrix_dataframe, matrix_nbytes, state_labels,
-                    utility)
+from .chain import (Absorption, CycleResult, absorption, allocate, cycle, focal_absorption,
+                    format_matrix, inner_transition_matrices, matrix_dataframe, matrix_nbytes,
+                    state_labels, utility)
 from .simulate import ChainEstimate, ProtocolEstimate, simulate_chain, simulate_protocol
 from .topology import Topology, make_topology, random_topology, uniform_disc
 from .env import LatticeEnv
@@ -31,10 +35,12 @@ __all__ = [
     "marcum_q1", "marcum_q1_cdf", "rate_pdf_los", "rate_pdf_nlos", "rayleigh_cdf",
     "rayleigh_pdf", "rayleigh_sf", "rice_cdf", "rice_pdf", "rice_sf",
     "cycle_positions", "ssp_cycle", "ssp_frame",
+    "LinkState", "link_state", "CycleState", "cycle_state",
     "mode_probabilities", "rate_sf_cellular", "rate_sf_u2d", "stp_air", "stp_cellular",
     "stp_ground", "stp_total", "stp_u2d", "outage_u2d", "outage_cellular", "outage_total",
-    "Absorption", "absorption", "allocate", "format_matrix", "inner_transition_matrices",
-    "matrix_dataframe", "matrix_nbytes", "state_labels", "CycleResult", "cycle", "utility",
+    "Absorption", "absorption", "allocate", "focal_absorption", "format_matrix",
+    "inner_transition_matrices", "matrix_dataframe", "matrix_nbytes", "state_labels",
+    "CycleResult", "cycle", "utility",
     "ChainEstimate", "simulate_chain", "ProtocolEstimate", "simulate_protocol",
     "Topology", "make_topology", "random_topology", "uniform_disc", "LatticeEnv",
 ]

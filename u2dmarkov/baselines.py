@@ -32,12 +32,12 @@ from typing import Callable
 
 import numpy as np
 
-from .chain import utility
+from .chain import _clip_rounding, focal_absorption, utility
 from .dqn import MLP, Adam
 from .env import ACTIONS, HOVER, N_ACTIONS, LatticeEnv
 
 __all__ = ["VI_TOL", "hover_policy", "to_target_policy", "Evaluation", "evaluate",
-           "focal_absorption", "reward_table", "UAVOptimum", "solve_uav", "IBRResult",
+           "reward_table", "UAVOptimum", "solve_uav", "IBRResult",
            "iterated_best_response", "IQLResult", "train_iql", "PGResult", "train_pg"]
 
 #: Value-iteration tolerance: stop when ``max |V_k - V_{k-1}| < VI_TOL * (1 - rho)``, so the
@@ -198,112 +198,6 @@ def evaluate(env, policy, *, seed=None) -> Evaluation:
 
 
 # --------------------------------------------------------------------------- exact optimum
-def focal_absorption(pu_focal, pc_focal, pu_team, pc_team, n_subchannels, focal,
-                     score_focal=None, score_team=None):
-    """Inner-chain absorption of one *focal* UAV, vectorised over a batch of its own
-    per-frame mode probabilities while the others' are fixed.
-
-    The same chain as :func:`u2dmarkov.chain.absorption` (allocation of eq. 8 with ties to the
-    lower index, Table II), run forward over the others' pending sets while the focal UAV is
-    pending: in a frame where the focal UAV is pending and ``c`` pending others rank above it,
-    it is served iff ``c < K``, and then the others served are the best ``K - 1`` pending ones,
-    else the best ``K``.  The pending set of the others is the only state needed.
-
-    Parameters
-    ----------
-    pu_focal, pc_focal : array_like, shape (B, T_t)
-        The focal UAV's ``PU``/``PC`` per frame, for ``B`` alternatives.
-    pu_team, pc_team : array_like, shape (T_t, N)
-        Everyone's ``PU``/``PC``; column ``focal`` is ignored.
-    n_subchannels : int
-        ``K``.
-    focal : int
-        Index of the focal UAV (for the tie rule).
-    score_focal, score_team : array_like, optional
-        Ranking scores of the same shapes as ``pu_focal`` / ``pu_team`` (higher is served
-        first), as :func:`u2dmarkov.chain.absorption`'s ``scores``; default ``PU + PC``.
-
-    Returns
-    -------
-    u2d, cellular : ndarray, shape (B,)
-        The focal UAV's ``p^u_ts`` and ``p^c_ts`` (equal to ``absorption(...).u2d[focal]``
-        with the focal column replaced by each row).
-
-    Examples
-    --------
-    >>> from u2dmarkov.chain import absorption
-    >>> team_u, team_c = np.array([[0.3, 0.6]]), np.array([[0.1, 0.2]])
-    >>> u, c = focal_absorption([[0.3], [0.7]], [[0.1], [0.2]], team_u, team_c, 1, 0)
-    >>> u.tolist(), float(absorption([[0.7, 0.6]], [[0.2, 0.2]], 1).u2d[0])
-    ([0.0, 0.7], 0.7)
-    """
-    fu = np.asarray(pu_focal, dtype=float)
-    fc = np.asarray(pc_focal, dtype=float)
-    tu = np.asarray(pu_team, dtype=float)
-    tc = np.asarray(pc_team, dtype=float)
-    if fu.ndim != 2 or fu.shape != fc.shape:
-        raise ValueError(f"pu_focal and pc_focal must have the same shape (B, T_t), got "
-                         f"{fu.shape} and {fc.shape}")
-    if tu.ndim != 2 or tu.shape != tc.shape or tu.shape[0] != fu.shape[1]:
-        raise ValueError(f"pu_team and pc_team must have shape (T_t, N) with T_t = "
-                         f"{fu.shape[1]}, got {tu.shape} and {tc.shape}")
-    k = _check_int("n_subchannels", n_subchannels, 1)
-    n = tu.shape[1]
-    focal = _check_int("focal", focal, 0)
-    if focal >= n:
-        raise ValueError(f"focal must be in [0, {n - 1}], got {focal}")
-    others = [j for j in range(n) if j != focal]
-    pf = fu + fc                                       # success probabilities given a channel
-    pt = tu + tc
-    rf = pf if score_focal is None else np.asarray(score_focal, dtype=float)   # ranking
-    rt = pt if score_team is None else np.asarray(score_team, dtype=float)
-    if rf.shape != pf.shape or rt.shape != pt.shape:
-        raise ValueError(f"score_focal and score_team must have the shapes {pf.shape} and "
-                         f"{pt.shape}, got {rf.shape} and {rt.shape}")
-    b = fu.shape[0]
-    u2d = np.zeros(b)
-    cell = np.zeros(b)
-    dist = {frozenset(others): np.ones(b)}             # others' pending set -> P(focal pending)
-    n_frames = fu.shape[1]
-    for t in range(n_frames):
-        order = sorted(others, key=lambda j: (-rt[t, j], j))
-        above = {j: (rt[t, j] > rf[:, t]) | ((rt[t, j] == rf[:, t]) & (j < focal))
-                 for j in others}
-        new = {}
-        for pend_set, mass in dist.items():
-            pend = [j for j in order if j in pend_set]
-            count = np.zeros(b, dtype=np.int64)
-            for j in pend:
-                count += above[j]
-            served = count < k
-            m_served = np.where(served, mass, 0.0)
-            u2d += m_served * fu[:, t]
-            cell += m_served * fc[:, t]
-            if t == n_frames - 1:
-                continue
-            branches = ((pend[:k - 1], m_served * (1.0 - pf[:, t])),
-                        (pend[:k], np.where(served, 0.0, mass)))
-            for alloc, m in branches:
-                for bits in range(1 << len(alloc)):
-                    prob = 1.0
-                    gone = []
-                    for pos, j in enumerate(alloc):
-                        if bits >> pos & 1:
-                            prob *= pt[t, j]
-                            gone.append(j)
-                        else:
-                            prob *= 1.0 - pt[t, j]
-                    if prob == 0.0:
-                        continue
-                    child = pend_set.difference(gone)
-                    if child in new:
-                        new[child] = new[child] + prob * m
-                    else:
-                        new[child] = prob * m
-        dist = new
-    return u2d, cell
-
-
 def reward_table(env, uav, others_start, others_end):
     """Cycle rewards of UAV ``uav`` for every lattice point and move, others moving fixed.
 
@@ -319,7 +213,8 @@ def reward_table(env, uav, others_start, others_end):
     -------
     ndarray, shape (n_points, 27)
         ``R[p, a] = p_ss (p^u_ts + p^c_ts)`` of UAV ``uav`` moving by action ``a`` from point
-        ``p``, ``-inf`` where the move is unavailable.  Fills the env's move tables of UAV
+        ``p``, ``-inf`` where the move is unavailable; the focal UAV's inner chain is
+        :func:`u2dmarkov.chain.focal_absorption`.  Fills the env's move tables of UAV
         ``uav`` (the first call per UAV costs ``~n_points * 27 * T_t`` mode-probability
         evaluations); the others' ``PU, PC`` come from the cache once.
     """
@@ -345,6 +240,7 @@ def reward_table(env, uav, others_start, others_end):
     pu, pc, ssp = env.move_probabilities(i, idx, act)
     u2d, cell = focal_absorption(pu, pc, pu_team, pc_team, env.params.n_subchannels, i,
                                  env.move_scores(i, idx, act), sc_team)
+    _clip_rounding(t_t, u2d, cell)                       # as cycle() does
     table = np.full((lat.n_points, N_ACTIONS), -np.inf)
     table[idx, act] = ssp * (u2d + cell)
     return table
@@ -574,7 +470,7 @@ def iterated_best_response(env, *, max_rounds=10, init="hover") -> IBRResult:
     -----
     Cost: filling every UAV's move tables once (``~N * n_points * 27 * T_t`` mode-probability
     evaluations: minutes at the paper's sizes), then per best response ``C`` vectorised
-    reward tables (:func:`focal_absorption`) and a backward induction.
+    reward tables (:func:`u2dmarkov.chain.focal_absorption`) and a backward induction.
     """
     _check_env(env)
     max_rounds = _check_int("max_rounds", max_rounds, 1)

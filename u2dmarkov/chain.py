@@ -6,7 +6,8 @@ mode *if* it is allocated a subchannel, compute each UAV's absorption probabilit
 after the ``T_t`` frames.  Nothing here needs the channel model; ``PU`` and ``PC`` are
 plain arrays of shape ``(T_t, N)``.
 
-Model (``DESIGN.md`` §1 "Subchannel allocation", "Inner chain"; §2 items 4 and 6):
+Model (docs/model.md, "Subchannel allocation", "Inner chain"; docs/errata.md, errata 4
+and 6):
 
 * State ``I in {0, 1, 2}^N``: 0 = pending (failed so far), 1 = U2D done, 2 = cellular
   done; 1 and 2 absorb.
@@ -17,12 +18,20 @@ Model (``DESIGN.md`` §1 "Subchannel allocation", "Inner chain"; §2 items 4 and
   independently of the others; an unserved pending UAV stays 0 (Table II with the
   allocation made explicit).
 
-Two exact methods, :func:`absorption` dispatches:
+Two exact algorithms, :func:`absorption` dispatches on ``algorithm=`` (the word
+``method`` is kept for the form of Proposition 1 everywhere in the library):
 
-* ``"recursion"`` (default) -- eqs. (13)-(14) memoised on ``(frame, pending set)``;
+* ``"recursion"`` (default) -- eqs. (13)-(14) as a forward pass over the reachable
+  ``(frame, pending set)`` pairs, iterative (any ``T_t``), with a work budget
+  (:data:`CHAIN_MAX_WORK`) that refuses in well under a second what would run away;
   cost independent of ``N`` beyond one sort per frame.
 * ``"matrix"`` -- the explicit ``3^N x 3^N`` sparse matrices of
   :func:`inner_transition_matrices`; the reference for small ``N``.
+
+:func:`focal_absorption` is the same chain seen from one *focal* UAV, vectorised over a
+batch of its alternatives with the others fixed (the exact optimum's reward tables; the
+Fig. 9 maps are its hovering special case).  :func:`cycle` composes the per-cycle link
+state (:func:`u2dmarkov.link.cycle_state`) with the inner chain and the reward.
 
 To print the paper's example (N = 3, K = 1, T_t = 2) with readable state labels::
 
@@ -33,23 +42,24 @@ To print the paper's example (N = 3, K = 1, T_t = 2) with readable state labels:
 from __future__ import annotations
 
 import math
-import numbers
 import operator
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
-from ._validate import as_probability
+from .link import MODE_METHODS, _cycle_state
+from .validation import (as_choice, as_cycle_geometry, as_int, as_params, as_probability,
+                         as_real, as_real_array, frozen)
 
 __all__ = [
     "Absorption", "absorption", "allocate", "inner_transition_matrices", "state_labels",
-    "format_matrix", "matrix_dataframe", "matrix_nbytes",
-    "PROB_SUM_TOL", "ROW_SUM_TOL", "MATRIX_MAX_UAVS", "MATRIX_MAX_BYTES", "METHODS",
-    "CycleResult", "cycle", "utility",
+    "format_matrix", "matrix_dataframe", "matrix_nbytes", "focal_absorption",
+    "PROB_SUM_TOL", "ROW_SUM_TOL", "MATRIX_MAX_UAVS", "MATRIX_MAX_BYTES", "ALGORITHMS",
+    "CHAIN_MAX_WORK", "CycleResult", "cycle", "utility",
 ]
 
-#: Slack allowed on ``PU + PC <= 1``.  Upstream, ``PC`` is computed as ``P_ts - PU``
+#: Slack allowed on ``PU + PC <= 1``.  Upstream, ``PU + PC = P_ts`` holds to rounding
 #: and ``P_ts = 1 - (1 - P^u)(1 - P^c) <= 1``, so ``PU + PC`` can exceed 1 by a couple
 #: of ulps of 1 through rounding alone.  Four machine epsilons (~8.9e-16) admit that
 #: and nothing a real modelling error would produce.  Accepted values are used as
@@ -77,8 +87,17 @@ _SMALL = 256
 #: ... and with at most this many UAVs it skips the restriction to candidates.
 _COMPACT_ABOVE = 16
 
-#: Methods of :func:`absorption`.
-METHODS = ("recursion", "matrix")
+#: Algorithms of :func:`absorption` (``algorithm=``).
+ALGORITHMS = ("recursion", "matrix")
+
+#: Work budget of the recursion and of :func:`focal_absorption`: the number of
+#: (frame, pending set, outcome) branches they may visit.  The reachable pending sets grow
+#: like ``2^(K t)`` with the frame ``t`` until they fill the ``2^m`` subsets of the ``m``
+#: UAVs that can be served, so long transmission parts with many candidates run away
+#: (v0.1.0: T_t = 15, N = 20, K = 2 took 9 s and 660 MB; larger never ended).  At
+#: ~1-2 us a branch the budget is spent in well under a second, then a ``ValueError``
+#: names it and the alternatives; ``max_work=`` raises it for one call.
+CHAIN_MAX_WORK = 400_000
 
 
 # --------------------------------------------------------------------------- results
@@ -94,8 +113,9 @@ class Absorption:
         ``p^c_ts,i``: probability that UAV ``i`` ends in state 2 (cellular succeeded).
     failed : ndarray, shape (N,)
         ``p_tf,i = 1 - p^u_ts,i - p^c_ts,i``: UAV ``i`` still pending after ``T_t`` frames.
-    method : str
-        The method that computed it (``"recursion"`` or ``"matrix"``).
+    algorithm : str
+        The algorithm that computed it (``"recursion"`` or ``"matrix"``; the field was
+        ``method`` in v0.1.0).
 
     The arrays are read-only.
     """
@@ -103,13 +123,11 @@ class Absorption:
     u2d: np.ndarray
     cellular: np.ndarray
     failed: np.ndarray
-    method: str
+    algorithm: str
 
     def __post_init__(self):
         for name in ("u2d", "cellular", "failed"):
-            arr = np.array(getattr(self, name), dtype=float)  # own copy
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
+            object.__setattr__(self, name, frozen(getattr(self, name)))
 
     @property
     def success(self) -> np.ndarray:
@@ -118,31 +136,13 @@ class Absorption:
 
 
 # --------------------------------------------------------------------------- validation
-def _check_int(value, name, lo=1):
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name} must be an integer >= {lo}, got {value!r} "
-                        f"of type {type(value).__name__}")
-    if value < lo:
-        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
-    return int(value)
-
-
-def _as_real(x, name):
-    if isinstance(x, np.ndarray) and x.dtype == np.float64:
-        return x
-    try:
-        return np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be array-like of real numbers, got {x!r}") from exc
-
-
 def _check_inputs(PU, PC, n_subchannels):
     """Validate the chain's inputs; return ``(pu, pc, k)`` as float arrays and an int.
 
     One ``ValueError`` per rule, naming the argument; ``TypeError`` for ``n_subchannels``
     that is not an integer (``bool`` included).
     """
-    pu, pc = _as_real(PU, "PU"), _as_real(PC, "PC")
+    pu, pc = as_real_array(PU, "PU"), as_real_array(PC, "PC")
     for arr, name in ((pu, "PU"), (pc, "PC")):
         if arr.ndim != 2:
             raise ValueError(f"{name} must be 2-D of shape (T_t, N) (frames x UAVs), "
@@ -153,7 +153,7 @@ def _check_inputs(PU, PC, n_subchannels):
     if pu.shape[0] < 1 or pu.shape[1] < 1:
         raise ValueError(f"PU and PC need at least one frame and one UAV, got shape "
                          f"{pu.shape}")
-    k = _check_int(n_subchannels, "n_subchannels")
+    k = as_int(n_subchannels, "n_subchannels", 1)
     if pu.size <= _SMALL and pu.dtype == np.float64 and pc.dtype == np.float64:
         # fast path for small inputs; any failure falls through to the reporting checks
         # (a NaN can hide from min/max, never from sum: NaN != NaN)
@@ -201,7 +201,7 @@ def allocate(scores, pending, n_subchannels):
     >>> allocate([0.5, 0.9, 0.5, 0.7], [True, False, True, False], 1)  # tie: lower index
     array([ True, False, False, False])
     """
-    s = np.asarray(scores, dtype=float)
+    s = as_real_array(scores, "scores")
     p = np.asarray(pending)
     if s.ndim == 0:
         raise ValueError(f"scores must have shape (..., N), got a scalar {s!r}")
@@ -217,7 +217,7 @@ def allocate(scores, pending, n_subchannels):
     if p.ndim == 0 or s.shape[-1] != p.shape[-1]:
         raise ValueError(f"scores and pending must have the same last axis (UAVs), got "
                          f"shapes {s.shape} and {p.shape}")
-    k = _check_int(n_subchannels, "n_subchannels")
+    k = as_int(n_subchannels, "n_subchannels", 1)
     return _allocate(s, np.broadcast_to(p, shape), k)
 
 
@@ -267,7 +267,7 @@ def state_labels(n_uavs):
     >>> state_labels(2)
     ['(0,0)', '(0,1)', '(0,2)', '(1,0)', '(1,1)', '(1,2)', '(2,0)', '(2,1)', '(2,2)']
     """
-    n = _check_int(n_uavs, "n_uavs")
+    n = as_int(n_uavs, "n_uavs", 1)
     if n > MATRIX_MAX_UAVS:
         raise ValueError(f"n_uavs must be <= MATRIX_MAX_UAVS = {MATRIX_MAX_UAVS}, got {n}")
     return ["(" + ",".join(map(str, row)) + ")" for row in _state_digits(n).tolist()]
@@ -296,9 +296,9 @@ def matrix_nbytes(n_uavs, n_subchannels, n_frames):
     >>> matrix_nbytes(3, 1, 2)   # the paper's example: 2 x (65 entries, 28 indptr)
     1784
     """
-    n = _check_int(n_uavs, "n_uavs")
-    k = _check_int(n_subchannels, "n_subchannels")
-    t = _check_int(n_frames, "n_frames")
+    n = as_int(n_uavs, "n_uavs", 1)
+    k = as_int(n_subchannels, "n_subchannels", 1)
+    t = as_int(n_frames, "n_frames", 1)
     nnz = sum(math.comb(n, z) * 2 ** (n - z) * 3 ** min(k, z) for z in range(n + 1))
     return t * (12 * nnz + 4 * (3 ** n + 1))
 
@@ -307,13 +307,13 @@ def _check_matrix_size(n, k, t):
     if n > MATRIX_MAX_UAVS:
         raise ValueError(f"the matrix method is limited to N <= MATRIX_MAX_UAVS = "
                          f"{MATRIX_MAX_UAVS} UAVs (3^N states), got N = {n}; "
-                         f"use method=\"recursion\" (exact for any N)")
+                         f"use algorithm=\"recursion\" (exact for any N)")
     nbytes = matrix_nbytes(n, k, t)
     if nbytes > MATRIX_MAX_BYTES:
         raise ValueError(f"the matrix method would need {nbytes / 2**30:.2f} GiB of CSR "
                          f"storage for N = {n}, K = {k}, T_t = {t}, over the "
                          f"MATRIX_MAX_BYTES = {MATRIX_MAX_BYTES / 2**30:.2f} GiB budget; "
-                         f"use method=\"recursion\" (exact for any N)")
+                         f"use algorithm=\"recursion\" (exact for any N)")
 
 
 def inner_transition_matrices(PU, PC, n_subchannels):
@@ -342,8 +342,8 @@ def inner_transition_matrices(PU, PC, n_subchannels):
     ------
     ValueError
         For invalid inputs, or ``N > MATRIX_MAX_UAVS``, or more than ``MATRIX_MAX_BYTES``
-        of storage (:func:`matrix_nbytes`); ``method="recursion"`` of :func:`absorption`
-        has no such limit.
+        of storage (:func:`matrix_nbytes`); ``algorithm="recursion"`` of :func:`absorption`
+        has no such limit (beyond its work budget).
 
     Examples
     --------
@@ -532,133 +532,144 @@ def _candidates_numpy(pu, pc, k, rank_score):
             score[:, cand].tolist())
 
 
-def _recursion_kernel(pu, pc, k, rank_score=None):
-    """Eqs. (13)-(14) memoised on ``(frame, pending set)``.
+def _recursion_kernel(pu, pc, k, rank_score=None, max_work=CHAIN_MAX_WORK):
+    """Eqs. (13)-(14) forward over the reachable ``(frame, pending set)`` pairs.
 
     Only UAVs that can ever be served matter: a UAV served in frame ``t`` has fewer than
     ``K`` pending UAVs ahead of it in that frame's ranking and at most ``K (t-1)`` have
     left, so its rank among all ``N`` is below ``K t``.  The set-up keeps those
     "candidates" (at most ``K T_t (T_t+1) / 2``, in index order so ties still go to the
-    lower index) and each frame's ranking truncated to its top ``K t``; the recursion
-    encodes pending sets as bitmasks over the candidates and works on Python floats.
+    lower index) and each frame's ranking truncated to its top ``K t``; the pass encodes
+    pending sets as bitmasks over the candidates and works on Python floats.
     """
     t_t, n = pu.shape
     small = pu.size <= _SMALL
     cand, ranks, pu_l, pc_l, sc_l = (_candidates_small if small else _candidates_numpy)(
         pu, pc, k, rank_score)
     m = len(cand)
-    root = _recurse(ranks, pu_l, pc_l, sc_l, k, m)
+    u2d_c, cell_c = _forward(ranks, pu_l, pc_l, sc_l, k, m, max_work, n)
     if isinstance(cand, range):
-        u2d, cellular = np.array(root[:m]), np.array(root[m:])
-    elif small:
-        u2d, cellular = [0.0] * n, [0.0] * n
-        for j, c in enumerate(cand):
-            u2d[c] = root[j]
-            cellular[c] = root[m + j]
-        u2d, cellular = np.array(u2d), np.array(cellular)
+        u2d, cellular = np.array(u2d_c), np.array(cell_c)
     else:
         u2d, cellular = np.zeros(n), np.zeros(n)
-        u2d[cand] = root[:m]
-        cellular[cand] = root[m:]
+        u2d[np.asarray(cand)] = u2d_c
+        cellular[np.asarray(cand)] = cell_c
     return u2d, cellular, 1.0 - u2d - cellular
 
 
-def _recurse(ranks, pu_l, pc_l, sc_l, k, m):
-    """``V_1(all pending)`` as a list ``[u_0..u_{m-1}, c_0..c_{m-1}]`` over candidates.
+def _alone_tails(pu_l, pc_l, sc_l, m):
+    """``A[t][a]``: U2D / cellular success of candidate ``a`` in frames ``t..`` when it is
+    served in every one of them (at most ``K`` pending: pending sets only shrink)."""
+    t_t = len(pu_l)
+    au = [[0.0] * m for _ in range(t_t + 1)]
+    ac = [[0.0] * m for _ in range(t_t + 1)]
+    for t in range(t_t - 1, -1, -1):
+        pu_t, pc_t, sc_t, nu, nc = pu_l[t], pc_l[t], sc_l[t], au[t + 1], ac[t + 1]
+        au[t] = [pu_t[a] + (1.0 - sc_t[a]) * nu[a] for a in range(m)]
+        ac[t] = [pc_t[a] + (1.0 - sc_t[a]) * nc[a] for a in range(m)]
+    return au, ac
+
+
+def _refuse_work(max_work, what, n, k, t_t):
+    raise ValueError(
+        f"the inner chain ({what}) would visit more than max_work = {max_work:,} (frame, "
+        f"pending set, outcome) branches for N = {n}, K = {k}, T_t = {t_t} (the reachable "
+        f"pending sets grow like 2^(K t)); use algorithm=\"matrix\" for N <= "
+        f"{MATRIX_MAX_UAVS} within MATRIX_MAX_BYTES, estimate it with "
+        f"u2dmarkov.simulate.simulate_chain (Monte Carlo), or pass a larger max_work "
+        f"(CHAIN_MAX_WORK = {CHAIN_MAX_WORK:,} by default)")
+
+
+def _forward(ranks, pu_l, pc_l, sc_l, k, m, max_work, n):
+    """``(u2d, cellular)`` over the ``m`` candidates by the forward pass.
 
     ``ranks[t]``: candidate indices best first (frame ``t``'s truncated ranking);
-    ``pu_l[t][a]``, ``pc_l[t][a]``, ``sc_l[t][a] = pu + pc``: per frame and candidate.
-    The last frame's values have only the first terms of eqs. (13)-(14), so the frame
-    before it adds them in place instead of building a vector per last-frame state.  Once
-    at most ``K`` UAVs are pending, every one of them is served in every remaining frame
-    (pending sets only shrink), so ``V_t(S)`` has a closed form (``alone``).
+    ``pu_l[t][a]``, ``pc_l[t][a]``, ``sc_l[t][a] = pu + pc``.  The distribution over pending
+    sets (bitmasks) is pushed frame by frame; a served UAV adds its first-passage terms
+    ``q PU``, ``q PC`` (eqs. 13-14), and the served UAVs' outcomes branch the mass (the
+    mode of a success does not change the future).  A set with at most ``K`` pending is
+    served in full every remaining frame, so it is closed at once by :func:`_alone_tails`.
+    Iterative: no recursion depth, any ``T_t``.
     """
     t_t = len(ranks)
     last = t_t - 1
-    memo = [dict() for _ in range(t_t)]      # (t, S) -> V_t(S), frames < last
-    served_memo = [dict() for _ in range(t_t)]  # (t, S) -> served candidates A_t(S)
-    zero = [0.0] * (2 * m)
-
-    def serve(t, mask):
-        got = served_memo[t].get(mask)
-        if got is None:
-            got = []
-            for a in ranks[t]:
+    u2d = [0.0] * m
+    cell = [0.0] * m
+    au, ac = _alone_tails(pu_l, pc_l, sc_l, m)
+    dist = {(1 << m) - 1: 1.0}
+    work = 0
+    for t in range(t_t):
+        rank_t, pu_t, pc_t, sc_t = ranks[t], pu_l[t], pc_l[t], sc_l[t]
+        au_t, ac_t = au[t], ac[t]
+        new = {}
+        for mask, q in dist.items():
+            if mask.bit_count() <= k:
+                a = 0
+                rest = mask
+                while rest:
+                    if rest & 1:
+                        u2d[a] += q * au_t[a]
+                        cell[a] += q * ac_t[a]
+                    rest >>= 1
+                    a += 1
+                continue
+            served = []
+            for a in rank_t:
                 if mask >> a & 1:
-                    got.append(a)
-                    if len(got) == k:
+                    served.append(a)
+                    if len(served) == k:
                         break
-            served_memo[t][mask] = got
-        return got
-
-    def first_terms(acc, t, mask, q):
-        pu_t, pc_t = pu_l[t], pc_l[t]
-        for a in serve(t, mask):
-            acc[a] += q * pu_t[a]
-            acc[m + a] += q * pc_t[a]
-
-    def alone(t, mask):
-        # at most K pending (so from now on every pending UAV is served every frame):
-        # each succeeds at frame s after failing frames t..s-1, on its own
-        acc = zero.copy()
-        for a in range(m):
-            if mask >> a & 1:
-                alive = 1.0
-                for s in range(t, t_t):
-                    acc[a] += alive * pu_l[s][a]
-                    acc[m + a] += alive * pc_l[s][a]
-                    alive *= 1.0 - sc_l[s][a]
-        return acc
-
-    def value(t, mask):
-        # V_t(S): [u | c] success probabilities in frames t.. given pending set S (bitmask)
-        got = memo[t].get(mask)
-        if got is not None:
-            return got
-        if mask.bit_count() <= k:
-            memo[t][mask] = got = alone(t, mask)
-            return got
-        served = serve(t, mask)
-        # who of the served succeeds: 2^|A| patterns (the mode does not matter later)
-        sc_t = sc_l[t]
-        probs, gone = [1.0], [0]
-        for a in served:
-            s = sc_t[a]
-            f = 1.0 - s
-            bit = 1 << a
-            probs = [q * f for q in probs] + [q * s for q in probs]
-            gone = gone + [g | bit for g in gone]
-        acc = zero.copy()
-        if t + 1 == last:
-            pu_n, pc_n = pu_l[last], pc_l[last]
-            for q, g in zip(probs, gone):
-                if q != 0.0:
-                    for a in serve(last, mask & ~g):
-                        acc[a] += q * pu_n[a]
-                        acc[m + a] += q * pc_n[a]
-        else:
-            for q, g in zip(probs, gone):
-                if q != 0.0:
-                    acc = [x + q * y for x, y in zip(acc, value(t + 1, mask & ~g))]
-        first_terms(acc, t, mask, 1.0)  # the children hold 0 for the served UAVs
-        memo[t][mask] = acc
-        return acc
-
-    full = (1 << m) - 1
-    if m <= k:
-        return alone(0, full)
-    if last == 0:
-        acc = zero.copy()
-        first_terms(acc, 0, full, 1.0)
-        return acc
-    return value(0, full)
+            for a in served:
+                u2d[a] += q * pu_t[a]
+                cell[a] += q * pc_t[a]
+            if t == last:
+                continue
+            probs, gone = [q], [0]
+            for a in served:
+                s = sc_t[a]
+                f = 1.0 - s
+                bit = 1 << a
+                probs = [x * f for x in probs] + [x * s for x in probs]
+                gone = gone + [g | bit for g in gone]
+            work += len(probs)
+            if work > max_work:
+                _refuse_work(max_work, "recursion", n, k, t_t)
+            for x, g in zip(probs, gone):
+                if x != 0.0:
+                    child = mask & ~g
+                    new[child] = new.get(child, 0.0) + x
+        dist = new
+    return u2d, cell
 
 
 # --------------------------------------------------------------------------- public
 _KERNELS = {"recursion": _recursion_kernel, "matrix": _matrix_kernel}
 
 
-def absorption(PU, PC, n_subchannels, method="recursion", scores=None):
+def _absorb(pu, pc, k, algorithm, rank_score, max_work=CHAIN_MAX_WORK):
+    """``(u2d, cellular, failed)`` of validated inputs with the chosen algorithm."""
+    if algorithm == "matrix":
+        return _matrix_kernel(pu, pc, k, rank_score)
+    return _recursion_kernel(pu, pc, k, rank_score, max_work)
+
+
+def _check_scores(scores, shape, name="scores"):
+    s = as_real_array(scores, name)
+    if s.shape != shape:
+        raise ValueError(f"{name} must have the shape {shape} of the probabilities, "
+                         f"got {s.shape}")
+    bad = ~np.isfinite(s)
+    if bad.any():
+        raise ValueError(f"{name} must be finite, got {s[bad].flat[0]!r}")
+    return s
+
+
+def _check_max_work(max_work):
+    return as_int(max_work, "max_work", 1)
+
+
+def absorption(PU, PC, n_subchannels, algorithm="recursion", scores=None, *,
+               max_work=CHAIN_MAX_WORK):
     r"""Absorption probabilities of the inner chain after ``T_t`` frames.
 
     Parameters
@@ -669,46 +680,54 @@ def absorption(PU, PC, n_subchannels, method="recursion", scores=None):
         ``PU + PC <= 1`` (up to ``PROB_SUM_TOL``).  The ranking score is ``PU + PC``.
     n_subchannels : int
         ``K >= 1``; ``K >= N`` allowed.
-    method : {"recursion", "matrix"}
-        ``"recursion"``: eqs. (13)-(14), exact for any ``N``.  ``"matrix"``: pushes
-        ``(0,...,0)`` through :func:`inner_transition_matrices`; small ``N`` only.
+    algorithm : {"recursion", "matrix"}
+        ``"recursion"``: eqs. (13)-(14), exact for any ``N`` within the work budget.
+        ``"matrix"``: pushes ``(0,...,0)`` through :func:`inner_transition_matrices`;
+        small ``N`` only.  (Named ``method`` in v0.1.0; ``method`` now always means the
+        form of Proposition 1.)
     scores : array_like, shape (T_t, N), optional
         The BS's ranking score (higher is served first, ties to the lower index); only the
         order matters.  Default ``PU + PC`` (= ``P_ts``).  :func:`cycle` passes
         ``-(1 - P_ts)`` computed from the outage directly, because near a device
         ``P_ts`` rounds to 1 in double precision and would leave the ranking to rounding.
+    max_work : int, keyword-only
+        Work budget of the recursion (default :data:`CHAIN_MAX_WORK`).
 
     Returns
     -------
     Absorption
         ``.u2d``, ``.cellular``, ``.failed`` of shape ``(N,)``, summing to 1 per UAV.
 
+    Raises
+    ------
+    ValueError
+        For invalid inputs; for the recursion when it would exceed ``max_work`` branches
+        (the message names the limit and the alternatives), for the matrix algorithm above
+        ``MATRIX_MAX_UAVS`` or ``MATRIX_MAX_BYTES``.
+
     Notes
     -----
     Let ``S`` be the pending set at frame ``t``, ``A = A_t(S)`` the served set of eq. (8),
-    ``P_i = PU_i(t) + PC_i(t)`` and ``V_t(S)_i`` the probability that UAV ``i`` succeeds
-    in U2D mode in frames ``t, ..., T_t`` (the paper's
-    :math:`\mathbb{P}^u_{ts,i}\{t|\mathbf{I}(t)\}`, which depends on ``I(t)`` only
-    through ``S``).  Summing eq. (13) over the served UAVs' outcomes -- the success mode
-    does not change the future -- gives
+    ``P_i = PU_i(t) + PC_i(t)``.  The probability ``q_t(S)`` that the pending set at frame
+    ``t`` is ``S`` obeys
 
     .. math::
 
-        V_t(S)_i = \mathbb{1}[i \in A]\, PU_i(t)
-          + \sum_{W \subseteq A} \prod_{j \in W} P_j \prod_{j \in A \setminus W} (1 - P_j)
-            \; V_{t+1}(S \setminus W)_i, \qquad V_{T_t+1} \equiv 0,
+        q_{t+1}(S') = \sum_{S,\ W \subseteq A_t(S):\ S \setminus W = S'} q_t(S)
+            \prod_{j \in W} P_j \prod_{j \in A_t(S) \setminus W} (1 - P_j),
+        \qquad q_1(\{1..N\}) = 1,
 
-    and ``u2d_i = V_1(\{1..N\})_i``; the same with ``PC`` for eq. (14).  A served ``i``
-    is pending in the child only if it failed, which the sum handles because
-    ``V_{t+1}(S')_i = 0`` for ``i`` not in ``S'``.  The table is memoised on ``(t, S)``;
-    at most ``sum_t (2^K)^(t-1)`` sets are reachable from "all pending", and only the at
-    most ``K T_t (T_t+1)/2`` UAVs that can ever be served enter the recursion, so the cost
-    is one sort per frame plus a term independent of ``N``.
+    and ``u2d_i = \sum_t \sum_{S \ni i,\ i \in A_t(S)} q_t(S)\, PU_i(t)`` (the same with
+    ``PC`` for the cellular side): the paper's eqs. (13)-(14) summed over the served
+    UAVs' outcomes, pushed forward instead of recursed backward.  At most
+    ``sum_t (2^K)^(t-1)`` sets are reachable from "all pending", and only the at most
+    ``K T_t (T_t+1)/2`` UAVs that can ever be served enter the pass, so the cost is one
+    sort per frame plus a term independent of ``N``.
 
     References
     ----------
     Wu, Zhang, Wu, Song, Section III-B eq. (8) (allocation), Section IV-B eqs. (13)-(14)
-    and Table II (transitions); ``DESIGN.md`` §1 "Inner chain", §2 items 4 and 6.
+    and Table II (transitions); docs/model.md, "Inner chain"; docs/errata.md, errata 4, 6.
 
     Examples
     --------
@@ -717,22 +736,136 @@ def absorption(PU, PC, n_subchannels, method="recursion", scores=None):
     >>> r = absorption([[0.3, 0.6]], [[0.1, 0.2]], 1)
     >>> r.u2d, r.cellular, r.failed
     (array([0. , 0.6]), array([0. , 0.2]), array([1. , 0.2]))
-    >>> absorption([[0.3, 0.6]], [[0.1, 0.2]], 1, method="matrix").u2d
+    >>> absorption([[0.3, 0.6]], [[0.1, 0.2]], 1, algorithm="matrix").u2d
     array([0. , 0.6])
     """
-    if method not in _KERNELS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    algorithm = as_choice(algorithm, "algorithm", ALGORITHMS)
     pu, pc, k = _check_inputs(PU, PC, n_subchannels)
-    rank_score = None
-    if scores is not None:
-        rank_score = _as_real(scores, "scores")
-        if rank_score.shape != pu.shape:
-            raise ValueError(f"scores must have the shape of PU {pu.shape}, "
-                             f"got {rank_score.shape}")
-        if not np.all(np.isfinite(rank_score)):
-            raise ValueError("scores must be finite")
-    u2d, cellular, failed = _KERNELS[method](pu, pc, k, rank_score)
-    return Absorption(u2d, cellular, failed, method)
+    max_work = _check_max_work(max_work)
+    rank_score = None if scores is None else _check_scores(scores, pu.shape)
+    u2d, cellular, failed = _absorb(pu, pc, k, algorithm, rank_score, max_work)
+    return Absorption(u2d, cellular, failed, algorithm)
+
+
+# --------------------------------------------------------------------------- focal UAV
+def focal_absorption(pu_focal, pc_focal, pu_team, pc_team, n_subchannels, focal,
+                     score_focal=None, score_team=None, *, max_work=CHAIN_MAX_WORK):
+    """Inner-chain absorption of one *focal* UAV, vectorised over a batch of its own
+    per-frame mode probabilities while the others' are fixed.
+
+    The same chain as :func:`absorption` (allocation of eq. 8 with ties to the lower
+    index, Table II), pushed forward over the others' pending sets while the focal UAV is
+    pending: in a frame where the focal UAV is pending and ``c`` pending others rank above
+    it, it is served iff ``c < K``, and then the others served are the best ``K - 1``
+    pending ones, else the best ``K``.  The pending set of the others is the only state
+    needed; the others' chain never sees the focal UAV below them.  Hovering (the Fig. 9
+    maps) is the special case of frames that repeat.
+
+    Parameters
+    ----------
+    pu_focal, pc_focal : array_like, shape (B, T_t)
+        The focal UAV's ``PU``/``PC`` per frame, for ``B`` alternatives (``B = 0``
+        allowed).
+    pu_team, pc_team : array_like, shape (T_t, N)
+        Everyone's ``PU``/``PC``; column ``focal`` is ignored.
+    n_subchannels : int
+        ``K``.
+    focal : int
+        Index of the focal UAV in ``[0, N)`` (for the tie rule).
+    score_focal, score_team : array_like, optional
+        Ranking scores of the same shapes as ``pu_focal`` / ``pu_team`` (higher is served
+        first), as :func:`absorption`'s ``scores``; default ``PU + PC``.
+    max_work : int, keyword-only
+        Work budget, as in :func:`absorption`.
+
+    Returns
+    -------
+    u2d, cellular : ndarray, shape (B,)
+        The focal UAV's ``p^u_ts`` and ``p^c_ts`` (equal to ``absorption(...).u2d[focal]``
+        with the focal column replaced by each row).
+
+    References
+    ----------
+    Paper eqs. (8), (13)-(14), Table II; docs/model.md, "Inner chain".
+
+    Examples
+    --------
+    >>> team_u, team_c = np.array([[0.3, 0.6]]), np.array([[0.1, 0.2]])
+    >>> u, c = focal_absorption([[0.3], [0.7]], [[0.1], [0.2]], team_u, team_c, 1, 0)
+    >>> u.tolist(), float(absorption([[0.7, 0.6]], [[0.2, 0.2]], 1).u2d[0])
+    ([0.0, 0.7], 0.7)
+    """
+    fu = as_probability(pu_focal, "pu_focal")
+    fc = as_probability(pc_focal, "pc_focal")
+    if fu.ndim != 2 or fu.shape != fc.shape:
+        raise ValueError(f"pu_focal and pc_focal must have the same shape (B, T_t), got "
+                         f"{fu.shape} and {fc.shape}")
+    tu, tc, k = _check_inputs(pu_team, pc_team, n_subchannels)
+    if tu.shape[0] != fu.shape[1]:
+        raise ValueError(f"pu_team and pc_team must have shape (T_t, N) with T_t = "
+                         f"{fu.shape[1]} (the frames of pu_focal), got {tu.shape}")
+    n = tu.shape[1]
+    focal = as_int(focal, "focal", 0, n - 1)
+    pf = fu + fc
+    if np.any(pf > 1.0 + PROB_SUM_TOL):
+        raise ValueError("pu_focal + pc_focal must be <= 1 (+ PROB_SUM_TOL)")
+    rf = pf if score_focal is None else _check_scores(score_focal, pf.shape, "score_focal")
+    rt = (tu + tc) if score_team is None else _check_scores(score_team, tu.shape,
+                                                            "score_team")
+    return _focal_kernel(fu, fc, tu, tc, rf, rt, k, focal, _check_max_work(max_work))
+
+
+def _focal_kernel(fu, fc, tu, tc, rf, rt, k, focal, max_work=CHAIN_MAX_WORK):
+    """:func:`focal_absorption` for validated arrays."""
+    b, n_frames = fu.shape
+    n = tu.shape[1]
+    others = [j for j in range(n) if j != focal]
+    bit = {j: 1 << i for i, j in enumerate(others)}
+    pf = fu + fc
+    pt = tu + tc
+    u2d = np.zeros(b)
+    cell = np.zeros(b)
+    dist = {(1 << len(others)) - 1: np.ones(b)}      # others' pending set -> P(focal pending)
+    work = 0
+    for t in range(n_frames):
+        order = sorted(others, key=lambda j: (-rt[t, j], j))
+        above = {j: (rt[t, j] > rf[:, t]) | ((rt[t, j] == rf[:, t]) & (j < focal))
+                 for j in others}
+        new = {}
+        for mask, mass in dist.items():
+            pend = [j for j in order if mask & bit[j]]
+            count = np.zeros(b, dtype=np.int64)
+            for j in pend[:k]:                       # only the first K can push it out
+                count += above[j]
+            served = count < k
+            m_served = np.where(served, mass, 0.0)
+            u2d += m_served * fu[:, t]
+            cell += m_served * fc[:, t]
+            if t == n_frames - 1:
+                continue
+            for alloc, m in ((pend[:k - 1], m_served * (1.0 - pf[:, t])),
+                             (pend[:k], np.where(served, 0.0, mass))):
+                work += 1 << len(alloc)
+                if work > max_work:
+                    _refuse_work(max_work, "focal UAV", n, k, n_frames)
+                for bits in range(1 << len(alloc)):
+                    prob = 1.0
+                    gone = 0
+                    for pos, j in enumerate(alloc):
+                        if bits >> pos & 1:
+                            prob *= pt[t, j]
+                            gone |= bit[j]
+                        else:
+                            prob *= 1.0 - pt[t, j]
+                    if prob == 0.0:
+                        continue
+                    child = mask & ~gone
+                    if child in new:
+                        new[child] = new[child] + prob * m
+                    else:
+                        new[child] = prob * m
+        dist = new
+    return u2d, cell
 
 
 # --------------------------------------------------------------------------- outer chain
@@ -760,6 +893,8 @@ class CycleResult:
     rank : ndarray of int, shape (..., T_t, N)
         Per frame, UAV indices by decreasing P_ts (by increasing outage ``1 - P_ts``, computed
         directly; ties to the lower index): the BS's allocation order among pending UAVs.
+
+    The arrays are read-only.
     """
 
     ssp: np.ndarray
@@ -771,6 +906,11 @@ class CycleResult:
     pc: np.ndarray
     positions: np.ndarray
     rank: np.ndarray
+
+    def __post_init__(self):
+        for name in ("ssp", "u2d", "cellular", "failed", "reward", "pu", "pc", "positions",
+                     "rank"):
+            getattr(self, name).setflags(write=False)   # cycle() hands over fresh arrays
 
     @property
     def vtp_u2d(self):
@@ -812,26 +952,26 @@ def utility(rewards, discount):
     >>> float(utility([1.0, 1.0, 1.0], 0.5))
     1.75
     """
-    r = _as_real(rewards, "rewards")
+    r = as_real_array(rewards, "rewards")
     if r.ndim == 0 or r.shape[-1] == 0:
         raise ValueError(f"rewards must have a non-empty cycle axis (last), got shape {r.shape}")
     if not np.isfinite(r).all():
         raise ValueError(f"rewards must be finite, got {r[~np.isfinite(r)][0]!r}")
-    if (isinstance(discount, (bool, np.bool_)) or not isinstance(discount, numbers.Real)
-            or not 0.0 <= discount <= 1.0):
-        raise ValueError(f"discount must be a real number in [0, 1], got {discount!r}")
-    weights = float(discount) ** np.arange(r.shape[-1])
+    discount = as_real(discount, "discount", 0.0, 1.0)
+    weights = discount ** np.arange(r.shape[-1])
     out = r @ weights
     return out[()] if np.ndim(out) == 0 else out
 
 
-def cycle(start, end, devices, targets, params=None, method="exact", chain_method="recursion"):
+def cycle(start, end, devices, targets, params=None, method="exact", algorithm="recursion"):
     """Evaluate one cycle: sensing, per-frame mode probabilities, inner chain, reward.
 
     Each UAV flies at uniform speed from ``start`` to ``end`` over ``T_c = T_s + T_t``
     frames (eq. 9), senses in frames ``1 .. T_s`` (eq. 10) and competes for the ``K``
     subchannels in frames ``T_s+1 .. T_c`` at the interpolated positions (eq. 8), where
-    its mode probabilities are those of Proposition 1 (``method``).
+    its mode probabilities are those of Proposition 1 (``method``).  The per-cycle link
+    state comes from one pass of the compiled kernel (:func:`u2dmarkov.link.cycle_state`);
+    the BS ranks by the outage ``1 - P_ts`` computed directly.
 
     Parameters
     ----------
@@ -839,13 +979,14 @@ def cycle(start, end, devices, targets, params=None, method="exact", chain_metho
         UAV positions at the end of the previous cycle and of this one [m].
     devices, targets : array_like, shape (..., N, 3)
         Each UAV's device and sensing target on the ground [m]; broadcast with ``start``.
+        Leading batch dimensions may be empty (empty results).
     params : Params, optional
         ``n_subchannels`` is ``K``; ``N`` is the size of the UAV axis and must equal
         ``params.n_uavs`` (a mismatch is a ``ValueError``: it is almost always a bug).
     method : {"exact", "paper"}
-        Mode-selection method (see :func:`u2dmarkov.transmission.mode_probabilities`).
-    chain_method : {"recursion", "matrix"}
-        Inner-chain method (see :func:`absorption`).
+        Form of Proposition 1 (see :func:`u2dmarkov.transmission.mode_probabilities`).
+    algorithm : {"recursion", "matrix"}
+        Inner-chain algorithm (see :func:`absorption`; named ``chain_method`` in v0.1.0).
 
     Returns
     -------
@@ -853,7 +994,8 @@ def cycle(start, end, devices, targets, params=None, method="exact", chain_metho
 
     References
     ----------
-    Paper Sections III-IV (eqs. 8-14), V-B (reward); DESIGN.md §1 "Outer chain and reward".
+    Paper Sections III-IV (eqs. 8-14), V-B (reward); docs/model.md, "Outer chain and
+    reward".
 
     Examples
     --------
@@ -864,39 +1006,48 @@ def cycle(start, end, devices, targets, params=None, method="exact", chain_metho
     >>> res.reward.shape, bool(res.reward[1] > res.reward[0])
     ((2,), True)
     """
-    from ._validate import as_cycle_geometry, as_params
-    from .sensing import cycle_positions, ssp_cycle
-    from .transmission import MODE_METHODS, mode_probabilities, outage_total
-
     p = as_params(params)
-    if method not in MODE_METHODS:
-        raise ValueError(f"method must be one of {MODE_METHODS}, got {method!r}")
-    if chain_method not in _KERNELS:
-        raise ValueError(f"chain_method must be one of {METHODS}, got {chain_method!r}")
+    method = as_choice(method, "method", MODE_METHODS)
+    algorithm = as_choice(algorithm, "algorithm", ALGORITHMS)
     start, end, devices, targets = as_cycle_geometry(start, end, devices, targets, p)
-    n = start.shape[-2]
-    ssp = np.asarray(ssp_cycle(start, end, targets, p))
-    pos = cycle_positions(start, end, p.t_cycle)[p.t_sense:]          # (T_t, ..., N, 3)
-    pu, pc = mode_probabilities(pos, devices[None], p, method)          # (T_t, ..., N)
-    score = -np.asarray(outage_total(pos, devices[None], p))            # eq. 8, exactly
-    pu, pc, score = (np.moveaxis(a, 0, -2) for a in (pu, pc, score))    # (..., T_t, N)
+    st = _cycle_state(start, end, devices, targets, p, method)
+    pu, pc, score = (np.moveaxis(a, 0, -2) for a in (st.pu, st.pc, st.score))  # (..., T_t, N)
+    u2d, cell, fail, reward = _cycle_outcome(st.ssp, pu, pc, score, p.n_subchannels,
+                                             algorithm)
+    return CycleResult(ssp=st.ssp, u2d=u2d, cellular=cell, failed=fail, reward=reward,
+                       pu=np.ascontiguousarray(pu), pc=np.ascontiguousarray(pc),
+                       positions=np.moveaxis(st.positions, 0, -3),
+                       rank=np.argsort(-score, axis=-1, kind="stable"))
+
+
+def _cycle_outcome(ssp, pu, pc, score, k, algorithm="recursion"):
+    """Inner chain and reward of a batch of cycles: ``(u2d, cellular, failed, reward)``.
+
+    ``ssp`` ``(..., N)``; ``pu``, ``pc``, ``score`` ``(..., T_t, N)``, validated.  The one
+    place that turns the per-cycle link state into rewards (cycle() and the env's tables).
+    """
     batch = pu.shape[:-2]
+    n = pu.shape[-1]
     u2d, cell, fail = (np.empty(batch + (n,)) for _ in range(3))
     for idx in np.ndindex(*batch):
-        res = absorption(pu[idx], pc[idx], p.n_subchannels, chain_method, score[idx])
-        u2d[idx], cell[idx], fail[idx] = res.u2d, res.cellular, res.failed
-    # absorption accepts PU + PC up to 1 + PROB_SUM_TOL (rounding upstream, where
-    # P_ts = 1 - (1 - P^u)(1 - P^c) saturates at 1), so failed = 1 - u2d - cellular may
-    # come out a few ulps below 0 (PROB_SUM_TOL's note).  Clip only such rounding-level
-    # excursions, bounded by the accepted per-frame excess over T_t frames plus the
-    # recursion's own rounding (ROW_SUM_TOL); anything larger is an internal error.
-    slack = ROW_SUM_TOL + p.t_trans * PROB_SUM_TOL
-    for name, arr in (("u2d", u2d), ("cellular", cell), ("failed", fail)):
+        u2d[idx], cell[idx], fail[idx] = _absorb(pu[idx], pc[idx], k, algorithm, score[idx])
+    _clip_rounding(pu.shape[-2], u2d, cell, fail)
+    return u2d, cell, fail, ssp * (u2d + cell)
+
+
+def _clip_rounding(t_trans, *arrays, names=("u2d", "cellular", "failed")):
+    """Clip rounding-level excursions out of [0, 1] in place; anything larger is a bug.
+
+    The chain accepts ``PU + PC`` up to ``1 + PROB_SUM_TOL`` (``P_ts`` saturates at 1 by
+    rounding upstream), so ``failed = 1 - u2d - cellular`` may come out a few ulps below
+    0 (``PROB_SUM_TOL``'s note).  Clipped are only such excursions, bounded by the
+    accepted per-frame excess over ``T_t`` frames plus the chain's own rounding
+    (``ROW_SUM_TOL``); anything larger raises (an internal error, never for valid input).
+    """
+    slack = ROW_SUM_TOL + t_trans * PROB_SUM_TOL
+    for name, arr in zip(names, arrays):
         if not (np.all(arr >= -slack) and np.all(arr <= 1.0 + slack)):
-            raise FloatingPointError(f"internal error: cycle() {name} left [0, 1] beyond "
-                                     f"rounding (min {arr.min()!r}, max {arr.max()!r})")
+            raise FloatingPointError(f"internal error: the inner chain's {name} left [0, 1] "
+                                     f"beyond rounding (min {arr.min()!r}, "
+                                     f"max {arr.max()!r})")
         np.clip(arr, 0.0, 1.0, out=arr)
-    rank = np.argsort(-score, axis=-1, kind="stable")
-    return CycleResult(ssp=ssp, u2d=u2d, cellular=cell, failed=fail,
-                       reward=ssp * (u2d + cell), pu=pu, pc=pc,
-                       positions=np.moveaxis(pos, 0, -3), rank=rank)

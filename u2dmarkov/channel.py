@@ -1,8 +1,11 @@
 """Large-scale channel: 3GPP TR 36.777 Annex B, scenario UMi-AV, and the ground link.
 
-Every function broadcasts its arguments like ``scipy.special`` (a scalar in gives a
-scalar out).  Each branch of a piecewise formula is evaluated only where it applies,
-so no inf/NaN arises from a discarded branch.
+Every formula is one compiled scalar function (``_los_probability``, ``_pathlosses``,
+``_air_geometry``) that the per-cycle kernel (:mod:`u2dmarkov.link`) calls directly; the
+public functions below validate, broadcast like ``scipy.special`` (a scalar in gives a
+scalar out) and loop over them.  Each branch of a piecewise formula is evaluated only where
+it applies, so no inf/NaN arises from a discarded branch, and huge finite arguments give
+finite answers without warnings.
 
 Units: distances and heights in metres [m], carrier frequency in GHz, losses in dB.
 The UMi-AV formulas are valid for UAV heights ``22.5 < h <= 300`` m; outside that
@@ -10,17 +13,73 @@ range the functions raise ``ValueError``.
 """
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from ._validate import as_nonneg, scalar_out
+import numpy as np
+from numba import njit
+
+from .marcum import JIT_OPTIONS
 from .params import H_MODEL_MAX, H_MODEL_MIN
+from .validation import as_nonneg, as_positive, as_positions, as_real_array, scalar_out
 
 __all__ = ["los_probability", "los_breakpoints", "pathloss_free_space", "pathloss_los",
            "pathloss_nlos", "pathloss_ground", "air_geometry"]
 
 
+# --------------------------------------------------------------------------- scalars
+@njit(**JIT_OPTIONS)
+def _los_breakpoints(lg_h):
+    """``(d1, p1)`` [m] of the UMi-AV LoS probability at ``lg h = log10(h)``."""
+    return max(294.05 * lg_h - 432.94, 18.0), 233.98 * lg_h - 0.95
+
+
+@njit(**JIT_OPTIONS)
+def _los_probability(d2d, lg_h):
+    """UMi-AV LoS probability at horizontal distance ``d2d`` and ``lg h = log10(h)``."""
+    d1, p1 = _los_breakpoints(lg_h)
+    if d2d <= d1:
+        return 1.0
+    r = d1 / d2d
+    return r + (1.0 - r) * math.exp(-d2d / p1)
+
+
+@njit(**JIT_OPTIONS)
+def _pathlosses(d3d, lg_h, lfc):
+    """``(PL_FS, PL_LoS, PL_NLoS)`` [dB] at ``d3d`` [m], ``lg h``, ``lfc = 20 lg f_c``."""
+    lg_d = math.log10(d3d)
+    fs = 20.0 * lg_d + lfc + 32.45
+    los = max(fs, 30.9 + (22.25 - 0.5 * lg_h) * lg_d + lfc)
+    return fs, los, max(los, 32.4 + (43.2 - 7.6 * lg_h) * lg_d + lfc)
+
+
+@njit(**JIT_OPTIONS)
+def _air_geometry(ux, uy, uz, rx, ry, rz):
+    """``(d2d, d3d)`` [m] of the link between a UAV and a ground-end point (hypot: no
+    overflow for huge coordinates)."""
+    d2d = math.hypot(ux - rx, uy - ry)
+    return d2d, math.hypot(d2d, uz - rz)
+
+
+_LOS, _BREAK_D1, _BREAK_P1, _PL_FS, _PL_LOS, _PL_NLOS = range(6)
+
+
+@njit(**JIT_OPTIONS)
+def _channel_loop(code, d, h, fc, out):
+    """``out[i] = formula(d[i], h[i], fc[i])`` for the formula ``code`` (flat arrays)."""
+    for i in range(out.size):
+        lg_h = math.log10(h[i])
+        if code == _LOS:
+            out[i] = _los_probability(d[i], lg_h)
+        elif code == _BREAK_D1:
+            out[i] = _los_breakpoints(lg_h)[0]
+        elif code == _BREAK_P1:
+            out[i] = _los_breakpoints(lg_h)[1]
+        else:
+            out[i] = _pathlosses(d[i], lg_h, 20.0 * math.log10(fc[i]))[code - _PL_FS]
+
+
 def _heights(h, name="h"):
-    h = np.asarray(h, dtype=float)
+    h = as_real_array(h, name)
     bad = ~((h > H_MODEL_MIN) & (h <= H_MODEL_MAX))
     if bad.any():
         val = h[bad].flat[0]
@@ -29,14 +88,19 @@ def _heights(h, name="h"):
     return h
 
 
-def _positive(x, name):
-    x = np.asarray(x, dtype=float)
-    bad = ~(np.isfinite(x) & (x > 0))
-    if bad.any():
-        raise ValueError(f"{name} must be finite and > 0, got {x[bad].flat[0]!r}")
-    return x
+def _formula(code, d, h, fc):
+    arrs = np.broadcast_arrays(d, h, fc)
+    out = np.empty(arrs[0].shape)
+    _channel_loop(code, *(np.ascontiguousarray(a).reshape(-1) for a in arrs),
+                  out.reshape(-1))
+    return scalar_out(out)
 
 
+_ONE = np.asarray(1.0)
+_HEIGHT_ANY = np.asarray(100.0)   # a placeholder height where a formula ignores it
+
+
+# --------------------------------------------------------------------------- public
 def los_breakpoints(h):
     """UMi-AV LoS-probability parameters ``(d1, p1)`` [m] at UAV height ``h`` [m].
 
@@ -56,10 +120,7 @@ def los_breakpoints(h):
     (155.16, 467.01)
     """
     h = _heights(h)
-    lg = np.log10(h)
-    d1 = np.maximum(294.05 * lg - 432.94, 18.0)
-    p1 = 233.98 * lg - 0.95
-    return scalar_out(d1), scalar_out(p1)
+    return _formula(_BREAK_D1, _ONE, h, _ONE), _formula(_BREAK_P1, _ONE, h, _ONE)
 
 
 def los_probability(d2d, h):
@@ -93,17 +154,7 @@ def los_probability(d2d, h):
     >>> round(float(los_probability(400.0, 100.0)), 4)
     0.6478
     """
-    d2d = as_nonneg(d2d, "d2d")
-    h = _heights(h)
-    d2d, h = np.broadcast_arrays(d2d, h)
-    d1, p1 = los_breakpoints(h)
-    d1, p1 = np.asarray(d1), np.asarray(p1)
-    out = np.ones(d2d.shape)
-    far = d2d > d1
-    if far.any():
-        r = d1[far] / d2d[far]
-        out[far] = r + (1.0 - r) * np.exp(-d2d[far] / p1[far])
-    return scalar_out(out)
+    return _formula(_LOS, as_nonneg(d2d, "d2d"), _heights(h), _ONE)
 
 
 def pathloss_free_space(d3d, fc_ghz):
@@ -118,9 +169,8 @@ def pathloss_free_space(d3d, fc_ghz):
     >>> round(float(pathloss_free_space(100.0, 2.0)), 3)
     78.471
     """
-    d3d = _positive(d3d, "d3d")
-    fc = _positive(fc_ghz, "fc_ghz")
-    return scalar_out(20.0 * np.log10(d3d) + 20.0 * np.log10(fc) + 32.45)
+    return _formula(_PL_FS, as_positive(d3d, "d3d"), _HEIGHT_ANY,
+                    as_positive(fc_ghz, "fc_ghz"))
 
 
 def pathloss_los(d3d, h, fc_ghz):
@@ -147,13 +197,8 @@ def pathloss_los(d3d, h, fc_ghz):
     >>> round(float(pathloss_los(141.42, 100.0, 2.0)), 3)
     82.619
     """
-    d3d = _positive(d3d, "d3d")
-    h = _heights(h)
-    fc = _positive(fc_ghz, "fc_ghz")
-    lfc = 20.0 * np.log10(fc)
-    ld = np.log10(d3d)
-    fs = 20.0 * ld + lfc + 32.45
-    return scalar_out(np.maximum(fs, 30.9 + (22.25 - 0.5 * np.log10(h)) * ld + lfc))
+    return _formula(_PL_LOS, as_positive(d3d, "d3d"), _heights(h),
+                    as_positive(fc_ghz, "fc_ghz"))
 
 
 def pathloss_nlos(d3d, h, fc_ghz):
@@ -171,11 +216,8 @@ def pathloss_nlos(d3d, h, fc_ghz):
     >>> round(float(pathloss_nlos(141.42, 100.0, 2.0)), 3)
     98.635
     """
-    los = np.asarray(pathloss_los(d3d, h, fc_ghz))
-    ld = np.log10(np.asarray(d3d, dtype=float))
-    lfc = 20.0 * np.log10(np.asarray(fc_ghz, dtype=float))
-    h = np.asarray(h, dtype=float)
-    return scalar_out(np.maximum(los, 32.4 + (43.2 - 7.6 * np.log10(h)) * ld + lfc))
+    return _formula(_PL_NLOS, as_positive(d3d, "d3d"), _heights(h),
+                    as_positive(fc_ghz, "fc_ghz"))
 
 
 def pathloss_ground(d, fc_ghz):
@@ -193,16 +235,22 @@ def pathloss_ground(d, fc_ghz):
     return pathloss_free_space(d, fc_ghz)
 
 
-def air_geometry(rx, tx):
-    """Horizontal and 3-D distance [m] and transmitter height [m] of an air-to-ground link.
+def air_geometry(uav, rx):
+    """Horizontal and 3-D distance [m] and UAV height [m] of an air-to-ground link.
 
-    ``rx`` is the ground receiver (device or BS antenna), ``tx`` the UAV; both ``(..., 3)``
-    and broadcast together.  Returns ``(d2d, d3d, h)`` with ``h = tx[..., 2]``.
+    ``uav`` is the UAV (the transmitter), ``rx`` the ground end (device or BS antenna); both
+    ``(..., 3)`` and broadcast together (the library's argument order for links: UAV
+    first).  Returns ``(d2d, d3d, h)`` with ``h = uav[..., 2]``.
+
+    Examples
+    --------
+    >>> d2d, d3d, h = air_geometry([30, 40, 110], [0, 0, 10])
+    >>> float(d2d), round(float(d3d), 3), float(h)
+    (50.0, 111.803, 110.0)
     """
-    rx = np.asarray(rx, dtype=float)
-    tx = np.asarray(tx, dtype=float)
-    diff = tx - rx
-    d2d = np.hypot(diff[..., 0], diff[..., 1])
-    d3d = np.sqrt(d2d * d2d + diff[..., 2] ** 2)
-    h = np.broadcast_to(tx[..., 2], d2d.shape)
-    return d2d, d3d, h
+    uav = as_positions(uav, "uav")
+    rx = as_positions(rx, "rx")
+    uav, rx = np.broadcast_arrays(uav, rx)
+    d2d = np.hypot(uav[..., 0] - rx[..., 0], uav[..., 1] - rx[..., 1])
+    d3d = np.hypot(d2d, uav[..., 2] - rx[..., 2])
+    return scalar_out(d2d), scalar_out(d3d), scalar_out(np.array(uav[..., 2]))

@@ -310,7 +310,7 @@ def _chain(args):
         table[f"PC(t={t + 1})"] = pc[t]
     table.update({"p^u_ts": res.u2d, "p^c_ts": res.cellular, "p_tf": res.failed})
     print(f"inner chain: N = {n} UAVs, K = {k} subchannels, T_t = {t_t} frames "
-          f"({res.method}); allocation by PU + PC, ties to the lower index")
+          f"({res.algorithm}); allocation by PU + PC, ties to the lower index")
     print(pd.DataFrame(table).to_string(index=False, float_format=lambda x: f"{x:.6f}"))
     if args.matrix:
         if n > MATRIX_PRINT_MAX_UAVS:

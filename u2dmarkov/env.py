@@ -37,34 +37,42 @@ Decisions (where the paper is silent):
 * **Caching.**  A UAV's mode probabilities ``PU, PC`` at the transmission frames and its
   sensing probability ``p_ss`` depend only on its own ``(start, move)`` (its device and
   target are fixed), so they are kept in dense per-UAV tables indexed by
-  ``(lattice index, action)`` and filled lazily, all misses of a step in one vectorised call
-  (or eagerly with :meth:`LatticeEnv.precompute`).  Only the inner chain
-  (:func:`u2dmarkov.chain.absorption`) runs per joint step, and its result is memoised on
-  the joint ``(indices, actions)`` too.  The tables do not depend on ``K`` or ``rho``.
+  ``(lattice index, action)`` and filled lazily, all misses of a step in one call of the
+  per-cycle kernel (:mod:`u2dmarkov.link`), or eagerly with :meth:`LatticeEnv.precompute`.
+  A fill evaluates each distinct position once: frame ``t`` of the move ``a`` from the
+  lattice offset ``k`` is the point ``origin + (T_c k + t a) Delta / T_c``, so the integer
+  vector ``T_c k + t a`` names it (the last frame of every move into a point is that
+  point: 142 727 of the 285 454 evaluations of a precompute at the paper's sizes are
+  shared).  Only the inner chain runs per joint step (the same code as
+  :func:`u2dmarkov.chain.cycle`, clip included), and its result is memoised on the joint
+  ``(indices, actions)`` too.  The tables do not depend on ``K`` or ``rho``.
+* **Memory.**  The tables cost ``n_points * 27 * (3 T_t + 1) * 8`` bytes per UAV (9.5 MB
+  at the paper's sizes); an env whose tables would exceed :data:`ENV_MAX_TABLE_BYTES`
+  is refused at construction with a ``ValueError`` (fewer UAVs, a coarser ``delta`` or a
+  smaller cell fit).
 
 References
 ----------
 Wu, Zhang, Wu, Song, Section V-A (lattice model, eq. 15), V-B (reward), Algorithm 1 (``C``);
-``DESIGN.md`` §1 "Lattice MDP".
+docs/model.md, "Lattice MDP".
 """
 from __future__ import annotations
 
 import itertools
 import numbers
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
-from ._validate import as_params, as_positions
-from .chain import absorption, cycle, utility
-from .sensing import cycle_positions, ssp_cycle
+from .chain import _cycle_outcome, cycle, utility
+from .link import MODE_METHODS, _O_MODE_C, _O_MODE_U, _O_OUT_C, _O_OUT_U, _link_arrays, link_state
+from .sensing import _positions, _ssp
 from .topology import Topology, make_topology, random_topology
-from .transmission import (MODE_METHODS, mode_probabilities, outage_total, stp_cellular,
-                           stp_total, stp_u2d)
+from .validation import as_choice, as_index_array, as_int, as_params, as_positions, frozen
 
 __all__ = ["ACTIONS", "N_ACTIONS", "HOVER", "DEFAULT_MAX_CYCLES", "BOUNDARY_TOL",
-           "Lattice", "LinkProbabilities", "LatticeEnv", "agent_name"]
+           "ENV_MAX_TABLE_BYTES", "LATTICE_MAX_POINTS", "Lattice", "LinkProbabilities",
+           "LatticeEnv", "agent_name"]
 
 #: The 27 unit moves ``(dx, dy, dz)``, in action order (see the module docstring).
 ACTIONS = np.array(list(itertools.product((-1, 0, 1), repeat=3)), dtype=np.int64)
@@ -82,8 +90,12 @@ DEFAULT_MAX_CYCLES = 30
 BOUNDARY_TOL = 1e-9
 #: Entries of the joint-step memo before it is cleared (bounds memory to ~100 MB at N = 10).
 _JOINT_MEMO_MAX = 1 << 18
-#: Table entries per vectorised fill call (bounds the temporaries of mode_probabilities).
-_FILL_CHUNK = 20000
+#: Moves per fill call (bounds the temporaries; the kernel's cost per point is flat).
+_FILL_CHUNK = 200_000
+#: Budget of the per-move tables of all UAVs together [bytes]; a larger env is refused.
+ENV_MAX_TABLE_BYTES = 2 ** 31
+#: Largest lattice box (points before the disc/band cut) a UAV's lattice may span.
+LATTICE_MAX_POINTS = 50_000_000
 
 
 def agent_name(i: int) -> str:
@@ -150,12 +162,17 @@ class Lattice:
         (45, 27)
         """
         p = as_params(params)
-        origin = np.asarray(origin, dtype=float).reshape(3)
+        origin = as_positions(origin, "origin").reshape(3)
         d = float(p.delta)
         r = float(p.cell_radius)
         nxy = int(np.ceil((r + abs(origin[0]) + abs(origin[1])) / d)) + 1
         kz_lo = int(np.floor((p.h_min - origin[2]) / d)) - 1
         kz_hi = int(np.ceil((p.h_max - origin[2]) / d)) + 1
+        box = (2 * nxy + 1) ** 2 * (kz_hi - kz_lo + 1)
+        if box > LATTICE_MAX_POINTS:
+            raise ValueError(f"the lattice of pitch delta = {d} m over a cell of radius {r} m "
+                             f"would span {box:,} candidate points, over LATTICE_MAX_POINTS = "
+                             f"{LATTICE_MAX_POINTS:,}; use a coarser delta or a smaller cell")
         kx = np.arange(-nxy, nxy + 1)
         kz = np.arange(kz_lo, kz_hi + 1)
         off = np.stack(np.meshgrid(kx, kx, kz, indexing="ij"), axis=-1).reshape(-1, 3)
@@ -172,7 +189,7 @@ class Lattice:
         if start < 0:
             raise ValueError(f"the start {origin.tolist()} is outside the cell disc of radius "
                              f"{r} m or the altitude band [{p.h_min}, {p.h_max}] m")
-        for a in (off, pts, nxt, grid):
+        for a in (origin, off, pts, nxt, grid, lo):
             a.setflags(write=False)
         return cls(origin, d, off, pts, nxt, int(start), grid, lo)
 
@@ -199,10 +216,11 @@ def _inside(pts, p):
             & (h >= p.h_min - BOUNDARY_TOL) & (h <= p.h_max + BOUNDARY_TOL))
 
 
-class LinkProbabilities(NamedTuple):
+@dataclass(frozen=True)
+class LinkProbabilities:
     """STPs of a UAV at positions: ``p_u = P^u``, ``p_c = P^c``, ``p_ts = P_ts`` (eq. 4 and
-    DESIGN.md §1 "STPs"), and the mode probabilities given a subchannel ``mode_u = PU``,
-    ``mode_c = PC`` (Proposition 1)."""
+    docs/model.md, "STPs"), and the mode probabilities given a subchannel ``mode_u = PU``,
+    ``mode_c = PC`` (Proposition 1).  Arrays read-only (a NamedTuple in v0.1.0)."""
 
     p_u: np.ndarray
     p_c: np.ndarray
@@ -211,17 +229,14 @@ class LinkProbabilities(NamedTuple):
     mode_c: np.ndarray
 
 
-# --------------------------------------------------------------------------- validation
-def _check_int(name, value, lo):
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
-    if value < lo:
-        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
-    return int(value)
-
-
 class _MoveTable:
     """Dense cache of one UAV's ``PU, PC`` (transmission frames) and ``p_ss`` per move."""
+
+    @staticmethod
+    def nbytes(n_points, t_trans):
+        """Bytes of one UAV's tables: three ``(n, 27, T_t)`` and one ``(n, 27)`` float64
+        arrays and the ``(n, 27)`` bool mask."""
+        return n_points * N_ACTIONS * (8 * (3 * t_trans + 1) + 1)
 
     def __init__(self, n_points, t_trans):
         self.pu = np.zeros((n_points, N_ACTIONS, t_trans))
@@ -275,10 +290,8 @@ class LatticeEnv:
 
     def __init__(self, topology, params=None, *, max_cycles=DEFAULT_MAX_CYCLES, method="exact"):
         self.params = as_params(params)
-        self.max_cycles = _check_int("max_cycles", max_cycles, 1)
-        if method not in MODE_METHODS:
-            raise ValueError(f"method must be one of {MODE_METHODS}, got {method!r}")
-        self.method = method
+        self.max_cycles = as_int(max_cycles, "max_cycles", 1)
+        self.method = as_choice(method, "method", MODE_METHODS)
         n = self.params.n_uavs
         self.possible_agents = [agent_name(i) for i in range(n)]
         self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
@@ -303,7 +316,7 @@ class LatticeEnv:
         True
         """
         p = as_params(params)
-        seed = _check_int("seed", seed, 0)
+        seed = as_int(seed, "seed", 0)
         return cls(random_topology(p, np.random.default_rng(seed)), p, **kwargs)
 
     @classmethod
@@ -321,8 +334,18 @@ class LatticeEnv:
         if topology.n_uavs != p.n_uavs:
             raise ValueError(f"the topology has {topology.n_uavs} UAVs but params.n_uavs = "
                              f"{p.n_uavs}")
+        lattices, nbytes = [], 0
+        for i, s in enumerate(topology.starts):       # stop building as soon as over budget
+            lattices.append(Lattice.build(s, p))
+            nbytes += _MoveTable.nbytes(lattices[-1].n_points, p.t_trans)
+            if nbytes > ENV_MAX_TABLE_BYTES:
+                raise ValueError(
+                    f"the per-move tables of N = {p.n_uavs} UAVs would need more than "
+                    f"{nbytes / 2 ** 30:.2f} GiB (the first {i + 1} already), over "
+                    f"ENV_MAX_TABLE_BYTES = {ENV_MAX_TABLE_BYTES / 2 ** 30:.0f} GiB; use "
+                    f"fewer UAVs, a coarser delta or a smaller cell_radius")
         self.topology = topology
-        self.lattices = [Lattice.build(s, p) for s in topology.starts]
+        self.lattices = lattices
         self._tables = [_MoveTable(lat.n_points, p.t_trans) for lat in self.lattices]
         self._joint = {}
         self.cache_stats = {"move_hits": 0, "move_misses": 0, "joint_hits": 0,
@@ -349,10 +372,7 @@ class LatticeEnv:
             if uav not in self._agent_index:
                 raise ValueError(f"unknown agent {uav!r}; agents are {self.possible_agents}")
             return self._agent_index[uav]
-        i = _check_int("uav", uav, 0)
-        if i >= self.n_uavs:
-            raise ValueError(f"uav must be in [0, {self.n_uavs - 1}], got {i}")
-        return i
+        return as_int(uav, "uav", 0, self.n_uavs - 1)
 
     def cache_info(self) -> dict:
         """Cache statistics: hits and misses of the per-move tables and of the joint memo,
@@ -381,23 +401,28 @@ class LatticeEnv:
         ssp : ndarray, shape S
             Successful-sensing probability of the cycle (eq. 10).
         """
-        i = self._uav(uav)
-        idx = np.asarray(indices, dtype=np.int64)
-        act = np.asarray(actions, dtype=np.int64)
-        lat = self.lattices[i]
-        if idx.shape != act.shape:
-            raise ValueError(f"indices and actions must have the same shape, got {idx.shape} "
-                             f"and {act.shape}")
-        if idx.size and (idx.min() < 0 or idx.max() >= lat.n_points or act.min() < 0
-                         or act.max() >= N_ACTIONS):
-            raise ValueError(f"indices must be in [0, {lat.n_points}) and actions in "
-                             f"[0, {N_ACTIONS})")
-        if idx.size and (lat.next_index[idx, act] < 0).any():
-            raise ValueError(f"some moves of UAV {i} are not available (outside the disc or "
-                             f"the altitude band)")
+        i, idx, act = self._moves(uav, indices, actions)
         self._fill([(i, idx.ravel(), act.ravel())])
         t = self._tables[i]
         return t.pu[idx, act], t.pc[idx, act], t.ssp[idx, act]
+
+    def _moves(self, uav, indices, actions):
+        """Validated ``(uav, indices, actions)``: integer arrays of one shape, in range,
+        every move available (``TypeError`` for non-integers, ``ValueError`` else)."""
+        i = self._uav(uav)
+        lat = self.lattices[i]
+        idx = as_index_array(indices, "indices", lat.n_points)
+        act = as_index_array(actions, "actions", N_ACTIONS)
+        if idx.shape != act.shape:
+            raise ValueError(f"indices and actions must have the same shape, got {idx.shape} "
+                             f"and {act.shape}")
+        bad = lat.next_index[idx, act] < 0
+        if bad.any():
+            j = tuple(int(x) for x in np.argwhere(bad)[0]) if bad.ndim else ()
+            raise ValueError(f"the move of UAV {i} by action {int(act[j])} from lattice index "
+                             f"{int(idx[j])} is not available (outside the disc or the "
+                             f"altitude band)")
+        return i, idx, act
 
     def move_scores(self, uav, indices, actions):
         """The BS's ranking score per transmission frame of each move, shape ``S + (T_t,)``.
@@ -406,10 +431,9 @@ class LatticeEnv:
         :func:`u2dmarkov.transmission.outage_total`): the order of eq. (8), kept where
         ``P_ts`` itself rounds to 1.  Same arguments as :meth:`move_probabilities`.
         """
-        self.move_probabilities(uav, indices, actions)     # validates and fills
-        i = self._uav(uav)
-        return self._tables[i].score[np.asarray(indices, dtype=np.int64),
-                                     np.asarray(actions, dtype=np.int64)]
+        i, idx, act = self._moves(uav, indices, actions)
+        self._fill([(i, idx.ravel(), act.ravel())])
+        return self._tables[i].score[idx, act]
 
     def precompute(self, uav=None) -> int:
         """Fill the move tables of UAV ``uav`` (all UAVs if ``None``) for every available
@@ -451,27 +475,32 @@ class LatticeEnv:
         return len(uav)
 
     def _fill_block(self, uav, idx, act):
+        """Fill the table entries of the moves ``(uav[j], idx[j], act[j])`` (distinct)."""
         p = self.params
-        starts = np.empty((len(uav), 3))
-        ends = np.empty((len(uav), 3))
+        m = len(uav)
+        starts, ends = np.empty((m, 3)), np.empty((m, 3))
+        offsets = np.empty((m, 3), dtype=np.int64)
         for i in np.unique(uav):
             sel = uav == i
             lat = self.lattices[i]
             starts[sel] = lat.points[idx[sel]]
             ends[sel] = lat.points[lat.next_index[idx[sel], act[sel]]]
+            offsets[sel] = lat.offsets[idx[sel]]
         devices = self.topology.devices[uav]
-        targets = self.topology.targets[uav]
-        # exactly the expressions of chain.cycle, so the cache reproduces it
-        ssp = np.asarray(ssp_cycle(starts, ends, targets, p))
-        pos = cycle_positions(starts, ends, p.t_cycle)[p.t_sense:]        # (T_t, M, 3)
-        pu, pc = mode_probabilities(pos, devices[None], p, self.method)    # (T_t, M)
-        score = -np.asarray(outage_total(pos, devices[None], p))          # as chain.cycle ranks
+        ssp = _ssp(starts, ends, self.topology.targets[uav], p.t_sense, p.t_cycle,
+                   p.sensing_factor * p.frame_s)
+        pos = _positions(starts, ends, p.t_sense + 1, p.t_cycle, p.t_cycle)   # (T_t, M, 3)
+        first, inverse = _distinct_positions(uav, offsets, ACTIONS[act], p)
+        out = _link_arrays(pos.reshape(-1, 3)[first],
+                           np.broadcast_to(devices, pos.shape).reshape(-1, 3)[first],
+                           p, self.method)[inverse].reshape(pos.shape[:2] + (-1,))
+        score = -(out[..., _O_OUT_U] * out[..., _O_OUT_C])
         for i in np.unique(uav):
             sel = uav == i
             tab = self._tables[i]
             ix, ac = idx[sel], act[sel]
-            tab.pu[ix, ac] = np.asarray(pu)[:, sel].T
-            tab.pc[ix, ac] = np.asarray(pc)[:, sel].T
+            tab.pu[ix, ac] = out[:, sel, _O_MODE_U].T
+            tab.pc[ix, ac] = out[:, sel, _O_MODE_C].T
             tab.score[ix, ac] = score[:, sel].T
             tab.ssp[ix, ac] = ssp[sel]
             tab.known[ix, ac] = True
@@ -500,8 +529,7 @@ class LatticeEnv:
             pc[:, i] = t.pc[idx[i], act[i]]
             score[:, i] = t.score[idx[i], act[i]]
             ssp[i] = t.ssp[idx[i], act[i]]
-        res = absorption(pu, pc, self.params.n_subchannels, scores=score)
-        reward = ssp * (res.u2d + res.cellular)
+        reward = _cycle_outcome(ssp, pu, pc, score, self.params.n_subchannels)[3]
         reward.setflags(write=False)
         if len(self._joint) >= _JOINT_MEMO_MAX:
             self._joint.clear()
@@ -530,7 +558,7 @@ class LatticeEnv:
             "cycle": int}``.
         """
         if seed is not None:
-            seed = _check_int("seed", seed, 0)
+            seed = as_int(seed, "seed", 0)
         if options is not None:
             if not isinstance(options, dict):
                 raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
@@ -705,11 +733,8 @@ class LatticeEnv:
         """STPs ``P^u, P^c, P_ts`` and mode probabilities ``PU, PC`` of UAV ``uav`` (towards
         its own device) at ``positions`` ``(..., 3)`` [m] (any positions, vectorised)."""
         i = self._uav(uav)
-        dev = self.topology.devices[i]
-        p = self.params
-        pu, pc = mode_probabilities(positions, dev, p, self.method)
-        return LinkProbabilities(stp_u2d(positions, dev, p), stp_cellular(positions, dev, p),
-                                 stp_total(positions, dev, p), pu, pc)
+        s = link_state(positions, self.topology.devices[i], self.params, self.method)
+        return LinkProbabilities(s.p_u, s.p_c, frozen(s.p_ts), s.mode_u, s.mode_c)
 
     def trajectory_rewards(self, trajectory) -> np.ndarray:
         """Per-cycle rewards ``(C, N)`` of a joint ``trajectory`` ``(C + 1, N, 3)`` [m] of
@@ -733,3 +758,29 @@ class LatticeEnv:
         """
         r = self.trajectory_rewards(trajectory)
         return float(np.sum(utility(r.T, self.params.discount)))
+
+
+def _distinct_positions(uav, offsets, moves, p):
+    """Distinct transmission-frame positions of a batch of moves.
+
+    Frame ``t`` of the move ``moves[j]`` (unit steps) from the lattice offset
+    ``offsets[j]`` of UAV ``uav[j]`` is the point ``origin + (T_c k + t a) Delta / T_c``:
+    the integers ``(uav, T_c k + t a)`` name it.  Returns ``(first, inverse)`` over the
+    ``(T_t, M)`` frame-major flattening: the index of one representative per distinct
+    point and, per entry, its representative's position in ``first``.
+    """
+    t = np.arange(p.t_sense + 1, p.t_cycle + 1)[:, None, None]
+    key = p.t_cycle * offsets[None] + t * moves[None]                    # (T_t, M, 3)
+    span = int(np.abs(key).max(initial=0)) + 1
+    base = 2 * span + 1
+    codes = np.empty(key.shape[:2], dtype=np.int64)
+    if (int(uav.max(initial=0)) + 1) * base ** 3 < 2 ** 62:               # one int64 key
+        codes[...] = ((uav[None] * base + (key[..., 0] + span)) * base
+                      + (key[..., 1] + span)) * base + (key[..., 2] + span)
+        _, first, inverse = np.unique(codes.reshape(-1), return_index=True,
+                                      return_inverse=True)
+    else:                                                                # rows of integers
+        rows = np.concatenate([np.broadcast_to(uav[None, :, None], key.shape[:2] + (1,)),
+                               key], axis=-1).reshape(-1, 4)
+        _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+    return first, inverse.reshape(-1)

@@ -29,20 +29,11 @@ Set-up of both panels (decided where the paper is silent):
 * Dominant state: the state whose probability reaches :data:`DOMINANCE_THRESHOLD`
   (0.6); where none does the point is "mixed" (grey), the paper's "grey area".
 
-The kernel (:func:`hover_states`) is exact and vectorised: with every UAV hovering, the
-ranking of eq. (8) is the same in all frames, so whether the mapped UAV is served in a
-frame depends only on the ``r`` other UAVs ranked above it, whose chain does not see the
-mapped UAV at all.  A small dynamic programme over those UAVs' pending sets gives, for each
-rank ``r``, the coefficients ``c[r, j]`` = P(the mapped UAV is served in some frame after
-``j`` earlier services | it keeps failing); then
-
-.. math::
-    p^u_{ts} = \\mathbb{P}^u \\sum_j c_{r,j} (1 - \\mathbb{P}_{ts})^j, \\qquad
-    p^c_{ts} = \\mathbb{P}^c \\sum_j c_{r,j} (1 - \\mathbb{P}_{ts})^j,
-
-with ``r`` the number of others whose score ``P_ts`` beats the mapped UAV's (ties go to the
-lower index).  The test suite checks it against :func:`u2dmarkov.chain.cycle` point by
-point.
+The computation is the library's per-cycle kernel and its one focal-UAV chain: the link
+state of every grid point (:func:`u2dmarkov.link.link_state`: ``PU``, ``PC`` and the
+outage that ranks eq. 8) and :func:`u2dmarkov.chain.focal_absorption` with the mapped UAV
+as the focal one and every frame the same (hovering is its special case), vectorised over
+the grid.  The test suite checks it against :func:`u2dmarkov.chain.cycle` point by point.
 
 **Switching points.** For a device at horizontal distance ``L_BD`` from the BS, a single UAV
 (no competition) flies at ``altitude`` along the horizontal segment from above the device
@@ -59,7 +50,7 @@ the BS are left out.
 from __future__ import annotations
 
 import math
-import numbers
+
 import time
 from dataclasses import dataclass
 
@@ -67,14 +58,17 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import brentq
 
-from .params import Params
+from .chain import _clip_rounding, _focal_kernel
+from .link import MODE_METHODS, _O_MODE_C, _O_MODE_U, _O_OUT_C, _O_OUT_U, _link_arrays
+from .params import H_MODEL_MAX, H_MODEL_MIN, Params
 from .progress import progress
 from .sensing import ssp_cycle
 from .topology import uniform_disc
-from .transmission import MODE_METHODS, mode_probabilities, outage_total
+from .transmission import mode_probabilities
+from .validation import as_choice, as_ground_positions, as_int, as_params, as_real
 
 __all__ = ["DOMINANCE_THRESHOLD", "STATES", "MIXED", "FIG9A_DEVICE", "FIG9A_TARGET",
-           "served_coefficients", "hover_states", "classify", "other_uav_devices",
+           "classify", "other_uav_devices",
            "PlaneMap", "plane_map", "line_map", "MIN_DEVICE_DISTANCE", "ROOT_XTOL",
            "line_uav", "mode_gap", "switching_point", "switching_table",
            "switching_summary", "device_grid"]
@@ -93,146 +87,21 @@ _CHUNK = 4096
 
 
 # --------------------------------------------------------------------------- kernel
-def _check_k_t(n_subchannels, t_trans):
-    for name, v in (("n_subchannels", n_subchannels), ("t_trans", t_trans)):
-        if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < 1:
-            raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
-    return int(n_subchannels), int(t_trans)
+def _hover_states(mode, mode_others, params):
+    """Inner-chain absorption of UAV 0 hovering at every point against the hovering others.
 
-
-def served_coefficients(scores_ahead, n_subchannels, t_trans):
-    """Service coefficients of a hovering UAV ranked below ``r`` others, for every ``r``.
-
-    Parameters
-    ----------
-    scores_ahead : array_like, shape (M,)
-        Success probabilities ``P_ts`` of the other UAVs **in allocation order** (best
-        first, ties already broken), each in [0, 1].
-    n_subchannels, t_trans : int
-        ``K`` and ``T_t``.
-
-    Returns
-    -------
-    ndarray, shape (M + 1, T_t)
-        ``c[r, j]``: probability that a UAV with the ``r`` best others ahead of it is served
-        in some frame after having been served (and failed) in ``j`` earlier frames,
-        given it never succeeds.  The others ahead evolve as their own chain (a lower-ranked
-        UAV never takes their subchannel).  ``r < K``: served every frame (``c = 1``);
-        ``r >= K T_t``: never served (``c = 0``).
-
-    Examples
-    --------
-    One subchannel, two frames, one UAV ahead succeeding w.p. 0.4: served in frame 2 only
-    if it succeeded in frame 1.
-
-    >>> served_coefficients([0.4], 1, 2)
-    array([[1. , 1. ],
-           [0.4, 0. ]])
+    ``mode``: ``(PU, PC, score)`` of the mapped UAV at ``G`` points; ``mode_others``: the
+    same of the ``N - 1`` others.  Every frame repeats (hovering), so the frames of
+    :func:`u2dmarkov.chain.focal_absorption` are tiles of one.
     """
-    s = np.asarray(scores_ahead, dtype=float)
-    if s.ndim != 1 or not np.all((s >= 0.0) & (s <= 1.0)):
-        raise ValueError(f"scores_ahead must be a 1-D array of probabilities, got {s!r}")
-    k, t_t = _check_k_t(n_subchannels, t_trans)
-    m = s.size
-    c = np.zeros((m + 1, t_t))
-    c[:min(k, m + 1)] = 1.0
-    sl = s.tolist()
-    for r in range(k, min(m, k * t_t - 1) + 1):
-        # distribution over (pending mask of the r ahead, services so far)
-        dist = {((1 << r) - 1, 0): 1.0}
-        for _ in range(t_t):
-            nxt = {}
-            for (mask, j), q in dist.items():
-                pend = [a for a in range(r) if mask >> a & 1]
-                served_ahead = pend[:k]
-                if len(pend) < k:        # a subchannel is left for our UAV
-                    c[r, j] += q
-                    j += 1
-                outs = [(mask, q)]
-                for a in served_ahead:   # each served UAV ahead succeeds independently
-                    outs = ([(mm, qq * (1.0 - sl[a])) for mm, qq in outs]
-                            + [(mm & ~(1 << a), qq * sl[a]) for mm, qq in outs])
-                for mm, qq in outs:
-                    if qq != 0.0:
-                        nxt[(mm, j)] = nxt.get((mm, j), 0.0) + qq
-            dist = nxt
-    return c
-
-
-def hover_states(pu, pc, pu_others, pc_others, n_subchannels, t_trans, index=0,
-                 score=None, score_others=None):
-    """Inner-chain absorption of one hovering UAV against fixed hovering others.
-
-    Parameters
-    ----------
-    pu, pc : array_like, shape (...)
-        The mapped UAV's mode probabilities given a subchannel (the same in every frame).
-    pu_others, pc_others : array_like, shape (N-1,)
-        The other UAVs' mode probabilities (same in every frame), in index order skipping
-        the mapped UAV.
-    n_subchannels, t_trans : int
-        ``K`` and ``T_t``.
-    index : int
-        The mapped UAV's index among all ``N`` (ties of eq. 8 go to the lower index).
-
-    Returns
-    -------
-    (u2d, cellular, failed) : tuple of ndarray, shape (...)
-        ``p^u_ts``, ``p^c_ts``, ``p_tf`` of the mapped UAV; they sum to 1.
-
-    Notes
-    -----
-    .. math::
-        p^u_{ts} = \\mathbb{P}^u A, \\quad p^c_{ts} = \\mathbb{P}^c A, \\quad
-        A = \\sum_{j=0}^{T_t-1} c_{r,j} (1 - \\mathbb{P}^u - \\mathbb{P}^c)^j
-
-    with ``c`` from :func:`served_coefficients` and ``r`` the number of others ranked
-    above (score greater, or equal with a lower index).  Equal to
-    :func:`u2dmarkov.chain.cycle` with every UAV hovering (tested to 1e-12).
-
-    References
-    ----------
-    Paper eqs. (8), (13)-(14), Table II; docs/model.md, "Inner chain".
-
-    Examples
-    --------
-    >>> u, c, f = hover_states([0.5, 0.1], [0.2, 0.1], [0.6], [0.3], 1, 1)
-    >>> u.tolist(), f.tolist()   # K = 1 and both points rank below the other UAV
-    ([0.0, 0.0], [1.0, 1.0])
-    >>> float(hover_states(0.5, 0.2, [0.6], [0.3], 2, 1)[0])   # K = 2: always served
-    0.5
-    """
-    pu = np.asarray(pu, dtype=float)
-    pc = np.asarray(pc, dtype=float)
-    po = np.asarray(pu_others, dtype=float).reshape(-1)
-    qo = np.asarray(pc_others, dtype=float).reshape(-1)
-    for name, a in (("pu", pu), ("pc", pc), ("pu_others", po), ("pc_others", qo)):
-        if not np.all((a >= 0.0) & (a <= 1.0)):
-            raise ValueError(f"{name} must be probabilities in [0, 1]")
-    if po.shape != qo.shape:
-        raise ValueError(f"pu_others and pc_others must have the same shape, got "
-           f"{po.shape} and {qo.shape}")
-    if isinstance(index, bool) or not isinstance(index, numbers.Integral) \
-            or not 0 <= index <= po.size:
-        raise ValueError(f"index must be an integer in [0, {po.size}], got {index!r}")
-    k, t_t = _check_k_t(n_subchannels, t_trans)
-    full_index = np.arange(po.size) + (np.arange(po.size) >= index)
-    so = po + qo
-    # ranking (eq. 8): by the given scores (cycle() passes -(1 - P_ts) from the outage),
-    # else by PU + PC; success probabilities are always PU + PC
-    ro = so if score_others is None else np.asarray(score_others, dtype=float).reshape(-1)
-    order = np.lexsort((full_index, -ro))           # best first, ties to the lower index
-    c = served_coefficients(so[order], k, t_t)       # (N, T_t)
-    s = pu + pc
-    rs = s if score is None else np.asarray(score, dtype=float)
-    if ro.shape != so.shape or rs.shape != s.shape:
-        raise ValueError("score and score_others must have the shapes of pu and pu_others")
-    ahead = (ro > rs[..., None]) | ((ro == rs[..., None]) & (full_index < index))
-    r = ahead.sum(axis=-1)
-    stay = 1.0 - s
-    a = sum(c[r, j] * stay ** j for j in range(t_t))
-    u2d, cell = pu * a, pc * a
-    return u2d, cell, 1.0 - u2d - cell
+    t_t = params.t_trans
+    pu, pc, score = (np.repeat(a[:, None], t_t, axis=1) for a in mode)
+    team = [np.tile(np.concatenate([[0.0], a])[None], (t_t, 1)) for a in mode_others]
+    u2d, cell = _focal_kernel(pu, pc, team[0], team[1], score, team[2],
+                              params.n_subchannels, 0)
+    fail = 1.0 - u2d - cell
+    _clip_rounding(t_t, u2d, cell, fail)
+    return u2d, cell, fail
 
 
 def classify(u2d, cellular, failed, threshold=DOMINANCE_THRESHOLD):
@@ -246,8 +115,7 @@ def classify(u2d, cellular, failed, threshold=DOMINANCE_THRESHOLD):
     >>> classify([0.7, 0.1, 0.2, 0.4], [0.2, 0.8, 0.2, 0.4], [0.1, 0.1, 0.6, 0.2]).tolist()
     [0, 1, 2, 3]
     """
-    if not (isinstance(threshold, numbers.Real) and 0.5 < threshold <= 1.0):
-        raise ValueError(f"threshold must be a number in (0.5, 1], got {threshold!r}")
+    threshold = as_real(threshold, "threshold", 0.5, 1.0, lo_open=True)
     p = np.stack(np.broadcast_arrays(*(np.asarray(x, dtype=float)
                          for x in (u2d, cellular, failed))), axis=-1)
     code = np.argmax(p, axis=-1)
@@ -260,42 +128,33 @@ def other_uav_devices(params, seed):
     return uniform_disc(params.n_uavs - 1, params.cell_radius, np.random.default_rng(seed))
 
 
-def _check_altitude(altitude, params):
-    if not (isinstance(altitude, numbers.Real) and not isinstance(altitude, bool)
-            and math.isfinite(altitude) and 22.5 < altitude <= 300.0):
-        raise ValueError(f"altitude must be a UAV height in the UMi-AV range (22.5, 300] m, "
-           f"got {altitude!r}")
-    return float(altitude)
+def _check_altitude(altitude):
+    return as_real(altitude, "altitude", H_MODEL_MIN, H_MODEL_MAX, lo_open=True,
+                   what=f"a UAV height in the UMi-AV range ({H_MODEL_MIN}, {H_MODEL_MAX}] m")
 
 
 def _check_grid(n):
-    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 3:
-        raise ValueError(f"grid must be an integer >= 3 (points per axis), got {n!r}")
-    return int(n)
+    return as_int(n, "grid (points per axis)", 3)
 
 
-def _chunked_modes(uav, device, params, method, show):
-    """``mode_probabilities`` and the ranking score ``-(1 - P_ts)`` over ``(G, 3)`` points
-    in chunks, with a progress bar."""
+def _modes(uav, device, params, method, show=False):
+    """``(PU, PC, score)`` over ``(G, 3)`` points, the score the ranking ``-(1 - P_ts)`` of
+    eq. (8): one pass of the link kernel per chunk, with a progress bar."""
     g = uav.shape[0]
     pu, pc, score = np.empty(g), np.empty(g), np.empty(g)
-    dev = np.broadcast_to(np.asarray(device, dtype=float), uav.shape)
+    dev = np.broadcast_to(device, uav.shape)
     starts = range(0, g, _CHUNK)
     for i in progress(starts, "mode probabilities", total=len(starts), enable=show):
         sl = slice(i, i + _CHUNK)
-        pu[sl], pc[sl] = mode_probabilities(uav[sl], dev[sl], params, method)
-        score[sl] = -np.asarray(outage_total(uav[sl], dev[sl], params))
+        out = _link_arrays(uav[sl], dev[sl], params, method)
+        pu[sl], pc[sl] = out[:, _O_MODE_U], out[:, _O_MODE_C]
+        score[sl] = -(out[:, _O_OUT_U] * out[:, _O_OUT_C])
     return pu, pc, score
 
 
 def _others(params, seed, altitude, method):
     dev = other_uav_devices(params, seed)
-    uav = dev + np.array([0.0, 0.0, altitude])
-    if dev.shape[0] == 0:
-        return dev, np.zeros(0), np.zeros(0), np.zeros(0)
-    po, qo = mode_probabilities(uav, dev, params, method)
-    so = -np.asarray(outage_total(uav, dev, params))
-    return dev, np.atleast_1d(po), np.atleast_1d(qo), np.atleast_1d(so)
+    return dev, _modes(dev + np.array([0.0, 0.0, altitude]), dev, params, method)
 
 
 @dataclass(frozen=True)
@@ -311,10 +170,9 @@ class PlaneMap:
     meta: dict
 
 
-def _states_frame(pu, pc, po, qo, params, threshold, score, score_o):
-    u2d, cell, fail = hover_states(pu, pc, po, qo, params.n_subchannels, params.t_trans,
-                                   0, score, score_o)
-    return dict(pu=pu, pc=pc, u2d=u2d, cellular=cell, failed=fail,
+def _states_frame(mode, mode_others, params, threshold):
+    u2d, cell, fail = _hover_states(mode, mode_others, params)
+    return dict(pu=mode[0], pc=mode[1], u2d=u2d, cellular=cell, failed=fail,
                 state=classify(u2d, cell, fail, threshold))
 
 
@@ -354,13 +212,13 @@ def plane_map(device=FIG9A_DEVICE, target=FIG9A_TARGET, altitude=100.0, params=N
     >>> len(m.df), bool(np.allclose(m.df.u2d + m.df.cellular + m.df.failed, 1.0))
     (13, True)
     """
-    p = params if params is not None else Params()
-    if method not in MODE_METHODS:
-        raise ValueError(f"method must be one of {MODE_METHODS}, got {method!r}")
-    altitude = _check_altitude(altitude, p)
+    p = as_params(params)
+    method = as_choice(method, "method", MODE_METHODS)
+    altitude = _check_altitude(altitude)
     n = _check_grid(grid)
-    device = np.asarray(device, dtype=float)
-    target = np.asarray(target, dtype=float)
+    threshold = as_real(threshold, "threshold", 0.5, 1.0, lo_open=True)
+    device = as_ground_positions(device, "device")
+    target = as_ground_positions(target, "target")
     if device.shape != (3,) or target.shape != (3,):
         raise ValueError(f"device and target must be (x, y, z) triples, got shapes "
            f"{device.shape} and {target.shape}")
@@ -369,9 +227,8 @@ def plane_map(device=FIG9A_DEVICE, target=FIG9A_TARGET, altitude=100.0, params=N
     xx, yy = np.meshgrid(ax, ax)
     inside = np.hypot(xx, yy) <= p.cell_radius
     uav = np.stack([xx[inside], yy[inside], np.full(inside.sum(), altitude)], axis=-1)
-    other_dev, po, qo, so = _others(p, seed, altitude, method)
-    pu, pc, score = _chunked_modes(uav, device, p, method, show)
-    cols = _states_frame(pu, pc, po, qo, p, threshold, score, so)
+    other_dev, mode_o = _others(p, seed, altitude, method)
+    cols = _states_frame(_modes(uav, device, p, method, show), mode_o, p, threshold)
     ssp = ssp_cycle(uav, uav, target, p)
     df = pd.DataFrame(dict(x=uav[:, 0], y=uav[:, 1], **cols, ssp=ssp,
              valid=ssp * (cols["u2d"] + cols["cellular"])))
@@ -399,11 +256,12 @@ def line_map(altitude=100.0, params=None, grid=201, seed=0, threshold=DOMINANCE_
     >>> m.df[["l_bd", "l_bt"]].shape
     (9, 2)
     """
-    p = params if params is not None else Params()
-    if method not in MODE_METHODS:
-        raise ValueError(f"method must be one of {MODE_METHODS}, got {method!r}")
-    altitude = _check_altitude(altitude, p)
+    p = as_params(params)
+    method = as_choice(method, "method", MODE_METHODS)
+    altitude = _check_altitude(altitude)
     n = _check_grid(grid)
+    threshold = as_real(threshold, "threshold", 0.5, 1.0, lo_open=True)
+    ray_deg = as_real(ray_deg, "ray_deg")
     t0 = time.perf_counter()
     ax = np.linspace(0.0, p.cell_radius, n)
     bd, bt = np.meshgrid(ax, ax)  # x: L_BD, y: L_BT
@@ -411,9 +269,8 @@ def line_map(altitude=100.0, params=None, grid=201, seed=0, threshold=DOMINANCE_
     u = np.array([math.cos(math.radians(ray_deg)), math.sin(math.radians(ray_deg)), 0.0])
     device = bd[:, None] * u
     uav = bt[:, None] * u + np.array([0.0, 0.0, altitude])
-    other_dev, po, qo, so = _others(p, seed, altitude, method)
-    pu, pc, score = _chunked_modes(uav, device, p, method, show)
-    cols = _states_frame(pu, pc, po, qo, p, threshold, score, so)
+    other_dev, mode_o = _others(p, seed, altitude, method)
+    cols = _states_frame(_modes(uav, device, p, method, show), mode_o, p, threshold)
     ssp = ssp_cycle(uav, uav, uav * np.array([1.0, 1.0, 0.0]), p)
     df = pd.DataFrame(dict(l_bd=bd, l_bt=bt, **cols, ssp=ssp,
              valid=ssp * (cols["u2d"] + cols["cellular"])))
@@ -453,14 +310,9 @@ def mode_gap(device, l2d, altitude, params=None, method="exact"):
 
 
 def _check(altitude, n_samples, method):
-    if not (isinstance(altitude, numbers.Real) and not isinstance(altitude, bool)
-            and math.isfinite(altitude) and 22.5 < altitude <= 300.0):
-        raise ValueError(f"altitude must be a UAV height in (22.5, 300] m, got {altitude!r}")
-    if isinstance(n_samples, bool) or not isinstance(n_samples, numbers.Integral) \
-            or n_samples < 2:
-        raise ValueError(f"n_samples must be an integer >= 2, got {n_samples!r}")
-    if method not in MODE_METHODS:
-        raise ValueError(f"method must be one of {MODE_METHODS}, got {method!r}")
+    _check_altitude(altitude)
+    as_int(n_samples, "n_samples", 2)
+    as_choice(method, "method", MODE_METHODS)
 
 
 def _root_from_scan(device, l_grid, gaps, altitude, params, method):
@@ -509,7 +361,7 @@ def switching_table(devices, altitude=100.0, params=None, n_samples=41, method="
     ``l2d_switch`` [m], ``fraction`` (``l2d_switch / l_bd``), ``gap_device``,
     ``gap_bs`` (``PU - PC`` above the device and above the BS).
     """
-    p = params if params is not None else Params()
+    p = as_params(params)
     _check(altitude, n_samples, method)
     devices = np.asarray(devices, dtype=float)
     if devices.ndim != 2 or devices.shape[1] != 3:

@@ -4,7 +4,7 @@ Every field carries its unit and domain in its docstring.  Construction validate
 every field and raises :class:`ValueError` (or :class:`TypeError` for a value of
 the wrong kind) naming the field, the value and what is allowed.
 
-Decisions beyond the paper (``../shared/DESIGN.md`` §1, §2):
+Decisions beyond the paper (docs/decisions.md; docs/errata.md, errata 8 and 9):
 
 * ``rice_k_db = 15`` -- the paper never gives the Rician factor; 15 dB is the only
   value TR 36.777 Annex B.1 gives for UMi-AV (Alternative 3).  ``rice_k_model =
@@ -18,10 +18,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 from dataclasses import dataclass
 
-__all__ = ["Params", "H_MODEL_MIN", "H_MODEL_MAX", "dbm_to_mw"]
+from .validation import as_choice, as_int, as_real
+
+__all__ = ["Params", "H_MODEL_MIN", "H_MODEL_MAX", "dbm_to_mw", "FADING_CONVENTIONS",
+           "RICE_K_MODELS", "POWER_DBM_RANGE", "NOISE_DBM_RANGE", "FC_GHZ_RANGE", "R_TH_MAX",
+           "RICE_K_DB_RANGE"]
 
 #: UMi-AV model validity in UAV height [m]: ``22.5 < h <= 300`` (TR 36.777 Table B-1).
 H_MODEL_MIN = 22.5
@@ -36,26 +39,24 @@ def dbm_to_mw(p_dbm):
     return 10.0 ** (p_dbm / 10.0)
 
 
+#: Domains of the fields that enter the link budget, chosen so that every mean SNR
+#: ``P - N_0 - L`` stays within double range with a wide margin at any valid geometry
+#: (the kernels are tested at these bounds): transmit powers and noise in dBm, the carrier
+#: in GHz, the rate threshold in bit/s/Hz (``2^(2 R_th)`` must stay finite).
+POWER_DBM_RANGE = (-60.0, 80.0)
+NOISE_DBM_RANGE = (-200.0, 0.0)
+FC_GHZ_RANGE = (0.1, 100.0)
+R_TH_MAX = 50.0
+RICE_K_DB_RANGE = (-30.0, 60.0)
+
+
 def _int_field(name, value, lo):
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"Params.{name} must be an integer >= {lo}, got {value!r} "
-                        f"of type {type(value).__name__}")
-    if value < lo:
-        raise ValueError(f"Params.{name} must be an integer >= {lo}, got {value!r}")
+    as_int(value, f"Params.{name}", lo)
 
 
-def _real_field(name, value):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"Params.{name} must be a real number, got {value!r} "
-                        f"of type {type(value).__name__}")
-    if not math.isfinite(value):
-        raise ValueError(f"Params.{name} must be finite, got {value!r}")
-
-
-def _positive_field(name, value):
-    _real_field(name, value)
-    if not value > 0:
-        raise ValueError(f"Params.{name} must be > 0, got {value!r}")
+def _real_field(name, value, lo=-math.inf, hi=math.inf, **open_ends):
+    """A finite real in [lo, hi] (ends open per ``open_ends``), message naming the field."""
+    as_real(value, f"Params.{name}", lo, hi, **open_ends)
 
 
 @dataclass(frozen=True)
@@ -82,21 +83,22 @@ class Params:
     n_subchannels: int = 2
     """Number of subchannels ``K`` [-], integer >= 1 (``K >= N`` allowed: no competition)."""
     p_uav_dbm: float = 10.0
-    """UAV transmit power ``P^u`` [dBm], finite."""
+    """UAV transmit power ``P^u`` [dBm], in ``POWER_DBM_RANGE`` = [-60, 80]."""
     p_bs_dbm: float = 41.0
-    """BS transmit power ``P^b`` [dBm], finite."""
+    """BS transmit power ``P^b`` [dBm], in ``POWER_DBM_RANGE`` = [-60, 80]."""
     noise_dbm: float = -85.0
-    """Noise power ``N_0`` [dBm], finite."""
+    """Noise power ``N_0`` [dBm], in ``NOISE_DBM_RANGE`` = [-200, 0]."""
     fc_ghz: float = 2.0
-    """Carrier frequency ``f_c`` [GHz], > 0."""
+    """Carrier frequency ``f_c`` [GHz], in ``FC_GHZ_RANGE`` = [0.1, 100]."""
     h_bs: float = 10.0
-    """BS antenna height ``H_0`` [m], > 0 (the UMi-AV LoS model assumes 10 m)."""
+    """BS antenna height ``H_0`` [m], in (0, 22.5]: below every UAV height of the UMi-AV
+    model (22.5, 300] m, so no UAV can sit at the antenna (the model assumes 10 m)."""
     sensing_factor: float = 5e-4
     """Sensing factor ``lambda`` [1/(s m)], > 0 (eq. 1)."""
     frame_s: float = 2.0
     """Frame duration ``t_f`` [s], > 0."""
     r_th: float = 1.0
-    """QoS rate threshold ``R_th`` [bit/s/Hz], > 0."""
+    """QoS rate threshold ``R_th`` [bit/s/Hz], in (0, 50]."""
     t_sense: int = 2
     """Frames in the sensing part ``T_s`` [-], integer >= 1."""
     t_trans: int = 2
@@ -129,36 +131,29 @@ class Params:
     def __post_init__(self):
         for name in ("n_uavs", "n_subchannels", "t_sense", "t_trans"):
             _int_field(name, getattr(self, name), 1)
-        for name in ("p_uav_dbm", "p_bs_dbm", "noise_dbm"):
-            _real_field(name, getattr(self, name))
-        for name in ("fc_ghz", "h_bs", "sensing_factor", "frame_s", "r_th", "delta",
-                     "v_max", "cell_radius"):
-            _positive_field(name, getattr(self, name))
-        _real_field("discount", self.discount)
-        if not 0.0 <= self.discount <= 1.0:
-            raise ValueError(f"Params.discount must be in [0, 1], got {self.discount!r}")
+        for name in ("p_uav_dbm", "p_bs_dbm"):
+            _real_field(name, getattr(self, name), *POWER_DBM_RANGE)
+        _real_field("noise_dbm", self.noise_dbm, *NOISE_DBM_RANGE)
+        _real_field("fc_ghz", self.fc_ghz, *FC_GHZ_RANGE)
+        _real_field("h_bs", self.h_bs, 0.0, H_MODEL_MIN, lo_open=True,
+                    what=f"in (0, {H_MODEL_MIN}] m (below every UAV height of the model)")
+        _real_field("r_th", self.r_th, 0.0, R_TH_MAX, lo_open=True)
+        for name in ("sensing_factor", "frame_s", "delta", "v_max", "cell_radius"):
+            _real_field(name, getattr(self, name), 0.0, lo_open=True)
+        _real_field("discount", self.discount, 0.0, 1.0)
         for name in ("h_min", "h_max", "h_start"):
-            value = getattr(self, name)
-            _real_field(name, value)
-            if not H_MODEL_MIN < value <= H_MODEL_MAX:
-                raise ValueError(
-                    f"Params.{name} must be a UAV height in the UMi-AV model's range "
-                    f"({H_MODEL_MIN}, {H_MODEL_MAX}] m, got {value!r}")
+            _real_field(name, getattr(self, name), H_MODEL_MIN, H_MODEL_MAX, lo_open=True,
+                        what=f"a UAV height in the UMi-AV model's range ({H_MODEL_MIN}, "
+                             f"{H_MODEL_MAX}] m")
         if not self.h_min < self.h_max:
             raise ValueError(f"Params.h_min must be < h_max, got h_min={self.h_min!r}, "
                              f"h_max={self.h_max!r}")
         if not self.h_min <= self.h_start <= self.h_max:
             raise ValueError(f"Params.h_start must be in [h_min, h_max] = [{self.h_min!r}, "
                              f"{self.h_max!r}], got {self.h_start!r}")
-        _real_field("rice_k_db", self.rice_k_db)
-        if not -30.0 <= self.rice_k_db <= 60.0:
-            raise ValueError(f"Params.rice_k_db must be in [-30, 60] dB, got {self.rice_k_db!r}")
-        if self.fading not in FADING_CONVENTIONS:
-            raise ValueError(f"Params.fading must be one of {FADING_CONVENTIONS}, "
-                             f"got {self.fading!r}")
-        if self.rice_k_model not in RICE_K_MODELS:
-            raise ValueError(f"Params.rice_k_model must be one of {RICE_K_MODELS}, "
-                             f"got {self.rice_k_model!r}")
+        _real_field("rice_k_db", self.rice_k_db, *RICE_K_DB_RANGE)
+        as_choice(self.fading, "Params.fading", FADING_CONVENTIONS)
+        as_choice(self.rice_k_model, "Params.rice_k_model", RICE_K_MODELS)
 
     # ---- derived quantities (never stored, always consistent) ----
     @property
@@ -223,3 +218,7 @@ class Params:
         if unknown:
             raise ValueError(f"unknown Params field(s) {unknown}; allowed: {sorted(names)}")
         return cls(**d)
+
+
+#: The default parameters (Table III), shared: ``Params`` is immutable.
+DEFAULT = Params()

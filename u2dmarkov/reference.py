@@ -19,8 +19,8 @@ import mpmath as mp
 import numpy as np
 from scipy import integrate, special, stats
 
-from ._validate import as_params
-from .channel import air_geometry, los_probability, pathloss_ground, pathloss_los, pathloss_nlos
+from .validation import as_params
+from .channel import los_probability, pathloss_ground, pathloss_los, pathloss_nlos
 
 __all__ = ["marcum_q1_mp", "link_parameters", "mode_probabilities_quad",
            "mode_probabilities_mp", "sample_rates", "mode_probabilities_mc"]
@@ -55,9 +55,13 @@ def marcum_q1_mp(a, b, dps=40):
         return (s, 1 - s) if b > a else (1 - s, s)
 
 
-def link_parameters(rx, tx, params):
-    """``(P_LoS, xi_LoS, xi_NLoS, K)`` of one air-to-ground link, as Python floats."""
-    d2d, d3d, h = (float(v) for v in air_geometry(rx, tx))
+def link_parameters(uav, rx, params):
+    """``(P_LoS, xi_LoS, xi_NLoS, K)`` of the air-to-ground link from ``uav`` to the ground
+    end ``rx``, as Python floats (geometry written out here, the TR 36.777 closed forms from
+    :mod:`u2dmarkov.channel`, which tests/test_channel.py checks against an oracle)."""
+    (ux, uy, h), (rx_, ry, rz) = (tuple(map(float, v)) for v in (uav, rx))
+    d2d = math.hypot(ux - rx_, uy - ry)
+    d3d = math.hypot(d2d, h - rz)
     snr0 = params.p_uav_dbm - params.noise_dbm
     return (float(los_probability(d2d, h)),
             10 ** ((snr0 - float(pathloss_los(d3d, h, params.fc_ghz))) / 10),
@@ -125,8 +129,8 @@ def mode_probabilities_quad(uav, device, params=None, method="exact", epsabs=1e-
     p = as_params(params)
     x0 = np.asarray(p.bs_position)
     dev = (float(device[0]), float(device[1]), float(device[2]))
-    d_link = link_parameters(np.asarray(dev), np.asarray(uav, float), p)
-    b_link = link_parameters(x0, np.asarray(uav, float), p)
+    d_link = link_parameters(uav, dev, p)
+    b_link = link_parameters(uav, x0, p)
     xi_g = _ground_xi(dev, p)
     fad = p.fading
     one, two = 2.0 ** p.r_th - 1, 2.0 ** (2 * p.r_th) - 1
@@ -170,8 +174,8 @@ def mode_probabilities_mp(uav, device, params=None, method="exact", dps=30):
     """(PU, PC) at one point with every step in mpmath at ``dps`` digits (very slow)."""
     p = as_params(params)
     x0 = np.asarray(p.bs_position)
-    d_link = link_parameters(np.asarray(device, float), np.asarray(uav, float), p)
-    b_link = link_parameters(x0, np.asarray(uav, float), p)
+    d_link = link_parameters(uav, device, p)
+    b_link = link_parameters(uav, x0, p)
     xi_g = _ground_xi(device, p)
     fad = p.fading
     with mp.workdps(dps + 10):
@@ -256,7 +260,7 @@ def sample_rates(uav, device, params=None, size=100_000, rng=None):
     x0 = np.asarray(p.bs_position)
     out = []
     for rx in (np.asarray(device, float), x0):
-        p_los, xi_l, xi_n, k = link_parameters(rx, np.asarray(uav, float), p)
+        p_los, xi_l, xi_n, k = link_parameters(uav, rx, p)
         los = rng.random(shape) < p_los
         zeta = _draw_zeta(k, los, p.fading, rng, shape)
         out.append(np.log2(1 + np.where(los, xi_l, xi_n) * zeta))

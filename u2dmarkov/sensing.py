@@ -2,16 +2,56 @@
 
 Within a cycle of ``T_c = T_s + T_t`` frames the UAV moves at uniform speed from its
 start ``x'`` (its position at the end of the previous cycle) to its end ``x``:
-``x(t) = x' + (t / T_c) (x - x')`` for ``t = 1 .. T_c`` (eq. 9).  It senses during the
-first ``T_s`` frames.
+``x(t) = x' + (t / T_c) (x - x')`` for ``t = 1 .. T_c`` (eq. 9), evaluated as
+``(1 - t/T_c) x' + (t/T_c) x`` so that the last frame is ``x`` exactly.  It senses during
+the first ``T_s`` frames.  The compiled scalar :func:`_ssp_point` is the one home of
+eqs. (1), (9) and (10); the per-cycle kernel (:mod:`u2dmarkov.link`) calls it.
 """
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from ._validate import as_params, as_positions, scalar_out
+import numpy as np
+from numba import njit
+
+from .marcum import JIT_OPTIONS
+from .validation import (as_ground_positions, as_int, as_params, as_positions,
+                         scalar_out)
 
 __all__ = ["ssp_frame", "cycle_positions", "ssp_cycle"]
+
+
+@njit(**JIT_OPTIONS)
+def _ssp_point(s, e, g, t_sense, t_cycle, rate):
+    """``exp(-rate sum_{t=1}^{T_s} ||x(t) - g||)``: eq. (10) with eq. (9) positions.
+
+    ``s``, ``e``, ``g``: start, end and target ``(3,)`` [m]; ``rate = lambda t_f`` [1/m].
+    """
+    total = 0.0
+    for t in range(1, t_sense + 1):
+        f = t / t_cycle
+        x = (1.0 - f) * s[0] + f * e[0] - g[0]
+        y = (1.0 - f) * s[1] + f * e[1] - g[1]
+        z = (1.0 - f) * s[2] + f * e[2] - g[2]
+        total += math.hypot(math.hypot(x, y), z)
+    return math.exp(-rate * total)
+
+
+@njit(**JIT_OPTIONS)
+def _ssp_loop(start, end, target, t_sense, t_cycle, rate, out):
+    """``out[i]`` = :func:`_ssp_point` of row ``i`` of the ``(M, 3)`` arrays."""
+    for i in range(out.size):
+        out[i] = _ssp_point(start[i], end[i], target[i], t_sense, t_cycle, rate)
+
+
+def _ssp(start, end, target, t_sense, t_cycle, rate):
+    """Validated ``(..., 3)`` arrays -> SSP of shape ``(...)`` (broadcast)."""
+    start, end, target = np.broadcast_arrays(start, end, target)
+    shape = start.shape[:-1]
+    out = np.empty(shape)
+    _ssp_loop(*(np.ascontiguousarray(a).reshape(-1, 3) for a in (start, end, target)),
+              t_sense, t_cycle, rate, out.reshape(-1))
+    return out
 
 
 def ssp_frame(uav, target, params=None):
@@ -22,15 +62,17 @@ def ssp_frame(uav, target, params=None):
 
     Parameters
     ----------
-    uav, target : array_like, shape (..., 3)
-        UAV and target positions [m], broadcast together.
+    uav : array_like, shape (..., 3)
+        UAV positions [m].
+    target : array_like, shape (..., 3)
+        Targets on the ground (z = 0) [m]; broadcast with ``uav``.
     params : Params, optional
         Uses ``sensing_factor`` (lambda [1/(s m)]) and ``frame_s`` (t_f [s]).
 
     Returns
     -------
     p : ndarray or float
-        Probability in (0, 1].
+        Probability in [0, 1].
 
     References
     ----------
@@ -43,9 +85,8 @@ def ssp_frame(uav, target, params=None):
     """
     p = as_params(params)
     uav = as_positions(uav, "uav")
-    target = as_positions(target, "target")
-    dist = np.linalg.norm(uav - target, axis=-1)
-    return scalar_out(np.exp(-p.sensing_factor * p.frame_s * dist))
+    target = as_ground_positions(target, "target")
+    return scalar_out(_ssp(uav, uav, target, 1, 1, p.sensing_factor * p.frame_s))
 
 
 def cycle_positions(start, end, t_cycle):
@@ -54,6 +95,8 @@ def cycle_positions(start, end, t_cycle):
     .. math::
         x(t) = x' + \\frac{t}{T_c} (x - x')
 
+    evaluated as ``(1 - t/T_c) x' + (t/T_c) x``, so ``x(T_c) = x`` exactly.
+
     Examples
     --------
     >>> cycle_positions([0, 0, 100], [25, 0, 100], 4)[:, 0]
@@ -61,11 +104,15 @@ def cycle_positions(start, end, t_cycle):
     """
     start = as_positions(start, "start")
     end = as_positions(end, "end")
-    if isinstance(t_cycle, bool) or not isinstance(t_cycle, (int, np.integer)) or t_cycle < 1:
-        raise ValueError(f"t_cycle must be an integer >= 1, got {t_cycle!r}")
-    frac = np.arange(1, t_cycle + 1, dtype=float) / t_cycle
-    frac = frac.reshape((t_cycle,) + (1,) * np.broadcast(start, end).ndim)
-    return start + frac * (end - start)
+    t_cycle = as_int(t_cycle, "t_cycle", 1)
+    return _positions(start, end, 1, t_cycle, t_cycle)
+
+
+def _positions(start, end, first, last, t_cycle):
+    """Frames ``first .. last`` of eq. (9) for validated arrays: ``(frames, ..., 3)``."""
+    frac = np.arange(first, last + 1, dtype=float) / t_cycle
+    frac = frac.reshape((-1,) + (1,) * np.broadcast(start, end).ndim)
+    return (1.0 - frac) * start + frac * end
 
 
 def ssp_cycle(start, end, target, params=None):
@@ -82,7 +129,7 @@ def ssp_cycle(start, end, target, params=None):
     start, end : array_like, shape (..., 3)
         UAV position at the end of the previous cycle and at the end of this one [m].
     target : array_like, shape (..., 3)
-        Sensing target [m].
+        Sensing target on the ground (z = 0) [m].
     params : Params, optional
         Uses ``sensing_factor``, ``frame_s``, ``t_sense``, ``t_trans``.
 
@@ -97,7 +144,8 @@ def ssp_cycle(start, end, target, params=None):
     0.818731
     """
     p = as_params(params)
-    target = as_positions(target, "target")
-    pos = cycle_positions(start, end, p.t_cycle)[: p.t_sense]
-    dist = np.linalg.norm(pos - target, axis=-1).sum(axis=0)
-    return scalar_out(np.exp(-p.sensing_factor * p.frame_s * dist))
+    start = as_positions(start, "start")
+    end = as_positions(end, "end")
+    target = as_ground_positions(target, "target")
+    return scalar_out(_ssp(start, end, target, p.t_sense, p.t_cycle,
+                           p.sensing_factor * p.frame_s))

@@ -1,16 +1,20 @@
 """Monte Carlo checks of the sense-and-send protocol.
 
 * :func:`simulate_chain` simulates the transmission part frame by frame from the
-  per-frame ``PU`` / ``PC`` alone -- the protocol the inner chain describes (``DESIGN.md``
-  §1 "Subchannel allocation", "Inner chain") -- without using any of the chain's
+  per-frame ``PU`` / ``PC`` alone -- the protocol the inner chain describes (docs/model.md,
+  "Subchannel allocation", "Inner chain") -- without using any of the chain's
   algebra, so it is an independent check of :func:`u2dmarkov.chain.absorption`.
 * :func:`simulate_protocol` plays a whole cycle with random channels: per-frame sensing
   draws, LoS states and fading of every link, instantaneous rates, the BS's allocation
   and the protocol's mode rule.  It uses neither the mode-selection integrals nor the
   chain, so it is the independent check of :func:`u2dmarkov.chain.cycle`, and the place
-  to change the protocol.
+  to change the protocol.  Its *analytic* inputs -- the BS's ranking score and the
+  large-scale link parameters (LoS probabilities, mean SNRs, Rice factor) -- come from
+  the per-cycle kernel (:mod:`u2dmarkov.link`); its fading, LoS states and rates are drawn
+  here.
 
-All randomness comes from the ``numpy.random.Generator`` passed in.
+All randomness comes from the ``rng`` passed in (a ``numpy.random.Generator``, or a seed /
+``SeedSequence`` it is built from).
 """
 from __future__ import annotations
 
@@ -18,7 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .chain import _allocate, _check_inputs, _check_int
+from .chain import _allocate, _check_inputs
+from .link import _O_OUT_C, _O_OUT_U, _large_scale, _link_arrays
+from .sensing import _positions, _ssp
+from .validation import as_cycle_geometry, as_int, as_params, as_rng, frozen
 
 __all__ = ["ChainEstimate", "simulate_chain", "ProtocolEstimate", "simulate_protocol",
            "PROTOCOL_CHUNK"]
@@ -51,9 +58,7 @@ class ChainEstimate:
 
     def __post_init__(self):
         for name in ("u2d", "cellular", "failed", "u2d_se", "cellular_se", "failed_se"):
-            arr = np.array(getattr(self, name), dtype=float)
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
+            object.__setattr__(self, name, frozen(getattr(self, name)))
 
 
 def simulate_chain(PU, PC, n_subchannels, n_runs, rng):
@@ -72,7 +77,7 @@ def simulate_chain(PU, PC, n_subchannels, n_runs, rng):
         ``K >= 1``.
     n_runs : int
         Number of independent runs, ``>= 1``.
-    rng : numpy.random.Generator
+    rng : numpy.random.Generator, SeedSequence or int
         The only source of randomness; the same seed gives the same result.
 
     Returns
@@ -88,10 +93,8 @@ def simulate_chain(PU, PC, n_subchannels, n_runs, rng):
     True
     """
     pu, pc, k = _check_inputs(PU, PC, n_subchannels)
-    n_runs = _check_int(n_runs, "n_runs")
-    if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"rng must be a numpy.random.Generator (e.g. "
-                        f"np.random.default_rng(seed)), got {type(rng).__name__}")
+    n_runs = as_int(n_runs, "n_runs", 1)
+    rng = as_rng(rng)
     n = pu.shape[1]
     chunk = max(1, _CHUNK_CELLS // n)
     counts = np.zeros((3, n), dtype=np.int64)
@@ -163,25 +166,17 @@ class ProtocolEstimate:
 
     def __post_init__(self):
         for name in _PROTOCOL_FIELDS + tuple(f + "_se" for f in _PROTOCOL_FIELDS):
-            arr = np.array(getattr(self, name), dtype=float)
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
+            object.__setattr__(self, name, frozen(getattr(self, name)))
 
 
 _PROTOCOL_FIELDS = ("ssp", "u2d", "cellular", "failed", "reward")
 
 
-def _link_state(rx, uav, p):
-    """``(P_LoS, xi_LoS, xi_NLoS, a, s)`` of the air-to-ground links ``uav -> rx``."""
-    from .channel import air_geometry, los_probability, pathloss_los, pathloss_nlos
-
-    d2d, d3d, h = air_geometry(rx, uav)
-    snr0_db = p.p_uav_dbm - p.noise_dbm
-    k = np.asarray(p.rice_k_linear(h), dtype=float)
-    return (np.asarray(los_probability(d2d, h), dtype=float),
-            10.0 ** ((snr0_db - np.asarray(pathloss_los(d3d, h, p.fc_ghz))) / 10.0),
-            10.0 ** ((snr0_db - np.asarray(pathloss_nlos(d3d, h, p.fc_ghz))) / 10.0),
-            np.sqrt(k / (k + 1.0)), np.sqrt(0.5 / (k + 1.0)))
+def _link_rows(p_los, xi_los, xi_nlos, k):
+    """``(5, ...)`` rows ``(P_LoS, xi_LoS, xi_NLoS, a, s)`` of an air link: the Rice
+    amplitude ``|a + s (n0 + j n1)|`` has ``E r^2 = a^2 + 2 s^2 = 1``."""
+    return np.stack([p_los, xi_los, xi_nlos, np.sqrt(k / (k + 1.0)),
+                     np.sqrt(0.5 / (k + 1.0))])
 
 
 def _air_snr(link, cols, nlos_sigma, fading, rng):
@@ -290,7 +285,7 @@ def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=P
         ``None`` means ``Params()``.
     n_runs : int
         Number of independent cycles, ``>= 1``.
-    rng : numpy.random.Generator
+    rng : numpy.random.Generator, SeedSequence or int
         The only source of randomness.
     chunk : int
         Runs simulated at once (memory ~ ``100 chunk N`` bytes).  The result is fixed by
@@ -312,7 +307,7 @@ def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=P
     References
     ----------
     Paper Section III (protocol, eq. 8), eqs. (1)-(6) and (9)-(10); Section V-B (reward);
-    DESIGN.md §1 "Mode selection", "Subchannel allocation", §2 items 4 and 6.
+    docs/model.md, "Mode selection", "Subchannel allocation"; docs/errata.md, errata 4, 6.
 
     Examples
     --------
@@ -326,32 +321,24 @@ def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=P
     >>> bool(abs(est.reward[1] - est.ssp[1] * (est.u2d[1] + est.cellular[1])) < 0.05)
     True
     """
-    from ._validate import as_cycle_geometry, as_params
-    from .channel import pathloss_ground
-    from .sensing import cycle_positions
-    from .transmission import outage_total
-
     p = as_params(params)
-    n_runs = _check_int(n_runs, "n_runs")
-    chunk = _check_int(chunk, "chunk")
-    if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"rng must be a numpy.random.Generator (e.g. "
-                        f"np.random.default_rng(seed)), got {type(rng).__name__}")
+    n_runs = as_int(n_runs, "n_runs", 1)
+    chunk = as_int(chunk, "chunk", 1)
+    rng = as_rng(rng)
     start, end, devices, targets = as_cycle_geometry(start, end, devices, targets, p,
                                                      batch=False)
     n = start.shape[0]
 
-    pos = cycle_positions(start, end, p.t_cycle)                    # (T_c, N, 3)
-    ssp_frames = np.exp(-p.sensing_factor * p.frame_s
-                        * np.linalg.norm(pos[:p.t_sense] - targets, axis=-1))
+    pos = _positions(start, end, 1, p.t_cycle, p.t_cycle)            # (T_c, N, 3)
+    ssp_frames = _ssp(pos[:p.t_sense], pos[:p.t_sense], targets, 1, 1,   # eq. (1) per frame
+                      p.sensing_factor * p.frame_s)
     tx = pos[p.t_sense:]                                            # (T_t, N, 3)
-    score = -np.asarray(outage_total(tx, devices, p), dtype=float)  # the BS's ranking (eq. 8)
-    d = _link_state(devices, tx, p)
-    b = _link_state(np.asarray(p.bs_position), tx, p)
-    d_g = np.linalg.norm(devices - np.asarray(p.bs_position), axis=-1)
-    xi_g = 10.0 ** ((p.p_bs_dbm - p.noise_dbm - np.asarray(pathloss_ground(d_g, p.fc_ghz)))
-                    / 10.0)
-    links = (np.stack(d, axis=1), np.stack(b, axis=1), xi_g)       # (T_t, 5, N) each
+    out = _link_arrays(tx, devices[None], p, None)                  # the kernel's STPs
+    score = -(out[..., _O_OUT_U] * out[..., _O_OUT_C])              # the BS's ranking (eq. 8)
+    ls = np.moveaxis(_large_scale(tx, devices[None], p), -1, 0)     # (8, T_t, N)
+    d = _link_rows(ls[0], ls[1], ls[2], ls[6])                      # (5, T_t, N) each
+    b = _link_rows(ls[3], ls[4], ls[5], ls[6])
+    links = (np.moveaxis(d, 0, 1), np.moveaxis(b, 0, 1), ls[7][0])  # (T_t, 5, N), (N,)
 
     table = np.zeros((3, 2, n), dtype=np.int64)
     for first in range(0, n_runs, chunk):

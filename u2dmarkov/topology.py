@@ -1,6 +1,8 @@
 """Topologies of the simulation (Section VII): devices and targets uniform in the cell disc.
 
-Each UAV starts above its device at ``h_start`` (100 m).
+Each UAV starts above its device at ``h_start`` (100 m).  Randomness comes only from the
+``rng`` argument (a ``numpy.random.Generator``, an integer seed or a ``SeedSequence``;
+``None``, the default, draws a fresh unseeded generator as NumPy does).
 """
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import as_ground_positions, as_params
+from .validation import as_ground_positions, as_int, as_params, as_positive, as_rng, frozen
 
 __all__ = ["Topology", "uniform_disc", "random_topology", "make_topology", "LATTICE_MOVES",
            "random_cycle"]
@@ -17,13 +19,6 @@ __all__ = ["Topology", "uniform_disc", "random_topology", "make_topology", "LATT
 #: order (the action order of :mod:`u2dmarkov.env`).
 LATTICE_MOVES = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1)
                           for c in (-1, 0, 1)], dtype=float)
-
-
-def _check_rng(rng):
-    if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"rng must be a numpy.random.Generator (np.random.default_rng(seed)), "
-                        f"got {type(rng).__name__}")
-    return rng
 
 
 def uniform_disc(n, radius, rng):
@@ -37,11 +32,9 @@ def uniform_disc(n, radius, rng):
     >>> pts.shape, bool(np.all(np.hypot(pts[:, 0], pts[:, 1]) <= 500.0))
     ((1000, 3), True)
     """
-    _check_rng(rng)
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
-        raise ValueError(f"n must be an integer >= 0, got {n!r}")
-    if not radius > 0:
-        raise ValueError(f"radius must be > 0, got {radius!r}")
+    rng = as_rng(rng)
+    n = as_int(n, "n", 0)
+    radius = float(as_positive(radius, "radius"))
     r = radius * np.sqrt(rng.random(n))
     th = 2.0 * np.pi * rng.random(n)
     return np.stack([r * np.cos(th), r * np.sin(th), np.zeros(n)], axis=-1)
@@ -49,11 +42,15 @@ def uniform_disc(n, radius, rng):
 
 @dataclass(frozen=True)
 class Topology:
-    """Devices, targets and start positions of ``N`` UAVs, arrays ``(N, 3)`` [m]."""
+    """Devices, targets and start positions of ``N`` UAVs, arrays ``(N, 3)`` [m] (read-only)."""
 
     devices: np.ndarray
     targets: np.ndarray
     starts: np.ndarray
+
+    def __post_init__(self):
+        for name in ("devices", "targets", "starts"):
+            object.__setattr__(self, name, frozen(getattr(self, name)))
 
     @property
     def n_uavs(self) -> int:
@@ -73,11 +70,15 @@ def make_topology(devices, targets, params=None):
         raise ValueError(f"devices must lie in the cell disc of radius {p.cell_radius} m; "
                          f"device {int(np.argmax(outside))} does not")
     starts = devices + np.array([0.0, 0.0, p.h_start])
-    return Topology(devices.copy(), targets.copy(), starts)
+    return Topology(devices, targets, starts)
 
 
 def random_topology(params=None, rng=None):
     """Seeded random topology: ``params.n_uavs`` devices and targets uniform in the disc.
+
+    ``rng``: a ``numpy.random.Generator``, an integer seed, a ``SeedSequence``, or ``None``
+    (default: a fresh unseeded generator, so ``random_topology(params)`` works; pass a
+    seed to reproduce).
 
     Examples
     --------
@@ -87,7 +88,7 @@ def random_topology(params=None, rng=None):
     [100.0, 100.0, 100.0]
     """
     p = as_params(params)
-    _check_rng(rng)
+    rng = as_rng(rng, none_ok=True)
     devices = uniform_disc(p.n_uavs, p.cell_radius, rng)
     targets = uniform_disc(p.n_uavs, p.cell_radius, rng)
     return make_topology(devices, targets, p)
@@ -110,9 +111,8 @@ def random_cycle(params=None, rng=None, wander=0):
     ((4, 3), True)
     """
     p = as_params(params)
-    _check_rng(rng)
-    if isinstance(wander, bool) or not isinstance(wander, (int, np.integer)) or wander < 0:
-        raise ValueError(f"wander must be an integer >= 0 (lattice steps), got {wander!r}")
+    rng = as_rng(rng, none_ok=True)
+    wander = as_int(wander, "wander", 0)
     top = random_topology(p, rng)
     if wander == 0:
         start = top.starts
