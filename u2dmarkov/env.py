@@ -447,12 +447,12 @@ class LatticeEnv:
             todo = lat.mask & ~self._tables[i].known
             idx, act = np.nonzero(todo)
             req.append((i, idx, act))
-        return self._fill(req, count_stats=False)
+        return self._fill(req, count_stats=False, distinct=True)
 
-    def _fill(self, requests, count_stats=True):
+    def _fill(self, requests, count_stats=True, distinct=False):
         """Compute the unknown entries among ``requests = [(uav, indices, actions), ...]``
-        in vectorised chunks; return how many were computed."""
-        p = self.params
+        in vectorised chunks (``distinct``: no request repeats an entry); return how many
+        were computed."""
         todo = []
         for i, idx, act in requests:
             tab = self._tables[i]
@@ -461,6 +461,9 @@ class LatticeEnv:
                 self.cache_stats["move_misses"] += int(miss.sum())
                 self.cache_stats["move_hits"] += int(miss.size - miss.sum())
             if miss.any():
+                if distinct:
+                    todo.append((i, idx[miss], act[miss]))
+                    continue
                 # a request may repeat an entry: compute each once
                 key = np.unique(idx[miss] * N_ACTIONS + act[miss])
                 todo.append((i, key // N_ACTIONS, key % N_ACTIONS))
@@ -479,31 +482,30 @@ class LatticeEnv:
         p = self.params
         m = len(uav)
         starts, ends = np.empty((m, 3)), np.empty((m, 3))
-        offsets = np.empty((m, 3), dtype=np.int64)
-        for i in np.unique(uav):
+        groups = np.flatnonzero(np.bincount(uav))          # the UAVs in the block, O(M)
+        for i in groups:
             sel = uav == i
             lat = self.lattices[i]
             starts[sel] = lat.points[idx[sel]]
             ends[sel] = lat.points[lat.next_index[idx[sel], act[sel]]]
-            offsets[sel] = lat.offsets[idx[sel]]
         devices = self.topology.devices[uav]
         ssp = _ssp(starts, ends, self.topology.targets[uav], p.t_sense, p.t_cycle,
                    p.sensing_factor * p.frame_s)
         pos = _positions(starts, ends, p.t_sense + 1, p.t_cycle, p.t_cycle)   # (T_t, M, 3)
-        first, inverse = _distinct_positions(uav, offsets, ACTIONS[act], p)
+        first, inverse = _distinct_positions(uav, groups, idx, act, self.lattices, p)
         out = _link_arrays(pos.reshape(-1, 3)[first],
                            np.broadcast_to(devices, pos.shape).reshape(-1, 3)[first],
                            p, self.method)[inverse].reshape(pos.shape[:2] + (-1,))
         score = -(out[..., _O_OUT_U] * out[..., _O_OUT_C])
-        for i in np.unique(uav):
+        for i in groups:
             sel = uav == i
             tab = self._tables[i]
-            ix, ac = idx[sel], act[sel]
-            tab.pu[ix, ac] = out[:, sel, _O_MODE_U].T
-            tab.pc[ix, ac] = out[:, sel, _O_MODE_C].T
-            tab.score[ix, ac] = score[:, sel].T
-            tab.ssp[ix, ac] = ssp[sel]
-            tab.known[ix, ac] = True
+            flat = idx[sel] * N_ACTIONS + act[sel]
+            tab.pu.reshape(-1, p.t_trans)[flat] = out[:, sel, _O_MODE_U].T
+            tab.pc.reshape(-1, p.t_trans)[flat] = out[:, sel, _O_MODE_C].T
+            tab.score.reshape(-1, p.t_trans)[flat] = score[:, sel].T
+            tab.ssp.reshape(-1)[flat] = ssp[sel]
+            tab.known.reshape(-1)[flat] = True
 
     def _rewards(self, idx, act):
         """Rewards ``(N,)`` of the joint move ``act`` from lattice indices ``idx``."""
@@ -760,27 +762,63 @@ class LatticeEnv:
         return float(np.sum(utility(r.T, self.params.discount)))
 
 
-def _distinct_positions(uav, offsets, moves, p):
+def _distinct_positions(uav, groups, idx, act, lattices, p):
     """Distinct transmission-frame positions of a batch of moves.
 
-    Frame ``t`` of the move ``moves[j]`` (unit steps) from the lattice offset
-    ``offsets[j]`` of UAV ``uav[j]`` is the point ``origin + (T_c k + t a) Delta / T_c``:
-    the integers ``(uav, T_c k + t a)`` name it.  Returns ``(first, inverse)`` over the
+    Frame ``t`` of the move ``a`` (unit steps) from the lattice offset ``k`` is the point
+    ``origin + (T_c k + t a) Delta / T_c``: the integers ``(uav, T_c k + t a)`` name it.
+    The last frame is the end lattice point, shared by every move into it, and every frame
+    of a hover (``a = 0``) is that point too; those are matched through the lattice index
+    (no sort).  Points of the other frames are matched by their integer names (a sort)
+    only where they can coincide: across two or more such frames, or at ``t = T_c / 2``
+    (within one frame ``T_c (k - k') = t (a' - a)`` needs ``t (a' - a) = 0 mod T_c`` with
+    ``|a' - a| <= 2``).  At the paper's sizes (``T_t = 2``) no sort is needed.
+
+    ``groups`` are the distinct values of ``uav``.  Returns ``(first, inverse)`` over the
     ``(T_t, M)`` frame-major flattening: the index of one representative per distinct
     point and, per entry, its representative's position in ``first``.
     """
-    t = np.arange(p.t_sense + 1, p.t_cycle + 1)[:, None, None]
-    key = p.t_cycle * offsets[None] + t * moves[None]                    # (T_t, M, 3)
+    m = idx.size
+    t_c = p.t_cycle
+    end = np.empty(m, dtype=np.int64)
+    off = np.empty((m, 3), dtype=np.int64)
+    shift = 0
+    for i in groups:
+        sel = uav == i
+        end[sel] = lattices[i].next_index[idx[sel], act[sel]] + shift
+        off[sel] = lattices[i].offsets[idx[sel]]
+        shift += lattices[i].n_points
+    slot = np.full(shift, -1, dtype=np.int64)
+    slot[end] = np.arange(m)                     # any occurrence represents the point
+    reps = np.flatnonzero(slot >= 0)
+    rank = np.empty(shift, dtype=np.int64)
+    rank[reps] = np.arange(reps.size)
+    end_inverse = rank[end]
+    first = [(p.t_trans - 1) * m + slot[reps]]   # representatives: the end points first
+    inverse = np.empty((p.t_trans, m), dtype=np.int64)
+    inverse[-1] = end_inverse
+    hover = act == HOVER
+    moving = np.flatnonzero(~hover)
+    inverse[:-1, hover] = end_inverse[hover]
+    frames = np.arange(p.t_sense + 1, t_c)                      # the other frames
+    if frames.size == 0:
+        return first[0], inverse.reshape(-1)
+    if frames.size == 1 and 2 * frames[0] != t_c:               # unique to its move
+        first.append(moving)
+        inverse[0, moving] = reps.size + np.arange(moving.size)
+        return np.concatenate(first), inverse.reshape(-1)
+    key = (t_c * off[None, moving] + frames[:, None, None] * ACTIONS[act[moving]][None])
     span = int(np.abs(key).max(initial=0)) + 1
     base = 2 * span + 1
-    codes = np.empty(key.shape[:2], dtype=np.int64)
-    if (int(uav.max(initial=0)) + 1) * base ** 3 < 2 ** 62:               # one int64 key
-        codes[...] = ((uav[None] * base + (key[..., 0] + span)) * base
-                      + (key[..., 1] + span)) * base + (key[..., 2] + span)
-        _, first, inverse = np.unique(codes.reshape(-1), return_index=True,
-                                      return_inverse=True)
-    else:                                                                # rows of integers
-        rows = np.concatenate([np.broadcast_to(uav[None, :, None], key.shape[:2] + (1,)),
-                               key], axis=-1).reshape(-1, 4)
-        _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
-    return first, inverse.reshape(-1)
+    who = np.broadcast_to(uav[moving][None, :, None], key.shape[:2] + (1,))
+    if (int(groups.max(initial=0)) + 1) * base ** 3 < 2 ** 62:   # one int64 name
+        code = ((who[..., 0] * base + (key[..., 0] + span)) * base
+                + (key[..., 1] + span)) * base + (key[..., 2] + span)
+        _, f, inv = np.unique(code.reshape(-1), return_index=True, return_inverse=True)
+    else:                                                         # rows of integers
+        _, f, inv = np.unique(np.concatenate([who, key], axis=-1).reshape(-1, 4), axis=0,
+                              return_index=True, return_inverse=True)
+    rows, cols = np.divmod(f, moving.size)
+    first.append(rows * m + moving[cols])
+    inverse[:-1, moving] = reps.size + inv.reshape(frames.size, moving.size)
+    return np.concatenate(first), inverse.reshape(-1)

@@ -92,6 +92,8 @@ _GL_X, _GL_W = np.polynomial.legendre.leggauss(6)
 _GL_X = (_GL_X + 1.0) / 2.0
 _GL_W = _GL_W / 2.0
 _RICE_STEPS = np.array([-6.0, -4.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 6.0])
+#: The LoS density's panel edges with the window's ends: ``A + c sigma``.
+_STD_C = np.concatenate([[-_WINDOW_Z], _RICE_STEPS, [_WINDOW_Z + 1.0]])
 _NLOS_STEPS = np.array([0.25, 0.75, 1.5, 3.0, 5.0])
 _MAX_EDGES = 2 + _RICE_STEPS.size * 2 + 2 * _NLOS_STEPS.size
 #: Rice tables: grid points per standard deviation of the amplitude (error ~ h^4 f''''/384,
@@ -106,11 +108,17 @@ RICE_TABLE_CACHE_SIZE = 16
 #: thousands of dB): every STP is 0 or 1 to double precision long before the clamp.
 _DB_CLAMP = 3000.0
 _LN2 = math.log(2.0)
+_LN10_10 = math.log(10.0) / 10.0
+#: exp(-y) is exactly 0.0 in double precision for y above this (exp(-745.14) is the
+#: smallest subnormal).
+_EXP_ZERO = 746.0
+#: Below this, ``1 - e^-y`` comes from its series (the first omitted term is < 1e-22 y).
+_EXPM1_SERIES = 1e-4
 _NLOS_HI = math.sqrt(_WINDOW_Z ** 2 + 2.0 * math.log(_WINDOW_Z))
 
 # Layout of the constants vector of the kernels (one per (params, method)).
 (_C_HBS, _C_SNR_U, _C_SNR_B, _C_LFC, _C_ONE, _C_TWO, _C_POWER, _C_K, _C_KMODEL, _C_METHOD,
- _C_TLO, _C_TH, _C_TN, _C_TAB, _C_SIZE) = range(15)
+ _C_TLO, _C_TINV, _C_TN, _C_TAB, _C_SIZE) = range(15)
 # Columns of the kernel's output per point.
 (_O_PU_STP, _O_OUT_U, _O_PC_STP, _O_OUT_C, _O_MODE_U, _O_MODE_C, _N_OUT) = range(7)
 
@@ -118,7 +126,8 @@ _NLOS_HI = math.sqrt(_WINDOW_Z ** 2 + 2.0 * math.log(_WINDOW_Z))
 # --------------------------------------------------------------------------- link scalars
 @njit(**JIT_OPTIONS)
 def _db_to_linear(db):
-    return 10.0 ** (min(max(db, -_DB_CLAMP), _DB_CLAMP) / 10.0)
+    """``10^(db/10)``, the dB value clamped to ``+-_DB_CLAMP`` (as ``exp``: cheaper than pow)."""
+    return math.exp(min(max(db, -_DB_CLAMP), _DB_CLAMP) * _LN10_10)
 
 
 @njit(**JIT_OPTIONS)
@@ -266,11 +275,12 @@ def rice_table(k: float) -> RiceTable:
 
 
 _NO_TABLE = np.zeros((6, 2))
+_NO_MEMO = np.zeros((_STD_C.size - 1, _GL_X.size))
 
 
 @functools.lru_cache(maxsize=64)
 def _constants(p: Params, method):
-    """Constants vector and table of the kernels for ``(params, method)`` (cached)."""
+    """Constants vector, table and density memo of the kernels for ``(params, method)``."""
     c = np.zeros(_C_SIZE)
     c[_C_HBS] = p.h_bs
     c[_C_SNR_U] = p.p_uav_dbm - p.noise_dbm
@@ -282,13 +292,15 @@ def _constants(p: Params, method):
     c[_C_K] = 10.0 ** (p.rice_k_db / 10.0)
     c[_C_KMODEL] = p.rice_k_model == "height"
     c[_C_METHOD] = _METHOD_CODE[method]
-    tab = _NO_TABLE
+    tab, std_fw = _NO_TABLE, _NO_MEMO
     if p.rice_k_model == "constant":
         t = rice_table(c[_C_K])
         tab = t.values
-        c[_C_TLO], c[_C_TH], c[_C_TN], c[_C_TAB] = t.lo, t.step, tab.shape[1], 1.0
+        c[_C_TLO], c[_C_TINV], c[_C_TN], c[_C_TAB] = t.lo, 1.0 / t.step, tab.shape[1], 1.0
+        std_fw = _std_panels(c[_C_K], tab, c)
+        std_fw.setflags(write=False)
     c.setflags(write=False)
-    return c, tab
+    return c, tab, std_fw
 
 
 # --------------------------------------------------------------------------- the integral
@@ -298,30 +310,45 @@ def _exp_tails(y):
     if y > _LN2:
         e = math.exp(-y)
         return e, 1.0 - e
+    if y < _EXPM1_SERIES:                # -expm1(-y) by 4 terms of its series: the 5th,
+        m = y * (1.0 - y * (0.5 - y * (1.0 / 6.0 - y * (1.0 / 24.0))))   # y^5/120, < 1e-22 y
+        return 1.0 - m, m
     m = -math.expm1(-y)
     return 1.0 - m, m
 
 
 @njit(**JIT_OPTIONS)
-def _amplitude_from_excess(excess, xi, power):
-    """The U2D amplitude ``r`` at which ``2^(2 R^u) - 1 = s (2 + s)`` equals ``excess``."""
-    s = excess / (math.sqrt(1.0 + excess) + 1.0)       # s = sqrt(1 + e) - 1, no cancellation
-    z = s / xi
+def _amplitude_from_excess(excess, inv_xi, power):
+    """The U2D amplitude ``r`` at which ``2^(2 R^u) - 1 = s (2 + s)`` equals ``excess``
+    (``inv_xi`` the reciprocal of the U2D component's SNR factor)."""
+    root = math.sqrt(1.0 + excess)
+    s = root - 1.0 if excess > 1.0 else excess / (root + 1.0)   # sqrt(1 + e) - 1, exactly
+    z = s * inv_xi
     return math.sqrt(z) if power else z
 
 
 @njit(**JIT_OPTIONS)
-def _psi_pair(r, xi_comp, k, pb, xlb, xnb, xg, c, tab):
+def _psi_pair(r, xi_comp, k, pb, inv_xlb, inv_xnb, inv_xg, c, tab):
     """``(Psi, 1 - Psi)`` at the U2D amplitude ``r``: ``Psi = P_a(x0, x, 2y) P_g(2y)`` with
-    ``2^(2y) - 1 = s (2 + s)``, ``s = xi_comp zeta(r)``; ``1 - Psi = o_a + P_a o_g``."""
+    ``2^(2y) - 1 = s (2 + s)``, ``s = xi_comp zeta(r)``; ``1 - Psi = o_a + P_a o_g``.
+
+    ``inv_*`` are the reciprocals of the BS link's and the ground link's SNR factors.  The
+    table's LoS factor interpolates whichever tail is the smaller one at the cell (the
+    other is its complement, without cancellation).
+    """
     power = c[_C_POWER] != 0.0
     zeta = r * r if power else r
     sn = xi_comp * zeta
     excess = sn * (2.0 + sn)
-    xb = excess / xlb
+    vg = excess * inv_xg
+    yg = vg if power else 0.5 * vg * vg
+    if yg > _EXP_ZERO:                           # P_g = exp(-yg) is exactly 0: so is Psi
+        return 0.0, 1.0
+    e_g, c_g = _exp_tails(yg)
+    xb = excess * inv_xlb
     if c[_C_TAB] != 0.0:
         rb = math.sqrt(xb) if power else xb
-        u = (rb - c[_C_TLO]) / c[_C_TH]
+        u = (rb - c[_C_TLO]) * c[_C_TINV]
         if u < 0.0:
             s_l, c_l = tab[0, 0], tab[2, 0]
         elif u >= c[_C_TN] - 1.0:
@@ -329,16 +356,21 @@ def _psi_pair(r, xi_comp, k, pb, xlb, xnb, xg, c, tab):
         else:
             i = int(u)
             t = u - i
-            s_l = min(max(_hermite(tab[0], tab[1], i, t), 0.0), 1.0)
-            c_l = min(max(_hermite(tab[2], tab[3], i, t), 0.0), 1.0)
+            if tab[0, i] < 0.5:
+                s_l = min(max(_hermite(tab[0], tab[1], i, t), 0.0), 1.0)
+                c_l = 1.0 - s_l
+            else:
+                c_l = min(max(_hermite(tab[2], tab[3], i, t), 0.0), 1.0)
+                s_l = 1.0 - c_l
     else:
         s_l, c_l = _rice_tails(xb, k, power)
-    vn = excess / xnb
-    e_n, c_n = _exp_tails(vn if power else 0.5 * vn * vn)
-    vg = excess / xg
-    e_g, c_g = _exp_tails(vg if power else 0.5 * vg * vg)
-    pa = pb * s_l + (1.0 - pb) * e_n
-    oa = pb * c_l + (1.0 - pb) * c_n
+    if pb == 1.0:                                # all LoS: no NLoS term to add
+        pa, oa = s_l, c_l
+    else:
+        vn = excess * inv_xnb
+        e_n, c_n = _exp_tails(vn if power else 0.5 * vn * vn)
+        pa = pb * s_l + (1.0 - pb) * e_n
+        oa = pb * c_l + (1.0 - pb) * c_n
     return pa * e_g, oa + pa * c_g
 
 
@@ -347,7 +379,7 @@ def _density(r, los, k, c, tab):
     """Density of the U2D fading amplitude: Rice (``Omega = 1``) or Rayleigh."""
     if los:
         if c[_C_TAB] != 0.0:
-            u = (r - c[_C_TLO]) / c[_C_TH]
+            u = (r - c[_C_TLO]) * c[_C_TINV]
             if u < 0.0 or u >= c[_C_TN] - 1.0:
                 return 0.0
             i = int(u)
@@ -359,69 +391,139 @@ def _density(r, los, k, c, tab):
 
 
 @njit(**JIT_OPTIONS)
-def _component(los, k, xi_comp, r_th, mass, pb, xlb, xnb, xg, c, tab, edges):
+def _std_edges(a, s, out):
+    """The LoS density's panel edges ``A + c sigma`` (``c`` in ``_STD_C``), clipped to its
+    window ``[max(A - 9 sigma, 0), A + 10 sigma]``, into ``out`` (11,)."""
+    lo = max(a - _WINDOW_Z * s, 0.0)
+    hi = a + (_WINDOW_Z + 1.0) * s
+    out[0] = lo
+    for j in range(1, _STD_C.size - 1):
+        out[j] = min(max(a + _STD_C[j] * s, lo), hi)
+    out[_STD_C.size - 1] = hi
+
+
+@njit(**JIT_OPTIONS)
+def _std_panels(k, tab, c):
+    """Weighted densities ``f(r) w`` at the Gauss-Legendre nodes of the LoS density's own
+    panels (10 x 6), for the table at ``k``: a memo of exactly what :func:`_component`
+    computes on a panel that no threshold or Psi edge cuts."""
+    a, s = _rice_amp(k)
+    e = np.empty(_STD_C.size)
+    _std_edges(a, s, e)
+    fw = np.empty((_STD_C.size - 1, _GL_X.size))
+    for p in range(_STD_C.size - 1):
+        w = e[p + 1] - e[p]
+        for j in range(_GL_X.size):
+            fw[p, j] = _density(e[p] + w * _GL_X[j], True, k, c, tab) * (w * _GL_W[j])
+    return fw
+
+
+@njit(**JIT_OPTIONS)
+def _component(los, k, xi_comp, r_th, mass, pb, xlb, xnb, xg, c, tab, std_fw, edges, tags):
     """``(int Psi f, int (1 - Psi) f)`` over one LoS/NLoS component above ``r_th``, scaled
-    so that the two sum to the component's exact tail mass ``mass``."""
+    so that the two sum to the component's exact tail mass ``mass``.
+
+    Panel edges: the window ``[lo, hi]`` (``lo`` raised to ``r_th``), the density's own
+    edges, and the edges of Psi's factors (a family whose edges all fall outside
+    ``(lo, hi)`` is skipped: they would only add zero-width panels).  The LoS density's own
+    edges carry tags, so that a panel between two adjacent ones, uncut, takes its weighted
+    densities from the memo ``std_fw`` (the same numbers, computed once per ``K``).
+    """
     power = c[_C_POWER] != 0.0
     a, s = _rice_amp(k)
     sig = math.sqrt(0.5) if power else 1.0       # the Rayleigh amplitude's sigma
-    if los:
-        lo, hi = max(a - _WINDOW_Z * s, 0.0), a + (_WINDOW_Z + 1.0) * s
-    else:
-        lo, hi = 0.0, sig * _NLOS_HI
-    lo = max(lo, r_th)
     n = 0
-    if hi > lo:
-        edges[0] = lo
-        edges[1] = hi
-        n = 2
-        steps = _RICE_STEPS if los else _NLOS_STEPS
-        for j in range(steps.size):
-            e = a + steps[j] * s if los else sig * steps[j]
-            edges[n] = min(max(e, lo), hi)
-            n += 1
-        for j in range(_RICE_STEPS.size):        # Psi's LoS factor: the same K (same height)
-            amp = max(a + _RICE_STEPS[j] * s, 0.0)
-            x = amp * amp if power else amp
-            edges[n] = min(max(_amplitude_from_excess(x * xlb, xi_comp, power), lo), hi)
-            n += 1
-        for xi_r in (xnb, xg):                   # Psi's Rayleigh factors
+    if los:
+        _std_edges(a, s, edges)
+        lo, hi = max(edges[0], r_th), edges[_STD_C.size - 1]
+        if hi > lo:
+            for j in range(_STD_C.size):
+                e = edges[j]
+                if e >= lo:
+                    tags[n] = j
+                    edges[n] = e
+                else:
+                    tags[n] = -1
+                    edges[n] = lo
+                n += 1
+    else:
+        lo, hi = max(0.0, r_th), sig * _NLOS_HI
+        if hi > lo:
+            edges[0] = lo
+            edges[1] = hi
+            tags[0] = tags[1] = -1
+            n = 2
+            for j in range(_NLOS_STEPS.size):
+                edges[n] = min(max(sig * _NLOS_STEPS[j], lo), hi)
+                tags[n] = -1
+                n += 1
+    inv_xi = 1.0 / xi_comp
+    if n > 0:
+        # Psi's LoS factor (the same K: the same UAV height), then its Rayleigh factors
+        amp0 = max(a + _RICE_STEPS[0] * s, 0.0)
+        amp1 = a + _RICE_STEPS[_RICE_STEPS.size - 1] * s
+        first = _amplitude_from_excess((amp0 * amp0 if power else amp0) * xlb, inv_xi, power)
+        last = _amplitude_from_excess((amp1 * amp1 if power else amp1) * xlb, inv_xi, power)
+        if not (last <= lo or first >= hi):
+            for j in range(_RICE_STEPS.size):
+                amp = max(a + _RICE_STEPS[j] * s, 0.0)
+                x = amp * amp if power else amp
+                edges[n] = min(max(_amplitude_from_excess(x * xlb, inv_xi, power), lo), hi)
+                tags[n] = -1
+                n += 1
+        for xi_r in (xnb, xg):
+            a0 = sig * _NLOS_STEPS[0]
+            a1 = sig * _NLOS_STEPS[_NLOS_STEPS.size - 1]
+            first = _amplitude_from_excess((a0 * a0 if power else a0) * xi_r, inv_xi, power)
+            last = _amplitude_from_excess((a1 * a1 if power else a1) * xi_r, inv_xi, power)
+            if last <= lo or first >= hi:
+                continue
             for j in range(_NLOS_STEPS.size):
                 amp = sig * _NLOS_STEPS[j]
                 x = amp * amp if power else amp
-                edges[n] = min(max(_amplitude_from_excess(x * xi_r, xi_comp, power), lo), hi)
+                edges[n] = min(max(_amplitude_from_excess(x * xi_r, inv_xi, power), lo), hi)
+                tags[n] = -1
                 n += 1
-        for i in range(1, n):                    # insertion sort (n <= 30, mostly sorted)
+        for i in range(1, n):                    # insertion sort (n <= 30, sorted runs)
             v = edges[i]
+            tv = tags[i]
             j = i - 1
             while j >= 0 and edges[j] > v:
                 edges[j + 1] = edges[j]
+                tags[j + 1] = tags[j]
                 j -= 1
             edges[j + 1] = v
+            tags[j + 1] = tv
+    memo = los and c[_C_TAB] != 0.0
     q = 0.0
     i_psi = 0.0
     i_cpsi = 0.0
+    inv_xlb, inv_xnb, inv_xg = 1.0 / xlb, 1.0 / xnb, 1.0 / xg
     for p in range(n - 1):
         w = edges[p + 1] - edges[p]
         if w <= 0.0:
             continue
+        std = tags[p] if memo and tags[p] >= 0 and tags[p + 1] == tags[p] + 1 else -1
         for j in range(_GL_X.size):
             r = edges[p] + w * _GL_X[j]
-            f = _density(r, los, k, c, tab) * (w * _GL_W[j])
-            psi, cpsi = _psi_pair(r, xi_comp, k, pb, xlb, xnb, xg, c, tab)
+            if std >= 0:
+                f = std_fw[std, j]
+            else:
+                f = _density(r, los, k, c, tab) * (w * _GL_W[j])
+            psi, cpsi = _psi_pair(r, xi_comp, k, pb, inv_xlb, inv_xnb, inv_xg, c, tab)
             q += f
             i_psi += f * psi
             i_cpsi += f * cpsi
     if q > 0.0:
         scale = mass / q
         return i_psi * scale, i_cpsi * scale
-    psi, cpsi = _psi_pair(r_th, xi_comp, k, pb, xlb, xnb, xg, c, tab)
+    psi, cpsi = _psi_pair(r_th, xi_comp, k, pb, inv_xlb, inv_xnb, inv_xg, c, tab)
     return mass * psi, mass * cpsi
 
 
 # --------------------------------------------------------------------------- per point
 @njit(**JIT_OPTIONS)
-def _link_point(u, d, c, tab, edges, out):
+def _link_point(u, d, c, tab, std_fw, edges, tags, out):
     """Everything of one UAV/device pair into ``out`` (see the ``_O_*`` columns)."""
     power = c[_C_POWER] != 0.0
     lg_h = math.log10(u[2])
@@ -432,11 +534,17 @@ def _link_point(u, d, c, tab, edges, out):
     one = c[_C_ONE]
     two = c[_C_TWO]
     s_l, c_l = _rice_tails(one / xld, k, power)
-    s_n, c_n = _rayleigh_tails(one / xnd, power)
+    v = one / xnd
+    s_n, c_n = _exp_tails(v if power else 0.5 * v * v)        # the Rayleigh tails
     pu = pd * s_l + (1.0 - pd) * s_n
     ou = pd * c_l + (1.0 - pd) * c_n
-    pa, oa = _air_tails(pb, xlb, xnb, k, two, power)
-    s_g, c_g = _rayleigh_tails(two / xg, power)
+    s_b, c_b = _rice_tails(two / xlb, k, power)
+    v = two / xnb
+    e_b, m_b = _exp_tails(v if power else 0.5 * v * v)
+    pa = pb * s_b + (1.0 - pb) * e_b
+    oa = pb * c_b + (1.0 - pb) * m_b
+    v = two / xg
+    s_g, c_g = _exp_tails(v if power else 0.5 * v * v)
     pc = pa * s_g
     oc = oa + pa * c_g
     out[_O_PU_STP] = pu
@@ -465,7 +573,8 @@ def _link_point(u, d, c, tab, edges, out):
             mass = 1.0
         if mass == 0.0:
             continue
-        a1, a0 = _component(los, k, xi, r_th, mass, pb, xlb, xnb, xg, c, tab, edges)
+        a1, a0 = _component(los, k, xi, r_th, mass, pb, xlb, xnb, xg, c, tab, std_fw, edges,
+                            tags)
         i1 += weight * a1
         i0 += weight * a0
     if exact:
@@ -480,10 +589,11 @@ def _link_point(u, d, c, tab, edges, out):
 
 
 @njit(**JIT_OPTIONS)
-def _link_loop(uav, dev, c, tab, out):
+def _link_loop(uav, dev, c, tab, std_fw, out):
     edges = np.empty(_MAX_EDGES)
+    tags = np.empty(_MAX_EDGES, dtype=np.int64)
     for i in range(uav.shape[0]):
-        _link_point(uav[i], dev[i], c, tab, edges, out[i])
+        _link_point(uav[i], dev[i], c, tab, std_fw, edges, tags, out[i])
 
 
 @njit(**JIT_OPTIONS)
@@ -509,16 +619,16 @@ def _flat_pairs(uav, device):
 def _link_arrays(uav, device, p, method):
     """Kernel output ``(..., 7)`` for validated ``(..., 3)`` arrays (see ``_O_*``)."""
     shape, u, d = _flat_pairs(uav, device)
-    c, tab = _constants(p, method)
+    c, tab, std_fw = _constants(p, method)
     out = np.empty((u.shape[0], _N_OUT))
-    _link_loop(u, d, c, tab, out)
+    _link_loop(u, d, c, tab, std_fw, out)
     return out.reshape(shape + (_N_OUT,))
 
 
 def _large_scale(uav, device, p):
     """``(..., 8)`` large-scale parameters (see :func:`_large_scale_loop`)."""
     shape, u, d = _flat_pairs(uav, device)
-    c, _ = _constants(p, None)
+    c = _constants(p, None)[0]
     out = np.empty((u.shape[0], 8))
     _large_scale_loop(u, d, c, out)
     return out.reshape(shape + (8,))
