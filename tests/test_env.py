@@ -235,3 +235,74 @@ def test_invalid_actions_raise():
     assert e.cycle_index == 0            # nothing was applied
     e.step({"uav_0": np.int64(HOVER), "uav_1": HOVER})
     assert e.cycle_index == 1
+
+
+# ----------------------------------------------------------------------- issue 9, item 4
+def test_move_probabilities_validates_indices_and_actions(env):
+    """v0.1.0 cast with ``dtype=int64``: 1.7 became 1 and True became 1, silently."""
+    lat = env.lattice(0)
+    k = lat.start_index
+    pu, pc, ssp = env.move_probabilities(0, [k], [HOVER])
+    assert pu.shape == (1, P_SMALL.t_trans) and ssp.shape == (1,)
+    for bad in ([1.7], [True], ["3"]):
+        with pytest.raises(TypeError, match="indices must be integers"):
+            env.move_probabilities(0, bad, [HOVER])
+        with pytest.raises(TypeError, match="actions must be integers"):
+            env.move_probabilities(0, [k], bad)
+    with pytest.raises(ValueError, match=rf"indices must be indices in \[0, {lat.n_points}\), "
+                                         rf"got {lat.n_points} at index \(0,\)"):
+        env.move_probabilities(0, [lat.n_points], [HOVER])
+    with pytest.raises(ValueError, match=r"actions must be indices in \[0, 27\), got -1"):
+        env.move_probabilities(0, [k], [-1])
+    with pytest.raises(TypeError, match="uav"):
+        env.move_probabilities(0.0, [k], [HOVER])
+    off = np.flatnonzero(lat.next_index[:, 0] < 0)[0]
+    with pytest.raises(ValueError, match=f"action 0 from lattice index {off} is not available"):
+        env.move_scores(0, [off], [0])
+
+
+def test_refuses_a_uav_count_whose_tables_would_not_fit():
+    """v0.1.0 allocated them (300 UAVs at the paper's sizes: 2.8 GB) or died trying."""
+    from u2dmarkov.env import ENV_MAX_TABLE_BYTES
+    p = um.Params(n_uavs=300)
+    with pytest.raises(ValueError, match=r"per-move tables of N = 300 UAVs would need more "
+                                         r"than .* GiB .*ENV_MAX_TABLE_BYTES = 2 GiB"):
+        LatticeEnv.random(p, seed=0)
+    assert ENV_MAX_TABLE_BYTES == 2 ** 31
+
+
+def test_refuses_a_lattice_too_fine_to_build():
+    with pytest.raises(ValueError, match="LATTICE_MAX_POINTS"):
+        LatticeEnv.random(um.Params(n_uavs=1, delta=0.05), seed=0)
+
+
+@pytest.mark.parametrize("t_sense, t_trans", [(2, 2), (1, 3), (2, 6), (3, 1)])
+def test_each_distinct_position_is_evaluated_once(t_sense, t_trans):
+    """The fill's matching of positions against an exact rational key: every entry maps
+    to a representative at its own position, and representatives are distinct points."""
+    from u2dmarkov.env import _distinct_positions
+    from u2dmarkov.sensing import _positions
+
+    p = um.Params(n_uavs=2, cell_radius=80.0, t_sense=t_sense, t_trans=t_trans)
+    e = LatticeEnv.random(p, seed=1)
+    uav, idx, act = [], [], []
+    for i, lat in enumerate(e.lattices):
+        ix, ac = np.nonzero(lat.mask)
+        uav.append(np.full(ix.size, i))
+        idx.append(ix)
+        act.append(ac)
+    uav, idx, act = map(np.concatenate, (uav, idx, act))
+    starts = np.array([e.lattices[u].points[j] for u, j in zip(uav, idx)])
+    ends = np.array([e.lattices[u].points[e.lattices[u].next_index[j, a]]
+                     for u, j, a in zip(uav, idx, act)])
+    pos = _positions(starts, ends, t_sense + 1, p.t_cycle, p.t_cycle).reshape(-1, 3)
+    first, inverse = _distinct_positions(uav, np.unique(uav), idx, act, e.lattices, p)
+    who = np.tile(uav, t_trans)
+    np.testing.assert_allclose(pos[first][inverse], pos, rtol=0, atol=BOUNDARY_TOL)
+    np.testing.assert_array_equal(who[first][inverse], who)
+    exact = set()                      # the integer names (uav, T_c k + t a) of all frames
+    offs = np.array([e.lattices[u].offsets[j] for u, j in zip(uav, idx)])
+    for t in range(t_sense + 1, p.t_cycle + 1):
+        key = p.t_cycle * offs + t * ACTIONS[act]
+        exact |= {(int(w), *map(int, k)) for w, k in zip(uav, key)}
+    assert first.size == len(exact)

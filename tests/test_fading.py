@@ -1247,3 +1247,33 @@ _REF_TABLE = """
 5.373973 6.422206 1.678168448613028023746e-1 8.321831551386971976254e-1
 39.775071 4.270847 1.0 6.913307060386844303782e-277
 """
+
+
+# --------------------------------------------------------------------------- compiled helpers
+#: The compiled i0e / i1e / erfcx against scipy.special (Cephes / Faddeeva, independent
+#: implementations): a few ulps times the number of series terms (<= ~40).
+SPECIAL_REL = 5e-14
+
+
+@pytest.mark.parametrize("name", ["i0e", "i1e", "erfcx"])
+def test_compiled_special_functions_against_scipy(name):
+    from numba import njit
+    from scipy import special
+
+    f = getattr(mq, "_" + name)
+    loop = njit(lambda x: np.array([f(v) for v in x]))
+    x = np.concatenate([[0.0, 1e-300, 1e-8], np.linspace(0, 40, 4001),
+                        np.geomspace(1e-6, 1e6, 400), [19.999999, 20.0, 25.999, 26.0, 1e150]])
+    got, ref = loop(x), getattr(special, name)(x)
+    np.testing.assert_allclose(got, ref, rtol=SPECIAL_REL, atol=1e-300)
+
+
+def test_compiled_special_functions_against_mpmath_at_the_switches():
+    """Either side of each switch between series and asymptotic expansion, at 30 digits."""
+    with mp.workdps(30):
+        for x in (19.99, 20.0, 20.01, 25.99, 26.0, 26.01, 0.5, 5.0, 300.0):
+            xm = mp.mpf(x)
+            assert abs(mq._i0e(x) - mp.besseli(0, xm) * mp.exp(-xm)) <= 2e-15 * mp.besseli(0, xm) * mp.exp(-xm)
+            assert abs(mq._i1e(x) - mp.besseli(1, xm) * mp.exp(-xm)) <= 2e-15 * mp.besseli(1, xm) * mp.exp(-xm)
+            ex = mp.exp(xm * xm) * mp.erfc(xm)
+            assert abs(mq._erfcx(x) - ex) <= 2e-15 * ex

@@ -97,7 +97,7 @@ ALGORITHMS = ("recursion", "matrix")
 #: (v0.1.0: T_t = 15, N = 20, K = 2 took 9 s and 660 MB; larger never ended).  At
 #: ~1-2 us a branch the budget is spent in well under a second, then a ``ValueError``
 #: names it and the alternatives; ``max_work=`` raises it for one call.
-CHAIN_MAX_WORK = 400_000
+CHAIN_MAX_WORK = 250_000
 
 
 # --------------------------------------------------------------------------- results

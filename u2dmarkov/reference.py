@@ -7,6 +7,8 @@ fading laws are re-derived from their definitions, so agreement is evidence.
 * :func:`mode_probabilities_quad` -- Proposition 1's integral by adaptive
   ``scipy.integrate.quad`` over the *rate* axis with the paper's closed-form densities,
   one point at a time (what a user would write without this toolkit).
+* :func:`mode_probabilities_quad_direct` -- the same with both probabilities as integrals
+  of non-negative integrands and a relative tolerance: the reference for tiny values.
 * :func:`mode_probabilities_mp` -- the same integral in mpmath at 30+ digits.
 * :func:`sample_rates` -- a Monte Carlo of the instantaneous rates ``R^u`` and ``R^c``
   (LoS state and fading drawn per link), and :func:`mode_probabilities_mc` on top of it.
@@ -23,6 +25,7 @@ from .validation import as_params
 from .channel import los_probability, pathloss_ground, pathloss_los, pathloss_nlos
 
 __all__ = ["marcum_q1_mp", "link_parameters", "mode_probabilities_quad",
+           "mode_probabilities_quad_direct",
            "mode_probabilities_mp", "sample_rates", "mode_probabilities_mc"]
 
 
@@ -167,6 +170,78 @@ def mode_probabilities_quad(uav, device, params=None, method="exact", epsabs=1e-
         mu = pu - total
         return mu, pts_ - mu
     return pu * (1 - pc) + pu * pc * (1 - total), (1 - pu) * pc + pu * pc * total
+
+
+def _cdf_scipy(x, k, los, fading):
+    """P(zeta <= x) from the definitions, accurate when tiny (scipy.stats, mpmath where
+    scipy's non-central chi-square returns 0 or overflows)."""
+    if los:
+        a = math.sqrt(2 * k)
+        b = x * math.sqrt(2 * (k + 1)) if fading == "paper" else math.sqrt(2 * (k + 1) * x)
+        if a == 0:
+            return -math.expm1(-b * b / 2)
+        try:
+            p = float(stats.ncx2.cdf(b * b, 2, a * a))
+        except OverflowError:
+            p = 0.0
+        if p < 1e-250:
+            p = float(marcum_q1_mp(a, b, dps=25)[1])
+        return p
+    return -math.expm1(-x * x / 2) if fading == "paper" else -math.expm1(-x)
+
+
+def mode_probabilities_quad_direct(uav, device, params=None, epsrel=1e-10):
+    """(PU, PC) of ``method="exact"`` with both as integrals of non-negative integrands,
+    ``PU = int_{R_th} (1 - Psi) f``, ``PC = P^c (1 - P^u) + int_{R_th} Psi f``, by adaptive
+    quad with a *relative* tolerance, and ``1 - Psi = (1 - P_a) + P_a (1 - P_g)`` from the
+    CDFs: the reference for tiny ``PU`` or ``PC`` (e.g. at a high BS power), where
+    :func:`mode_probabilities_quad`'s ``P^u - int Psi f`` cancels."""
+    p = as_params(params)
+    x0 = np.asarray(p.bs_position)
+    dev = (float(device[0]), float(device[1]), float(device[2]))
+    p_los, xi_l, xi_n, k = link_parameters(uav, dev, p)
+    pb, xbl, xbn, kb = link_parameters(uav, x0, p)
+    xi_g = _ground_xi(dev, p)
+    fad = p.fading
+    one, two = 2.0 ** p.r_th - 1, 2.0 ** (2 * p.r_th) - 1
+
+    def air(ex):
+        return (pb * _sf_scipy(ex / xbl, kb, True, fad) + (1 - pb) * _sf_scipy(ex / xbn, kb, False, fad),
+                pb * _cdf_scipy(ex / xbl, kb, True, fad) + (1 - pb) * _cdf_scipy(ex / xbn, kb, False, fad))
+
+    def psi_pair(y):
+        ex = 2.0 ** (2 * y) - 1.0
+        pa, oa = air(ex)
+        return pa * _sf_scipy(ex / xi_g, 0.0, False, fad), oa + pa * _cdf_scipy(ex / xi_g, 0.0, False, fad)
+
+    ou = p_los * _cdf_scipy(one / xi_l, k, True, fad) + (1 - p_los) * _cdf_scipy(one / xi_n, k, False, fad)
+    pa2, _ = air(two)
+    pc = pa2 * _sf_scipy(two / xi_g, 0.0, False, fad)
+    i_psi = i_cpsi = 0.0
+    for los, xi, w in ((True, xi_l, p_los), (False, xi_n, 1 - p_los)):
+        if w == 0.0:
+            continue
+        if los:
+            amp = math.sqrt(k / (k + 1))
+            lo_amp = max(amp - 12 / math.sqrt(2 * (k + 1)), 0.0)
+            hi_amp = amp + 13 / math.sqrt(2 * (k + 1))
+        else:
+            sig = 1.0 if fad == "paper" else math.sqrt(0.5)
+            amp, lo_amp, hi_amp = sig, 0.0, 13 * sig
+        to_y = (lambda r: math.log2(1 + xi * r)) if fad == "paper" else \
+            (lambda r: math.log2(1 + xi * r * r))
+        lo, hi, peak = max(to_y(lo_amp), p.r_th), to_y(hi_amp), to_y(amp)
+        if hi <= lo:
+            continue
+        pts = [q for q in (peak,) if lo < q < hi] or None
+        for j in (0, 1):
+            val, _ = integrate.quad(lambda y: psi_pair(y)[j] * _rate_pdf_scipy(y, xi, k, los, fad),
+                                    lo, hi, points=pts, epsabs=0.0, epsrel=epsrel, limit=400)
+            if j == 0:
+                i_psi += w * val
+            else:
+                i_cpsi += w * val
+    return i_cpsi, pc * ou + i_psi
 
 
 # ---- mpmath: the same integral at 30+ digits -----------------------------------------

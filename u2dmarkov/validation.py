@@ -81,11 +81,12 @@ def as_real_array(x, name) -> np.ndarray:
 
 
 def _first_bad(arr, bad):
-    """``(index, value)`` of the first ``True`` of ``bad``; ``((), value)`` for 0-d."""
+    """``(index, value)`` of the first ``True`` of ``bad`` (the value as a Python number);
+    ``((), value)`` for 0-d."""
     if arr.ndim == 0:
-        return (), arr[()]
+        return (), arr[()].item()
     idx = tuple(int(i) for i in np.argwhere(bad)[0])
-    return idx, arr[idx]
+    return idx, arr[idx].item()
 
 
 def _where(idx):
