@@ -1,9 +1,11 @@
 """Benchmark of one sense-and-send cycle: analytic ``cycle()`` vs the whole-protocol Monte Carlo.
 
-1. ``cycle()`` for the paper's size (N = 10, K = 2, T_s = T_t = 2), median of repeats,
-   split into its parts: sensing (``ssp_cycle``), mode selection (``mode_probabilities``
-   at the ``T_t x N`` interpolated positions) and the inner chain (``absorption``).  The
-   mode-selection integrals should dominate.
+1. The whole ``cycle()`` for the paper's size (N = 10, K = 2, T_s = T_t = 2), the
+   ranking by the outage included, in this tree and in v0.1.0 (commit 2534bbf, beside it:
+   :mod:`analysis.v010`), CPU time, one thread, alternating in two fresh worker processes;
+   the ratio.  Then this tree's split into its parts: the per-cycle link state (one pass
+   of the compiled kernel: positions, sensing, PU, PC, ranking score;
+   :func:`u2dmarkov.link.cycle_state`) and the inner chain (``absorption``).
 2. ``simulate_protocol`` throughput [runs/s] at N = 10 for both fading conventions and a
    few chunk sizes (the default is ``PROTOCOL_CHUNK``).
 3. ``cycle()`` against a 1e5-run ``simulate_protocol`` of the same cycle, timed in
@@ -14,7 +16,7 @@ Two seeded geometries: "start" (UAVs over their devices at h_start, one lattice 
 every P_ts is 1 to ~1e-12) and "wandered" (UAVs up to 12 lattice steps from their
 devices, then one step; P_ts spread over (0.6, 1)).
 
-Run: ``python3 analysis/bench_cycle.py [--repeats N] [--runs R]``.
+Run: ``python3 -m analysis.bench_cycle [--repeats N] [--runs R]``.
 """
 from __future__ import annotations
 
@@ -24,10 +26,11 @@ import time
 
 import numpy as np
 
-from u2dmarkov import Params, absorption, cycle, cycle_positions, mode_probabilities, ssp_cycle
+from u2dmarkov import Params, absorption, cycle, cycle_state
 from u2dmarkov.simulate import PROTOCOL_CHUNK, simulate_protocol
 from u2dmarkov.topology import random_cycle
-from analysis.timing import fmt_time, median_time, per_call  # noqa: F401
+from analysis.timing import fmt_time, median_time, per_call, pinned
+from analysis.v010 import ROOT, Worker, fmt_ratio, materialise, side_by_side
 
 SEED = 20240611
 def geometry(params, family, seed=SEED):
@@ -35,22 +38,50 @@ def geometry(params, family, seed=SEED):
     return random_cycle(params, np.random.default_rng(seed), 0 if family == "start" else 12)
 
 
-def split(repeats):
+#: The same seeded geometry in both trees (topology.random_cycle exists in v0.1.0).
+SETUP = f"""
+import numpy as np
+import u2dmarkov as um
+from u2dmarkov.topology import random_cycle
+p = um.Params()
+geo = {{f: random_cycle(p, np.random.default_rng({SEED}), 0 if f == "start" else 12)
+       for f in ("start", "wandered")}}
+"""
+
+
+def versus_v010(repeats):
     p = Params()
     print(f"## cycle() at N = {p.n_uavs}, K = {p.n_subchannels}, T_s = {p.t_sense}, "
-          f"T_t = {p.t_trans} (median of {repeats})\n")
-    print("| geometry | cycle() | sensing | mode selection | chain | mode selection share |")
-    print("|---|---:|---:|---:|---:|---:|")
+          f"T_t = {p.t_trans}, ranking included: CPU time, one thread, median of {repeats} "
+          f"alternating with v0.1.0\n")
+    print("| geometry | this tree | v0.1.0 | ratio |")
+    print("|---|---:|---:|---:|")
+    with Worker(ROOT) as new, Worker(materialise()) as old:
+        new.exec(SETUP)
+        old.exec(SETUP)
+        for family in ("start", "wandered"):
+            t_new, t_old, r = side_by_side(new, old, f"um.cycle(*geo[{family!r}], p)",
+                                           repeats=repeats, min_time=0.2)
+            print(f"| {family} | {fmt_time(t_new)} | {fmt_time(t_old)} | {fmt_ratio(r)} |",
+                  flush=True)
+    print()
+
+
+def split(repeats):
+    p = Params()
+    print(f"## this tree's cycle() by part (CPU time, median of {repeats})\n")
+    print("| geometry | cycle() | link state (kernel) | chain | kernel share |")
+    print("|---|---:|---:|---:|---:|")
     for family in ("start", "wandered"):
         start, end, dev, tgt = geometry(p, family)
-        pos = cycle_positions(start, end, p.t_cycle)[p.t_sense:]
-        pu, pc = mode_probabilities(pos, dev[None], p)
+        st = cycle_state(start, end, dev, tgt, p)
         t_all = median_time(lambda: cycle(start, end, dev, tgt, p), repeats, min_time=0.05)
-        t_ssp = median_time(lambda: ssp_cycle(start, end, tgt, p), repeats, min_time=0.05)
-        t_mode = median_time(lambda: mode_probabilities(pos, dev[None], p), repeats, min_time=0.05)
-        t_chain = median_time(lambda: absorption(pu, pc, p.n_subchannels), repeats, min_time=0.05)
-        print(f"| {family} | {fmt_time(t_all)} | {fmt_time(t_ssp)} | {fmt_time(t_mode)} | "
-              f"{fmt_time(t_chain)} | {t_mode / t_all:.0%} |")
+        t_link = median_time(lambda: cycle_state(start, end, dev, tgt, p), repeats,
+                             min_time=0.05)
+        t_chain = median_time(lambda: absorption(st.pu, st.pc, p.n_subchannels,
+                                                 scores=st.score), repeats, min_time=0.05)
+        print(f"| {family} | {fmt_time(t_all)} | {fmt_time(t_link)} | {fmt_time(t_chain)} | "
+              f"{t_link / t_all:.0%} |")
     print()
 
 
@@ -90,9 +121,9 @@ def ratio(repeats, n_runs=100_000):
         an, mc = [], []
         for _ in range(repeats):
             an.append(per_call(an_fn))
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             est = mc_fn()
-            mc.append(time.perf_counter() - t0)
+            mc.append(time.process_time() - t0)
         res = an_fn()
         zmax = 0.0
         for f in ("u2d", "cellular", "reward"):
@@ -112,9 +143,11 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=50_000,
                     help="runs per simulate_protocol call in the throughput table")
     args = ap.parse_args(argv)
-    split(args.repeats)
-    throughput(args.repeats, args.runs)
-    ratio(args.repeats)
+    versus_v010(args.repeats)
+    with pinned():
+        split(args.repeats)
+        throughput(args.repeats, args.runs)
+        ratio(args.repeats)
 
 
 if __name__ == "__main__":

@@ -296,7 +296,9 @@ def test_each_distinct_position_is_evaluated_once(t_sense, t_trans):
     ends = np.array([e.lattices[u].points[e.lattices[u].next_index[j, a]]
                      for u, j, a in zip(uav, idx, act)])
     pos = _positions(starts, ends, t_sense + 1, p.t_cycle, p.t_cycle).reshape(-1, 3)
-    first, inverse = _distinct_positions(uav, np.unique(uav), idx, act, e.lattices, p)
+    g = e._base[uav] + idx
+    first, inverse = _distinct_positions(uav, e._all_next[g, act], e._all_offsets[g], act,
+                                         int(e._base[-1]), p)
     who = np.tile(uav, t_trans)
     np.testing.assert_allclose(pos[first][inverse], pos, rtol=0, atol=BOUNDARY_TOL)
     np.testing.assert_array_equal(who[first][inverse], who)

@@ -595,15 +595,17 @@ def _forward(ranks, pu_l, pc_l, sc_l, k, m, max_work, n):
     last = t_t - 1
     u2d = [0.0] * m
     cell = [0.0] * m
-    au, ac = _alone_tails(pu_l, pc_l, sc_l, m)
+    au = ac = None                              # the closed forms, built when first needed
     dist = {(1 << m) - 1: 1.0}
     work = 0
     for t in range(t_t):
         rank_t, pu_t, pc_t, sc_t = ranks[t], pu_l[t], pc_l[t], sc_l[t]
-        au_t, ac_t = au[t], ac[t]
         new = {}
         for mask, q in dist.items():
             if mask.bit_count() <= k:
+                if au is None:
+                    au, ac = _alone_tails(pu_l, pc_l, sc_l, m)
+                au_t, ac_t = au[t], ac[t]
                 a = 0
                 rest = mask
                 while rest:
@@ -1046,8 +1048,11 @@ def _clip_rounding(t_trans, *arrays, names=("u2d", "cellular", "failed")):
     """
     slack = ROW_SUM_TOL + t_trans * PROB_SUM_TOL
     for name, arr in zip(names, arrays):
-        if not (np.all(arr >= -slack) and np.all(arr <= 1.0 + slack)):
+        if arr.size == 0:
+            continue
+        lo, hi = arr.min(), arr.max()
+        if not (lo >= -slack and hi <= 1.0 + slack):
             raise FloatingPointError(f"internal error: the inner chain's {name} left [0, 1] "
-                                     f"beyond rounding (min {arr.min()!r}, "
-                                     f"max {arr.max()!r})")
-        np.clip(arr, 0.0, 1.0, out=arr)
+                                     f"beyond rounding (min {lo!r}, max {hi!r})")
+        if lo < 0.0 or hi > 1.0:
+            np.clip(arr, 0.0, 1.0, out=arr)

@@ -239,6 +239,9 @@ class _MoveTable:
         return n_points * N_ACTIONS * (8 * (3 * t_trans + 1) + 1)
 
     def __init__(self, n_points, t_trans):
+        # separate arrays (2.7 MB each at the paper's sizes): NumPy asks for transparent
+        # huge pages from 4 MB on, and then the first write into each 2 MB of a table
+        # zeroes all of it -- measured 1.6x slower cold env steps than with small pages
         self.pu = np.zeros((n_points, N_ACTIONS, t_trans))
         self.pc = np.zeros((n_points, N_ACTIONS, t_trans))
         self.score = np.zeros((n_points, N_ACTIONS, t_trans))  # eq.-8 rank: -(1 - P_ts)
@@ -347,6 +350,12 @@ class LatticeEnv:
         self.topology = topology
         self.lattices = lattices
         self._tables = [_MoveTable(lat.n_points, p.t_trans) for lat in self.lattices]
+        # all lattices in one index space (UAV i's points from _base[i]), for the fill
+        self._base = np.cumsum([0] + [lat.n_points for lat in lattices])
+        self._all_points = np.concatenate([lat.points for lat in lattices])
+        self._all_offsets = np.concatenate([lat.offsets for lat in lattices])
+        self._all_next = np.concatenate([np.where(lat.next_index >= 0, lat.next_index + b, -1)
+                                         for lat, b in zip(lattices, self._base)])
         self._joint = {}
         self.cache_stats = {"move_hits": 0, "move_misses": 0, "joint_hits": 0,
                             "joint_misses": 0}
@@ -451,61 +460,61 @@ class LatticeEnv:
 
     def _fill(self, requests, count_stats=True, distinct=False):
         """Compute the unknown entries among ``requests = [(uav, indices, actions), ...]``
-        in vectorised chunks (``distinct``: no request repeats an entry); return how many
-        were computed."""
-        todo = []
+        in chunks of at most ``_FILL_CHUNK`` moves (``distinct``: no request repeats an
+        entry); return how many were computed."""
+        todo, size, computed = [], 0, 0
         for i, idx, act in requests:
             tab = self._tables[i]
             miss = ~tab.known[idx, act]
+            n_miss = int(np.count_nonzero(miss))
             if count_stats:
-                self.cache_stats["move_misses"] += int(miss.sum())
-                self.cache_stats["move_hits"] += int(miss.size - miss.sum())
-            if miss.any():
-                if distinct:
-                    todo.append((i, idx[miss], act[miss]))
-                    continue
-                # a request may repeat an entry: compute each once
-                key = np.unique(idx[miss] * N_ACTIONS + act[miss])
-                todo.append((i, key // N_ACTIONS, key % N_ACTIONS))
-        if not todo:
-            return 0
-        uav = np.concatenate([np.full(len(ix), i) for i, ix, _ in todo])
-        idx = np.concatenate([ix for _, ix, _ in todo])
-        act = np.concatenate([a for _, _, a in todo])
-        for lo in range(0, len(uav), _FILL_CHUNK):
-            sl = slice(lo, lo + _FILL_CHUNK)
-            self._fill_block(uav[sl], idx[sl], act[sl])
-        return len(uav)
+                self.cache_stats["move_misses"] += n_miss
+                self.cache_stats["move_hits"] += int(miss.size) - n_miss
+            if n_miss == 0:
+                continue
+            ix, ac = idx[miss], act[miss]
+            if n_miss > 1 and not distinct:     # a request may repeat an entry: once each
+                key = np.unique(ix * N_ACTIONS + ac)
+                ix, ac = key // N_ACTIONS, key % N_ACTIONS
+            computed += ix.size
+            for lo in range(0, ix.size, _FILL_CHUNK):
+                todo.append((i, ix[lo:lo + _FILL_CHUNK], ac[lo:lo + _FILL_CHUNK]))
+                size += todo[-1][1].size
+                if size >= _FILL_CHUNK:
+                    self._fill_block(todo)
+                    todo, size = [], 0
+        if todo:
+            self._fill_block(todo)
+        return computed
 
-    def _fill_block(self, uav, idx, act):
-        """Fill the table entries of the moves ``(uav[j], idx[j], act[j])`` (distinct)."""
+    def _fill_block(self, groups):
+        """Fill the table entries of ``groups = [(uav, indices, actions), ...]`` (distinct
+        moves, each UAV's contiguous)."""
         p = self.params
-        m = len(uav)
-        starts, ends = np.empty((m, 3)), np.empty((m, 3))
-        groups = np.flatnonzero(np.bincount(uav))          # the UAVs in the block, O(M)
-        for i in groups:
-            sel = uav == i
-            lat = self.lattices[i]
-            starts[sel] = lat.points[idx[sel]]
-            ends[sel] = lat.points[lat.next_index[idx[sel], act[sel]]]
+        cut = np.cumsum([0] + [ix.size for _, ix, _ in groups])
+        uav = np.repeat([i for i, _, _ in groups], np.diff(cut))
+        g = self._base[uav] + np.concatenate([ix for _, ix, _ in groups])   # global points
+        act = np.concatenate([ac for _, _, ac in groups])
+        end = self._all_next[g, act]
+        starts, ends = self._all_points[g], self._all_points[end]
         devices = self.topology.devices[uav]
         ssp = _ssp(starts, ends, self.topology.targets[uav], p.t_sense, p.t_cycle,
                    p.sensing_factor * p.frame_s)
         pos = _positions(starts, ends, p.t_sense + 1, p.t_cycle, p.t_cycle)   # (T_t, M, 3)
-        first, inverse = _distinct_positions(uav, groups, idx, act, self.lattices, p)
+        first, inverse = _distinct_positions(uav, end, self._all_offsets[g], act,
+                                             int(self._base[-1]), p)
         out = _link_arrays(pos.reshape(-1, 3)[first],
                            np.broadcast_to(devices, pos.shape).reshape(-1, 3)[first],
                            p, self.method)[inverse].reshape(pos.shape[:2] + (-1,))
-        score = -(out[..., _O_OUT_U] * out[..., _O_OUT_C])
-        for i in groups:
-            sel = uav == i
+        pu, pc = out[..., _O_MODE_U].T, out[..., _O_MODE_C].T     # (M, T_t)
+        score = -(out[..., _O_OUT_U] * out[..., _O_OUT_C]).T
+        for (i, ix, ac), lo, hi in zip(groups, cut[:-1], cut[1:]):
             tab = self._tables[i]
-            flat = idx[sel] * N_ACTIONS + act[sel]
-            tab.pu.reshape(-1, p.t_trans)[flat] = out[:, sel, _O_MODE_U].T
-            tab.pc.reshape(-1, p.t_trans)[flat] = out[:, sel, _O_MODE_C].T
-            tab.score.reshape(-1, p.t_trans)[flat] = score[:, sel].T
-            tab.ssp.reshape(-1)[flat] = ssp[sel]
-            tab.known.reshape(-1)[flat] = True
+            tab.pu[ix, ac] = pu[lo:hi]
+            tab.pc[ix, ac] = pc[lo:hi]
+            tab.score[ix, ac] = score[lo:hi]
+            tab.ssp[ix, ac] = ssp[lo:hi]
+            tab.known[ix, ac] = True
 
     def _rewards(self, idx, act):
         """Rewards ``(N,)`` of the joint move ``act`` from lattice indices ``idx``."""
@@ -521,16 +530,15 @@ class LatticeEnv:
         self.cache_stats["move_hits"] += n - len(unknown)
         if unknown:
             self._fill([(i, idx[i:i + 1], act[i:i + 1]) for i in unknown])
-        pu = np.empty((self.params.t_trans, n))
-        pc = np.empty((self.params.t_trans, n))
-        score = np.empty((self.params.t_trans, n))
-        ssp = np.empty(n)
+        t_t = self.params.t_trans
+        pu, pc, score, ssp = np.empty((t_t, n)), np.empty((t_t, n)), np.empty((t_t, n)), \
+            np.empty(n)
         for i in range(n):
-            t = tabs[i]
-            pu[:, i] = t.pu[idx[i], act[i]]
-            pc[:, i] = t.pc[idx[i], act[i]]
-            score[:, i] = t.score[idx[i], act[i]]
-            ssp[i] = t.ssp[idx[i], act[i]]
+            t, k, a = tabs[i], idx[i], act[i]
+            pu[:, i] = t.pu[k, a]
+            pc[:, i] = t.pc[k, a]
+            score[:, i] = t.score[k, a]
+            ssp[i] = t.ssp[k, a]
         reward = _cycle_outcome(ssp, pu, pc, score, self.params.n_subchannels)[3]
         reward.setflags(write=False)
         if len(self._joint) >= _JOINT_MEMO_MAX:
@@ -762,56 +770,54 @@ class LatticeEnv:
         return float(np.sum(utility(r.T, self.params.discount)))
 
 
-def _distinct_positions(uav, groups, idx, act, lattices, p):
+def _distinct_positions(uav, end, off, act, n_all, p):
     """Distinct transmission-frame positions of a batch of moves.
 
     Frame ``t`` of the move ``a`` (unit steps) from the lattice offset ``k`` is the point
     ``origin + (T_c k + t a) Delta / T_c``: the integers ``(uav, T_c k + t a)`` name it.
     The last frame is the end lattice point, shared by every move into it, and every frame
-    of a hover (``a = 0``) is that point too; those are matched through the lattice index
-    (no sort).  Points of the other frames are matched by their integer names (a sort)
-    only where they can coincide: across two or more such frames, or at ``t = T_c / 2``
-    (within one frame ``T_c (k - k') = t (a' - a)`` needs ``t (a' - a) = 0 mod T_c`` with
-    ``|a' - a| <= 2``).  At the paper's sizes (``T_t = 2``) no sort is needed.
+    of a hover (``a = 0``) is that point too; those are matched through the lattice index.
+    Points of the other frames are matched by their integer names (a sort) only where they
+    can coincide: across two or more such frames, or at ``t = T_c / 2`` (within one frame
+    ``T_c (k - k') = t (a' - a)`` needs ``t (a' - a) = 0 mod T_c`` with ``|a' - a| <= 2``).
+    At the paper's sizes (``T_t = 2``) nothing but the end points is matched.
 
-    ``groups`` are the distinct values of ``uav``.  Returns ``(first, inverse)`` over the
-    ``(T_t, M)`` frame-major flattening: the index of one representative per distinct
-    point and, per entry, its representative's position in ``first``.
+    ``uav``, ``end`` (the end point in the index space of all ``n_all`` lattice points),
+    ``off`` (the start's lattice offset) and ``act`` per move.  Returns ``(first,
+    inverse)`` over the ``(T_t, M)`` frame-major flattening: the index of one
+    representative per distinct point and, per entry, its representative's position in
+    ``first``.
     """
-    m = idx.size
+    m = uav.size
     t_c = p.t_cycle
-    end = np.empty(m, dtype=np.int64)
-    off = np.empty((m, 3), dtype=np.int64)
-    shift = 0
-    for i in groups:
-        sel = uav == i
-        end[sel] = lattices[i].next_index[idx[sel], act[sel]] + shift
-        off[sel] = lattices[i].offsets[idx[sel]]
-        shift += lattices[i].n_points
-    slot = np.full(shift, -1, dtype=np.int64)
-    slot[end] = np.arange(m)                     # any occurrence represents the point
-    reps = np.flatnonzero(slot >= 0)
-    rank = np.empty(shift, dtype=np.int64)
-    rank[reps] = np.arange(reps.size)
-    end_inverse = rank[end]
-    first = [(p.t_trans - 1) * m + slot[reps]]   # representatives: the end points first
+    if 16 * m < n_all:                           # few moves: sort them
+        _, slot, end_inverse = np.unique(end, return_index=True, return_inverse=True)
+        n_end = slot.size
+    else:                                        # many: through an array over the points
+        where = np.full(n_all, -1, dtype=np.int64)
+        where[end] = np.arange(m)                # any occurrence represents the point
+        reps = np.flatnonzero(where >= 0)
+        rank = np.empty(n_all, dtype=np.int64)
+        rank[reps] = np.arange(reps.size)
+        slot, end_inverse, n_end = where[reps], rank[end], reps.size
+    first = [(p.t_trans - 1) * m + slot]         # representatives: the end points first
     inverse = np.empty((p.t_trans, m), dtype=np.int64)
     inverse[-1] = end_inverse
-    hover = act == HOVER
-    moving = np.flatnonzero(~hover)
-    inverse[:-1, hover] = end_inverse[hover]
     frames = np.arange(p.t_sense + 1, t_c)                      # the other frames
     if frames.size == 0:
         return first[0], inverse.reshape(-1)
+    hover = act == HOVER
+    moving = np.flatnonzero(~hover)
+    inverse[:-1, hover] = end_inverse[hover]
     if frames.size == 1 and 2 * frames[0] != t_c:               # unique to its move
         first.append(moving)
-        inverse[0, moving] = reps.size + np.arange(moving.size)
+        inverse[0, moving] = n_end + np.arange(moving.size)
         return np.concatenate(first), inverse.reshape(-1)
     key = (t_c * off[None, moving] + frames[:, None, None] * ACTIONS[act[moving]][None])
     span = int(np.abs(key).max(initial=0)) + 1
     base = 2 * span + 1
     who = np.broadcast_to(uav[moving][None, :, None], key.shape[:2] + (1,))
-    if (int(groups.max(initial=0)) + 1) * base ** 3 < 2 ** 62:   # one int64 name
+    if (int(uav.max(initial=0)) + 1) * base ** 3 < 2 ** 62:      # one int64 name
         code = ((who[..., 0] * base + (key[..., 0] + span)) * base
                 + (key[..., 1] + span)) * base + (key[..., 2] + span)
         _, f, inv = np.unique(code.reshape(-1), return_index=True, return_inverse=True)
@@ -820,5 +826,5 @@ def _distinct_positions(uav, groups, idx, act, lattices, p):
                               return_index=True, return_inverse=True)
     rows, cols = np.divmod(f, moving.size)
     first.append(rows * m + moving[cols])
-    inverse[:-1, moving] = reps.size + inv.reshape(frames.size, moving.size)
+    inverse[:-1, moving] = n_end + inv.reshape(frames.size, moving.size)
     return np.concatenate(first), inverse.reshape(-1)
