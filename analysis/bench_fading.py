@@ -1,11 +1,14 @@
-"""Benchmark of u2dmarkov.marcum.marcum_q1 against scipy.stats.ncx2.sf.
+"""Benchmark of u2dmarkov.marcum.marcum_q1 against scipy.stats.ncx2.sf and v0.1.0.
 
-Prints the median cost per point over 10^5 typical points (a in [0, 12], b in
-[0, 15], and the STP case a = sqrt(2K), K = 15 dB), and the largest relative error
-of Q1 and 1 - Q1 against an mpmath reference (Poisson mixture at 40 digits) on a
-random sample over a in [0, 50], b in [0, 60], where scipy's is printed beside ours.
+Prints the median CPU cost per point over 10^5 typical points (a in [0, 12], b in
+[0, 15], and the STP case a = sqrt(2K), K = 15 dB), one thread, of this tree's compiled
+Marcum function, of scipy's ``ncx2.sf``, and of v0.1.0's NumPy dispatcher (commit
+2534bbf beside this tree, :mod:`analysis.v010`, alternating in two fresh worker
+processes) with the ratio; then the largest relative error of Q1 and 1 - Q1 against an
+mpmath reference (Poisson mixture at 40 digits) on a random sample over a in [0, 50],
+b in [0, 60], where scipy's is printed beside ours.
 
-Run: ``python -m analysis.bench_fading`` (or ``python analysis/bench_fading.py``).
+Run: ``python3 -m analysis.bench_fading``.
 """
 from __future__ import annotations
 
@@ -17,6 +20,8 @@ from scipy import stats
 
 from u2dmarkov.marcum import marcum_q1, marcum_q1_cdf
 from u2dmarkov.reference import marcum_q1_mp
+from analysis.timing import pinned
+from analysis.v010 import ROOT, Worker, fmt_ratio, materialise, side_by_side
 
 N_POINTS = 100_000
 REPEATS = 7
@@ -26,10 +31,34 @@ N_SAMPLE = 60
 def _median_us(func, n):
     times = []
     for _ in range(REPEATS):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         func()
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
     return 1e6 * float(np.median(times)) / n
+
+
+_SETUP = f"""
+import numpy as np
+import u2dmarkov as um
+rng = np.random.default_rng(0)
+a = rng.uniform(0, 12, {N_POINTS})
+b = rng.uniform(0, 15, {N_POINTS})
+a_stp = np.full({N_POINTS}, np.sqrt(2 * 10 ** 1.5))
+b_stp = rng.uniform(0, 16, {N_POINTS})
+"""
+
+
+def versus_v010():
+    print(f"against v0.1.0 (CPU, median of {REPEATS}, alternating), per point:")
+    with Worker(ROOT) as new, Worker(materialise()) as old:
+        new.exec(_SETUP)
+        old.exec(_SETUP)
+        for label, stmt in (("a~U[0,12], b~U[0,15]", "um.marcum_q1(a, b)"),
+                            ("STP case a=sqrt(2K)  ", "um.marcum_q1(a_stp, b_stp)"),
+                            ("1 - Q1 (marcum_q1_cdf)", "um.marcum_q1_cdf(a, b)")):
+            t_new, t_old, r = side_by_side(new, old, stmt, repeats=REPEATS, min_time=0.0)
+            print(f"  {label}: {1e6 * t_new / N_POINTS:.3f} us vs {1e6 * t_old / N_POINTS:.3f} "
+                  f"us ({fmt_ratio(r)})")
 
 
 def _rel(val, ref):
@@ -45,7 +74,8 @@ def main():
     a_stp = np.full(N_POINTS, np.sqrt(2 * 10 ** 1.5))
     b_stp = rng.uniform(0, 16, N_POINTS)
     marcum_q1(a[:1000], b[:1000])                      # warm-up
-    print(f"median cost per point over {N_POINTS} points ({REPEATS} runs):")
+    versus_v010()
+    print(f"median CPU cost per point over {N_POINTS} points ({REPEATS} runs):")
     print(f"  marcum_q1      a~U[0,12], b~U[0,15]: {_median_us(lambda: marcum_q1(a, b), N_POINTS):.3f} us")
     print(f"  ncx2.sf        a~U[0,12], b~U[0,15]: "
           f"{_median_us(lambda: stats.ncx2.sf(b * b, 2, a * a), N_POINTS):.3f} us")
@@ -73,4 +103,5 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    with pinned():
+        main()

@@ -1,7 +1,8 @@
 """Tests of the inner Markov chain (u2dmarkov.chain) and its Monte Carlo (u2dmarkov.simulate).
 
-Exact methods agree to ``EXACT_TOL``; hand-derived closed forms follow the model of
-DESIGN.md §1 (allocation to the K best pending UAVs, ties to the lower index).  The Monte
+Exact algorithms agree to ``EXACT_TOL``; hand-derived closed forms follow the model of
+docs/model.md, "Inner chain" (allocation to the K best pending UAVs, ties to the lower
+index; docs/errata.md, errata 4 and 6).  The Monte
 Carlo is checked with a 5-sigma bound at a fixed seed.
 """
 import numpy as np

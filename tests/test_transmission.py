@@ -22,7 +22,7 @@ from u2dmarkov.transmission import (mode_probabilities, rate_sf_cellular, rate_s
                                     stp_ground, stp_total, stp_u2d)
 
 DEVICE = np.array([-350.0, -150.0, 0.0])   # Fig. 9(a) device
-UAV = np.array([-150.0, -100.0, 100.0])    # DESIGN.md §1 geometry
+UAV = np.array([-150.0, -100.0, 100.0])    # the geometry of docs/model.md, "Mode selection"
 
 #: Target accuracy of the fast mode-selection integral against an adaptive reference:
 #: the issue's bound.  Measured max error on random in-cell points is ~3e-9 (6-node panels).
@@ -162,7 +162,8 @@ def test_exact_mode_probabilities_against_rate_monte_carlo(fading, where):
 
 
 def test_printed_proposition_1_error_is_pinned():
-    """DESIGN.md §1: at K=15 dB the printed formula is off by 0.0745 in PU; MC sides with exact."""
+    """docs/errata.md, erratum 1: at K=15 dB the printed formula is off by 0.0745 in PU; MC
+    sides with exact."""
     p = Params()
     exact = mode_probabilities(UAV, DEVICE, p, "exact")
     paper = mode_probabilities(UAV, DEVICE, p, "paper")

@@ -191,7 +191,7 @@ def allocate(scores, pending, n_subchannels):
     -------
     served : ndarray of bool, shape of the broadcast
         ``True`` for the ``min(K, #pending)`` pending UAVs with the highest scores.
-        **Ties go to the lower index** (``DESIGN.md`` §2 item 4), so never more than
+        **Ties go to the lower index** (docs/errata.md, erratum 4), so never more than
         ``K`` are served.
 
     Examples
@@ -321,7 +321,7 @@ def inner_transition_matrices(PU, PC, n_subchannels):
 
     Entry ``[a, b]`` of frame ``t``'s matrix is ``P{I(t+1) = b | I(t) = a}``, a product
     over UAVs of Table II's factors, where a pending UAV that :func:`allocate` does not
-    serve stays 0 w.p. 1 (``DESIGN.md`` §2 item 6).  States are ordered as in
+    serve stays 0 w.p. 1 (docs/errata.md, erratum 6).  States are ordered as in
     :func:`state_labels` (base 3, UAV 1 most significant).
 
     Parameters

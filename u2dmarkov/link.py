@@ -69,7 +69,7 @@ from numba import njit
 from .channel import _air_geometry, _los_probability, _pathlosses
 from .fading import _rayleigh_tails, _rice_pdf, _rice_tails
 from .marcum import JIT_OPTIONS, _i0e, _i1e
-from .params import Params
+from .params import RICE_K_HEIGHT, Params
 from .sensing import _positions, _ssp
 from .validation import (as_choice, as_cycle_geometry, as_ground_positions, as_params,
                          as_uav_positions, frozen, scalar_out)
@@ -107,6 +107,7 @@ RICE_TABLE_CACHE_SIZE = 16
 #: Mean-SNR factors are clamped to [1e-300, 1e300] (a huge distance gives a path loss of
 #: thousands of dB): every STP is 0 or 1 to double precision long before the clamp.
 _DB_CLAMP = 3000.0
+_K_SLOPE, _K_OFFSET = RICE_K_HEIGHT
 _LN2 = math.log(2.0)
 _LN10_10 = math.log(10.0) / 10.0
 #: exp(-y) is exactly 0.0 in double precision for y above this (exp(-745.14) is the
@@ -135,7 +136,7 @@ def _rice_k(lg_h, c):
     """Linear Rician factor: the constant one, or ``K_dB(h) = 4.217 lg h + 5.787``."""
     if c[_C_KMODEL] == 0.0:
         return c[_C_K]
-    return 10.0 ** ((4.217 * lg_h + 5.787) / 10.0)
+    return 10.0 ** ((_K_SLOPE * lg_h + _K_OFFSET) / 10.0)
 
 
 @njit(**JIT_OPTIONS)

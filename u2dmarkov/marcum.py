@@ -23,8 +23,9 @@ The point is dispatched on its region of ``(a, b)``:
 The remaining error is dominated by the rounding of ``(b - a)^2/2`` inside
 ``exp(-(b-a)^2/2)``: about ``(b-a)^2 eps`` relative, 1.5e-13 at ``Q1 ~ 1e-300``.
 
-The scaled Bessel function ``i0e`` and ``erfcx`` are compiled here too (:func:`_i0e`,
-:func:`_erfcx`), by series and asymptotic expansions with positive terms.
+The scaled Bessel functions ``i0e``, ``i1e`` and ``erfcx`` are compiled here too
+(:func:`_bessel_ie`, :func:`_erfcx`), by series and asymptotic expansions without
+cancellation.
 
 References
 ----------
@@ -120,13 +121,16 @@ _STEPS = _build_step_table()
 
 # --------------------------------------------------------------------------- helpers
 @njit(**JIT_OPTIONS)
-def _i0e(x):
-    r"""``exp(-|x|) I_0(|x|)``: the power series below 20, the asymptotic series above.
+def _bessel_ie(nu, x):
+    r"""``exp(-|x|) I_nu(|x|)`` for ``nu`` = 0 or 1: the power series below 20, the
+    asymptotic series above.
 
-    Both have positive terms only: ``I_0(x) = sum_k (x^2/4)^k / (k!)^2`` and
-    ``I_0(x) ~ e^x / sqrt(2 pi x) sum_k prod_{j<=k} (2j-1)^2 / (k! (8x)^k)``, whose terms
-    fall below 1e-17 of the sum before they turn (at ``k ~ 2x``, ``e^{-2x} < 5e-18``).
-    Relative error ~ (number of terms) eps, below 1e-14 (tested against mpmath).
+    ``I_nu(x) = (x/2)^nu sum_k (x^2/4)^k / (k! (k+nu)!)`` (positive terms) and
+    ``I_nu(x) ~ e^x / sqrt(2 pi x) sum_k t_k``, ``t_0 = 1``,
+    ``t_k = t_{k-1} ((2k-1)^2 - 4 nu^2) / (8 k x)``: for ``nu = 0`` every term is positive,
+    for ``nu = 1`` every term after the first negative, so neither cancels; the terms fall
+    below 1e-17 of the sum before they turn (at ``k ~ 2x``, ``e^{-2x} < 5e-18``).
+    Relative error ~ (number of terms) eps, below 1e-14 (tested against scipy and mpmath).
     """
     x = abs(x)
     if x < 20.0:
@@ -135,53 +139,34 @@ def _i0e(x):
         s = 1.0
         k = 1.0
         while term > _SERIES_EPS * s:
-            term *= q / (k * k)
+            term *= q / (k * (k + nu))
             s += term
             k += 1.0
-        return s * math.exp(-x)
+        return (0.5 * x if nu == 1.0 else 1.0) * s * math.exp(-x)
     inv8x = 0.125 / x
+    four_nu2 = 4.0 * nu * nu
     term = 1.0
     s = 1.0
     k = 1.0
     while True:
-        term *= (2.0 * k - 1.0) * (2.0 * k - 1.0) * inv8x / k
+        term *= ((2.0 * k - 1.0) * (2.0 * k - 1.0) - four_nu2) * inv8x / k
         s += term
-        if term <= _SERIES_EPS * s:
+        if abs(term) <= _SERIES_EPS * s:
             break
         k += 1.0
     return s * _INV_SQRT_2PI / math.sqrt(x)
 
 
 @njit(**JIT_OPTIONS)
-def _i1e(x):
-    r"""``exp(-|x|) I_1(|x|)`` for ``x >= 0``, as :func:`_i0e`.
+def _i0e(x):
+    """``exp(-|x|) I_0(|x|)`` (:func:`_bessel_ie`)."""
+    return _bessel_ie(0.0, x)
 
-    ``I_1(x) = (x/2) sum_k (x^2/4)^k / (k! (k+1)!)`` below 20; above,
-    ``I_1(x) ~ e^x / sqrt(2 pi x) (1 + sum_k t_k)``, ``t_k = t_{k-1} ((2k-1)^2 - 4)/(8kx)``,
-    ``t_0 = 1`` (every term after the first is negative; no cancellation for ``x >= 20``).
-    """
-    x = abs(x)
-    if x < 20.0:
-        q = 0.25 * x * x
-        term = 1.0
-        s = 1.0
-        k = 1.0
-        while term > _SERIES_EPS * s:
-            term *= q / (k * (k + 1.0))
-            s += term
-            k += 1.0
-        return 0.5 * x * s * math.exp(-x)
-    inv8x = 0.125 / x
-    term = 1.0
-    s = 1.0
-    k = 1.0
-    while True:
-        term *= ((2.0 * k - 1.0) * (2.0 * k - 1.0) - 4.0) * inv8x / k
-        s += term
-        if abs(term) <= _SERIES_EPS * s:
-            break
-        k += 1.0
-    return s * _INV_SQRT_2PI / math.sqrt(x)
+
+@njit(**JIT_OPTIONS)
+def _i1e(x):
+    """``exp(-|x|) I_1(|x|)`` (:func:`_bessel_ie`)."""
+    return _bessel_ie(1.0, x)
 
 
 @njit(**JIT_OPTIONS)

@@ -24,7 +24,7 @@ from .validation import as_choice, as_int, as_real
 
 __all__ = ["Params", "H_MODEL_MIN", "H_MODEL_MAX", "dbm_to_mw", "FADING_CONVENTIONS",
            "RICE_K_MODELS", "POWER_DBM_RANGE", "NOISE_DBM_RANGE", "FC_GHZ_RANGE", "R_TH_MAX",
-           "RICE_K_DB_RANGE"]
+           "RICE_K_DB_RANGE", "RICE_K_HEIGHT"]
 
 #: UMi-AV model validity in UAV height [m]: ``22.5 < h <= 300`` (TR 36.777 Table B-1).
 H_MODEL_MIN = 22.5
@@ -48,6 +48,9 @@ NOISE_DBM_RANGE = (-200.0, 0.0)
 FC_GHZ_RANGE = (0.1, 100.0)
 R_TH_MAX = 50.0
 RICE_K_DB_RANGE = (-30.0, 60.0)
+#: ``rice_k_model = "height"``: ``K_dB(h) = slope lg h + offset`` (TR 36.777 UMa-AV,
+#: Alternative 2 mean); the compiled kernel evaluates the same constants.
+RICE_K_HEIGHT = (4.217, 5.787)
 
 
 def _int_field(name, value, lo):
@@ -198,7 +201,7 @@ class Params:
         if self.rice_k_model == "constant":
             k_db = np.full_like(h, self.rice_k_db)
         else:
-            k_db = 4.217 * np.log10(h) + 5.787
+            k_db = RICE_K_HEIGHT[0] * np.log10(h) + RICE_K_HEIGHT[1]
         out = 10.0 ** (k_db / 10.0)
         return out[()] if out.ndim == 0 else out
 

@@ -123,6 +123,30 @@ def _psi_scipy(y, bs, xi_g, fading):
     return pa * _sf_scipy(ex / xi_g, 0.0, False, fading)
 
 
+def _components(link, fad, y0):
+    """``(los, xi, weight, lo, hi, break points)`` of the U2D link's LoS and NLoS components
+    with mass: each component's rate window (its amplitude's bulk, +- 12-13 sigma, mapped
+    to the rate, from ``y0`` on) and its density peak as a break point for ``quad``."""
+    p_los, xi_l, xi_n, k = link
+    out = []
+    for los, xi, w in ((True, xi_l, p_los), (False, xi_n, 1 - p_los)):
+        if w == 0.0:
+            continue
+        if los:
+            amp = math.sqrt(k / (k + 1))
+            lo_amp = max(amp - 12 / math.sqrt(2 * (k + 1)), 0.0)
+            hi_amp = amp + 13 / math.sqrt(2 * (k + 1))
+        else:
+            sig = 1.0 if fad == "paper" else math.sqrt(0.5)
+            amp, lo_amp, hi_amp = sig, 0.0, 13 * sig
+        to_y = (lambda r: math.log2(1 + xi * r)) if fad == "paper" else \
+            (lambda r: math.log2(1 + xi * r * r))
+        lo, hi, peak = max(to_y(lo_amp), y0), to_y(hi_amp), to_y(amp)
+        if hi > lo:
+            out.append((los, xi, w, lo, hi, [q for q in (peak,) if lo < q < hi] or None))
+    return out
+
+
 def mode_probabilities_quad(uav, device, params=None, method="exact", epsabs=1e-13):
     """(PU, PC) at one point by adaptive quad over the rate axis (slow reference).
 
@@ -144,26 +168,10 @@ def mode_probabilities_quad(uav, device, params=None, method="exact", epsabs=1e-
         * _sf_scipy(two / xi_g, 0.0, False, fad)
     y0 = p.r_th if method == "exact" else 0.0
     total = 0.0
-    for los, xi, w in ((True, xi_l, p_los), (False, xi_n, 1 - p_los)):
-        if w == 0.0:
-            continue
-        if los:
-            amp = math.sqrt(k / (k + 1))
-            lo_amp = max(amp - 12 / math.sqrt(2 * (k + 1)), 0.0)
-            hi_amp = amp + 13 / math.sqrt(2 * (k + 1))
-        else:
-            sig = 1.0 if fad == "paper" else math.sqrt(0.5)
-            amp, lo_amp, hi_amp = sig, 0.0, 13 * sig
-        to_y = (lambda r: math.log2(1 + xi * r)) if fad == "paper" else \
-            (lambda r: math.log2(1 + xi * r * r))
-        lo, hi, peak = max(to_y(lo_amp), y0), to_y(hi_amp), to_y(amp)
-        if hi <= lo:
-            continue
-        pts = [q for q in (peak,) if lo < q < hi]
+    for los, xi, w, lo, hi, pts in _components(d_link, fad, y0):
         val, _ = integrate.quad(lambda y: _psi_scipy(y, b_link, xi_g, fad)
                                 * _rate_pdf_scipy(y, xi, k, los, fad),
-                                lo, hi, points=pts or None, epsabs=epsabs, epsrel=1e-12,
-                                limit=400)
+                                lo, hi, points=pts, epsabs=epsabs, epsrel=1e-12, limit=400)
         total += w * val
     pts_ = 1 - (1 - pu) * (1 - pc)
     if method == "exact":
@@ -218,22 +226,7 @@ def mode_probabilities_quad_direct(uav, device, params=None, epsrel=1e-10):
     pa2, _ = air(two)
     pc = pa2 * _sf_scipy(two / xi_g, 0.0, False, fad)
     i_psi = i_cpsi = 0.0
-    for los, xi, w in ((True, xi_l, p_los), (False, xi_n, 1 - p_los)):
-        if w == 0.0:
-            continue
-        if los:
-            amp = math.sqrt(k / (k + 1))
-            lo_amp = max(amp - 12 / math.sqrt(2 * (k + 1)), 0.0)
-            hi_amp = amp + 13 / math.sqrt(2 * (k + 1))
-        else:
-            sig = 1.0 if fad == "paper" else math.sqrt(0.5)
-            amp, lo_amp, hi_amp = sig, 0.0, 13 * sig
-        to_y = (lambda r: math.log2(1 + xi * r)) if fad == "paper" else \
-            (lambda r: math.log2(1 + xi * r * r))
-        lo, hi, peak = max(to_y(lo_amp), p.r_th), to_y(hi_amp), to_y(amp)
-        if hi <= lo:
-            continue
-        pts = [q for q in (peak,) if lo < q < hi] or None
+    for los, xi, w, lo, hi, pts in _components((p_los, xi_l, xi_n, k), fad, p.r_th):
         for j in (0, 1):
             val, _ = integrate.quad(lambda y: psi_pair(y)[j] * _rate_pdf_scipy(y, xi, k, los, fad),
                                     lo, hi, points=pts, epsabs=0.0, epsrel=epsrel, limit=400)
