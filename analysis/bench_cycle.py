@@ -50,7 +50,9 @@ geo = {{f: random_cycle(p, np.random.default_rng({SEED}), 0 if f == "start" else
 
 
 def versus_v010(repeats):
+    """Print the whole-cycle table; return ``{family: (t_new, t_old, ratio)}``."""
     p = Params()
+    out = {}
     print(f"## cycle() at N = {p.n_uavs}, K = {p.n_subchannels}, T_s = {p.t_sense}, "
           f"T_t = {p.t_trans}, ranking included: CPU time, one thread, median of {repeats} "
           f"alternating with v0.1.0\n")
@@ -62,16 +64,19 @@ def versus_v010(repeats):
         for family in ("start", "wandered"):
             t_new, t_old, r = side_by_side(new, old, f"um.cycle(*geo[{family!r}], p)",
                                            repeats=repeats, min_time=0.2)
+            out[family] = (t_new, t_old, r)
             print(f"| {family} | {fmt_time(t_new)} | {fmt_time(t_old)} | {fmt_ratio(r)} |",
                   flush=True)
     print()
+    return out
 
 
-def split(repeats):
+def split(repeats, whole):
     p = Params()
-    print(f"## this tree's cycle() by part (CPU time, median of {repeats})\n")
-    print("| geometry | cycle() | link state (kernel) | chain | kernel share |")
-    print("|---|---:|---:|---:|---:|")
+    print(f"## this tree's cycle() by part (CPU time, median of {repeats}; the v0.1.0 ratio "
+          f"of the whole from the table above)\n")
+    print("| geometry | cycle() | link state (kernel) | chain | kernel share | v0.1.0 ratio |")
+    print("|---|---:|---:|---:|---:|---:|")
     for family in ("start", "wandered"):
         start, end, dev, tgt = geometry(p, family)
         st = cycle_state(start, end, dev, tgt, p)
@@ -81,36 +86,42 @@ def split(repeats):
         t_chain = median_time(lambda: absorption(st.pu, st.pc, p.n_subchannels,
                                                  scores=st.score), repeats, min_time=0.05)
         print(f"| {family} | {fmt_time(t_all)} | {fmt_time(t_link)} | {fmt_time(t_chain)} | "
-              f"{t_link / t_all:.0%} |")
+              f"{t_link / t_all:.0%} | {fmt_ratio(whole[family][2])} |")
     print()
 
 
 def throughput(repeats, n_runs):
     p0 = Params()
     print(f"## simulate_protocol throughput at N = {p0.n_uavs}, K = {p0.n_subchannels} "
-          f"(wandered geometry, {n_runs:,} runs, median of {repeats})\n")
-    print("| fading | chunk | runs/s |")
-    print("|---|---:|---:|")
-    for fading in ("paper", "power"):
-        p = p0.replace(fading=fading)
-        geo = geometry(p, "wandered")
-        for chunk in sorted({512, PROTOCOL_CHUNK, 8192}):
-            def fn(chunk=chunk):
-                return simulate_protocol(*geo, p, n_runs, np.random.default_rng(SEED),
-                                         chunk=chunk)
-
-            s = median_time(fn, repeats, min_time=0.0)
-            mark = " (default)" if chunk == PROTOCOL_CHUNK else ""
-            print(f"| {fading} | {chunk}{mark} | {n_runs / s:,.0f} |")
+          f"(wandered geometry, {n_runs:,} runs, CPU, median of {repeats} alternating with "
+          f"v0.1.0)\n")
+    print("| fading | chunk | runs/s | v0.1.0 runs/s | ratio |")
+    print("|---|---:|---:|---:|---:|")
+    with Worker(ROOT) as new, Worker(materialise()) as old:
+        for w in (new, old):
+            w.exec(SETUP + "from u2dmarkov.simulate import simulate_protocol\n")
+        for fading in ("paper", "power"):
+            setup = (f"q = p.replace(fading={fading!r}); "
+                     f"g = random_cycle(q, np.random.default_rng({SEED}), 12)")
+            new.exec(setup)
+            old.exec(setup)
+            for chunk in sorted({512, PROTOCOL_CHUNK, 8192}):
+                stmt = (f"simulate_protocol(*g, q, {n_runs}, np.random.default_rng({SEED}), "
+                        f"chunk={chunk})")
+                t_new, t_old, r = side_by_side(new, old, stmt, repeats=repeats, min_time=0.0)
+                mark = " (default)" if chunk == PROTOCOL_CHUNK else ""
+                print(f"| {fading} | {chunk}{mark} | {n_runs / t_new:,.0f} | "
+                      f"{n_runs / t_old:,.0f} | {fmt_ratio(r)} |", flush=True)
     print()
 
 
-def ratio(repeats, n_runs=100_000):
+def ratio(repeats, whole, n_runs=100_000):
     p = Params()
     print(f"## cycle() vs a {n_runs:,}-run simulate_protocol of the same cycle "
-          f"(median of {repeats}, alternating)\n")
-    print("| geometry | cycle() | Monte Carlo | ratio | max abs z (u2d, cellular, reward) |")
-    print("|---|---:|---:|---:|---:|")
+          f"(median of {repeats}, alternating; v0.1.0's cycle() from the first table)\n")
+    print("| geometry | cycle() | Monte Carlo | ratio | v0.1.0 ratio | "
+          "max abs z (u2d, cellular, reward) |")
+    print("|---|---:|---:|---:|---:|---:|")
     for family in ("start", "wandered"):
         geo = geometry(p, family)
         an_fn = lambda: cycle(*geo, p)  # noqa: E731
@@ -133,7 +144,8 @@ def ratio(repeats, n_runs=100_000):
             if ok.any():
                 zmax = max(zmax, float(np.abs((getattr(est, f) - q)[ok] / sd[ok]).max()))
         a, m = statistics.median(an), statistics.median(mc)
-        print(f"| {family} | {fmt_time(a)} | {fmt_time(m)} | {m / a:,.0f}x | {zmax:.2f} |")
+        print(f"| {family} | {fmt_time(a)} | {fmt_time(m)} | {m / a:,.0f}x | "
+              f"{m / whole[family][1]:,.0f}x | {zmax:.2f} |")
     print()
 
 
@@ -143,11 +155,12 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=50_000,
                     help="runs per simulate_protocol call in the throughput table")
     args = ap.parse_args(argv)
-    versus_v010(args.repeats)
+    whole = versus_v010(args.repeats)
     with pinned():
-        split(args.repeats)
-        throughput(args.repeats, args.runs)
-        ratio(args.repeats)
+        split(args.repeats, whole)
+    throughput(args.repeats, args.runs)
+    with pinned():
+        ratio(args.repeats, whole)
 
 
 if __name__ == "__main__":

@@ -70,24 +70,32 @@ def throughput(repeats=5):
 
 
 def accuracy(sample=24, seed=SEED):
-    """Rows per (fading, K): max |error| against adaptive quad and quad's ms per point."""
+    """Rows per (fading, K): max |error| of this tree and of v0.1.0 against adaptive quad,
+    and quad's CPU seconds per point."""
     import u2dmarkov as um
     from u2dmarkov.reference import mode_probabilities_quad
 
     out = []
-    for fading in ("paper", "power"):
-        for k_db in (0.0, 15.0, 40.0):
-            p = um.Params(fading=fading, rice_k_db=k_db)
-            uav, dev = random_points(sample, p, np.random.default_rng(seed + int(k_db)))
-            err, t_ref = 0.0, []
-            for method in ("exact", "paper"):
-                fast = np.array(um.mode_probabilities(uav, dev, p, method)).T
-                for j in range(sample):
-                    t0 = time.process_time()
-                    ref = mode_probabilities_quad(uav[j], dev[j], p, method)
-                    t_ref.append(time.process_time() - t0)
-                    err = max(err, float(np.max(np.abs(fast[j] - ref))))
-            out.append((fading, k_db, err, statistics.median(t_ref)))
+    with Worker(materialise()) as old:
+        old.exec("import numpy as np\nimport u2dmarkov as um")
+        for fading in ("paper", "power"):
+            for k_db in (0.0, 15.0, 40.0):
+                p = um.Params(fading=fading, rice_k_db=k_db)
+                uav, dev = random_points(sample, p, np.random.default_rng(seed + int(k_db)))
+                err, err_old, t_ref = 0.0, 0.0, []
+                for method in ("exact", "paper"):
+                    fast = np.array(um.mode_probabilities(uav, dev, p, method)).T
+                    slow = np.array(old.eval(
+                        f"np.array(um.mode_probabilities(np.array({uav.tolist()}), "
+                        f"np.array({dev.tolist()}), um.Params(fading={fading!r}, "
+                        f"rice_k_db={k_db}), {method!r})).T.tolist()"))
+                    for j in range(sample):
+                        t0 = time.process_time()
+                        ref = mode_probabilities_quad(uav[j], dev[j], p, method)
+                        t_ref.append(time.process_time() - t0)
+                        err = max(err, float(np.max(np.abs(fast[j] - ref))))
+                        err_old = max(err_old, float(np.max(np.abs(slow[j] - ref))))
+                out.append((fading, k_db, err, err_old, statistics.median(t_ref)))
     return out
 
 
@@ -111,11 +119,12 @@ def main(argv=None):
           f"{rows[-1][2] / 160_000 / (rows[4][2] / 2_500):.2f})\n")
     print(f"## accuracy against adaptive quad ({args.sample} random in-cell points per case, "
           f"both methods)\n")
-    print("| fading | K_ri [dB] | max abs error | quad [ms/pt] | this tree vs quad |")
-    print("|---|---:|---:|---:|---:|")
+    print("| fading | K_ri [dB] | max abs error | v0.1.0 max abs error | quad [ms/pt] | "
+          "this tree vs quad |")
+    print("|---|---:|---:|---:|---:|---:|")
     with pinned():
-        for fading, k_db, err, t_ref in accuracy(args.sample):
-            print(f"| {fading} | {k_db:g} | {err:.1e} | {1e3 * t_ref:.1f} | "
+        for fading, k_db, err, err_old, t_ref in accuracy(args.sample):
+            print(f"| {fading} | {k_db:g} | {err:.1e} | {err_old:.1e} | {1e3 * t_ref:.1f} | "
                   f"{t_ref / per_pt[20_000]:,.0f}x |", flush=True)
     if args.cold:
         cold, warm = compile_seconds()

@@ -32,7 +32,7 @@ from typing import Callable
 
 import numpy as np
 
-from .chain import _clip_rounding, focal_absorption, utility
+from .chain import _clip_rounding, _focal_kernel, utility
 from .dqn import MLP, Adam
 from .env import ACTIONS, HOVER, N_ACTIONS, LatticeEnv
 
@@ -238,8 +238,8 @@ def reward_table(env, uav, others_start, others_end):
             sc_team[:, j] = env.move_scores(j, [s0[j]], [acts[j]])[0]
     idx, act = np.nonzero(lat.mask)
     pu, pc, ssp = env.move_probabilities(i, idx, act)
-    u2d, cell = focal_absorption(pu, pc, pu_team, pc_team, env.params.n_subchannels, i,
-                                 env.move_scores(i, idx, act), sc_team)
+    u2d, cell = _focal_kernel(pu, pc, pu_team, pc_team, env.move_scores(i, idx, act),
+                              sc_team, env.params.n_subchannels, i)    # env-validated
     _clip_rounding(t_t, u2d, cell)                       # as cycle() does
     table = np.full((lat.n_points, N_ACTIONS), -np.inf)
     table[idx, act] = ssp * (u2d + cell)
