@@ -236,6 +236,8 @@ def test_huge_finite_arguments_give_no_warnings():
         assert um.rate_sf_cellular(huge[1], dev[1], 1e300) == 0.0
         ssp = um.ssp_cycle(huge, huge[::-1], dev)
         assert np.all((ssp >= 0) & (ssp <= 1))
+        res = um.cycle(huge, huge[::-1], dev, dev, um.Params(n_uavs=3, n_subchannels=1))
+        assert np.all(np.isfinite(res.reward)) and np.all((res.reward >= 0) & (res.reward <= 1))
         assert um.marcum_q1(1.7e308, 1.7e308) == pytest.approx(0.5, abs=1e-6)
 
 
