@@ -240,7 +240,8 @@ def air_geometry(uav, rx):
 
     ``uav`` is the UAV (the transmitter), ``rx`` the ground end (device or BS antenna); both
     ``(..., 3)`` and broadcast together (the library's argument order for links: UAV
-    first).  Returns ``(d2d, d3d, h)`` with ``h = uav[..., 2]``.
+    first; changed after v0.1.0, which had ``air_geometry(rx, tx)``).  Returns
+    ``(d2d, d3d, h)`` with ``h = uav[..., 2]``.
 
     Examples
     --------

@@ -446,9 +446,9 @@ class LatticeEnv:
 
     def precompute(self, uav=None) -> int:
         """Fill the move tables of UAV ``uav`` (all UAVs if ``None``) for every available
-        move; return the number of entries computed.  Costs about
-        ``n_points * 27 * T_t`` mode-probability evaluations per UAV (~1.7e5 at the paper's
-        sizes, tens of seconds)."""
+        move; return the number of entries computed.  Costs one kernel evaluation per
+        distinct transmission-frame position: 142 727 per UAV at the paper's sizes (of the
+        285 454 frame positions of its moves), ~0.4 s a UAV."""
         uavs = range(self.n_uavs) if uav is None else [self._uav(uav)]
         req = []
         for i in uavs:

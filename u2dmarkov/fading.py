@@ -12,7 +12,8 @@ Conventions (docs/model.md, "Fading convention"; docs/errata.md, erratum 9):
 Every law is one compiled scalar function (``_rice_tails``, ``_rice_pdf``,
 ``_rayleigh_tails``, ...) that the per-cycle kernel (:mod:`u2dmarkov.link`) calls
 directly; the public functions below validate, broadcast and loop over it.  The Marcum
-Q-function lives in :mod:`u2dmarkov.marcum`.
+Q-function lives in :mod:`u2dmarkov.marcum` (it was ``u2dmarkov.fading.marcum_q1`` in
+v0.1.0; ``u2dmarkov.marcum_q1`` is unchanged).
 
 References
 ----------

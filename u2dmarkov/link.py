@@ -37,9 +37,12 @@ transition mapped back to the amplitude, with 6 Gauss-Legendre nodes per live pa
 (the rule of v0.1.0, unchanged; measured max error 1e-9 against adaptive quad).  Both
 integrals of a component are then scaled by ``S/Q``, the component's exact tail mass
 above ``r_th`` (from the Marcum / Rayleigh tail) over the rule's value of it, so that
-``PU + PC = P_ts`` holds to rounding (the correction is the rule's error on the density
-alone, ~1e-15).  Where the window above ``r_th`` is empty (``S`` below ~1e-20), the mass
-is split by ``Psi`` at ``r_th``.  ``method="paper"`` integrates from ``r = 0`` and
+``PU + PC = P_ts`` holds to rounding.  The correction is the rule's own error on the
+density: up to ~1e-8 absolute where a wide tail panel carries the component (the NLoS
+window's last panel, 5-9.1 sigma), and it cancels that error wherever Psi is smooth on the
+panel (measured: max error 1.1e-10 against adaptive quad at such thresholds, against
+~1e-8 for the unscaled rule).  Where the window above ``r_th`` is empty (``S`` below
+~1e-18, the mass outside the window), the mass is split by ``Psi`` at ``r_th``.  ``method="paper"`` integrates from ``r = 0`` and
 combines as printed: ``PU = P^u (1 - P^c) + P^u P^c (1 - I)``,
 ``PC = (1 - P^u) P^c + P^u P^c I`` with ``I = P(R^c > R^u)``.
 

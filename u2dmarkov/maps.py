@@ -33,7 +33,9 @@ The computation is the library's per-cycle kernel and its one focal-UAV chain: t
 state of every grid point (:func:`u2dmarkov.link.link_state`: ``PU``, ``PC`` and the
 outage that ranks eq. 8) and :func:`u2dmarkov.chain.focal_absorption` with the mapped UAV
 as the focal one and every frame the same (hovering is its special case), vectorised over
-the grid.  The test suite checks it against :func:`u2dmarkov.chain.cycle` point by point.
+the grid (v0.1.0's ``hover_states`` / ``served_coefficients`` are gone: hovering is the
+focal kernel's special case).  The test suite checks it against
+:func:`u2dmarkov.chain.cycle` point by point.
 
 **Switching points.** For a device at horizontal distance ``L_BD`` from the BS, a single UAV
 (no competition) flies at ``altitude`` along the horizontal segment from above the device

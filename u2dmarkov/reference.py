@@ -60,7 +60,7 @@ def marcum_q1_mp(a, b, dps=40):
 
 def link_parameters(uav, rx, params):
     """``(P_LoS, xi_LoS, xi_NLoS, K)`` of the air-to-ground link from ``uav`` to the ground
-    end ``rx``, as Python floats (geometry written out here, the TR 36.777 closed forms from
+    end ``rx`` (the UAV first, since issue 9), as Python floats (geometry written out here, the TR 36.777 closed forms from
     :mod:`u2dmarkov.channel`, which tests/test_channel.py checks against an oracle)."""
     (ux, uy, h), (rx_, ry, rz) = (tuple(map(float, v)) for v in (uav, rx))
     d2d = math.hypot(ux - rx_, uy - ry)

@@ -118,7 +118,8 @@ def stp_air(uav, rx, beta, params=None):
 
     Notes
     -----
-    Changed in 0.2: the UAV comes first (v0.1.0 had ``stp_air(rx, tx, beta)``).
+    Changed after v0.1.0 (issue 9): the UAV comes first (v0.1.0 had
+    ``stp_air(rx, tx, beta)``).
 
     References
     ----------
@@ -230,8 +231,8 @@ def rate_sf_u2d(uav, device, y, params=None):
 
     Notes
     -----
-    Changed in 0.2: the threshold follows the positions (v0.1.0: ``rate_sf_u2d(y, uav,
-    device)``).
+    Changed after v0.1.0 (issue 9): the threshold follows the positions (v0.1.0:
+    ``rate_sf_u2d(y, uav, device)``).
 
     Examples
     --------
@@ -248,8 +249,8 @@ def rate_sf_cellular(uav, device, y, params=None):
 
     Notes
     -----
-    Changed in 0.2: the threshold follows the positions (v0.1.0: ``rate_sf_cellular(y,
-    uav, device)``).
+    Changed after v0.1.0 (issue 9): the threshold follows the positions (v0.1.0:
+    ``rate_sf_cellular(y, uav, device)``).
 
     Examples
     --------
