@@ -20,7 +20,8 @@ from numba import njit
 
 from .marcum import JIT_OPTIONS
 from .params import H_MODEL_MAX, H_MODEL_MIN
-from .validation import as_nonneg, as_positive, as_positions, as_real_array, scalar_out
+from .validation import (as_nonneg, as_positive, as_positions, as_real_array, broadcast,
+                         kernel_input, scalar_out)
 
 __all__ = ["los_probability", "los_breakpoints", "pathloss_free_space", "pathloss_los",
            "pathloss_nlos", "pathloss_ground", "air_geometry"]
@@ -89,9 +90,9 @@ def _heights(h, name="h"):
 
 
 def _formula(code, d, h, fc):
-    arrs = np.broadcast_arrays(d, h, fc)
+    arrs = broadcast(d, h, fc)
     out = np.empty(arrs[0].shape)
-    _channel_loop(code, *(np.ascontiguousarray(a).reshape(-1) for a in arrs),
+    _channel_loop(code, *(kernel_input(a, -1) for a in arrs),
                   out.reshape(-1))
     return scalar_out(out)
 
@@ -251,7 +252,7 @@ def air_geometry(uav, rx):
     """
     uav = as_positions(uav, "uav")
     rx = as_positions(rx, "rx")
-    uav, rx = np.broadcast_arrays(uav, rx)
+    uav, rx = broadcast(uav, rx)
     d2d = np.hypot(uav[..., 0] - rx[..., 0], uav[..., 1] - rx[..., 1])
     d3d = np.hypot(d2d, uav[..., 2] - rx[..., 2])
     return scalar_out(d2d), scalar_out(d3d), scalar_out(np.array(uav[..., 2]))

@@ -29,7 +29,8 @@ from numba import njit
 
 from .marcum import JIT_OPTIONS, _i0e, _marcum_pair
 from .params import FADING_CONVENTIONS
-from .validation import as_choice, as_nonneg, as_not_nan, as_positive, scalar_out
+from .validation import (as_choice, as_nonneg, as_not_nan, as_positive, broadcast,
+                         kernel_input, scalar_out)
 
 __all__ = ["rice_sf", "rice_cdf", "rice_pdf",
            "rayleigh_sf", "rayleigh_cdf", "rayleigh_pdf",
@@ -151,9 +152,9 @@ def _law_loop(code, u, v, w, power, out):
 def _law(code, fading, *args):
     """Broadcast ``args`` (validated arrays), evaluate law ``code``, scalar in -> out."""
     power = as_choice(fading, "fading", FADING_CONVENTIONS) == "power"
-    arrs = np.broadcast_arrays(*args)
+    arrs = broadcast(*args)
     shape = arrs[0].shape
-    flat = [np.ascontiguousarray(a, dtype=float).reshape(-1) for a in arrs]
+    flat = [kernel_input(a, -1) for a in arrs]
     while len(flat) < 3:
         flat.append(flat[0])
     out = np.empty(shape)

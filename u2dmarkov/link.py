@@ -75,7 +75,7 @@ from .marcum import JIT_OPTIONS, _i0e, _i1e
 from .params import RICE_K_HEIGHT, Params
 from .sensing import _positions, _ssp
 from .validation import (as_choice, as_cycle_geometry, as_ground_positions, as_params,
-                         as_uav_positions, frozen, scalar_out)
+                         as_uav_positions, broadcast, frozen, kernel_input, scalar_out)
 
 __all__ = ["MODE_METHODS", "LinkState", "link_state", "CycleState", "cycle_state",
            "RiceTable", "rice_table", "RICE_TABLE_CACHE_SIZE", "TABLE_TOL"]
@@ -278,8 +278,8 @@ def rice_table(k: float) -> RiceTable:
     return RiceTable(k, lo, h, frozen(tab), float(err_tails), float(err_pdf))
 
 
-_NO_TABLE = np.zeros((6, 2))
-_NO_MEMO = np.zeros((_STD_C.size - 1, _GL_X.size))
+_NO_TABLE = frozen(np.zeros((6, 2)))                 # read-only, as the real ones: one
+_NO_MEMO = frozen(np.zeros((_STD_C.size - 1, _GL_X.size)))   # compilation for both models
 
 
 @functools.lru_cache(maxsize=64)
@@ -623,9 +623,8 @@ def _large_scale_loop(uav, dev, c, out):
 
 def _flat_pairs(uav, device):
     """Broadcast validated ``(..., 3)`` arrays; ``(shape, uav (M, 3), device (M, 3))``."""
-    uav, device = np.broadcast_arrays(uav, device)
-    return (uav.shape[:-1], np.ascontiguousarray(uav).reshape(-1, 3),
-            np.ascontiguousarray(device).reshape(-1, 3))
+    uav, device = broadcast(uav, device)
+    return uav.shape[:-1], kernel_input(uav, -1, 3), kernel_input(device, -1, 3)
 
 
 def _link_arrays(uav, device, p, method):

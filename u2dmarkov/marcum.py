@@ -40,7 +40,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .validation import as_nonneg, scalar_out
+from .validation import as_nonneg, broadcast, kernel_input, scalar_out
 
 __all__ = ["marcum_q1", "marcum_q1_cdf", "JIT_OPTIONS"]
 
@@ -331,12 +331,11 @@ def _marcum_loop(a, b, q, p):
 def _marcum_arrays(a, b):
     a = as_nonneg(a, "a")
     b = as_nonneg(b, "b")
-    a, b = np.broadcast_arrays(a, b)
+    a, b = broadcast(a, b)
     shape = a.shape
     q = np.empty(shape)
     p = np.empty(shape)
-    _marcum_loop(np.ascontiguousarray(a).reshape(-1), np.ascontiguousarray(b).reshape(-1),
-                 q.reshape(-1), p.reshape(-1))
+    _marcum_loop(kernel_input(a, -1), kernel_input(b, -1), q.reshape(-1), p.reshape(-1))
     return q, p
 
 

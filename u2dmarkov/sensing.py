@@ -15,8 +15,8 @@ import numpy as np
 from numba import njit
 
 from .marcum import JIT_OPTIONS
-from .validation import (as_ground_positions, as_int, as_params, as_positions,
-                         scalar_out)
+from .validation import (as_ground_positions, as_int, as_params, as_positions, broadcast,
+                         kernel_input, scalar_out)
 
 __all__ = ["ssp_frame", "cycle_positions", "ssp_cycle"]
 
@@ -46,10 +46,10 @@ def _ssp_loop(start, end, target, t_sense, t_cycle, rate, out):
 
 def _ssp(start, end, target, t_sense, t_cycle, rate):
     """Validated ``(..., 3)`` arrays -> SSP of shape ``(...)`` (broadcast)."""
-    start, end, target = np.broadcast_arrays(start, end, target)
+    start, end, target = broadcast(start, end, target)
     shape = start.shape[:-1]
     out = np.empty(shape)
-    _ssp_loop(*(np.ascontiguousarray(a).reshape(-1, 3) for a in (start, end, target)),
+    _ssp_loop(*(kernel_input(a, -1, 3) for a in (start, end, target)),
               t_sense, t_cycle, rate, out.reshape(-1))
     return out
 

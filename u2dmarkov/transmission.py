@@ -39,7 +39,7 @@ from .link import (MODE_METHODS, _C_HBS, _C_POWER, _O_MODE_C, _O_MODE_U, _O_OUT_
                    _rice_k)
 from .marcum import JIT_OPTIONS
 from .validation import (as_choice, as_ground_positions, as_nonneg, as_params,
-                         as_receiver_positions, as_uav_positions, scalar_out)
+                         as_receiver_positions, as_uav_positions, kernel_input, scalar_out)
 
 __all__ = ["stp_air", "stp_ground", "stp_u2d", "stp_cellular", "stp_total",
            "outage_u2d", "outage_cellular", "outage_total",
@@ -75,9 +75,8 @@ def _threshold_loop(kind, uav, rx, beta, c, out):
 def _at_threshold(kind, uav, rx, beta, p):
     """Broadcast validated ``uav``, ``rx`` ``(..., 3)`` and ``beta`` ``(...)``; run the loop."""
     shape = np.broadcast_shapes(uav.shape[:-1], rx.shape[:-1], beta.shape)
-    flat = [np.ascontiguousarray(np.broadcast_to(a, shape + (3,))).reshape(-1, 3)
-            for a in (uav, rx)]
-    b = np.ascontiguousarray(np.broadcast_to(beta, shape)).reshape(-1)
+    flat = [kernel_input(np.broadcast_to(a, shape + (3,)), -1, 3) for a in (uav, rx)]
+    b = kernel_input(np.broadcast_to(beta, shape), -1)
     out = np.empty(shape)
     _threshold_loop(kind, flat[0], flat[1], b, _constants(p, None)[0], out.reshape(-1))
     return scalar_out(out)

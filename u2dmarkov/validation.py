@@ -33,7 +33,8 @@ import numpy as np
 __all__ = ["as_params", "as_real_array", "as_finite", "as_nonneg", "as_positive",
            "as_probability", "as_not_nan", "as_positions", "as_uav_positions",
            "as_ground_positions", "as_receiver_positions", "as_int", "as_real", "as_choice",
-           "as_rng", "as_index_array", "as_cycle_geometry", "scalar_out", "frozen"]
+           "as_rng", "as_index_array", "as_cycle_geometry", "scalar_out", "frozen",
+           "kernel_input", "broadcast"]
 
 _NUMERIC_KINDS = "iuf"
 
@@ -299,6 +300,27 @@ def scalar_out(arr):
     return arr[()] if arr.ndim == 0 else arr
 
 
+def broadcast(*arrays):
+    """``arrays`` broadcast to one shape, as read-only views (``np.broadcast_to``: unlike
+    ``np.broadcast_arrays`` they never warn about writes, and :func:`kernel_input` copies
+    them)."""
+    shape = np.broadcast_shapes(*(np.shape(a) for a in arrays))
+    return [np.broadcast_to(a, shape) for a in arrays]
+
+
+def kernel_input(x, *shape):
+    """``x`` as a C-contiguous, writable float64 array (reshaped to ``shape`` if given).
+
+    The compiled kernels are specialised on the array type, read-only included, so every
+    call hands them the same kind of array: one compilation per kernel, not one per
+    flavour of input (a frozen topology, a broadcast view).
+    """
+    arr = np.ascontiguousarray(x, dtype=np.float64)
+    if not arr.flags.writeable:
+        arr = arr.copy()
+    return arr.reshape(shape) if shape else arr
+
+
 def frozen(x, dtype=float) -> np.ndarray:
     """A read-only array copy of ``x`` (for the frozen result types)."""
     arr = np.array(x, dtype=dtype)
@@ -320,7 +342,7 @@ def as_cycle_geometry(start, end, devices, targets, params, batch=True):
     targets = as_ground_positions(targets, "targets")
     shape = "(..., N, 3)" if batch else "(N, 3)"
     try:
-        start, end, devices, targets = np.broadcast_arrays(start, end, devices, targets)
+        start, end, devices, targets = broadcast(start, end, devices, targets)
     except ValueError as exc:
         raise ValueError(f"start, end, devices and targets must broadcast to {shape}, got "
                          f"{[np.shape(a) for a in (start, end, devices, targets)]}") from exc
