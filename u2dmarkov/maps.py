@@ -117,7 +117,7 @@ def classify(u2d, cellular, failed, threshold=DOMINANCE_THRESHOLD):
     >>> classify([0.7, 0.1, 0.2, 0.4], [0.2, 0.8, 0.2, 0.4], [0.1, 0.1, 0.6, 0.2]).tolist()
     [0, 1, 2, 3]
     """
-    threshold = as_real(threshold, "threshold", 0.5, 1.0, lo_open=True)
+    threshold = _check_threshold(threshold)
     p = np.stack(np.broadcast_arrays(*(np.asarray(x, dtype=float)
                          for x in (u2d, cellular, failed))), axis=-1)
     code = np.argmax(p, axis=-1)
@@ -137,6 +137,16 @@ def _check_altitude(altitude):
 
 def _check_grid(n):
     return as_int(n, "grid (points per axis)", 3)
+
+
+def _check_threshold(threshold):
+    return as_real(threshold, "threshold", 0.5, 1.0, lo_open=True)
+
+
+def _map_args(params, method, altitude, grid, threshold):
+    """The validated common arguments of the maps."""
+    return (as_params(params), as_choice(method, "method", MODE_METHODS),
+            _check_altitude(altitude), _check_grid(grid), _check_threshold(threshold))
 
 
 def _modes(uav, device, params, method, show=False):
@@ -214,11 +224,7 @@ def plane_map(device=FIG9A_DEVICE, target=FIG9A_TARGET, altitude=100.0, params=N
     >>> len(m.df), bool(np.allclose(m.df.u2d + m.df.cellular + m.df.failed, 1.0))
     (13, True)
     """
-    p = as_params(params)
-    method = as_choice(method, "method", MODE_METHODS)
-    altitude = _check_altitude(altitude)
-    n = _check_grid(grid)
-    threshold = as_real(threshold, "threshold", 0.5, 1.0, lo_open=True)
+    p, method, altitude, n, threshold = _map_args(params, method, altitude, grid, threshold)
     device = as_ground_positions(device, "device")
     target = as_ground_positions(target, "target")
     if device.shape != (3,) or target.shape != (3,):
@@ -258,11 +264,7 @@ def line_map(altitude=100.0, params=None, grid=201, seed=0, threshold=DOMINANCE_
     >>> m.df[["l_bd", "l_bt"]].shape
     (9, 2)
     """
-    p = as_params(params)
-    method = as_choice(method, "method", MODE_METHODS)
-    altitude = _check_altitude(altitude)
-    n = _check_grid(grid)
-    threshold = as_real(threshold, "threshold", 0.5, 1.0, lo_open=True)
+    p, method, altitude, n, threshold = _map_args(params, method, altitude, grid, threshold)
     ray_deg = as_real(ray_deg, "ray_deg")
     t0 = time.perf_counter()
     ax = np.linspace(0.0, p.cell_radius, n)
