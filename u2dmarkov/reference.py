@@ -7,6 +7,8 @@ fading laws are re-derived from their definitions, so agreement is evidence.
 * :func:`mode_probabilities_quad` -- Proposition 1's integral by adaptive
   ``scipy.integrate.quad`` over the *rate* axis with the paper's closed-form densities,
   one point at a time (what a user would write without this toolkit).
+* :func:`mode_probabilities_quad_direct` -- the same with both probabilities as integrals
+  of non-negative integrands and a relative tolerance: the reference for tiny values.
 * :func:`mode_probabilities_mp` -- the same integral in mpmath at 30+ digits.
 * :func:`sample_rates` -- a Monte Carlo of the instantaneous rates ``R^u`` and ``R^c``
   (LoS state and fading drawn per link), and :func:`mode_probabilities_mc` on top of it.
@@ -19,10 +21,11 @@ import mpmath as mp
 import numpy as np
 from scipy import integrate, special, stats
 
-from ._validate import as_params
-from .channel import air_geometry, los_probability, pathloss_ground, pathloss_los, pathloss_nlos
+from .validation import as_params
+from .channel import los_probability, pathloss_ground, pathloss_los, pathloss_nlos
 
 __all__ = ["marcum_q1_mp", "link_parameters", "mode_probabilities_quad",
+           "mode_probabilities_quad_direct",
            "mode_probabilities_mp", "sample_rates", "mode_probabilities_mc"]
 
 
@@ -55,9 +58,13 @@ def marcum_q1_mp(a, b, dps=40):
         return (s, 1 - s) if b > a else (1 - s, s)
 
 
-def link_parameters(rx, tx, params):
-    """``(P_LoS, xi_LoS, xi_NLoS, K)`` of one air-to-ground link, as Python floats."""
-    d2d, d3d, h = (float(v) for v in air_geometry(rx, tx))
+def link_parameters(uav, rx, params):
+    """``(P_LoS, xi_LoS, xi_NLoS, K)`` of the air-to-ground link from ``uav`` to the ground
+    end ``rx`` (the UAV first, since issue 9), as Python floats (geometry written out here, the TR 36.777 closed forms from
+    :mod:`u2dmarkov.channel`, which tests/test_channel.py checks against an oracle)."""
+    (ux, uy, h), (rx_, ry, rz) = (tuple(map(float, v)) for v in (uav, rx))
+    d2d = math.hypot(ux - rx_, uy - ry)
+    d3d = math.hypot(d2d, h - rz)
     snr0 = params.p_uav_dbm - params.noise_dbm
     return (float(los_probability(d2d, h)),
             10 ** ((snr0 - float(pathloss_los(d3d, h, params.fc_ghz))) / 10),
@@ -116,27 +123,12 @@ def _psi_scipy(y, bs, xi_g, fading):
     return pa * _sf_scipy(ex / xi_g, 0.0, False, fading)
 
 
-def mode_probabilities_quad(uav, device, params=None, method="exact", epsabs=1e-13):
-    """(PU, PC) at one point by adaptive quad over the rate axis (slow reference).
-
-    Each LoS/NLoS component is integrated separately over ``y in [y0, y_hi]`` with the
-    component's density peak passed to ``quad`` as a break point.
-    """
-    p = as_params(params)
-    x0 = np.asarray(p.bs_position)
-    dev = (float(device[0]), float(device[1]), float(device[2]))
-    d_link = link_parameters(np.asarray(dev), np.asarray(uav, float), p)
-    b_link = link_parameters(x0, np.asarray(uav, float), p)
-    xi_g = _ground_xi(dev, p)
-    fad = p.fading
-    one, two = 2.0 ** p.r_th - 1, 2.0 ** (2 * p.r_th) - 1
-    p_los, xi_l, xi_n, k = d_link
-    pu = p_los * _sf_scipy(one / xi_l, k, True, fad) + (1 - p_los) * _sf_scipy(one / xi_n, k, False, fad)
-    pc = (b_link[0] * _sf_scipy(two / b_link[1], b_link[3], True, fad)
-          + (1 - b_link[0]) * _sf_scipy(two / b_link[2], b_link[3], False, fad)) \
-        * _sf_scipy(two / xi_g, 0.0, False, fad)
-    y0 = p.r_th if method == "exact" else 0.0
-    total = 0.0
+def _components(link, fad, y0):
+    """``(los, xi, weight, lo, hi, break points)`` of the U2D link's LoS and NLoS components
+    with mass: each component's rate window (its amplitude's bulk, +- 12-13 sigma, mapped
+    to the rate, from ``y0`` on) and its density peak as a break point for ``quad``."""
+    p_los, xi_l, xi_n, k = link
+    out = []
     for los, xi, w in ((True, xi_l, p_los), (False, xi_n, 1 - p_los)):
         if w == 0.0:
             continue
@@ -150,13 +142,36 @@ def mode_probabilities_quad(uav, device, params=None, method="exact", epsabs=1e-
         to_y = (lambda r: math.log2(1 + xi * r)) if fad == "paper" else \
             (lambda r: math.log2(1 + xi * r * r))
         lo, hi, peak = max(to_y(lo_amp), y0), to_y(hi_amp), to_y(amp)
-        if hi <= lo:
-            continue
-        pts = [q for q in (peak,) if lo < q < hi]
+        if hi > lo:
+            out.append((los, xi, w, lo, hi, [q for q in (peak,) if lo < q < hi] or None))
+    return out
+
+
+def mode_probabilities_quad(uav, device, params=None, method="exact", epsabs=1e-13):
+    """(PU, PC) at one point by adaptive quad over the rate axis (slow reference).
+
+    Each LoS/NLoS component is integrated separately over ``y in [y0, y_hi]`` with the
+    component's density peak passed to ``quad`` as a break point.
+    """
+    p = as_params(params)
+    x0 = np.asarray(p.bs_position)
+    dev = (float(device[0]), float(device[1]), float(device[2]))
+    d_link = link_parameters(uav, dev, p)
+    b_link = link_parameters(uav, x0, p)
+    xi_g = _ground_xi(dev, p)
+    fad = p.fading
+    one, two = 2.0 ** p.r_th - 1, 2.0 ** (2 * p.r_th) - 1
+    p_los, xi_l, xi_n, k = d_link
+    pu = p_los * _sf_scipy(one / xi_l, k, True, fad) + (1 - p_los) * _sf_scipy(one / xi_n, k, False, fad)
+    pc = (b_link[0] * _sf_scipy(two / b_link[1], b_link[3], True, fad)
+          + (1 - b_link[0]) * _sf_scipy(two / b_link[2], b_link[3], False, fad)) \
+        * _sf_scipy(two / xi_g, 0.0, False, fad)
+    y0 = p.r_th if method == "exact" else 0.0
+    total = 0.0
+    for los, xi, w, lo, hi, pts in _components(d_link, fad, y0):
         val, _ = integrate.quad(lambda y: _psi_scipy(y, b_link, xi_g, fad)
                                 * _rate_pdf_scipy(y, xi, k, los, fad),
-                                lo, hi, points=pts or None, epsabs=epsabs, epsrel=1e-12,
-                                limit=400)
+                                lo, hi, points=pts, epsabs=epsabs, epsrel=1e-12, limit=400)
         total += w * val
     pts_ = 1 - (1 - pu) * (1 - pc)
     if method == "exact":
@@ -165,13 +180,70 @@ def mode_probabilities_quad(uav, device, params=None, method="exact", epsabs=1e-
     return pu * (1 - pc) + pu * pc * (1 - total), (1 - pu) * pc + pu * pc * total
 
 
+def _cdf_scipy(x, k, los, fading):
+    """P(zeta <= x) from the definitions, accurate when tiny (scipy.stats, mpmath where
+    scipy's non-central chi-square returns 0 or overflows)."""
+    if los:
+        a = math.sqrt(2 * k)
+        b = x * math.sqrt(2 * (k + 1)) if fading == "paper" else math.sqrt(2 * (k + 1) * x)
+        if a == 0:
+            return -math.expm1(-b * b / 2)
+        try:
+            p = float(stats.ncx2.cdf(b * b, 2, a * a))
+        except OverflowError:
+            p = 0.0
+        if p < 1e-250:
+            p = float(marcum_q1_mp(a, b, dps=25)[1])
+        return p
+    return -math.expm1(-x * x / 2) if fading == "paper" else -math.expm1(-x)
+
+
+def mode_probabilities_quad_direct(uav, device, params=None, epsrel=1e-10):
+    """(PU, PC) of ``method="exact"`` with both as integrals of non-negative integrands,
+    ``PU = int_{R_th} (1 - Psi) f``, ``PC = P^c (1 - P^u) + int_{R_th} Psi f``, by adaptive
+    quad with a *relative* tolerance, and ``1 - Psi = (1 - P_a) + P_a (1 - P_g)`` from the
+    CDFs: the reference for tiny ``PU`` or ``PC`` (e.g. at a high BS power), where
+    :func:`mode_probabilities_quad`'s ``P^u - int Psi f`` cancels."""
+    p = as_params(params)
+    x0 = np.asarray(p.bs_position)
+    dev = (float(device[0]), float(device[1]), float(device[2]))
+    p_los, xi_l, xi_n, k = link_parameters(uav, dev, p)
+    pb, xbl, xbn, kb = link_parameters(uav, x0, p)
+    xi_g = _ground_xi(dev, p)
+    fad = p.fading
+    one, two = 2.0 ** p.r_th - 1, 2.0 ** (2 * p.r_th) - 1
+
+    def air(ex):
+        return (pb * _sf_scipy(ex / xbl, kb, True, fad) + (1 - pb) * _sf_scipy(ex / xbn, kb, False, fad),
+                pb * _cdf_scipy(ex / xbl, kb, True, fad) + (1 - pb) * _cdf_scipy(ex / xbn, kb, False, fad))
+
+    def psi_pair(y):
+        ex = 2.0 ** (2 * y) - 1.0
+        pa, oa = air(ex)
+        return pa * _sf_scipy(ex / xi_g, 0.0, False, fad), oa + pa * _cdf_scipy(ex / xi_g, 0.0, False, fad)
+
+    ou = p_los * _cdf_scipy(one / xi_l, k, True, fad) + (1 - p_los) * _cdf_scipy(one / xi_n, k, False, fad)
+    pa2, _ = air(two)
+    pc = pa2 * _sf_scipy(two / xi_g, 0.0, False, fad)
+    i_psi = i_cpsi = 0.0
+    for los, xi, w, lo, hi, pts in _components((p_los, xi_l, xi_n, k), fad, p.r_th):
+        for j in (0, 1):
+            val, _ = integrate.quad(lambda y: psi_pair(y)[j] * _rate_pdf_scipy(y, xi, k, los, fad),
+                                    lo, hi, points=pts, epsabs=0.0, epsrel=epsrel, limit=400)
+            if j == 0:
+                i_psi += w * val
+            else:
+                i_cpsi += w * val
+    return i_cpsi, pc * ou + i_psi
+
+
 # ---- mpmath: the same integral at 30+ digits -----------------------------------------
 def mode_probabilities_mp(uav, device, params=None, method="exact", dps=30):
     """(PU, PC) at one point with every step in mpmath at ``dps`` digits (very slow)."""
     p = as_params(params)
     x0 = np.asarray(p.bs_position)
-    d_link = link_parameters(np.asarray(device, float), np.asarray(uav, float), p)
-    b_link = link_parameters(x0, np.asarray(uav, float), p)
+    d_link = link_parameters(uav, device, p)
+    b_link = link_parameters(uav, x0, p)
     xi_g = _ground_xi(device, p)
     fad = p.fading
     with mp.workdps(dps + 10):
@@ -256,7 +328,7 @@ def sample_rates(uav, device, params=None, size=100_000, rng=None):
     x0 = np.asarray(p.bs_position)
     out = []
     for rx in (np.asarray(device, float), x0):
-        p_los, xi_l, xi_n, k = link_parameters(rx, np.asarray(uav, float), p)
+        p_los, xi_l, xi_n, k = link_parameters(uav, rx, p)
         los = rng.random(shape) < p_los
         zeta = _draw_zeta(k, los, p.fading, rng, shape)
         out.append(np.log2(1 + np.where(los, xi_l, xi_n) * zeta))
