@@ -44,15 +44,7 @@ OUTSIDE = re.compile("|".join([
 #: they are merged, ``test_outside_reference_exemptions_are_still_needed`` names every
 #: entry to delete here.  Nothing may be added to this list.
 KNOWN_OUTSIDE_REFERENCES = frozenset({
-    "tests/test_chain.py",
-    "tests/test_transmission.py",
     "u2dmarkov/baselines.py",
-    "u2dmarkov/chain.py",
-    "u2dmarkov/env.py",
-    "u2dmarkov/fading.py",
-    "u2dmarkov/params.py",
-    "u2dmarkov/simulate.py",
-    "u2dmarkov/transmission.py",
 })
 
 #: Files that are not text (never scanned).
