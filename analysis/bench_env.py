@@ -76,7 +76,7 @@ def precompute(repeats):
 def bench_vi():
     """Seconds to build one UAV's reward table (tables filled first) and to run VI."""
     import u2dmarkov as um
-    from u2dmarkov.baselines import reward_table, solve_uav
+    from u2dmarkov.optimum import reward_table, solve_uav
     from u2dmarkov.env import LatticeEnv
 
     env = LatticeEnv.random(um.Params(), seed=SEED)

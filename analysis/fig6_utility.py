@@ -1,17 +1,17 @@
 """Fig. 6: total utility against the number of subchannels K for the three learners.
 
 Learners (docs/decisions.md, D21): the multi-agent **DQN** of Algorithm 1 (Z = 3, lr 1e-3),
-**PG** (REINFORCE with a baseline, :func:`u2dmarkov.baselines.train_pg`) and single-agent
-**IQL** (each UAV Q-learns on its own position, :func:`u2dmarkov.baselines.train_iql`); fixed
+**PG** (REINFORCE with a baseline, :func:`u2dmarkov.pg.train_pg`) and single-agent
+**IQL** (each UAV Q-learns on its own position, :func:`u2dmarkov.tabular.train_iql`); fixed
 baselines: **hover** over the device and **to-target** (fly straight to the target, hover);
 reference: **IBR**, iterated best response with the exact single-UAV optimum
-(:func:`u2dmarkov.baselines.iterated_best_response`), where affordable (quick mode only: at
+(:func:`u2dmarkov.equilibrium.iterated_best_response`), where affordable (quick mode only: at
 N = 10 one round costs ~300 exact best-response tables per (K, topology)).
 
 For every K and topology seed (``seed, seed + 1, ...``; devices and targets uniform in the
 disc) each learner is trained from scratch and its greedy episode from the start positions
 gives the **total utility** (sum over UAVs of the discounted return over ``C`` cycles,
-:func:`u2dmarkov.baselines.evaluate`).  The spread over topologies is drawn as mean +- sd
+:func:`u2dmarkov.policies.evaluate`).  The spread over topologies is drawn as mean +- sd
 with the min/max as whiskers.  Every policy is also scored by UAV 0's **best-response
 fraction**: its utility over the exact optimum of its own C-cycle problem with the other UAVs
 following that policy's trajectories (:func:`analysis.learning_common.best_response_fraction`).
@@ -32,7 +32,8 @@ import numpy as np
 import pandas as pd
 
 from u2dmarkov import Params
-from u2dmarkov.baselines import evaluate, hover_policy, iterated_best_response, to_target_policy
+from u2dmarkov.policies import evaluate, hover_policy, to_target_policy
+from u2dmarkov.equilibrium import iterated_best_response
 
 from . import learning_common as L
 from .common import (PALETTE, Verdict, caption_for, figure, integer_ticks, out_path, progress,

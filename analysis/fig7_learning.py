@@ -6,7 +6,7 @@ trained from scratch with the same seed.  Curves: the **training return** (total
 return of each training episode, with exploration; drawn as a moving average of
 ``SMOOTH`` episodes) and, for the DQN, the **total utility** of a greedy episode every
 ``EVAL_EVERY`` episodes (markers).  Final utility = the greedy total utility after training
-(:func:`u2dmarkov.baselines.evaluate`).
+(:func:`u2dmarkov.policies.evaluate`).
 
 Convergence episode (:func:`analysis.learning_common.convergence_episode`): the first episode
 after which the moving average of the training return stays within 5 % of its final value;

@@ -3,7 +3,7 @@
 
 Setting: **one UAV** (``N = 1``, ``K = 2``; no competitor, so the trajectory is the UAV's own
 optimum and the figure tests the paper's description of "a UAV").  The main trajectory is the
-**exact optimum**: :func:`u2dmarkov.baselines.solve_uav` (infinite-horizon value iteration,
+**exact optimum**: :func:`u2dmarkov.optimum.solve_uav` (infinite-horizon value iteration,
 greedy policy rolled out for ``C = 30`` cycles); the second one is the greedy trajectory of a
 multi-agent DQN (Z = 3, lr 1e-3) trained for ``DQN_EPISODES`` episodes on the same env.
 
@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from u2dmarkov import Params
-from u2dmarkov.baselines import solve_uav
+from u2dmarkov.optimum import solve_uav
 from u2dmarkov.env import LatticeEnv
 
 from . import learning_common as L

@@ -6,7 +6,7 @@ Definitions (the first three from :mod:`u2dmarkov.training`):
 
 * **Total utility** of a policy: the sum over UAVs of the discounted return
   ``sum_{c<C} rho^c r_i^(c)`` of one greedy episode of ``C = env.max_cycles`` cycles from the
-  start positions (:func:`u2dmarkov.baselines.evaluate`).
+  start positions (:func:`u2dmarkov.policies.evaluate`).
 * **Training curve**: the total discounted return of each *training* episode (with the
   learner's exploration: epsilon-greedy for DQN/IQL, sampled actions for PG).
 * **Best-response fraction** of UAV ``i`` (:func:`best_response_fraction`): its utility under

@@ -10,7 +10,7 @@ its own utility, and without competitors its optimum is exactly computable.  For
 ``N_CONFIGS`` configurations (device and target uniform in the disc,
 :func:`u2dmarkov.topology.random_topology` with ``default_rng(seed)``):
 
-* the **exact optimum** (:func:`u2dmarkov.baselines.solve_uav`, infinite-horizon value
+* the **exact optimum** (:func:`u2dmarkov.optimum.solve_uav`, infinite-horizon value
   iteration, greedy policy rolled out over ``C = 30`` cycles), and
 * for the first ``N_DQN`` configurations the greedy trajectory of a trained multi-agent DQN
   (Z = 3, lr 1e-3, ``DQN_EPISODES`` episodes).
@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from u2dmarkov import Params
-from u2dmarkov.baselines import solve_uav
+from u2dmarkov.optimum import solve_uav
 from u2dmarkov.env import LatticeEnv
 from u2dmarkov.topology import random_topology
 

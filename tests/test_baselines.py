@@ -1,4 +1,5 @@
-"""Tests of u2dmarkov.baselines: the focal inner chain, the exact single-UAV optimum against
+"""Tests of the fixed policies, the exact optimum, IBR and the tabular/PG learners (v0.1.0's
+u2dmarkov.baselines): the focal inner chain, the exact single-UAV optimum against
 brute force, fixed policies, iterated best response and the two learners."""
 import itertools
 
@@ -8,10 +9,12 @@ from hypothesis import given, strategies as st
 
 import u2dmarkov as um
 from u2dmarkov.chain import focal_absorption
-from u2dmarkov.baselines import (VI_TOL, evaluate, hover_policy,
-                                 iterated_best_response, solve_uav, to_target_policy,
-                                 train_iql, train_pg)
-from u2dmarkov.env import ACTIONS, HOVER, N_ACTIONS, LatticeEnv
+from u2dmarkov.optimum import VI_TOL, solve_uav
+from u2dmarkov.policies import evaluate, hover_policy, to_target_policy
+from u2dmarkov.equilibrium import iterated_best_response
+from u2dmarkov.tabular import train_iql
+from u2dmarkov.pg import train_pg
+from u2dmarkov.env import HOVER, N_ACTIONS, LatticeEnv
 
 #: focal_absorption and chain.absorption sum the same products in a different order;
 #: 1e-13 is ~500 ulps of a probability, far below any modelling difference.
@@ -125,7 +128,7 @@ def test_infinite_horizon_value_iteration(tiny):
         vh = solve_uav(tiny, 0, horizon=h).utility
         assert vh - VI_TOL <= opt.values[s] <= vh + rho ** h / (1 - rho) + VI_TOL
     # Bellman equation at the fixed point, with the stationary reward table
-    from u2dmarkov.baselines import reward_table
+    from u2dmarkov.optimum import reward_table
     idx = np.array([l.start_index for l in tiny.lattices])
     tab = reward_table(tiny, 0, idx, idx)
     q = np.where(lat.mask, tab + rho * opt.values[np.maximum(lat.next_index, 0)], -np.inf)
@@ -209,9 +212,9 @@ def test_learners_are_seeded(tiny):
 
 
 def test_bad_input(tiny):
-    with pytest.raises(ValueError, match="rng"):
-        train_iql(tiny, 2, 0)
-    with pytest.raises(ValueError, match="env"):
+    with pytest.raises(TypeError, match="rng"):
+        train_iql(tiny, 2, "0")
+    with pytest.raises(TypeError, match="env"):
         evaluate("env", hover_policy(tiny))
     with pytest.raises(ValueError, match="others"):
         solve_uav(tiny, 0, "fly")

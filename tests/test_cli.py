@@ -71,7 +71,9 @@ def test_version(capsys):
 
 
 #: Modules the parser must not import: drawing and the learning stack.
-HEAVY = ("matplotlib", "torch", "u2dmarkov.dqn", "u2dmarkov.env", "u2dmarkov.baselines",
+HEAVY = ("matplotlib", "torch", "u2dmarkov.dqn", "u2dmarkov.env", "u2dmarkov.policies",
+         "u2dmarkov.optimum", "u2dmarkov.equilibrium", "u2dmarkov.tabular", "u2dmarkov.pg",
+         "u2dmarkov.coop",
          "u2dmarkov.training", "u2dmarkov.nn", "u2dmarkov.plotting")
 
 

@@ -281,7 +281,7 @@ def test_train_cli_reproduces_a_figure_dqn_run(prop34, tmp_path, capsys):
     cell, seed 0; Fig. 8 builds its DQN the same way, with 20 episodes on a 400 m cell):
     the same greedy utility, bit for bit, and the same trajectory."""
     from u2dmarkov import cli
-    from u2dmarkov.baselines import evaluate
+    from u2dmarkov.policies import evaluate
     from u2dmarkov.dqn import MultiAgentDQN
 
     out, _ = prop34

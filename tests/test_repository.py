@@ -44,7 +44,6 @@ OUTSIDE = re.compile("|".join([
 #: they are merged, ``test_outside_reference_exemptions_are_still_needed`` names every
 #: entry to delete here.  Nothing may be added to this list.
 KNOWN_OUTSIDE_REFERENCES = frozenset({
-    "u2dmarkov/baselines.py",
 })
 
 #: Files that are not text (never scanned).

@@ -7,7 +7,8 @@ import pandas as pd
 import pytest
 
 from u2dmarkov import Params, cli
-from u2dmarkov.baselines import _masked_greedy, evaluate
+from u2dmarkov.tabular import _masked_greedy
+from u2dmarkov.policies import evaluate
 from u2dmarkov.chain import utility
 from u2dmarkov.dqn import MultiAgentDQN
 from u2dmarkov.env import LatticeEnv

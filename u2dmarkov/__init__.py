@@ -2,11 +2,14 @@
 
 Formulas broadcast like ``scipy.special``; modules follow the paper's sections
 (``params``, ``channel``, ``fading``, ``marcum``, ``sensing``, ``link``, ``transmission``,
-``chain``, ``simulate``, ``env``, ``dqn``, ``baselines``); ``docs/model.md`` gives every
-formula by the paper's equation number.  The per-cycle arithmetic is one compiled kernel
+``chain``, ``simulate``, ``env``, ``policies``, ``optimum``, ``equilibrium``, ``dqn``,
+``coop``, ``tabular``, ``pg``); ``docs/model.md`` gives every formula by the paper's
+equation number.  The per-cycle arithmetic is one compiled kernel
 (:mod:`u2dmarkov.link`) that every consumer calls; argument checks live in
 :mod:`u2dmarkov.validation`.  The learning layer lives in the submodules
-:mod:`u2dmarkov.env`, :mod:`u2dmarkov.dqn` and :mod:`u2dmarkov.baselines` (it imports the
+:mod:`u2dmarkov.env`, :mod:`u2dmarkov.policies`, :mod:`u2dmarkov.optimum`,
+:mod:`u2dmarkov.equilibrium` and the learners (:mod:`u2dmarkov.dqn`, :mod:`u2dmarkov.coop`,
+:mod:`u2dmarkov.tabular`, :mod:`u2dmarkov.pg`) (it imports the
 chain; the chain never imports it); :class:`LatticeEnv` is imported on first use, so
 ``import u2dmarkov`` (and the ``u2dmarkov`` command's parser) stays free of it.
 """

@@ -31,7 +31,8 @@ Two exact algorithms, :func:`absorption` dispatches on ``algorithm=`` (the word
 :func:`focal_absorption` is the same chain seen from one *focal* UAV, vectorised over a
 batch of its alternatives with the others fixed (the exact optimum's reward tables; the
 Fig. 9 maps are its hovering special case; it replaces v0.1.0's
-``baselines.focal_absorption`` and ``maps.hover_states``).  :func:`cycle` composes the per-cycle link
+``baselines.focal_absorption`` and ``maps.hover_states``).  :func:`cycle` composes the
+per-cycle link
 state (:func:`u2dmarkov.link.cycle_state`) with the inner chain and the reward.
 
 To print the paper's example (N = 3, K = 1, T_t = 2) with readable state labels::

@@ -58,7 +58,6 @@ docs/model.md, "Lattice MDP".
 """
 from __future__ import annotations
 
-import itertools
 import numbers
 from dataclasses import dataclass
 
@@ -67,16 +66,16 @@ import numpy as np
 from .chain import _cycle_outcome, cycle, utility
 from .link import MODE_METHODS, _O_MODE_C, _O_MODE_U, _O_OUT_C, _O_OUT_U, _link_arrays, link_state
 from .sensing import _positions, _ssp
-from .topology import Topology, make_topology, random_topology
+from .topology import LATTICE_MOVES, Topology, make_topology, random_topology
 from .validation import as_choice, as_index_array, as_int, as_params, as_positions, frozen
 
 __all__ = ["ACTIONS", "N_ACTIONS", "HOVER", "DEFAULT_MAX_CYCLES", "BOUNDARY_TOL",
            "ENV_MAX_TABLE_BYTES", "LATTICE_MAX_POINTS", "Lattice", "LinkProbabilities",
            "LatticeEnv", "agent_name"]
 
-#: The 27 unit moves ``(dx, dy, dz)``, in action order (see the module docstring).
-ACTIONS = np.array(list(itertools.product((-1, 0, 1), repeat=3)), dtype=np.int64)
-ACTIONS.setflags(write=False)
+#: The 27 unit moves ``(dx, dy, dz)``, in action order (see the module docstring): the
+#: package's one move table, :data:`u2dmarkov.topology.LATTICE_MOVES`.
+ACTIONS = LATTICE_MOVES
 #: Number of actions.
 N_ACTIONS = 27
 #: Index of the zero move (hover).
@@ -250,6 +249,13 @@ class _MoveTable:
 
 
 # --------------------------------------------------------------------------- the env
+def as_lattice_env(env, name="env"):
+    """``env`` if it is a :class:`LatticeEnv` (or a subclass), else ``TypeError``."""
+    if not isinstance(env, LatticeEnv):
+        raise TypeError(f"{name} must be a u2dmarkov.env.LatticeEnv, got {type(env).__name__}")
+    return env
+
+
 class LatticeEnv:
     """Multi-UAV lattice MDP of Section V, PettingZoo-style parallel API.
 

@@ -5,7 +5,7 @@ Definitions (used by every learning figure and by ``u2dmarkov train``):
 
 * **Total utility** of a policy: the sum over UAVs of the discounted return
   ``sum_{c<C} rho^c r_i^(c)`` of one greedy episode of ``C = env.max_cycles`` cycles from the
-  start positions (:func:`u2dmarkov.baselines.evaluate`).
+  start positions (:func:`u2dmarkov.policies.evaluate`).
 * **Training curve**: the total discounted return of each *training* episode (with the
   learner's exploration: epsilon-greedy for DQN/IQL, sampled actions for PG).
 * **Best-response fraction** of UAV ``i`` (:func:`best_response_fraction`): its utility under
@@ -22,7 +22,11 @@ from typing import Callable
 
 import numpy as np
 
-from .baselines import Evaluation, evaluate, iterated_best_response, solve_uav, train_iql, train_pg
+from .policies import Evaluation, evaluate
+from .equilibrium import iterated_best_response
+from .optimum import solve_uav
+from .tabular import train_iql
+from .pg import train_pg
 from .dqn import DQNConfig, MultiAgentDQN, train_multi_agent
 from .env import LatticeEnv
 
