@@ -1,8 +1,8 @@
 """Fig. 6: total utility against the number of subchannels K for the three learners.
 
 Learners (docs/decisions.md, D21): the multi-agent **DQN** of Algorithm 1 (Z = 3, lr 1e-3),
-**PG** (REINFORCE with a baseline, :func:`u2dmarkov.pg.train_pg`) and single-agent
-**IQL** (each UAV Q-learns on its own position, :func:`u2dmarkov.tabular.train_iql`); fixed
+**PG** (REINFORCE with a baseline, :class:`u2dmarkov.pg.PGLearner`) and single-agent
+**IQL** (each UAV Q-learns on its own position, :class:`u2dmarkov.tabular.IQLLearner`); fixed
 baselines: **hover** over the device and **to-target** (fly straight to the target, hover);
 reference: **IBR**, iterated best response with the exact single-UAV optimum
 (:func:`u2dmarkov.equilibrium.iterated_best_response`), where affordable (quick mode only: at
@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from u2dmarkov import Params
+from u2dmarkov.env import LatticeEnv
 from u2dmarkov.policies import evaluate, hover_policy, to_target_policy
 from u2dmarkov.equilibrium import iterated_best_response
 
@@ -60,7 +61,7 @@ def run_case(topology_seed, ks, settings, episodes, seed):
     tables are filled once (:meth:`LatticeEnv.precompute`, much cheaper than thousands of
     one-entry fills during training) and shared across K."""
     base = Params(n_uavs=settings["n_uavs"], cell_radius=settings["radius"])
-    env0 = L.TickingEnv.random(base, seed=topology_seed, max_cycles=settings["cycles"])
+    env0 = LatticeEnv.random(base, seed=topology_seed, max_cycles=settings["cycles"])
     env0.precompute()
     rows = []
     for k in ks:
@@ -78,7 +79,9 @@ def _case(env0, topology_seed, k, settings, episodes, seed):
                      "total_utility": ev.total_utility, "seconds": seconds,
                      "uav0_utility": u, "uav0_best_response": opt, "uav0_fraction": frac})
     for algo in LEARNERS:
-        run = L.run_learner(env, algo, episodes[algo], seed, hidden=settings["hidden"])
+        # Z is the DQN's; PG keeps its own network (one layer of 64), IQL has none
+        run = L.run(env, algo, episodes[algo], seed,
+                    hidden=settings["hidden"] if algo == "dqn" else None)
         add(algo, run.evaluation, run.seconds)
     add("hover", evaluate(env, hover_policy(env)), 0.0)
     add("to-target", evaluate(env, to_target_policy(env)), 0.0)

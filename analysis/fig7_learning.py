@@ -11,7 +11,7 @@ return of each training episode, with exploration; drawn as a moving average of
 Convergence episode (:func:`analysis.learning_common.convergence_episode`): the first episode
 after which the moving average of the training return stays within 5 % of its final value;
 measured the same way for the DQN and PG.  The DQN's epsilon decays linearly 1.0 -> 0.1 over
-``min(3000, 0.4 * episodes * C)`` steps per UAV (:func:`analysis.learning_common.dqn_config`;
+``min(3000, 0.4 * episodes * C)`` steps per UAV (:func:`u2dmarkov.training.learner_config`;
 80 episodes in the full run), so its training return cannot settle before that.
 
 Verdicts: "DQN converges within ~100 episodes and faster than PG" (DQN with lr = 1e-3, Z = 3);
@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from u2dmarkov import Params
+from u2dmarkov.env import LatticeEnv
 
 from . import learning_common as L
 from .common import PALETTE, Verdict, caption_for, figure, out_path, progress, save_figure
@@ -52,22 +53,24 @@ def main(out_dir=None, quick=False, seed=0):
     n_ep = QUICK_EPISODES if quick else EPISODES
     every = QUICK_EVAL_EVERY if quick else EVAL_EVERY
     params = Params(n_uavs=st["n_uavs"], cell_radius=st["radius"])
-    env = L.TickingEnv.random(params, seed=seed, max_cycles=st["cycles"])
+    env = LatticeEnv.random(params, seed=seed, max_cycles=st["cycles"])
     env.precompute()
     variants = [("a", f"lr={lr:g}", lr, BASE_Z) for lr in LEARNING_RATES]
     variants += [("b", f"Z={z}", BASE_LR, z) for z in HIDDEN if z != BASE_Z]
     runs = {}
     for panel, label, lr, z in progress(variants, "fig7 variants", enable=not quick):
-        runs[label] = L.run_learner(env, "dqn", n_ep, seed, hidden=z, lr=lr, eval_every=every)
-    runs["PG"] = L.run_learner(env, "pg", n_ep, seed)
+        runs[label] = L.run(env, "dqn", n_ep, seed, hidden=z, lr=lr, eval_every=every)
+    runs["PG"] = L.run(env, "pg", n_ep, seed)
     runs[f"Z={BASE_Z}"] = runs[f"lr={BASE_LR:g}"]
     rows = []
     for label, run in runs.items():
         panel = "b" if label.startswith("Z=") else "a"
         if label == f"Z={BASE_Z}":
             panel = "b"
-        greedy = dict(run.eval_curve)
-        for e, r in enumerate(run.curve, start=1):
+        # greedy evaluations: the DQN's, every ``every`` episodes (data.md)
+        greedy = dict(zip((run.eval_steps // st["cycles"]).tolist(), run.eval_total.tolist())) \
+            if run.algo == "dqn" else {}
+        for e, r in enumerate(run.total_discounted, start=1):
             rows.append({"panel": panel, "variant": label, "algo": run.algo, "episode": e,
                          "train_return": r, "greedy_utility": greedy.get(e, np.nan),
                          "final_utility": run.evaluation.total_utility,

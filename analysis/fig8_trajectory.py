@@ -94,7 +94,7 @@ def main(out_dir=None, quick=False, seed=0):
     env = LatticeEnv.from_positions([DEVICE], [TARGET], params, max_cycles=CYCLES)
     opt = solve_uav(env, 0, "hover")
     n_ep = QUICK_DQN_EPISODES if quick else DQN_EPISODES
-    run = L.run_learner(env, "dqn", n_ep, seed, hidden=3)
+    run = L.run(env, "dqn", n_ep, seed, hidden=3)
     tables = [trajectory_table(env, opt.trajectory, EXACT),
               trajectory_table(env, run.evaluation.trajectory[:, 0], f"DQN ({n_ep} ep.)")]
     tables[0]["utility"] = opt.utility

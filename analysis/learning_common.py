@@ -1,6 +1,8 @@
 """What the learning experiments (Figs. 6-8, Propositions 3-4) share: the quick-mode
-settings and the geometric tests of Propositions 3 and 4.  The learner runner, the total
-utility and the best-response fraction live in :mod:`u2dmarkov.training` (re-exported here).
+settings, the one call that trains a learner for a figure (:func:`run`) and the geometric
+tests of Propositions 3 and 4.  The learner protocol (:func:`u2dmarkov.training.train`), the
+total utility and the best-response fraction live in :mod:`u2dmarkov.training`
+(re-exported here).
 
 Definitions (the first three from :mod:`u2dmarkov.training`):
 
@@ -36,13 +38,13 @@ from __future__ import annotations
 import numpy as np
 
 from u2dmarkov import Params
-from u2dmarkov.training import (ALGOS, LearnerRun, TickingEnv, best_response_fraction,
-                                dqn_config, run_learner, with_subchannels)
+from u2dmarkov.training import (ALGOS, TrainResult, best_response_fraction, learner_config,
+                                train, with_subchannels)
 
 __all__ = ["ALGOS", "QUICK_RADIUS", "QUICK_CYCLES", "QUICK_PARAMS", "SETTLE_CYCLES",
-           "SETTLE_MAX_POINTS", "TIE_TOL", "TickingEnv", "LearnerRun", "run_learner",
-           "dqn_config", "with_subchannels", "best_response_fraction", "prism_distance",
-           "in_prism", "settling", "sign_changes", "convergence_episode", "limit_cycle"]
+           "SETTLE_MAX_POINTS", "TIE_TOL", "TrainResult", "train", "learner_config", "run",
+           "with_subchannels", "best_response_fraction", "prism_distance", "in_prism",
+           "settling", "sign_changes", "convergence_episode", "limit_cycle"]
 
 #: Quick-mode cell radius [m]: ~50 lattice points a layer, 5 layers.
 QUICK_RADIUS = 100.0
@@ -61,6 +63,18 @@ TIE_TOL = 1e-9
 #: Convergence: the moving average stays within 5 % of its final value (a visible change
 #: of a learning curve is larger; the curves' episode-to-episode noise is smaller).
 CONVERGENCE_REL = 0.05
+
+
+# --------------------------------------------------------------------------- training
+def run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=None) -> TrainResult:
+    """Train ``algo`` for ``episodes`` episodes of ``env`` as the figures do: a budget of
+    ``episodes * env.max_cycles`` environment steps, configured by
+    :func:`u2dmarkov.training.learner_config` (what ``u2dmarkov train --episodes`` runs),
+    evaluated every ``eval_every`` episodes."""
+    budget = episodes * env.max_cycles
+    cfg = learner_config(algo, budget, hidden=hidden, lr=lr)
+    return train(cfg, env, budget, seed,
+                 eval_every=None if eval_every is None else eval_every * env.max_cycles)
 
 
 # --------------------------------------------------------------------------- geometry

@@ -85,7 +85,7 @@ def main(out_dir=None, quick=False, seed=0):
         opt = solve_uav(env, 0, "hover")
         runs = [("exact", opt.trajectory, opt.utility)]
         if k < n_dqn:
-            run = L.run_learner(env, "dqn", n_ep, seed + k, hidden=3)
+            run = L.run(env, "dqn", n_ep, seed + k, hidden=3)
             runs.append(("dqn", run.evaluation.trajectory[:, 0], run.evaluation.total_utility))
         lim_len, lim_adj = _limit(env, opt)
         for pol, tr, u in runs:

@@ -12,8 +12,7 @@ from u2dmarkov.chain import focal_absorption
 from u2dmarkov.optimum import VI_TOL, solve_uav
 from u2dmarkov.policies import evaluate, hover_policy, to_target_policy
 from u2dmarkov.equilibrium import iterated_best_response
-from u2dmarkov.tabular import train_iql
-from u2dmarkov.pg import train_pg
+from u2dmarkov.training import train
 from u2dmarkov.env import HOVER, N_ACTIONS, LatticeEnv
 
 #: focal_absorption and chain.absorption sum the same products in a different order;
@@ -188,32 +187,29 @@ def learn_case():
 def test_iql_learns_the_optimum(learn_case):
     # measured over learner seeds 0, 1, 2: 0.939, 0.934, 0.953 of the optimum
     env, opt = learn_case
-    res = train_iql(env, 3000, np.random.default_rng(0))
-    assert res.returns.shape == (3000, 1)
+    res = train("iql", env, 3000 * C_LEARN, 0)
+    assert res.discounted.shape == (3000, 1)
     assert evaluate(env, res.policy).total_utility >= LEARN_FRACTION * opt
 
 
 def test_pg_learns_the_optimum(learn_case):
     # measured over 6 topologies at learner seed 0: >= 0.995 of the optimum
     env, opt = learn_case
-    res = train_pg(env, 400, np.random.default_rng(0))
+    res = train("pg", env, 400 * C_LEARN, 0)
     assert evaluate(env, res.policy).total_utility >= LEARN_FRACTION * opt
-    ev = evaluate(env, res.stochastic_policy(np.random.default_rng(1)))
+    ev = evaluate(env, res.learner.stochastic_policy(np.random.default_rng(1)))
     assert 0 < ev.total_utility <= opt + SUM_TOL
 
 
 def test_learners_are_seeded(tiny):
-    a = train_iql(tiny, 5, np.random.default_rng(3)).returns
-    b = train_iql(tiny, 5, np.random.default_rng(3)).returns
-    np.testing.assert_array_equal(a, b)
-    a = train_pg(tiny, 3, np.random.default_rng(3), hidden=(8,)).returns
-    b = train_pg(tiny, 3, np.random.default_rng(3), hidden=(8,)).returns
-    np.testing.assert_array_equal(a, b)
+    for algo in ("iql", "pg"):
+        a, b = (train(algo, tiny, 5 * tiny.max_cycles, 3).discounted for _ in range(2))
+        np.testing.assert_array_equal(a, b)
 
 
 def test_bad_input(tiny):
-    with pytest.raises(TypeError, match="rng"):
-        train_iql(tiny, 2, "0")
+    with pytest.raises(TypeError, match="seed"):
+        train("iql", tiny, 2, "0")
     with pytest.raises(TypeError, match="env"):
         evaluate("env", hover_policy(tiny))
     with pytest.raises(ValueError, match="others"):

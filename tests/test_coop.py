@@ -177,7 +177,7 @@ def test_vdn_needs_the_whole_team():
     team = VDN.from_env(TeamLineEnv(), COOP_CONFIG)
     obs, infos = TeamLineEnv().reset(seed=0)
     with pytest.raises(ValueError, match="every agent must act"):
-        team._learn(obs, {"uav_0": _STAY}, {"uav_0": 0.0}, obs, {"uav_0": False}, infos)
+        team._learn(obs, infos, {"uav_0": _STAY}, {"uav_0": 0.0}, obs, {"uav_0": False}, infos)
 
 
 def test_vdn_divergence_is_reported():
@@ -223,7 +223,7 @@ def test_resume_is_bit_for_bit(learner, tmp_path):
                              checkpoint_path=tmp_path / "full.npz")
     half = train_multi_agent(TeamLineEnv(task="cover"), cfg, 5, learner=learner,
                              checkpoint_path=tmp_path / "half.npz")
-    assert half.undiscounted.shape == (5, 2)
+    assert half.history().undiscounted.shape == (5, 2)
     resumed = train_multi_agent(TeamLineEnv(task="cover"), cfg, 10, learner=learner,
                                 resume_from=tmp_path / "half.npz",
                                 checkpoint_path=tmp_path / "res.npz")
@@ -233,9 +233,9 @@ def test_resume_is_bit_for_bit(learner, tmp_path):
         if k != "meta":
             np.testing.assert_array_equal(a[k], b[k], err_msg=k)
     assert json.loads(a["meta"].tobytes()) == json.loads(b["meta"].tobytes())
-    np.testing.assert_array_equal(full.discounted, resumed.discounted)
-    np.testing.assert_array_equal(full.mean_loss, resumed.mean_loss)
-    assert type(resumed.trainer) is learner
+    np.testing.assert_array_equal(full.history().discounted, resumed.history().discounted)
+    np.testing.assert_array_equal(full.history().mean_loss, resumed.history().mean_loss)
+    assert type(resumed) is learner
     # each format is its own: another learner's file is refused
     other = VDN if learner is SharedDQN else SharedDQN
     with pytest.raises(ValueError, match="has format"):
@@ -256,7 +256,7 @@ def test_checkpoint_with_nan_is_refused(learner, tmp_path):
     atomic_savez(tmp_path / "bad.npz", meta, arrays)
     with pytest.raises(ValueError, match=f"array '{key}' holds 1 non-finite"):
         learner.load(tmp_path / "bad.npz")
-    assert res.trainer.discount == 0.9
+    assert res.discount == 0.9
 
 
 @pytest.mark.parametrize("learner", [MultiAgentDQN, SharedDQN, VDN])
@@ -269,6 +269,6 @@ def test_learns_the_optimum(learner):
     before = learner.from_env(env, COOP_CONFIG)
     untrained, optimum = _greedy_team_return(before, env)
     res = train_multi_agent(env, COOP_CONFIG, 300, learner=learner)
-    learned, _ = _greedy_team_return(res.trainer, env)
+    learned, _ = _greedy_team_return(res, env)
     assert untrained < 0.9 * optimum
     assert learned >= (1 - 1e-12) * optimum, (learned, optimum)

@@ -341,8 +341,12 @@ def test_masked_argmax_edge_cases():
         == [0, 0]
     with pytest.raises(ValueError, match="no available action"):
         masked_argmax([1.0, 2.0], [False, False])
+    # PettingZoo's 0/1 integer masks mean the same as bool masks; other integers are refused
+    assert masked_argmax([1.0, 2.0, 3.0], np.array([1, 1, 0], np.int8)) == 1
+    with pytest.raises(ValueError, match="only 0 and 1"):
+        masked_argmax([1.0, 2.0], [2, 0])
     with pytest.raises(TypeError, match="boolean"):
-        masked_argmax([1.0, 2.0], [1, 0])
+        masked_argmax([1.0, 2.0], [1.0, 0.0])
 
 
 @settings(max_examples=60)
@@ -528,7 +532,7 @@ def test_flush_happens_in_every_step():
 # configuration
 # ---------------------------------------------------------------------------------------
 @pytest.mark.parametrize("field,value,match", [
-    ("memory_size", 0, "memory_size"), ("lr", 0.0, "lr"), ("lr", 1e30, r"lr must be in \(0.0, 1.0\]"),
+    ("memory_size", 0, "memory_size"), ("lr", 0.0, "lr"), ("lr", 1e30, r"lr must be in \(0, 1\]"),
     ("hidden", 2, r"hidden must be one of \(0, 1, 3, 5\)"), ("hidden", (10, 0), "hidden"),
     ("optimizer", "rmsprop", "optimizer must be one of"), ("loss", "l1", "loss"),
     ("adam_betas", (0.9,), "adam_betas"), ("flush_threshold", 1e-40, "flush_threshold"),
@@ -609,25 +613,26 @@ def test_resumed_training_is_bit_identical(tmp_path):
     full = train_multi_agent(env, cfg, n_episodes=12)
     ckpt = tmp_path / "run.npz"
     half = train_multi_agent(LineEnv(), cfg, n_episodes=6, checkpoint_path=ckpt)
-    assert half.undiscounted.shape == (6, 2)
+    assert half.history().undiscounted.shape == (6, 2)
     resumed = train_multi_agent(LineEnv(), cfg, n_episodes=12, resume_from=ckpt,
                                 checkpoint_path=ckpt)
-    a, b = _all_arrays(full.trainer), _all_arrays(resumed.trainer)
+    a, b = _all_arrays(full), _all_arrays(resumed)
     assert a.keys() == b.keys()
     for k in a:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
-    np.testing.assert_array_equal(full.undiscounted, resumed.undiscounted)
-    np.testing.assert_array_equal(full.discounted, resumed.discounted)
-    np.testing.assert_array_equal(full.mean_loss, resumed.mean_loss)
-    for name in full.trainer.agent_names:
-        fa, ra = full.trainer.agents[name], resumed.trainer.agents[name]
+    hf, hr = full.history(), resumed.history()
+    np.testing.assert_array_equal(hf.undiscounted, hr.undiscounted)
+    np.testing.assert_array_equal(hf.discounted, hr.discounted)
+    np.testing.assert_array_equal(hf.mean_loss, hr.mean_loss)
+    for name in full.agent_names:
+        fa, ra = full.agents[name], resumed.agents[name]
         assert (fa.steps, fa.updates) == (ra.steps, ra.updates)
         assert fa.rng.bit_generator.state == ra.rng.bit_generator.state
     # and the checkpoint of the finished run loads to the same state again
     again = MultiAgentDQN.load(ckpt)
     assert again.episode == 12
     np.testing.assert_array_equal(again.agents["uav_1"].online.params,
-                                  full.trainer.agents["uav_1"].online.params)
+                                  full.agents["uav_1"].online.params)
 
 
 def test_corrupt_and_truncated_checkpoints_raise_value_error(tmp_path):
@@ -703,9 +708,10 @@ def test_trainer_learns_the_toy_optimum():
     untrained, optimum = _greedy_returns(before, env)
     # 200 episodes = 1000 cycles: greedy is exactly optimal from every start for each of
     # the seeds 0..9 (checked when this test was written), so seed 3 is not a lucky pick.
-    result = train_multi_agent(env, TOY_CONFIG, n_episodes=200)
+    team = train_multi_agent(env, TOY_CONFIG, n_episodes=200)
+    result = team.history()
     assert result.undiscounted.shape == (200, 2) and result.lengths.tolist() == [5] * 200
-    learned, _ = _greedy_returns(result.trainer, env)
+    learned, _ = _greedy_returns(team, env)
     assert untrained < 0.9 * optimum          # the task is not solved by chance
     assert learned >= 0.99 * optimum, (learned, optimum)
     # training returns improved as epsilon fell
@@ -717,7 +723,7 @@ def test_trainer_callback_progress_and_checks(tmp_path, capsys):
     seen = []
     res = train_multi_agent(env, TOY_CONFIG, n_episodes=10, progress=True,
                             callback=lambda e, s: seen.append(e) or (STOP_TRAINING if e == 3
-                                                                     else e == 1))
+                                                                     else e == 1)).history()
     # only STOP_TRAINING stops (True, as a tqdm bar's update() returns, does not)
     assert seen == [0, 1, 2, 3] and res.undiscounted.shape == (4, 2)
     assert "episode 1/10" in capsys.readouterr().err
@@ -901,9 +907,9 @@ def test_int8_action_masks_train_like_bool_masks():
     cfg = TOY_CONFIG.replace(epsilon_decay_steps=40)
     a = train_multi_agent(LineEnv(), cfg, n_episodes=4)
     b = train_multi_agent(LineEnv(mask_dtype=np.int8), cfg, n_episodes=4)
-    np.testing.assert_array_equal(a.undiscounted, b.undiscounted)
-    np.testing.assert_array_equal(a.trainer.agents["uav_0"].online.params,
-                                  b.trainer.agents["uav_0"].online.params)
+    np.testing.assert_array_equal(a.history().undiscounted, b.history().undiscounted)
+    np.testing.assert_array_equal(a.agents["uav_0"].online.params,
+                                  b.agents["uav_0"].online.params)
 
 
 # ---------------------------------------------------------------------------------------
@@ -914,19 +920,19 @@ def test_discount_is_the_environments():
     with pytest.raises(ValueError, match="Params.discount"):
         DQNConfig.from_dict({**DQNConfig().to_dict(), "discount": 0.9})
     env = LineEnv(discount=0.6)
-    res = train_multi_agent(env, TOY_CONFIG, n_episodes=2)
-    assert res.trainer.discount == 0.6
+    team = train_multi_agent(env, TOY_CONFIG, n_episodes=2)
+    assert team.discount == 0.6
     # the targets use it: recompute one agent's target by hand
-    core = res.trainer._core
+    core = team._core
     core._sample(range(1))
     y = core._targets(slice(0, 1))[0]
-    ag = res.trainer.agents["uav_0"]
+    ag = team.agents["uav_0"]
     idx = core._index[0]
     q_next = ag.target.forward(ag.memory.next_obs[idx]).astype(np.float64)
     best = np.where(ag.memory.next_mask[idx], q_next, -np.inf).max(axis=1)
     np.testing.assert_allclose(y, ag.memory.reward[idx] + 0.6 * best, rtol=1e-6)
     with pytest.raises(ValueError, match=r"discount=0.9 differs from the learner's 0.6"):
-        res.trainer.run_episode(LineEnv(discount=0.9))
+        team.run_episode(LineEnv(discount=0.9))
     bare = LineEnv()
     bare.params = object()                   # an environment without Params.discount
     with pytest.raises(ValueError, match="params.discount"):
@@ -950,7 +956,7 @@ def test_returns_are_named_and_the_discounted_one_is_recomputed():
     stats = team.run_episode(env)
     r = np.array(env.paid)
     w = 0.8 ** np.arange(len(r))
-    res = team.result()
+    res = team.history()
     np.testing.assert_allclose(res.discounted[0], w @ r, rtol=1e-12)
     np.testing.assert_allclose(res.undiscounted[0], r.sum(axis=0), rtol=1e-12)
     assert stats["discounted"]["uav_1"] == pytest.approx(w @ r[:, 1], rel=1e-12)
@@ -967,13 +973,13 @@ def test_v010_checkpoint_loads_with_its_discount(tmp_path):
     assert team.config.hidden == (4,) and team.config.seed == 5
     with np.load(path) as z:
         np.testing.assert_array_equal(team.agents["uav_1"].online.params, z["agent1.online"])
-        np.testing.assert_array_equal(team.result().undiscounted, z["history.returns"])
+        np.testing.assert_array_equal(team.history().undiscounted, z["history.returns"])
     assert team.agents["uav_0"].updates == 12
     with pytest.raises(ValueError, match="differs from the learner's 0.8"):
         team.run_episode(LineEnv(discount=0.9))
     res = train_multi_agent(LineEnv(discount=0.8), None, n_episodes=5, resume_from=path,
                             checkpoint_path=tmp_path / "c.npz")
-    assert res.undiscounted.shape == (5, 2) and res.trainer.agents["uav_0"].updates == 22
+    assert res.history().undiscounted.shape == (5, 2) and res.agents["uav_0"].updates == 22
     assert MultiAgentDQN.load(tmp_path / "c.npz").discount == 0.8
 
 
@@ -1059,9 +1065,9 @@ def test_mean_loss_nan_of_episodes_without_updates_is_kept(tmp_path):
     """Episodes before the first update have mean loss NaN: that is not a divergence."""
     cfg = TOY_CONFIG.replace(learning_starts=1000)
     res = train_multi_agent(LineEnv(), cfg, 2, checkpoint_path=tmp_path / "c.npz")
-    assert np.isnan(res.mean_loss).all()
+    assert np.isnan(res.history().mean_loss).all()
     back = MultiAgentDQN.load(tmp_path / "c.npz")
-    assert np.isnan(back.result().mean_loss).all()
+    assert np.isnan(back.history().mean_loss).all()
 
 
 def test_learning_rates_are_bounded():

@@ -304,3 +304,24 @@ def test_train_cli_reproduces_a_figure_dqn_run(prop34, tmp_path, capsys):
                                     [[r.target_x, r.target_y, 0.0]], p, max_cycles=30)
     ev = evaluate(env, lambda o, i: team.act(o, i, greedy=True))
     np.testing.assert_array_equal(ev.trajectory[:, 0], path[["x_m", "y_m", "z_m"]].to_numpy())
+
+
+@pytest.mark.parametrize("algo", ["pg", "iql"])
+def test_train_cli_reproduces_figure_6_runs(algo, fig6, tmp_path, capsys):
+    """`u2dmarkov train` with Fig. 6's seed, episodes and set-up trains the very same PG and
+    IQL as the figure (quick mode: topology 0, K = 2): the same greedy utility, bit for bit,
+    and the same best-response fraction of UAV 0."""
+    from u2dmarkov import cli
+
+    out, _ = fig6
+    rows = pd.read_csv(out / "fig6_utility_quick.csv")
+    r = rows[(rows.algo == algo) & (rows.K == 2) & (rows.topology == 0)].iloc[0]
+    q = fig6_utility.QUICK
+    argv = ["train", "--algo", algo, "--episodes", str(fig6_utility.QUICK_EPISODES[algo]),
+            "--seed", "0", "--topology-seed", "0", "--n-uavs", str(q["n_uavs"]),
+            "--cell-radius", repr(q["radius"]), "--max-cycles", str(q["cycles"]),
+            "--n-subchannels", "2", "--out", str(tmp_path), "--quiet"]
+    assert cli.main(argv) == 0, capsys.readouterr().err
+    meta = __import__("json").loads((tmp_path / "checkpoint.json").read_text())
+    assert meta["result"]["total_utility"] == r.total_utility          # CSV: repr round trip
+    assert meta["result"]["best_response"]["uav_0"]["fraction"] == r.uav0_fraction

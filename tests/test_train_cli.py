@@ -1,5 +1,6 @@
 """``u2dmarkov train``: every learner on a tiny case, outputs checked against independent
-recomputations, bit-for-bit resume of the DQN, and bad arguments exiting 2 with one line."""
+recomputations, bit-for-bit resume of every learner (in process and after kill -9), budgets
+in environment steps, and bad arguments exiting 2 with one line."""
 import json
 
 import numpy as np
@@ -7,11 +8,11 @@ import pandas as pd
 import pytest
 
 from u2dmarkov import Params, cli
-from u2dmarkov.tabular import _masked_greedy
-from u2dmarkov.policies import evaluate
+from u2dmarkov.policies import evaluate, masked_argmax
 from u2dmarkov.chain import utility
 from u2dmarkov.dqn import MultiAgentDQN
 from u2dmarkov.env import LatticeEnv
+from u2dmarkov.training import ALGOS, LEARNERS
 
 #: A tiny case: 2 UAVs on a 60 m cell (lattices of ~60 points), 5-cycle episodes.
 TINY = ["--n-uavs", "2", "--cell-radius", "60", "--max-cycles", "5", "--quiet"]
@@ -35,7 +36,7 @@ def tiny_env(meta):
                              max_cycles=meta["run"]["max_cycles"])
 
 
-@pytest.mark.parametrize("algo", ["dqn", "pg", "iql", "vi"])
+@pytest.mark.parametrize("algo", [*ALGOS, "vi"])
 def test_each_algo_writes_outputs(algo, tmp_path, capsys):
     code, out, err = run(["train", "--algo", algo, "--episodes", "3", "--seed", "2",
                           "--out", str(tmp_path), *TINY], capsys)
@@ -49,25 +50,27 @@ def test_each_algo_writes_outputs(algo, tmp_path, capsys):
     if algo != "vi":
         assert len(table) == 3 and list(table.episode) == [1, 2, 3]
         np.testing.assert_allclose(table.total, table.uav_0 + table.uav_1, rtol=REL)
+        assert res["env_steps"] == 15 == meta["run"]["budget"]
     for f in res["best_response"].values():         # a best response bounds the learner
         assert 0.0 < f["fraction"] <= 1.0 + REL
     with np.load(tmp_path / "checkpoint.npz", allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
     env = tiny_env(meta)
     names = env.possible_agents
-    if algo == "dqn":          # the saved team, played greedily, gives the printed utility
-        team = MultiAgentDQN.load(tmp_path / "checkpoint.npz")
-        assert team.episode == 3
-        ev = evaluate(env, lambda o, i: team.act(o, i, greedy=True))
-    elif algo == "iql":        # the saved Q tables, played greedily
+    if algo != "vi":           # the saved learner, played greedily, gives the printed utility
+        learner = LEARNERS[algo].load(tmp_path / "checkpoint.npz")
+        assert learner.episode == 3 and learner.env_steps == 15
+        assert learner.config.to_dict() == meta["config"]
+        ev = evaluate(env, learner.policy())
+        np.testing.assert_array_equal(learner.history().discounted,
+                                      table[list(names)].to_numpy())
+    if algo == "iql":          # and by hand: the saved Q tables' masked argmax
         q = [arrays[f"q.{a}"] for a in names]
-        ev = evaluate(env, lambda o, i: {a: _masked_greedy(q[k][i[a]["index"]],
-                                                           i[a]["action_mask"])
-                                         for k, a in enumerate(names)})
-    elif algo == "pg":
-        assert {f"net.{a}" for a in names} <= set(arrays)
-        ev = None
-    else:                      # IBR trajectories: their utility, recomputed by the env
+        by_hand = evaluate(env, lambda o, i: {a: masked_argmax(q[k][i[a]["index"]],
+                                                               i[a]["action_mask"])
+                                              for k, a in enumerate(names)})
+        assert by_hand.total_utility == ev.total_utility
+    elif algo == "vi":         # IBR trajectories: their utility, recomputed by the env
         tr = arrays["team_trajectory"]
         assert env.total_utility(tr) == pytest.approx(res["total_utility"], rel=REL)
         if bool(arrays["converged"]):   # an equilibrium: everyone plays a best response
@@ -76,6 +79,28 @@ def test_each_algo_writes_outputs(algo, tmp_path, capsys):
         ev = None
     if ev is not None:
         assert ev.total_utility == pytest.approx(res["total_utility"], rel=REL)
+
+
+def test_budget_not_a_multiple_cuts_the_last_episode(tmp_path, capsys):
+    """--budget 13 with C = 5: episodes of 5, 5 and 3 cycles; the run cannot be extended."""
+    code, out, err = run(["train", "--algo", "iql", "--budget", "13", "--out",
+                          str(tmp_path / "a"), *TINY], capsys)
+    assert code == 0, err
+    meta = json.loads((tmp_path / "a" / "checkpoint.json").read_text())
+    assert meta["result"]["env_steps"] == 13 and meta["result"]["episodes_done"] == 3
+    assert meta["run"]["budget"] == 13 and "3 episodes (13 environment steps)" in out
+    learner = LEARNERS["iql"].load(tmp_path / "a" / "checkpoint.npz")
+    assert learner.history().lengths.tolist() == [5, 5, 3] and learner.cut
+    code, _, err = run(["train", "--algo", "iql", "--budget", "20", "--resume",
+                        str(tmp_path / "a" / "checkpoint.npz"), "--out", str(tmp_path / "b"),
+                        "--quiet"], capsys)
+    assert_one_line_error(code, err, "cut")
+    # --episodes E is the budget E x C: the same run as --budget 15
+    for name, opt in (("e", ["--episodes", "3"]), ("s", ["--budget", "15"])):
+        assert run(["train", "--algo", "pg", *opt, "--out", str(tmp_path / name), *TINY],
+                   capsys)[0] == 0
+    assert (tmp_path / "e" / "returns.csv").read_bytes() == \
+        (tmp_path / "s" / "returns.csv").read_bytes()
 
 
 def test_vi_one_uav_is_the_optimum(tmp_path, capsys):
@@ -94,32 +119,34 @@ def test_vi_one_uav_is_the_optimum(tmp_path, capsys):
     assert u == pytest.approx(float(utility(r, env.params.discount)), rel=REL)
 
 
-def test_dqn_resume_is_bit_for_bit(tmp_path, capsys, monkeypatch):
+@pytest.mark.parametrize("algo", ALGOS)
+def test_resume_is_bit_for_bit(algo, tmp_path, capsys, monkeypatch):
     """A run resumed from its periodic checkpoint after episode 3 (copied aside when it was
     written, as a killed run leaves it) ends exactly as the uninterrupted 6-episode run."""
     import shutil
 
     from u2dmarkov import training
 
-    args = [*TINY, "--hidden", "1", "--seed", "3", "--checkpoint-every", "3"]
+    hidden = ["--hidden", "1"] if algo != "iql" else []
+    args = [*TINY, *hidden, "--seed", "3", "--checkpoint-every", "3"]
     full, half, res = tmp_path / "full", tmp_path / "half", tmp_path / "res"
-    original = training.run_learner
+    original = training.train
 
     def keep_episode_3(*a, on_checkpoint=None, **k):
-        def copy(team):
-            on_checkpoint(team)
-            if team.episode == 3:
+        def copy(learner):
+            on_checkpoint(learner)
+            if learner.episode == 3:
                 half.mkdir()
                 for f in ("checkpoint.npz", "checkpoint.json"):
                     shutil.copy(full / f, half / f)
         return original(*a, on_checkpoint=copy, **k)
 
-    monkeypatch.setattr(training, "run_learner", keep_episode_3)
-    assert run(["train", "--algo", "dqn", "--episodes", "6", "--out", str(full), *args],
+    monkeypatch.setattr(training, "train", keep_episode_3)
+    assert run(["train", "--algo", algo, "--episodes", "6", "--out", str(full), *args],
                capsys)[0] == 0
-    monkeypatch.setattr(training, "run_learner", original)
+    monkeypatch.setattr(training, "train", original)
     assert json.loads((half / "checkpoint.json").read_text())["checkpoint_episode"] == 3
-    code, _, err = run(["train", "--algo", "dqn", "--episodes", "6", "--out", str(res),
+    code, _, err = run(["train", "--algo", algo, "--episodes", "6", "--out", str(res),
                         "--resume", str(half / "checkpoint.npz"), "--quiet"], capsys)
     assert code == 0, err
     assert (full / "returns.csv").read_bytes() == (res / "returns.csv").read_bytes()
@@ -130,12 +157,13 @@ def test_dqn_resume_is_bit_for_bit(tmp_path, capsys, monkeypatch):
     ma = json.loads((full / "checkpoint.json").read_text())
     mb = json.loads((res / "checkpoint.json").read_text())
     assert ma["result"]["total_utility"] == mb["result"]["total_utility"]
+    assert ma["config"] == mb["config"] and ma["run"] == mb["run"]
 
 
 def test_extending_a_run_keeps_its_schedule(tmp_path, capsys):
     """--episodes beyond the first run's plan continues with the first run's config (its
-    epsilon schedule was fixed by the planned episodes, u2dmarkov.training.dqn_config)."""
-    from u2dmarkov.training import dqn_config
+    epsilon schedule was fixed by the planned budget, u2dmarkov.training.learner_config)."""
+    from u2dmarkov.training import learner_config
 
     a, b = tmp_path / "a", tmp_path / "b"
     assert run(["train", "--algo", "dqn", "--episodes", "3", "--out", str(a), *TINY],
@@ -144,8 +172,10 @@ def test_extending_a_run_keeps_its_schedule(tmp_path, capsys):
                         "--resume", str(a / "checkpoint.npz"), "--quiet"], capsys)
     assert code == 0, err
     meta = json.loads((b / "checkpoint.json").read_text())
-    assert meta["config"] == dqn_config(3, 1e-3, 0, 3, 5).to_dict()
+    assert meta["config"] == learner_config("dqn", 3 * 5).replace(seed=0).to_dict()
+    assert meta["config"]["epsilon_decay_steps"] == 6          # 2/5 of the first budget
     assert meta["result"]["episodes_done"] == 6 and meta["run"]["episodes"] == 3
+    assert meta["run"]["budget"] == 15 and meta["result"]["env_steps"] == 30
 
 
 def assert_one_line_error(code, err, *fragments):
@@ -168,7 +198,12 @@ def assert_one_line_error(code, err, *fragments):
     (["--algo", "vi", "--episodes", "2", "--lr", "0.1"], "--lr"),
     (["--algo", "iql", "--episodes", "2", "--lr", "2"], "--lr"),
     (["--algo", "iql", "--episodes", "2", "--hidden", "1"], "--hidden"),
-    (["--algo", "pg", "--episodes", "2", "--checkpoint-every", "1"], "--checkpoint-every"),
+    (["--algo", "vi", "--episodes", "2", "--checkpoint-every", "1"], "--checkpoint-every"),
+    (["--algo", "vi", "--budget", "20"], "--budget"),
+    (["--algo", "pg", "--episodes", "2", "--budget", "10"], "not both"),
+    (["--algo", "pg", "--budget", "0"], "--budget"),
+    (["--algo", "vdn", "--budget", "-5"], "--budget"),
+    (["--algo", "shared_dqn"], "--budget"),
     (["--algo", "dqn", "--episodes", "2", "--resume", "/no/such.npz"], "no such checkpoint"),
     (["--algo", "dqn", "--episodes", "2", "--n-subchannels", "0"], "n_subchannels"),
 ])
@@ -254,14 +289,21 @@ def _arrays(path):
         return {k: z[k] for k in z.files}
 
 
-def test_kill_9_after_a_periodic_checkpoint_resumes_bit_for_bit(tmp_path):
+#: Episodes of the killed runs: long enough that the kill lands mid-run (a tabular or PG
+#: episode of the tiny case takes a few ms, a checkpoint about as long).
+KILL_EPISODES = {"dqn": 150, "shared_dqn": 150, "vdn": 150, "pg": 400, "iql": 600}
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_kill_9_after_a_periodic_checkpoint_resumes_bit_for_bit(algo, tmp_path):
     """A first run killed (SIGKILL) after its first periodic checkpoint resumes, in place,
     to exactly the uninterrupted run: returns, every array of the final state, utility."""
-    args = ["--algo", "dqn", "--episodes", "150", "--checkpoint-every", "1", "--seed", "4",
-            "--hidden", "0", *TINY]
+    episodes = str(KILL_EPISODES[algo])
+    hidden = ["--hidden", "0"] if algo != "iql" else []
+    args = ["--algo", algo, "--episodes", episodes, "--seed", "4", *hidden, *TINY]
     full, cut = tmp_path / "full", tmp_path / "cut"
-    p = subprocess.Popen(command(*args, "--out", str(cut)), stdout=subprocess.DEVNULL,
-                         stderr=subprocess.PIPE)
+    p = subprocess.Popen(command(*args, "--checkpoint-every", "1", "--out", str(cut)),
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     meta_path, t0 = cut / "checkpoint.json", time.monotonic()
     while True:                                   # wait for the first periodic checkpoint
         try:
@@ -276,12 +318,12 @@ def test_kill_9_after_a_periodic_checkpoint_resumes_bit_for_bit(tmp_path):
     p.wait(timeout=TIMEOUT)
     p.stderr.close()
     killed_at = json.loads(meta_path.read_text())["checkpoint_episode"]
-    assert 1 <= killed_at < 150                    # killed mid-run
+    assert 1 <= killed_at < int(episodes)           # killed mid-run
     r = subprocess.run(command(*args, "--out", str(full)), capture_output=True, text=True,
                        timeout=TIMEOUT)
     assert r.returncode == 0, r.stderr
     # resume in place, repeating options equal to the checkpoint's
-    r = subprocess.run(command("--resume", str(cut / "checkpoint.npz"), "--episodes", "150",
+    r = subprocess.run(command("--resume", str(cut / "checkpoint.npz"), "--episodes", episodes,
                                "--out", str(cut), "--seed", "4", "--n-uavs", "2", "--quiet"),
                        capture_output=True, text=True, timeout=TIMEOUT)
     assert r.returncode == 0, r.stderr
@@ -302,7 +344,7 @@ def test_periodic_checkpoints_carry_their_metadata(tmp_path, capsys):
     from u2dmarkov import training
 
     seen = []
-    original = training.run_learner
+    original = training.train
 
     def spy(*a, on_checkpoint=None, **k):
         def check(team):
@@ -314,7 +356,7 @@ def test_periodic_checkpoints_carry_their_metadata(tmp_path, capsys):
 
     import pytest as _pytest
     with _pytest.MonkeyPatch.context() as mp:
-        mp.setattr(training, "run_learner", spy)
+        mp.setattr(training, "train", spy)
         code, _, err = run(["train", "--algo", "dqn", "--episodes", "5", "--checkpoint-every",
                             "2", "--out", str(tmp_path), *TINY], capsys)
     assert code == 0, err
@@ -388,7 +430,7 @@ def test_more_bad_arguments_exit_2(argv, fragment, tmp_path, capsys):
 def test_bad_out_is_found_before_training(tmp_path, capsys, monkeypatch):
     from u2dmarkov import training
 
-    monkeypatch.setattr(training, "run_learner", lambda *a, **k: pytest.fail("trained"))
+    monkeypatch.setattr(training, "train", lambda *a, **k: pytest.fail("trained"))
     f = tmp_path / "file"
     f.write_text("x")
     code, _, err = run(["train", "--algo", "dqn", "--episodes", "2", "--out", str(f), *TINY],
@@ -403,7 +445,7 @@ def test_divergence_is_one_line_exit_1(tmp_path, capsys, monkeypatch):
 
     def diverge(*a, **k):
         raise FloatingPointError("UAV uav_0: non-finite loss at update 7")
-    monkeypatch.setattr(training, "run_learner", diverge)
+    monkeypatch.setattr(training, "train", diverge)
     code, _, err = run(["train", "--algo", "dqn", "--episodes", "2", "--out", str(tmp_path),
                         *TINY], capsys)
     assert code == 1

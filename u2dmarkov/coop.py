@@ -15,10 +15,11 @@ reviewer expects the two standard cooperative deep baselines:
 Both are :class:`u2dmarkov.dqn.TeamLearner` subclasses: the same constructor,
 :meth:`~u2dmarkov.dqn.TeamLearner.act`, :meth:`~u2dmarkov.dqn.TeamLearner.run_episode`,
 statistics (:class:`~u2dmarkov.dqn.TrainResult`) and bit-for-bit checkpoints as
-:class:`~u2dmarkov.dqn.MultiAgentDQN`; train them with
-``train_multi_agent(env, config, n_episodes, learner=VDN)``.  They take every setting from
-:class:`~u2dmarkov.dqn.DQNConfig` and the discount from the environment
-(``env.params.discount``).
+:class:`~u2dmarkov.dqn.MultiAgentDQN`; train them with ``u2dmarkov.training.train("vdn", env, budget, seed)`` (or
+``train_multi_agent(env, config, n_episodes, learner=VDN)`` on any PettingZoo-style
+environment).  They take every setting from a :class:`~u2dmarkov.dqn.DQNConfig`
+(:class:`SharedDQNConfig`, :class:`VDNConfig`: the same fields) and the discount from the
+environment (``env.params.discount``).
 
 Decisions (where the literature leaves a choice):
 
@@ -44,14 +45,35 @@ import math
 
 import numpy as np
 
-from ._nncheck import as_mask, as_obs, check_choice, check_real
-from .checkpoint import rng_from_state, rng_state
-from .dqn import (_ALL, DQNAgent, MLPStack, TeamLearner, Transition, _action_mask,
-                  _as_actions, _bootstrap, _DQNCore, _epsilon_greedy, _gather, _masked_argmax,
-                  _masked_max, _Ring, _scatter)
-from .nn import _LOSSES, DivergenceError, _loss
+from dataclasses import dataclass
 
-__all__ = ["SharedDQN", "VDN", "vdn_targets", "vdn_loss_and_grad"]
+from .checkpoint import rng_from_state, rng_state
+from .dqn import (_ALL, DQNAgent, DQNConfig, MLPStack, TeamLearner, Transition, _action_mask,
+                  _as_actions, _bootstrap, _DQNCore, _epsilon_greedy, _gather, _masked_max,
+                  _Ring, _scatter)
+from .nn import _LOSSES, DivergenceError, _loss
+from .policies import _masked_argmax
+from .validation import as_choice, as_mask, as_obs, as_real
+
+__all__ = ["SharedDQNConfig", "VDNConfig", "SharedDQN", "VDN", "vdn_targets",
+           "vdn_loss_and_grad"]
+
+
+@dataclass(frozen=True)
+class SharedDQNConfig(DQNConfig):
+    """The hyper-parameters of :class:`SharedDQN` (``algo = "shared_dqn"``): the fields of
+    :class:`~u2dmarkov.dqn.DQNConfig`, per UAV (the pooled memory and batch of the module
+    docstring are derived from them)."""
+
+    algo = "shared_dqn"
+
+
+@dataclass(frozen=True)
+class VDNConfig(DQNConfig):
+    """The hyper-parameters of :class:`VDN` (``algo = "vdn"``): the fields of
+    :class:`~u2dmarkov.dqn.DQNConfig`."""
+
+    algo = "vdn"
 
 
 # =======================================================================================
@@ -81,6 +103,8 @@ class SharedDQN(TeamLearner):
     ((8, 250, 27), 100)
     """
 
+    algo = "shared_dqn"
+    CONFIG = SharedDQNConfig
     _FORMAT = "u2dmarkov.coop.SharedDQN"
 
     def _build(self, discount):
@@ -116,7 +140,7 @@ class SharedDQN(TeamLearner):
                                       [self.learner.rng] * rows.size)
         return {self.agent_names[k]: int(a) for k, a in zip(rows, actions)}
 
-    def _learn(self, obs, actions, rewards, next_obs, terms, next_infos):
+    def _learn(self, obs, infos, actions, rewards, next_obs, terms, next_infos):
         for name, action in actions.items():
             k = self._index[name]
             terminal = bool(terms[name])
@@ -178,7 +202,7 @@ def vdn_targets(target_nets, next_obs, next_masks, rewards, terminal, discount):
     ws.x[:, :, :-1] = x
     qmax = np.zeros(masks.shape[:2], nets.dtype)
     return _vdn_targets(nets, ws, masks, np.zeros_like(masks), qmax, r, term,
-                        check_real("discount", discount, 0.0, 1.0))
+                        as_real(discount, "discount", 0.0, 1.0))
 
 
 def vdn_loss_and_grad(nets, obs, actions, targets, loss="mse", huber_delta=1.0):
@@ -205,8 +229,8 @@ def vdn_loss_and_grad(nets, obs, actions, targets, loss="mse", huber_delta=1.0):
     """
     nets, x, _, y, _ = _vdn_batch(nets, obs, None, targets, None)
     a = _as_actions(actions, x.shape[:2], nets.sizes[-1])
-    check_choice("loss", loss, _LOSSES)
-    delta = check_real("huber_delta", huber_delta, 0.0, lo_open=True)
+    as_choice(loss, "loss", _LOSSES)
+    delta = as_real(huber_delta, "huber_delta", 0.0, lo_open=True)
     ws = nets._workspace(x.shape[1])
     ws.x[:, :, :-1] = x
     grad_out = np.zeros((*x.shape[:2], nets.sizes[-1]), nets.dtype)
@@ -299,6 +323,8 @@ class VDN(TeamLearner):
     (2, 8527)
     """
 
+    algo = "vdn"
+    CONFIG = VDNConfig
     _FORMAT = "u2dmarkov.coop.VDN"
 
     def _build(self, discount):
@@ -329,7 +355,7 @@ class VDN(TeamLearner):
         actions, rows = self._core.act(x, masks, live, greedy)
         return {self.agent_names[k]: int(a) for k, a in zip(rows, actions)}
 
-    def _learn(self, obs, actions, rewards, next_obs, terms, next_infos):
+    def _learn(self, obs, infos, actions, rewards, next_obs, terms, next_infos):
         if set(actions) != set(self.agent_names):
             raise ValueError(f"VDN learns the team's joint action: every agent must act in "
                              f"every cycle, got actions of {sorted(actions)} for the team "
@@ -348,8 +374,8 @@ class VDN(TeamLearner):
              for n in self.agent_names])
         a = _as_actions([actions[n] for n in self.agent_names], (len(self.agent_names),),
                         n_act)
-        team_reward = check_real("team reward", float(sum(float(rewards[n])
-                                                          for n in self.agent_names)))
+        team_reward = as_real(float(sum(float(rewards[n]) for n in self.agent_names)),
+                              "team reward")
         self.memory._put(x, a, team_reward, nxt, masks, terminal)
         loss = self.update()
         return {n: loss for n in self.agent_names}

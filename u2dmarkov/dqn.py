@@ -5,12 +5,14 @@ with 27 outputs, one per lattice move, masked to the moves available at ``s``.
 :class:`MultiAgentDQN` holds the learners of all UAVs; :func:`train_multi_agent` runs
 Algorithm 1 on a PettingZoo-style parallel environment.  Everything is float32 NumPy; no
 deep-learning framework is needed.  The cooperative variants (parameter sharing, VDN) are
-in :mod:`u2dmarkov.coop` and share this module's trainer protocol.
+in :mod:`u2dmarkov.coop` and share this module's trainer (:class:`TeamLearner`); every
+learner follows the protocol of :mod:`u2dmarkov.learner`, and
+:func:`u2dmarkov.training.train` trains any of them on an environment-step budget.
 
 Reading order (top to bottom): action selection, replay memory, configuration
 (:class:`DQNConfig`), the learners' kernel (:class:`_DQNCore`), the single agent
-(:class:`DQNAgent`), the trainer protocol (:class:`TeamLearner`, :class:`TrainResult`),
-:class:`MultiAgentDQN`, :func:`train_multi_agent`, checkpoints.  The network, optimisers,
+(:class:`DQNAgent`), the team trainer (:class:`TeamLearner`), :class:`MultiAgentDQN`,
+:func:`train_multi_agent`, checkpoints.  The network, optimisers,
 losses and schedules are in :mod:`u2dmarkov.nn` (re-exported here).
 
 Decisions (``docs/decisions.md``; ``docs/errata.md`` for the paper's target):
@@ -21,10 +23,10 @@ Decisions (``docs/decisions.md``; ``docs/errata.md`` for the paper's target):
   with the transition).  Truncation (end of the cycle budget) is *not* terminal: it
   bootstraps.
 * **The discount comes from the environment**, ``rho = env.params.discount``
-  (:class:`u2dmarkov.Params`), never from a second copy in the learner's configuration.
-  A trainer takes it from the first environment it runs on (or from ``discount=``) and
-  keeps it in its checkpoints; an environment with another discount is refused
-  (``ValueError``).
+  (:class:`u2dmarkov.Params`), never from a second copy in the learner's configuration
+  (:mod:`u2dmarkov.learner`).  A trainer takes it from the first environment it runs on
+  (or from ``discount=``) and keeps it in its checkpoints; an environment with another
+  discount is refused (``ValueError``).
 * **Loss.** The paper sums squared errors over the mini-batch; we take the *mean*
   (``"mse"``: ``mean(d**2)``; ``"huber"``: ``mean(0.5 d**2 if |d| <= delta else
   delta (|d| - delta/2))``).  With Adam the scale hardly matters; with SGD it rescales the
@@ -35,8 +37,9 @@ Decisions (``docs/decisions.md``; ``docs/errata.md`` for the paper's target):
 * **Learning rate.** ``lr_t = lr * lr_decay ** t`` with ``t`` the number of gradient
   updates done (the paper: 1e-3, "decreases exponentially"; the rate is not given, default
   ``lr_decay = 0.9998`` per update, a half-life of about 3466 updates).  ``0 < lr <= 1``
-  (:data:`u2dmarkov._nncheck.LR_MAX`).
-* **Ties** in the masked argmax go to the *lowest* action index (deterministic).
+  (:data:`u2dmarkov.validation.LR_MAX`).
+* **Ties** in the masked argmax go to the *lowest* action index (deterministic;
+  :func:`u2dmarkov.policies.masked_argmax`).
 * **Replay** samples uniformly *with replacement*; updates start once the memory holds
   ``learning_starts`` transitions (default: one mini-batch).
 * **The team updates together.**  The UAVs' networks are one :class:`~u2dmarkov.nn.MLPStack`
@@ -48,33 +51,31 @@ Decisions (``docs/decisions.md``; ``docs/errata.md`` for the paper's target):
   :class:`~u2dmarkov.nn.DivergenceError` naming the UAV; checkpoints holding non-finite
   arrays are refused on load.
 * **Checkpoints** are ``.npz`` archives (never pickle) written atomically; they hold the
-  whole training state so that a resumed run is bit-for-bit the uninterrupted one.  Files of
-  v0.1.0, whose configuration carried the discount, still load: that discount becomes the
-  trainer's and must match the environment's.
+  whole training state (per learner: online and target networks, optimiser moments and
+  step counts, replay memory, generator states, epsilon and learning-rate positions; the
+  history and evaluation curve of :mod:`u2dmarkov.learner`) so that a resumed run is
+  bit-for-bit the uninterrupted one.  Files of v0.1.0, whose configuration carried the
+  discount, still load: that discount becomes the trainer's and must match the
+  environment's.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
-import numbers
 import sys
 import types
-from dataclasses import dataclass, field
-from typing import Callable, NamedTuple
+from dataclasses import dataclass
+from typing import Callable, ClassVar, NamedTuple
 
 import numpy as np
 
-from ._nncheck import as_mask as _as_mask
-from ._nncheck import as_obs as _as_obs
-from ._nncheck import check_choice as _check_choice
-from ._nncheck import check_int as _check_int
-from ._nncheck import check_lr as _check_lr
-from ._nncheck import check_real as _check_real
-from ._nncheck import check_rng as _check_rng
 from .checkpoint import CHECKPOINT_VERSION, atomic_savez, read_npz, rng_from_state, rng_state
-from .nn import (_LOSSES, _OPTIMIZERS, MLP, SGD, Adam, CheckedReader, DivergenceError,
+from .learner import (STOP_TRAINING, ConfigBase, Learner, LearnerReader, _check_discount,
+                      _env_discount, episode_seed, fit)
+from .nn import (_LOSSES, _OPTIMIZERS, HIDDEN_PRESETS, MLP, SGD, Adam, DivergenceError,
                  ExponentialSchedule, LinearSchedule, MLPStack, _check_threshold, _loss,
-                 huber_loss, make_optimizer, mse_loss)
+                 as_hidden, hidden_sizes, huber_loss, make_optimizer, mse_loss)
+from .policies import _masked_argmax, masked_argmax
+from .validation import as_choice, as_int, as_lr, as_mask, as_obs, as_real, as_rng
 
 __all__ = [
     "HIDDEN_PRESETS", "N_ACTIONS", "CHECKPOINT_VERSION", "DivergenceError",
@@ -82,11 +83,8 @@ __all__ = [
     "LinearSchedule", "ExponentialSchedule",
     "masked_argmax", "epsilon_greedy",
     "Transition", "ReplayMemory", "DQNConfig", "DQNAgent", "td_loss_and_grad",
-    "TeamLearner", "MultiAgentDQN", "TrainResult", "train_multi_agent", "STOP_TRAINING",
+    "TeamLearner", "MultiAgentDQN", "train_multi_agent", "STOP_TRAINING",
 ]
-
-#: Hidden layers of the paper's Fig. 7(b), keyed by the number of hidden layers ``Z``.
-HIDDEN_PRESETS = {0: (), 1: (250,), 3: (500, 250, 120), 5: (500, 500, 250, 250, 120)}
 
 #: Number of lattice moves ``{-Delta, 0, Delta}^3`` (the network's output size).
 N_ACTIONS = 27
@@ -97,51 +95,6 @@ _ALL = slice(None)
 # =======================================================================================
 # Action selection
 # =======================================================================================
-def masked_argmax(q, mask):
-    """Index of the largest ``q`` among the available actions (``mask`` True), per row.
-
-    Unavailable actions are never returned.  Ties go to the lowest index.  A NaN among the
-    available values counts as the maximum (as in :func:`numpy.argmax`); if every available
-    value is ``-inf`` the first available action is returned.
-
-    Parameters
-    ----------
-    q : array_like, shape (A,) or (B, A)
-    mask : array_like of bool, same shape
-        At least one True per row (``ValueError`` otherwise).
-
-    Examples
-    --------
-    >>> from u2dmarkov.dqn import masked_argmax
-    >>> masked_argmax([3.0, 1.0, 2.0], [False, True, True])
-    2
-    >>> masked_argmax([[1.0, 1.0], [0.0, 5.0]], [[True, True], [True, False]]).tolist()
-    [0, 0]
-    """
-    qa = np.asarray(q, dtype=float)
-    ma = np.asarray(mask)
-    if ma.dtype != np.bool_:
-        raise TypeError(f"mask must be boolean, got dtype {ma.dtype}")
-    if qa.shape != ma.shape or qa.ndim not in (1, 2) or qa.shape[-1] == 0:
-        raise ValueError(f"q and mask must have the same shape (A,) or (B, A), got "
-                         f"{qa.shape} and {ma.shape}")
-    empty = ~ma.any(axis=-1)
-    if np.any(empty):
-        rows = np.flatnonzero(np.atleast_1d(empty)).tolist()
-        raise ValueError(f"mask has no available action in row(s) {rows[:10]}")
-    out = _masked_argmax(np.atleast_2d(qa), np.atleast_2d(ma))
-    return int(out[0]) if qa.ndim == 1 else out
-
-
-def _masked_argmax(q, mask):
-    """Kernel on 2-D arrays whose rows each have an available action."""
-    best = np.where(mask, q, -np.inf).argmax(axis=1)
-    ok = mask[np.arange(len(best)), best]
-    if not ok.all():                               # every available value was -inf
-        best[~ok] = mask[~ok].argmax(axis=1)
-    return best
-
-
 def epsilon_greedy(q, mask, epsilon, rng) -> int:
     """With probability ``epsilon`` a uniform available action, else :func:`masked_argmax`.
 
@@ -157,9 +110,9 @@ def epsilon_greedy(q, mask, epsilon, rng) -> int:
     qa = np.asarray(q, dtype=float)
     if qa.ndim != 1:
         raise ValueError(f"q must be a vector of action values, got shape {qa.shape}")
-    m = _as_mask(mask, qa.size)
-    eps = _check_real("epsilon", epsilon, 0.0, 1.0)
-    return int(_epsilon_greedy(qa[None, :], m[None, :], [eps], [_check_rng(rng)])[0])
+    m = as_mask(mask, qa.size)
+    eps = as_real(epsilon, "epsilon", 0.0, 1.0)
+    return int(_epsilon_greedy(qa[None, :], m[None, :], [eps], [as_rng(rng)])[0])
 
 
 def _epsilon_greedy(q, masks, epsilons, rngs):
@@ -223,7 +176,7 @@ class _Ring:
     replacement.  ``spec`` maps field names to ``(shape of one record, dtype)``."""
 
     def __init__(self, capacity, spec):
-        self.capacity = _check_int("capacity", capacity, 1)
+        self.capacity = as_int(capacity, "capacity", 1)
         self.fields = tuple(spec)
         for name, (shape, dtype) in spec.items():
             setattr(self, name, np.zeros((self.capacity, *shape), dtype))
@@ -288,8 +241,8 @@ class ReplayMemory(_Ring):
     """
 
     def __init__(self, capacity, obs_dim, n_actions=N_ACTIONS):
-        self.obs_dim = _check_int("obs_dim", obs_dim, 1)
-        self.n_actions = _check_int("n_actions", n_actions, 1)
+        self.obs_dim = as_int(obs_dim, "obs_dim", 1)
+        self.n_actions = as_int(n_actions, "n_actions", 1)
         super().__init__(capacity, {"obs": ((obs_dim,), np.float32),
                                     "action": ((), np.int64),
                                     "reward": ((), np.float32),
@@ -300,14 +253,14 @@ class ReplayMemory(_Ring):
     def add(self, transition: Transition) -> None:
         """Store one transition (validated), overwriting the oldest when full."""
         t = Transition(*transition)
-        obs = _as_obs(t.obs, self.obs_dim, "transition.obs")
-        nxt = _as_obs(t.next_obs, self.obs_dim, "transition.next_obs")
-        action = _check_int("transition.action", t.action, 0, self.n_actions - 1)
-        reward = _check_real("transition.reward", t.reward)
+        obs = as_obs(t.obs, self.obs_dim, "transition.obs")
+        nxt = as_obs(t.next_obs, self.obs_dim, "transition.next_obs")
+        action = as_int(t.action, "transition.action", 0, self.n_actions - 1)
+        reward = as_real(t.reward, "transition.reward")
         terminal = bool(t.terminal)
         # a terminal s' is never bootstrapped: store an all-True mask so the max stays finite
         mask = np.ones(self.n_actions, bool) if terminal else \
-            _as_mask(t.next_mask, self.n_actions, "transition.next_mask")
+            as_mask(t.next_mask, self.n_actions, "transition.next_mask")
         self._put(obs, action, reward, nxt, mask, terminal)
 
     def sample(self, batch_size, rng):
@@ -316,10 +269,10 @@ class ReplayMemory(_Ring):
         The result has arrays ``obs, action, reward, next_obs, next_mask, terminal`` and
         ``index`` (the slots drawn).
         """
-        n = _check_int("batch_size", batch_size, 1)
+        n = as_int(batch_size, "batch_size", 1)
         if self.size == 0:
             raise ValueError("cannot sample from an empty replay memory")
-        idx = self._draw(_check_rng(rng), n)
+        idx = self._draw(as_rng(rng), n)
         return types.SimpleNamespace(index=idx, **{name: getattr(self, name)[idx]
                                                    for name in self.fields})
 
@@ -339,8 +292,11 @@ class ReplayMemory(_Ring):
 # Configuration
 # =======================================================================================
 @dataclass(frozen=True)
-class DQNConfig:
-    """Hyper-parameters of the deep Q-learners (Table III and Section VII).
+class DQNConfig(ConfigBase):
+    """Hyper-parameters of the deep Q-learners (Table III and Section VII): of the
+    independent learners (:class:`MultiAgentDQN`, ``algo = "dqn"``) and, as the subclasses
+    :class:`u2dmarkov.coop.SharedDQNConfig` and :class:`u2dmarkov.coop.VDNConfig` with the
+    same fields, of the cooperative ones.
 
     Every field is validated on construction: a value of the wrong type raises
     ``TypeError``, an invalid value ``ValueError``, naming the field, the value and what is
@@ -358,6 +314,8 @@ class DQNConfig:
     ...
     ValueError: DQNConfig.loss must be one of ('mse', 'huber'), got 'l1'
     """
+
+    algo: ClassVar[str] = "dqn"
 
     hidden: int | tuple = 3
     """Hidden layers: a key of :data:`HIDDEN_PRESETS` (``Z`` in 0, 1, 3, 5, Fig. 7(b)) or an
@@ -378,7 +336,8 @@ class DQNConfig:
     epsilon_end: float = 0.1
     """Final exploration probability (Section VII), in [0, 1]."""
     epsilon_decay_steps: int = 3000
-    """Exploratory steps over which epsilon decays linearly (not in the paper), integer >= 0."""
+    """Exploratory steps over which epsilon decays linearly (not in the paper), integer >= 0
+    (:func:`u2dmarkov.training.learner_config` shortens it for short budgets)."""
     learning_starts: int = 50
     """Updates begin once the memory holds this many transitions, integer >= 1."""
     loss: str = "mse"
@@ -397,96 +356,49 @@ class DQNConfig:
     """Optimiser state below this magnitude is flushed to 0 (subnormal guard); 0 disables it,
     otherwise in (1.2e-38, 1e-10]."""
     seed: int = 0
-    """Seed of all randomness (weights, exploration, sampling, env resets), integer >= 0."""
+    """Seed of all randomness (weights, exploration, sampling, env resets), integer >= 0
+    (:func:`u2dmarkov.training.train` sets it to its ``seed``)."""
 
     def __post_init__(self):
-        hidden = self.hidden
-        if isinstance(hidden, numbers.Integral) and not isinstance(hidden, bool):
-            _check_choice("DQNConfig.hidden", int(hidden), tuple(HIDDEN_PRESETS))
-        elif isinstance(hidden, (tuple, list)) and all(
-                isinstance(h, numbers.Integral) and not isinstance(h, bool) and h >= 1
-                for h in hidden):
-            object.__setattr__(self, "hidden", tuple(int(h) for h in hidden))
-        else:
-            raise (ValueError if isinstance(hidden, (tuple, list, numbers.Integral))
-                   else TypeError)(f"DQNConfig.hidden must be a preset in "
-                                   f"{tuple(HIDDEN_PRESETS)} or a tuple of widths >= 1, "
-                                   f"got {hidden!r}")
+        cls = type(self).__name__
+        object.__setattr__(self, "hidden", as_hidden(self.hidden, f"{cls}.hidden"))
         for name in ("memory_size", "batch_size", "target_update", "learning_starts"):
-            _check_int(f"DQNConfig.{name}", getattr(self, name), 1)
-        _check_int("DQNConfig.epsilon_decay_steps", self.epsilon_decay_steps, 0)
-        _check_int("DQNConfig.seed", self.seed, 0)
-        _check_lr("DQNConfig.lr", self.lr)
-        _check_real("DQNConfig.lr_decay", self.lr_decay, 0.0, 1.0, lo_open=True)
-        _check_real("DQNConfig.epsilon_start", self.epsilon_start, 0.0, 1.0)
-        _check_real("DQNConfig.epsilon_end", self.epsilon_end, 0.0, 1.0)
-        _check_choice("DQNConfig.loss", self.loss, _LOSSES)
-        _check_real("DQNConfig.huber_delta", self.huber_delta, 0.0, lo_open=True)
-        _check_choice("DQNConfig.optimizer", self.optimizer, _OPTIMIZERS)
+            as_int(getattr(self, name), f"{cls}.{name}", 1)
+        as_int(self.epsilon_decay_steps, f"{cls}.epsilon_decay_steps", 0)
+        as_int(self.seed, f"{cls}.seed", 0)
+        as_lr(self.lr, f"{cls}.lr")
+        as_real(self.lr_decay, f"{cls}.lr_decay", 0.0, 1.0, lo_open=True)
+        as_real(self.epsilon_start, f"{cls}.epsilon_start", 0.0, 1.0)
+        as_real(self.epsilon_end, f"{cls}.epsilon_end", 0.0, 1.0)
+        as_choice(self.loss, f"{cls}.loss", _LOSSES)
+        as_real(self.huber_delta, f"{cls}.huber_delta", 0.0, lo_open=True)
+        as_choice(self.optimizer, f"{cls}.optimizer", _OPTIMIZERS)
         betas = self.adam_betas
         if not isinstance(betas, (tuple, list)) or len(betas) != 2:
-            raise ValueError(f"DQNConfig.adam_betas must be a pair (beta1, beta2), got {betas!r}")
+            raise ValueError(f"{cls}.adam_betas must be a pair (beta1, beta2), got {betas!r}")
         for k, b in enumerate(betas):
-            _check_real(f"DQNConfig.adam_betas[{k}]", b, 0.0, 1.0, hi_open=True)
+            as_real(b, f"{cls}.adam_betas[{k}]", 0.0, 1.0, hi_open=True)
         object.__setattr__(self, "adam_betas", (float(betas[0]), float(betas[1])))
-        _check_real("DQNConfig.adam_eps", self.adam_eps, 0.0, lo_open=True)
-        _check_real("DQNConfig.sgd_momentum", self.sgd_momentum, 0.0, 1.0, hi_open=True)
+        as_real(self.adam_eps, f"{cls}.adam_eps", 0.0, lo_open=True)
+        as_real(self.sgd_momentum, f"{cls}.sgd_momentum", 0.0, 1.0, hi_open=True)
         try:
             _check_threshold(self.flush_threshold, np.float32)
         except (TypeError, ValueError) as exc:
-            raise type(exc)(f"DQNConfig.{exc}") from None
+            raise type(exc)(f"{cls}.{exc}") from None
 
     @property
     def hidden_sizes(self) -> tuple:
         """The hidden widths as a tuple (the preset resolved)."""
-        return HIDDEN_PRESETS[self.hidden] if isinstance(self.hidden, int) else self.hidden
+        return hidden_sizes(self.hidden)
 
     def layer_sizes(self, obs_dim, n_actions=N_ACTIONS) -> tuple:
         """``(obs_dim, *hidden_sizes, n_actions)``."""
         return (int(obs_dim), *self.hidden_sizes, int(n_actions))
 
-    def replace(self, **changes) -> "DQNConfig":
-        """A validated copy with some fields changed."""
-        return dataclasses.replace(self, **changes)
-
-    def to_dict(self) -> dict:
-        """The fields as JSON-compatible values."""
-        d = dataclasses.asdict(self)
-        d["hidden"] = self.hidden if isinstance(self.hidden, int) else list(self.hidden)
-        d["adam_betas"] = list(self.adam_betas)
-        return d
-
-    @classmethod
-    def from_dict(cls, d) -> "DQNConfig":
-        """Inverse of :meth:`to_dict` (unknown keys are an error)."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            hint = ("; the discount is the environment's Params.discount, not a DQNConfig "
-                    "field" if "discount" in unknown else "")
-            raise ValueError(f"unknown DQNConfig field(s) {unknown}; allowed: "
-                             f"{sorted(names)}{hint}")
-        d = dict(d)
-        if isinstance(d.get("hidden"), list):
-            d["hidden"] = tuple(d["hidden"])
-        if isinstance(d.get("adam_betas"), list):
-            d["adam_betas"] = tuple(d["adam_betas"])
-        return cls(**d)
-
     def _optimizer(self, params):
         return make_optimizer(self.optimizer, params, self.lr, betas=self.adam_betas,
                               eps=self.adam_eps, momentum=self.sgd_momentum,
                               flush_threshold=self.flush_threshold)
-
-
-def _config_diff(a: DQNConfig, b: DQNConfig):
-    return [f"{f.name}: {getattr(a, f.name)!r} != {getattr(b, f.name)!r}"
-            for f in dataclasses.fields(DQNConfig)
-            if getattr(a, f.name) != getattr(b, f.name)]
-
-
-def _check_discount(discount, name="discount"):
-    return None if discount is None else _check_real(name, discount, 0.0, 1.0)
 
 
 # =======================================================================================
@@ -522,8 +434,8 @@ def td_loss_and_grad(net: MLP, obs, actions, targets, loss="mse", huber_delta=1.
     y = np.asarray(targets, dtype=net.dtype)
     if y.shape != (x.shape[0],):
         raise ValueError(f"targets must have shape ({x.shape[0]},), got {y.shape}")
-    _check_choice("loss", loss, _LOSSES)
-    delta = _check_real("huber_delta", huber_delta, 0.0, lo_open=True)
+    as_choice(loss, "loss", _LOSSES)
+    delta = as_real(huber_delta, "huber_delta", 0.0, lo_open=True)
     ws = net.stack._workspace(x.shape[0], shared=True)
     ws.x[0, :, :-1] = x
     grad_out = np.zeros((1, x.shape[0], net.sizes[-1]), net.dtype)
@@ -741,11 +653,11 @@ class DQNAgent:
         config = DQNConfig() if config is None else config
         if not isinstance(config, DQNConfig):
             raise TypeError(f"config must be a DQNConfig, got {type(config).__name__}")
-        obs_dim = _check_int("obs_dim", obs_dim, 1)
-        n_actions = _check_int("n_actions", n_actions, 1)
-        rng = np.random.default_rng(config.seed) if rng is None else _check_rng(rng)
+        obs_dim = as_int(obs_dim, "obs_dim", 1)
+        n_actions = as_int(n_actions, "n_actions", 1)
+        rng = np.random.default_rng(config.seed) if rng is None else as_rng(rng)
         self._bind(_DQNCore(obs_dim, n_actions, config, [rng],
-                            _check_real("discount", discount, 0.0, 1.0)), 0)
+                            as_real(discount, "discount", 0.0, 1.0)), 0)
 
     def _bind(self, core, row):
         self._core, self.row = core, row
@@ -800,7 +712,7 @@ class DQNAgent:
 
     def q_values(self, obs) -> np.ndarray:
         """``Q(s, .)`` of the online network for one state (a new float32 array)."""
-        self._x[self.row] = _as_obs(obs, self.obs_dim)
+        self._x[self.row] = as_obs(obs, self.obs_dim)
         return self._core.q_values(self._x)[self.row].copy()
 
     def act(self, obs, mask, greedy=False) -> int:
@@ -810,8 +722,8 @@ class DQNAgent:
         ``greedy=True``: the masked argmax, no randomness, no schedule change.  The result
         is always an index where ``mask`` is True; an all-False mask raises ``ValueError``.
         """
-        self._x[self.row] = _as_obs(obs, self.obs_dim)
-        self._mask[self.row] = _as_mask(mask, self.n_actions)
+        self._x[self.row] = as_obs(obs, self.obs_dim)
+        self._mask[self.row] = as_mask(mask, self.n_actions)
         actions, _ = self._core.act(self._x, self._mask, self._live, greedy)
         return int(actions[0])
 
@@ -868,8 +780,8 @@ class DQNAgent:
         Non-finite arrays are refused (``ValueError`` naming the file and the array).
         """
         meta, arrays = read_npz(path, _FMT_AGENT)
-        reader = _Reader(path, arrays)
-        saved, discount = reader.config(meta, config)
+        reader = LearnerReader(path, arrays)
+        saved, discount = reader.config(meta, config, MultiAgentDQN)
         if discount is None:
             reader.fail("no discount recorded (an agent file needs one)")
         agent = cls(reader.meta_get(meta, "obs_dim", int, lo=1),
@@ -879,54 +791,8 @@ class DQNAgent:
 
 
 # =======================================================================================
-# The trainer protocol (independent, parameter-shared and value-decomposed learners)
+# The team trainer (independent, parameter-shared and value-decomposed learners)
 # =======================================================================================
-@dataclass
-class TrainResult:
-    """Per-episode statistics of a trainer (all episodes since the start, including those
-    before a resume), and the trained learners."""
-
-    agent_names: tuple
-    """Agent names, the column order of the arrays."""
-    undiscounted: np.ndarray
-    """Undiscounted return ``sum_n r^(n)`` per episode and agent, shape ``(E, N)``."""
-    discounted: np.ndarray
-    """Discounted return ``sum_n rho^n r^(n)`` (the paper's utility from the start state),
-    shape ``(E, N)``."""
-    lengths: np.ndarray
-    """Cycles per episode, shape ``(E,)``."""
-    mean_loss: np.ndarray
-    """Mean training loss per episode and agent (NaN where no update ran), shape ``(E, N)``;
-    for a learner with one loss for the team (shared DQN, VDN) that loss in every column."""
-    trainer: "TeamLearner" = field(repr=False, default=None)
-    """The learners after training."""
-
-    @property
-    def total_undiscounted(self) -> np.ndarray:
-        """Total (all agents) undiscounted return per episode, shape ``(E,)``."""
-        return self.undiscounted.sum(axis=1)
-
-    @property
-    def total_discounted(self) -> np.ndarray:
-        """Total (all agents) discounted return per episode, shape ``(E,)``."""
-        return self.discounted.sum(axis=1)
-
-
-def _episode_seed(seed, episode):
-    """Seed for ``env.reset`` in episode ``episode``: a pure function of (seed, episode)."""
-    return int(np.random.SeedSequence([seed, 0x5EED, episode]).generate_state(1)[0])
-
-
-def _env_discount(env):
-    """``env.params.discount``, validated."""
-    try:
-        rho = env.params.discount
-    except AttributeError:
-        raise ValueError("the environment has no params.discount: the discount rho of the "
-                         "TD targets is the environment's (u2dmarkov.Params.discount)") from None
-    return _check_real("env.params.discount", rho, 0.0, 1.0)
-
-
 def _action_mask(infos, name):
     try:
         return infos[name]["action_mask"]
@@ -935,10 +801,11 @@ def _action_mask(infos, name):
                          f"report the available actions of every live agent") from None
 
 
-class TeamLearner:
-    """What every multi-agent deep learner here shares: construction, episodes, statistics,
-    checkpoints.  Subclasses: :class:`MultiAgentDQN`, :class:`u2dmarkov.coop.SharedDQN`,
-    :class:`u2dmarkov.coop.VDN`.
+class TeamLearner(Learner):
+    """What every multi-agent deep learner here shares: construction on a :class:`_DQNCore`,
+    the live agents' inputs, the greedy arrays and the checkpoint layout; episodes,
+    statistics and checkpoints follow :class:`u2dmarkov.learner.Learner`.  Subclasses:
+    :class:`MultiAgentDQN`, :class:`u2dmarkov.coop.SharedDQN`, :class:`u2dmarkov.coop.VDN`.
 
     A run is determined by ``seed`` (episode ``e`` resets the environment with a seed
     derived from ``(seed, e)``; the learners' generators come from
@@ -950,6 +817,7 @@ class TeamLearner:
     obs_dim : int
     n_actions : int, optional
     config : DQNConfig, optional
+        Any :class:`DQNConfig` (its fields; stored as the learner's :attr:`CONFIG`).
     seed : int, optional
         ``config.seed`` if omitted.
     discount : float, optional
@@ -957,32 +825,23 @@ class TeamLearner:
         (``env.params.discount``).  Later environments must have the same.
     """
 
-    _FORMAT = None
+    CONFIG = DQNConfig
+    _CONFIG_FAMILY = DQNConfig
 
     def __init__(self, agent_names, obs_dim, n_actions=N_ACTIONS, config=None, seed=None, *,
                  discount=None):
-        self.config = DQNConfig() if config is None else config
-        if not isinstance(self.config, DQNConfig):
-            raise TypeError(f"config must be a DQNConfig, got {type(config).__name__}")
-        names = tuple(agent_names)
-        if not names or len(set(names)) != len(names) or \
-                not all(isinstance(n, str) for n in names):
-            raise ValueError(f"agent_names must be distinct strings, got {agent_names!r}")
-        self.agent_names = names
-        self._index = {n: k for k, n in enumerate(names)}
-        self.seed = self.config.seed if seed is None else _check_int("seed", seed, 0)
-        self.obs_dim = _check_int("obs_dim", obs_dim, 1)
-        self.n_actions = _check_int("n_actions", n_actions, 1)
-        self.episode = 0
-        self._history = {"undiscounted": [], "discounted": [], "lengths": [], "mean_loss": []}
+        config = self._config(config)
+        self._setup(agent_names, config, config.seed if seed is None else seed)
+        self.obs_dim = as_int(obs_dim, "obs_dim", 1)
+        self.n_actions = as_int(n_actions, "n_actions", 1)
         self._build(_check_discount(discount))
 
     @classmethod
     def from_env(cls, env, config=None, seed=None):
         """A learner for ``env``'s agents, observation size and discount."""
-        cfg = DQNConfig() if config is None else config
-        team_seed = cfg.seed if seed is None else _check_int("seed", seed, 0)
-        obs, _ = env.reset(seed=_episode_seed(team_seed, 0))
+        cfg = cls._config(config)
+        team_seed = cfg.seed if seed is None else as_int(seed, "seed", 0)
+        obs, _ = env.reset(seed=episode_seed(team_seed, 0))
         obs_dim = int(np.asarray(obs[next(iter(obs))]).size)
         return cls(list(env.possible_agents), obs_dim, N_ACTIONS, cfg, team_seed,
                    discount=_env_discount(env))
@@ -992,31 +851,23 @@ class TeamLearner:
         """Create the learners, among them ``self._core`` (a :class:`_DQNCore`)."""
         raise NotImplementedError
 
-    def act(self, obs, infos, greedy=False) -> dict:
-        """Actions for every agent in ``obs`` (the mask from ``infos[name]["action_mask"]``)."""
-        raise NotImplementedError
-
-    def _learn(self, obs, actions, rewards, next_obs, terms, next_infos) -> dict:
-        """Store the cycle's transitions, update; ``{name: loss or None}``."""
-        raise NotImplementedError
-
-    def _state(self):
-        """``(meta, arrays)`` of the learners for a checkpoint."""
-        raise NotImplementedError
-
-    def _restore(self, meta, reader):
-        raise NotImplementedError
-
     # ---- shared --------------------------------------------------------------------------
     @property
     def discount(self):
         """``rho`` of the TD targets (``None`` until the first environment is seen)."""
         return self._core.discount
 
+    def _set_discount(self, rho):
+        self._core.discount = rho
+
     @property
     def epsilon(self) -> float:
         """Exploration probability of the next exploratory action (of the first agent)."""
         return self._core.epsilon_schedule(int(self._core.steps[0]))
+
+    def policy_arrays(self) -> dict:
+        """The online networks' parameters (what the greedy action reads)."""
+        return {"online": self._core.online.params}
 
     def _live(self, obs, infos):
         """Rows, observations ``(A, obs_dim)``, masks ``(A, n_actions)`` and the live flags
@@ -1027,112 +878,20 @@ class TeamLearner:
         for name in obs:
             k = self._index.get(name)
             if k is not None:
-                x[k] = _as_obs(obs[name], self.obs_dim, f"obs[{name!r}]")
-                masks[k] = _as_mask(_action_mask(infos, name), self.n_actions,
+                x[k] = as_obs(obs[name], self.obs_dim, f"obs[{name!r}]")
+                masks[k] = as_mask(_action_mask(infos, name), self.n_actions,
                                    f"infos[{name!r}]['action_mask']")
                 live[k] = True
         return x, masks, live
 
-    def _bind_discount(self, env):
-        rho = _env_discount(env)
-        if self.discount is None:
-            self._core.discount = rho
-        elif rho != self.discount:
-            raise ValueError(f"the environment's discount params.discount={rho!r} differs from "
-                             f"the learner's {self.discount!r} (taken from the first "
-                             f"environment it ran on, or from its checkpoint)")
-        return rho
-
-    def run_episode(self, env, *, train=True, max_cycles=None, options=None) -> dict:
-        """Play one episode; with ``train=True`` also store transitions and update once per
-        cycle (Algorithm 1), and record the statistics.
-
-        Returns ``{"undiscounted": {name: float}, "discounted": {...}, "length": int,
-        "mean_loss": {...}}``.
-        """
-        rho = self._bind_discount(env)
-        obs, infos = env.reset(seed=_episode_seed(self.seed, self.episode), options=options)
-        ret = {n: 0.0 for n in self.agent_names}
-        disc = {n: 0.0 for n in self.agent_names}
-        losses = {n: [] for n in self.agent_names}
-        t = 0
-        while list(env.agents) and (max_cycles is None or t < max_cycles):
-            actions = self.act({n: obs[n] for n in env.agents}, infos, greedy=not train)
-            next_obs, rewards, terms, truncs, next_infos = env.step(actions)
-            for name in actions:
-                r = float(rewards[name])
-                ret[name] += r
-                disc[name] += rho ** t * r
-            if train:
-                for name, loss in self._learn(obs, actions, rewards, next_obs, terms,
-                                              next_infos).items():
-                    if loss is not None:
-                        losses[name].append(loss)
-            obs, infos, t = next_obs, next_infos, t + 1
-            if all(terms[n] or truncs[n] for n in actions):
-                break
-        stats = {"undiscounted": ret, "discounted": disc, "length": t,
-                 "mean_loss": {n: float(np.mean(v)) if v else math.nan
-                               for n, v in losses.items()}}
-        if train:
-            h = self._history
-            for key in ("undiscounted", "discounted", "mean_loss"):
-                h[key].append([stats[key][n] for n in self.agent_names])
-            h["lengths"].append(t)
-            self.episode += 1
-        return stats
-
-    def result(self) -> TrainResult:
-        """The statistics of all training episodes so far."""
-        n = len(self.agent_names)
-        h = self._history
-        return TrainResult(self.agent_names,
-                           np.array(h["undiscounted"], float).reshape(-1, n),
-                           np.array(h["discounted"], float).reshape(-1, n),
-                           np.array(h["lengths"], np.int64),
-                           np.array(h["mean_loss"], float).reshape(-1, n), self)
-
-    def save(self, path) -> None:
-        """Write the whole training state to ``path`` (``.npz``, atomic, no pickle)."""
-        res = self.result()
-        meta, arrays = self._state()
-        arrays.update({"history.undiscounted": res.undiscounted,
-                       "history.discounted": res.discounted,
-                       "history.lengths": res.lengths, "history.mean_loss": res.mean_loss})
-        meta.update({"format": self._FORMAT, "version": CHECKPOINT_VERSION,
-                     "config": self.config.to_dict(), "agent_names": list(self.agent_names),
-                     "obs_dim": self.obs_dim, "n_actions": self.n_actions, "seed": self.seed,
-                     "episode": self.episode, "discount": self.discount})
-        atomic_savez(path, meta, arrays)
+    def _meta(self):
+        return {"obs_dim": self.obs_dim, "n_actions": self.n_actions}
 
     @classmethod
-    def load(cls, path, config=None):
-        """Read a state written by :meth:`save`; ``config``, if given, must match.
-
-        Arrays holding NaN or infinity are refused (``ValueError`` naming the file and the
-        array).
-        """
-        meta, arrays = read_npz(path, cls._FORMAT)
-        reader = _Reader(path, arrays)
-        saved, discount = reader.config(meta, config)
-        names = reader.meta_get(meta, "agent_names", list)
-        try:
-            team = cls(names, reader.meta_get(meta, "obs_dim", int, lo=1),
-                       reader.meta_get(meta, "n_actions", int, lo=1), saved,
-                       reader.meta_get(meta, "seed", int, lo=0), discount=discount)
-        except (TypeError, ValueError) as exc:
-            reader.fail(str(exc))
-        team._restore(meta, reader)
-        team.episode = reader.meta_get(meta, "episode", int, lo=0)
-        n = len(names)
-        # v0.1.0 files call the undiscounted returns "history.returns"
-        und = "history.undiscounted" if "history.undiscounted" in arrays else "history.returns"
-        h = {key: reader.array(name, (team.episode, n), np.float64, finite=key != "mean_loss")
-             for key, name in (("undiscounted", und), ("discounted", "history.discounted"),
-                               ("mean_loss", "history.mean_loss"))}
-        h["lengths"] = reader.array("history.lengths", (team.episode,), np.int64)
-        team._history = {k: v.tolist() for k, v in h.items()}
-        return team
+    def _from_meta(cls, meta, reader, names, config, seed, discount):
+        return cls(names, reader.meta_get(meta, "obs_dim", int, lo=1),
+                   reader.meta_get(meta, "n_actions", int, lo=1), config, seed,
+                   discount=discount)
 
 
 # =======================================================================================
@@ -1159,6 +918,7 @@ class MultiAgentDQN(TeamLearner):
     (['uav_0', 'uav_1'], (6, 250, 27))
     """
 
+    algo = "dqn"
     _FORMAT = "u2dmarkov.dqn.MultiAgentDQN"
 
     def _build(self, discount):
@@ -1185,7 +945,7 @@ class MultiAgentDQN(TeamLearner):
         return {n: None if math.isnan(losses[k]) else float(losses[k])
                 for n, k in self._index.items()}
 
-    def _learn(self, obs, actions, rewards, next_obs, terms, next_infos):
+    def _learn(self, obs, infos, actions, rewards, next_obs, terms, next_infos):
         for name, action in actions.items():
             terminal = bool(terms[name])
             mask = None if terminal else _action_mask(next_infos, name)
@@ -1213,20 +973,18 @@ class MultiAgentDQN(TeamLearner):
             self.agents[name]._restore(agents_meta[k], reader, f"agent{k}.")
 
 
-#: Returned by a :func:`train_multi_agent` callback to stop training (a unique object: no
-#: other return value, True included, stops it).
-STOP_TRAINING = object()
-
-
 def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles=None,
                       callback: Callable | None = None, progress=False,
                       checkpoint_path=None, checkpoint_every=None,
-                      resume_from=None, learner=None, on_checkpoint=None) -> TrainResult:
-    """Train one DQN per agent of ``env`` with Algorithm 1.
+                      resume_from=None, learner=None, on_checkpoint=None) -> TeamLearner:
+    """Train one DQN per agent of ``env`` with Algorithm 1 for ``n_episodes`` episodes (on
+    any PettingZoo-style environment; :func:`u2dmarkov.training.train` trains on a
+    :class:`~u2dmarkov.env.LatticeEnv` for a budget of environment steps).
 
     Every cycle each agent picks an epsilon-greedy available action on the joint state, the
     environment steps once, and each agent stores its transition and makes one gradient
-    step, copying its target network every ``tau`` updates.
+    step, copying its target network every ``tau`` updates.  The loop is
+    :func:`u2dmarkov.learner.fit`.
 
     Parameters
     ----------
@@ -1246,9 +1004,9 @@ def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles
         environment ends the episode.
     callback : callable, optional
         ``callback(episode, stats)`` after every episode (``stats`` as returned by
-        :meth:`TeamLearner.run_episode`); returning :data:`STOP_TRAINING` stops training,
-        any other return value is ignored (a progress bar's ``update()`` returns True when
-        it redraws: that must not stop training).
+        :meth:`~u2dmarkov.learner.Learner.run_episode`); returning :data:`STOP_TRAINING`
+        stops training, any other return value is ignored (a progress bar's ``update()``
+        returns True when it redraws: that must not stop training).
     progress : bool
         Print one line per episode to stderr.
     checkpoint_path : path, optional
@@ -1267,7 +1025,9 @@ def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles
 
     Returns
     -------
-    TrainResult
+    TeamLearner
+        The trained learners; :meth:`~u2dmarkov.learner.Learner.history` has the
+        per-episode statistics.
 
     Raises
     ------
@@ -1277,69 +1037,29 @@ def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles
     learner = MultiAgentDQN if learner is None else learner
     if not (isinstance(learner, type) and issubclass(learner, TeamLearner)):
         raise TypeError(f"learner must be a TeamLearner subclass, got {learner!r}")
-    n_episodes = _check_int("n_episodes", n_episodes, 0)
-    if max_cycles is not None:
-        _check_int("max_cycles", max_cycles, 1)
-    if checkpoint_every is not None:
-        _check_int("checkpoint_every", checkpoint_every, 1)
-        if checkpoint_path is None:
-            raise ValueError("checkpoint_every needs a checkpoint_path")
+    n_episodes = as_int(n_episodes, "n_episodes", 0)
+    if checkpoint_every is not None and checkpoint_path is None:
+        raise ValueError("checkpoint_every needs a checkpoint_path")
     if resume_from is not None:
         team = learner.load(resume_from, config)
         if seed is not None and seed != team.seed:
             raise ValueError(f"seed {seed} differs from the checkpoint's seed {team.seed}")
     else:
         team = learner.from_env(env, config, seed)
-    if set(env.possible_agents) != set(team.agent_names):
-        raise ValueError(f"env agents {list(env.possible_agents)} do not match the trainer's "
-                         f"{list(team.agent_names)}")
-    while team.episode < n_episodes:
-        stats = team.run_episode(env, train=True, max_cycles=max_cycles)
+
+    def report(episode, stats):
         if progress:
             total = sum(stats["undiscounted"].values())
             print(f"episode {team.episode}/{n_episodes}: total return {total:.4f}, "
                   f"cycles {stats['length']}, epsilon {team.epsilon:.3f}", file=sys.stderr)
-        stop = callback is not None and callback(team.episode - 1, stats) is STOP_TRAINING
-        if checkpoint_every is not None and team.episode % checkpoint_every == 0:
-            team.save(checkpoint_path)
-            if on_checkpoint is not None:
-                on_checkpoint(team)
-        if stop:
-            break
-    if checkpoint_path is not None:
-        team.save(checkpoint_path)
-        if on_checkpoint is not None:
-            on_checkpoint(team)
-    return team.result()
+        return None if callback is None else callback(episode, stats)
+
+    return fit(team, env, episodes=n_episodes, max_cycles=max_cycles, callback=report,
+               checkpoint_path=checkpoint_path, checkpoint_every=checkpoint_every,
+               on_checkpoint=on_checkpoint)
 
 
 # =======================================================================================
 # Checkpoint files: .npz + JSON metadata, atomic writes, strict reads
 # =======================================================================================
 _FMT_AGENT = "u2dmarkov.dqn.DQNAgent"
-
-
-class _Reader(CheckedReader):
-    """A :class:`~u2dmarkov.nn.CheckedReader` that also reads the saved config and discount."""
-
-    def config(self, meta, expected):
-        """``(config, discount)``.  A v0.1.0 file keeps the discount in its config; it is
-        taken from there when the file has no ``discount`` entry of its own."""
-        d = dict(self.meta_get(meta, "config", dict))
-        legacy = d.pop("discount", None)
-        try:
-            saved = DQNConfig.from_dict(d)
-        except (TypeError, ValueError) as exc:
-            self.fail(f"invalid config ({exc})")
-        discount = meta.get("discount", legacy)
-        try:
-            discount = _check_discount(discount, "discount")
-        except (TypeError, ValueError) as exc:
-            self.fail(str(exc))
-        if expected is not None:
-            if not isinstance(expected, DQNConfig):
-                raise TypeError(f"config must be a DQNConfig, got {type(expected).__name__}")
-            diff = _config_diff(saved, expected)
-            if diff:
-                self.fail("config does not match the expected one: " + "; ".join(diff))
-        return saved, discount

@@ -31,25 +31,29 @@ Decisions:
   :class:`DivergenceError` (a :class:`FloatingPointError`); checkpoints holding non-finite
   arrays are refused on load.  After the error the optimised arrays hold the failed step:
   continue from an earlier checkpoint, with a smaller learning rate.
-* **Learning rates** are bounded, ``0 < lr <= 1`` (:data:`u2dmarkov._nncheck.LR_MAX` says
-  why), so an absurd value is refused before any work.
+* **Learning rates** are bounded, ``0 < lr <= 1`` (:data:`u2dmarkov.validation.LR_MAX`
+  says why), so an absurd value is refused before any work.
 * **Threads.**  This module never changes BLAS thread settings; on a shared machine limit
   BLAS to one thread (``OPENBLAS_NUM_THREADS=1`` or ``threadpoolctl``).
 """
 from __future__ import annotations
 
 import math
+import numbers
 import os
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-from ._nncheck import LR_MAX, check_choice, check_int, check_lr, check_real, check_rng
+from .validation import LR_MAX, as_choice, as_int, as_lr, as_real, as_rng
 from .checkpoint import CHECKPOINT_VERSION, Reader, atomic_savez, read_npz
 
-__all__ = ["DivergenceError", "MLPStack", "MLP", "Adam", "SGD", "mse_loss", "huber_loss",
-           "LinearSchedule", "ExponentialSchedule"]
+__all__ = ["HIDDEN_PRESETS", "as_hidden", "hidden_sizes", "DivergenceError", "MLPStack", "MLP",
+           "Adam", "SGD", "mse_loss", "huber_loss", "LinearSchedule", "ExponentialSchedule"]
+
+#: Hidden layers of the paper's Fig. 7(b), keyed by the number of hidden layers ``Z``.
+HIDDEN_PRESETS = {0: (), 1: (250,), 3: (500, 250, 120), 5: (500, 500, 250, 250, 120)}
 
 _FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 _FMT_MLP = "u2dmarkov.dqn.MLP"   # the format name predates the split; kept for old files
@@ -66,6 +70,35 @@ class DivergenceError(FloatingPointError):
     Raised by the optimisers and the DQN trainers instead of carrying on with NaN weights.
     It is a :class:`FloatingPointError`, hence an :class:`ArithmeticError`.
     """
+
+
+def as_hidden(hidden, name="hidden"):
+    """Hidden layers as a config stores them: a key of :data:`HIDDEN_PRESETS` (an ``int``)
+    or a tuple of widths, each an integer >= 1 (``()``: no hidden layer); a list is
+    accepted for a tuple.  ``TypeError`` for other types, ``ValueError`` for other values.
+
+    Examples
+    --------
+    >>> as_hidden(3), as_hidden([64, 32])
+    (3, (64, 32))
+    """
+    if isinstance(hidden, numbers.Integral) and not isinstance(hidden, (bool, np.bool_)):
+        if int(hidden) not in HIDDEN_PRESETS:
+            raise ValueError(f"{name} must be one of {tuple(HIDDEN_PRESETS)} (a preset) or a "
+                             f"tuple of widths >= 1, got {hidden!r}")
+        return int(hidden)
+    if isinstance(hidden, (tuple, list)) and all(
+            isinstance(h, numbers.Integral) and not isinstance(h, (bool, np.bool_)) and h >= 1
+            for h in hidden):
+        return tuple(int(h) for h in hidden)
+    raise (ValueError if isinstance(hidden, (tuple, list)) else TypeError)(
+        f"{name} must be a preset in {tuple(HIDDEN_PRESETS)} or a tuple of widths >= 1, "
+        f"got {hidden!r}")
+
+
+def hidden_sizes(hidden) -> tuple:
+    """The widths of a validated ``hidden`` (:func:`as_hidden`): the preset resolved."""
+    return HIDDEN_PRESETS[hidden] if isinstance(hidden, int) else tuple(hidden)
 
 
 # =======================================================================================
@@ -133,8 +166,7 @@ class MLPStack:
         rngs = list(rngs) if not isinstance(rngs, np.random.Generator) else [rngs]
         if not rngs:
             raise ValueError("rngs must hold at least one numpy.random.Generator")
-        for k, r in enumerate(rngs):
-            check_rng(r, f"rngs[{k}]")
+        rngs = [as_rng(r, f"rngs[{k}]") for k, r in enumerate(rngs)]
         self._allocate(_as_sizes(sizes), len(rngs), _as_float_dtype(dtype))
         last = len(self.weights) - 1
         for k, rng in enumerate(rngs):
@@ -303,7 +335,7 @@ class MLP:
     """
 
     def __init__(self, sizes, rng, *, dtype=np.float32):
-        check_rng(rng)
+        rng = as_rng(rng)
         self._bind(MLPStack(sizes, [rng], dtype=dtype))
 
     def _bind(self, stack):
@@ -499,7 +531,7 @@ def _check_params_array(params):
 
 def _check_threshold(threshold, dtype):
     tiny = float(np.finfo(dtype).tiny)
-    t = check_real("flush_threshold", threshold, 0.0, 1e-10)
+    t = as_real(threshold, "flush_threshold", 0.0, 1e-10)
     if 0.0 < t <= tiny:
         raise ValueError(f"flush_threshold must be 0 (off) or in ({tiny:g}, 1e-10], got {t!r}")
     return t
@@ -511,7 +543,7 @@ class _Optimizer:
 
     def __init__(self, params, lr, flush_threshold):
         self.params = _check_params_array(params)
-        self.lr = check_lr("lr", lr)
+        self.lr = as_lr(lr, "lr")
         self.flush_threshold = _check_threshold(flush_threshold, params.dtype)
         self._rows2 = params.reshape(-1, params.shape[-1])   # (rows, n) view
         self._t = np.zeros(self._rows2.shape[0], np.int64)
@@ -607,9 +639,9 @@ class Adam(_Optimizer):
         super().__init__(params, lr, flush_threshold)
         if not isinstance(betas, (tuple, list)) or len(betas) != 2:
             raise ValueError(f"betas must be a pair (beta1, beta2), got {betas!r}")
-        self.beta1 = check_real("betas[0]", betas[0], 0.0, 1.0, hi_open=True)
-        self.beta2 = check_real("betas[1]", betas[1], 0.0, 1.0, hi_open=True)
-        self.eps = check_real("eps", eps, 0.0, lo_open=True)
+        self.beta1 = as_real(betas[0], "betas[0]", 0.0, 1.0, hi_open=True)
+        self.beta2 = as_real(betas[1], "betas[1]", 0.0, 1.0, hi_open=True)
+        self.eps = as_real(eps, "eps", 0.0, lo_open=True)
         self.m = np.zeros_like(params)
         self.v = np.zeros_like(params)
         self._m2, self._v2 = (a.reshape(self._rows2.shape) for a in (self.m, self.v))
@@ -660,7 +692,7 @@ class SGD(_Optimizer):
 
     def __init__(self, params, lr=1e-3, momentum=0.0, flush_threshold=1e-30):
         super().__init__(params, lr, flush_threshold)
-        self.momentum = check_real("momentum", momentum, 0.0, 1.0, hi_open=True)
+        self.momentum = as_real(momentum, "momentum", 0.0, 1.0, hi_open=True)
         self.buf = np.zeros_like(params)
 
     def step(self, grad, lr=None, rows=None) -> None:
@@ -694,7 +726,7 @@ def make_optimizer(kind, params, lr, *, betas=(0.9, 0.999), eps=1e-8, momentum=0
                    flush_threshold=1e-30):
     """``Adam(params, lr, betas, eps, flush_threshold)`` for ``kind="adam"``, else
     ``SGD(params, lr, momentum, flush_threshold)``."""
-    if check_choice("optimizer", kind, _OPTIMIZERS) == "adam":
+    if as_choice(kind, "optimizer", _OPTIMIZERS) == "adam":
         return Adam(params, lr, betas, eps, flush_threshold)
     return SGD(params, lr, momentum, flush_threshold)
 
@@ -737,7 +769,7 @@ def huber_loss(pred, target, delta=1.0):
     """
     p, t = _loss_inputs(pred, target)
     value, grad = _loss(p.ravel() - t.ravel(), "huber",
-                        check_real("delta", delta, 0.0, lo_open=True))
+                        as_real(delta, "delta", 0.0, lo_open=True))
     return float(value), grad.reshape(p.shape)
 
 
@@ -785,9 +817,9 @@ class LinearSchedule:
     steps: int
 
     def __post_init__(self):
-        check_real("start", self.start)
-        check_real("end", self.end)
-        check_int("steps", self.steps, 0)
+        as_real(self.start, "start")
+        as_real(self.end, "end")
+        as_int(self.steps, "steps", 0)
 
     def __call__(self, t) -> float:
         if t >= self.steps:
@@ -811,8 +843,8 @@ class ExponentialSchedule:
     rate: float
 
     def __post_init__(self):
-        check_real("initial", self.initial, 0.0, lo_open=True)
-        check_real("rate", self.rate, 0.0, 1.0, lo_open=True)
+        as_real(self.initial, "initial", 0.0, lo_open=True)
+        as_real(self.rate, "rate", 0.0, 1.0, lo_open=True)
 
     def __call__(self, t) -> float:
         return self.initial * self.rate ** max(t, 0)

@@ -1,42 +1,57 @@
 """REINFORCE with a baseline on the lattice MDP (paper Section VII's policy-gradient
 baseline): one small policy network per UAV on the joint observation.
+
+:class:`PGLearner` follows the learner protocol of :mod:`u2dmarkov.learner` (train it with
+``u2dmarkov.training.train("pg", env, budget, seed)``); its checkpoints hold the networks,
+the Adam moments and step counts, the baseline, the generator state and the counters, so a
+resumed run is the uninterrupted one bit for bit.
 """
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
+from .checkpoint import rng_from_state, rng_state
 from .env import N_ACTIONS, as_lattice_env
-from .nn import MLP, Adam
-from .tabular import _masked_greedy
-from .validation import as_int, as_real, as_rng
+from .learner import ConfigBase, Learner, _check_discount, _env_discount
+from .nn import MLP, Adam, as_hidden, hidden_sizes
+from .policies import _masked_argmax
+from .validation import as_int, as_lr, as_mask, as_real, as_rng
 
-__all__ = ["PGResult", "train_pg"]
+__all__ = ["PGConfig", "PGLearner"]
 
 
-@dataclass
-class PGResult:
-    """Result of :func:`train_pg`.
+@dataclass(frozen=True)
+class PGConfig(ConfigBase):
+    """Settings of REINFORCE with a baseline (``algo = "pg"``), validated on construction
+    (``TypeError``/``ValueError`` naming the field).
 
-    Attributes
-    ----------
-    returns : ndarray, shape (E, N)
-        Discounted return of each training episode and UAV.
-    nets : dict
-        ``agent -> MLP`` producing the 27 logits from the joint observation.
-    policy : callable
-        Greedy policy (most probable available move).
-    stochastic_policy : callable
-        ``stochastic_policy(rng)`` returns a policy sampling from the softmax.
+    Examples
+    --------
+    >>> PGConfig().hidden, PGConfig(hidden=1).hidden_sizes
+    ((64,), (250,))
     """
 
-    returns: np.ndarray
-    nets: dict
-    policy: Callable
-    stochastic_policy: Callable
+    algo = "pg"
+
+    hidden: int | tuple = (64,)
+    """Hidden layers of the policy network: a preset of :data:`u2dmarkov.nn.HIDDEN_PRESETS`
+    or a tuple of widths >= 1."""
+    lr: float = 1e-2
+    """Adam learning rate, in (0, 1]."""
+    baseline_decay: float = 0.9
+    """Factor of the baseline's moving average, in [0, 1)."""
+
+    def __post_init__(self):
+        object.__setattr__(self, "hidden", as_hidden(self.hidden, "PGConfig.hidden"))
+        as_lr(self.lr, "PGConfig.lr")
+        as_real(self.baseline_decay, "PGConfig.baseline_decay", 0.0, 1.0, hi_open=True)
+
+    @property
+    def hidden_sizes(self) -> tuple:
+        """The hidden widths as a tuple (the preset resolved)."""
+        return hidden_sizes(self.hidden)
 
 
 def _masked_softmax(logits, mask):
@@ -46,113 +61,188 @@ def _masked_softmax(logits, mask):
     return e / e.sum(axis=-1, keepdims=True)
 
 
-def train_pg(env, n_episodes, rng, *, hidden=(64,), lr=1e-2, baseline_decay=0.9) -> PGResult:
+class PGLearner(Learner):
     """REINFORCE with a baseline: per UAV a softmax policy over the 27 moves, masked to the
-    available ones, from a small MLP (ReLU, :class:`u2dmarkov.dqn.MLP`) on the joint
-    observation, trained with :class:`u2dmarkov.dqn.Adam`.
+    available ones, from a small MLP (ReLU, :class:`u2dmarkov.nn.MLP`) on the joint
+    observation, trained with :class:`u2dmarkov.nn.Adam`.
 
-    After each episode, for every UAV, with ``G_t = sum_{s >= t} rho^(s-t) r_s``,
-    the loss ``-(1/C) sum_t (G_t - b_t) log pi(a_t | s_t)`` takes one Adam step.  The baseline
-    ``b_t`` is an exponential moving average (factor ``baseline_decay``) of ``G_t`` at cycle
-    ``t`` over past episodes (the start state is fixed, so cycle ``t`` is a good proxy of
-    the state's value); it starts at the first episode's returns.  The usual ``rho^t``
-    weighting of the policy-gradient theorem is omitted (the common practical variant).
+    After each episode (a cut one too), for every UAV, with ``G_t = sum_{s >= t} rho^(s-t)
+    r_s``, the loss ``-(1/L) sum_t (G_t - b_t) log pi(a_t | s_t)`` over the episode's ``L``
+    cycles takes one Adam step.  The baseline ``b_t`` is an exponential moving average
+    (factor ``baseline_decay``) of ``G_t`` at cycle ``t`` over past episodes (the start state
+    is fixed, so cycle ``t`` is a good proxy of the state's value); it starts at the first
+    returns seen at that cycle.  The usual ``rho^t`` weighting of the policy-gradient
+    theorem is omitted (the common practical variant).  Randomness from one generator
+    ``default_rng(seed)``: first one seed per UAV for its initial weights, then one sampled
+    action per cycle and UAV (in agent order).  The greedy action is the most probable
+    available move (:func:`u2dmarkov.policies.masked_argmax` of the logits).  The training
+    loss statistic is the loss above.
 
     Parameters
     ----------
-    env : LatticeEnv
-    n_episodes : int
-    rng : numpy.random.Generator
-        Initial weights (one child generator per UAV) and action sampling.
-    hidden : tuple of int
-        Hidden layer sizes.
-    lr : float
-        Adam learning rate.
-    baseline_decay : float
-        In [0, 1).
-
-    Returns
-    -------
-    PGResult
+    agent_names : sequence of str
+    obs_dim : int
+        Length of the joint observation.
+    horizon : int
+        The longest episode (the environment's ``max_cycles``): the baseline's length.
+    config : PGConfig, optional
+    seed : int
+    discount : float, optional
+        ``rho``; by default the first environment's ``params.discount``.
 
     Examples
     --------
     >>> from u2dmarkov import Params
     >>> from u2dmarkov.env import LatticeEnv
+    >>> from u2dmarkov.learner import fit
     >>> env = LatticeEnv.random(Params(n_uavs=1, cell_radius=40.0), seed=1, max_cycles=3)
-    >>> res = train_pg(env, 4, np.random.default_rng(0), hidden=(8,))
-    >>> res.returns.shape
+    >>> learner = fit(PGLearner.from_env(env, PGConfig(hidden=(8,)), seed=0), env, budget=12)
+    >>> learner.history().discounted.shape
     (4, 1)
     """
-    as_lattice_env(env)
-    n_episodes = as_int(n_episodes, "n_episodes", 0)
-    rng = as_rng(rng, "rng")
-    if not (isinstance(lr, numbers.Real) and lr > 0):
-        raise ValueError(f"lr must be a real number > 0, got {lr!r}")
-    beta = as_real(baseline_decay, "baseline_decay", 0.0, 1.0)
-    if beta >= 1.0:
-        raise ValueError(f"baseline_decay must be < 1, got {baseline_decay!r}")
-    names = env.possible_agents
-    sizes = (env.observation_size, *tuple(hidden), N_ACTIONS)
-    nets = {a: MLP(sizes, np.random.default_rng(s))
-            for a, s in zip(names, rng.integers(0, 2 ** 63, len(names)))}
-    opts = {a: Adam(nets[a].params, lr=float(lr)) for a in names}
-    rho = env.params.discount
-    c_len = env.max_cycles
-    base = None
-    returns = np.zeros((n_episodes, len(names)))
-    disc = rho ** np.arange(c_len)
-    for e in range(n_episodes):
-        obs, infos = env.reset()
-        xs, masks, acts, rews = [], {a: [] for a in names}, {a: [] for a in names}, \
-            {a: [] for a in names}
-        while env.agents:
-            xs.append(obs[names[0]])
-            actions = {}
-            for a in names:
-                m = infos[a]["action_mask"]
-                pi = _masked_softmax(nets[a].forward(obs[a]), m)
-                actions[a] = int(rng.choice(N_ACTIONS, p=pi))
-                masks[a].append(m)
-                acts[a].append(actions[a])
-            obs, rewards, _, _, infos = env.step(actions)
-            for a in names:
-                rews[a].append(rewards[a])
-        x = np.array(xs)
-        g_all = np.zeros((len(names), len(x)))
+
+    algo = "pg"
+    CONFIG = PGConfig
+    _FORMAT = "u2dmarkov.pg.PGLearner"
+
+    def __init__(self, agent_names, obs_dim, horizon, config=None, seed=0, *, discount=None):
+        self._setup(agent_names, self._config(config), seed)
+        self.obs_dim = as_int(obs_dim, "obs_dim", 1)
+        self.horizon = as_int(horizon, "horizon", 1)
+        self._discount = _check_discount(discount)
+        self.rng = np.random.default_rng(self.seed)
+        sizes = (self.obs_dim, *self.config.hidden_sizes, N_ACTIONS)
+        seeds = self.rng.integers(0, 2 ** 63, len(self.agent_names))
+        self.nets = {a: MLP(sizes, np.random.default_rng(s))
+                     for a, s in zip(self.agent_names, seeds)}
+        self.optimizers = {a: Adam(self.nets[a].params, lr=self.config.lr)
+                           for a in self.agent_names}
+        n = len(self.agent_names)
+        self.baseline = np.zeros((n, self.horizon))
+        self.baseline_len = 0          # cycles 0 .. baseline_len - 1 have a baseline
+        self._clear()
+
+    @classmethod
+    def from_env(cls, env, config=None, seed=0):
+        """A learner for ``env``'s agents, observation size, horizon and discount."""
+        as_lattice_env(env)
+        return cls(env.possible_agents, env.observation_size, env.max_cycles, config, seed,
+                   discount=_env_discount(env))
+
+    def _clear(self):
+        self._xs, self._masks, self._acts, self._rews = [], {}, {}, {}
+        for a in self.agent_names:
+            self._masks[a], self._acts[a], self._rews[a] = [], [], []
+
+    def _start_episode(self, train):
+        self._clear()
+
+    def _probabilities(self, obs, infos, a):
+        mask = as_mask(infos[a]["action_mask"], N_ACTIONS, f"infos[{a!r}]['action_mask']")
+        return self.nets[a].forward(obs[a]), mask
+
+    def act(self, obs, infos, greedy=False) -> dict:
+        """Sampled (``greedy=False``, during training) or greedy actions of the agents in
+        ``obs``."""
+        return self._act(obs, infos, None if greedy else self.rng)
+
+    def _act(self, obs, infos, rng):
+        out = {}
+        for a in self.agent_names:
+            if a not in obs:
+                continue
+            logits, mask = self._probabilities(obs, infos, a)
+            if rng is None:
+                out[a] = int(_masked_argmax(logits[None], mask[None])[0])
+            else:
+                out[a] = int(rng.choice(N_ACTIONS, p=_masked_softmax(logits, mask)))
+        return out
+
+    def stochastic_policy(self, rng):
+        """A policy ``policy(obs, infos)`` sampling from the softmax with ``rng`` (not the
+        learner's generator)."""
+        rng = as_rng(rng, "rng")
+        return lambda obs, infos: self._act(obs, infos, rng)
+
+    def _learn(self, obs, infos, actions, rewards, next_obs, terms, next_infos):
+        if set(actions) != set(self.agent_names):
+            raise ValueError(f"PG learns from whole episodes of the team: every agent must act "
+                             f"in every cycle, got {sorted(actions)}")
+        self._xs.append(obs[self.agent_names[0]])
+        for a in self.agent_names:
+            self._masks[a].append(np.asarray(infos[a]["action_mask"], bool))
+            self._acts[a].append(actions[a])
+            self._rews[a].append(rewards[a])
+        return {}
+
+    def _end_episode(self):
+        if not self._xs:
+            return {}
+        rho, beta, names = self.discount, self.config.baseline_decay, self.agent_names
+        x = np.array(self._xs)
+        n_t = len(x)
+        if n_t > self.horizon:
+            raise ValueError(f"an episode of {n_t} cycles is longer than the learner's "
+                             f"horizon {self.horizon} (the environment's max_cycles)")
+        g_all = np.zeros((len(names), n_t))
         for k, a in enumerate(names):
-            r = np.array(rews[a])
-            g = np.zeros(len(r))
+            r = np.array(self._rews[a])
             acc = 0.0
-            for t in range(len(r) - 1, -1, -1):
+            for t in range(n_t - 1, -1, -1):
                 acc = r[t] + rho * acc
-                g[t] = acc
-            g_all[k] = g
-            returns[e, k] = float(r @ disc[:len(r)])
-        if base is None:
-            base = g_all.copy()
+                g_all[k, t] = acc
+        base = self.baseline[:, :n_t]
+        if n_t > self.baseline_len:          # first visits of these cycles: b_t = G_t
+            base[:, self.baseline_len:] = g_all[:, self.baseline_len:]
+            self.baseline_len = n_t
         adv = g_all - base
-        base = beta * base + (1.0 - beta) * g_all
+        self.baseline[:, :n_t] = beta * base + (1.0 - beta) * g_all
+        losses = {}
         for k, a in enumerate(names):
-            net = nets[a]
-            pi = _masked_softmax(net.forward(x), np.array(masks[a]))
+            net = self.nets[a]
+            pi = _masked_softmax(net.forward(x), np.array(self._masks[a]))
+            acts = np.array(self._acts[a])
             onehot = np.zeros_like(pi)
-            onehot[np.arange(len(x)), acts[a]] = 1.0
-            grad_out = ((pi - onehot) * adv[k][:, None] / len(x)).astype(np.float32)
-            opts[a].step(net.backward(grad_out))
+            onehot[np.arange(n_t), acts] = 1.0
+            p_taken = np.maximum(pi[np.arange(n_t), acts], np.finfo(float).tiny)
+            losses[a] = float(-np.mean(adv[k] * np.log(p_taken)))
+            grad_out = ((pi - onehot) * adv[k][:, None] / n_t).astype(np.float32)
+            self.optimizers[a].step(net.backward(grad_out))
+        self._clear()
+        return losses
 
-    def policy(obs, infos):
-        return {a: _masked_greedy(nets[a].forward(obs[a]), infos[a]["action_mask"])
-                for a in obs}
+    def policy_arrays(self) -> dict:
+        """The policy networks' parameters, ``{"net.<agent>": ...}``."""
+        return {f"net.{a}": net.params for a, net in self.nets.items()}
 
-    def stochastic_policy(sample_rng):
-        sample_rng = as_rng(sample_rng, "sample_rng")
+    def _meta(self):
+        return {"obs_dim": self.obs_dim, "horizon": self.horizon}
 
-        def pol(obs, infos):
-            out = {}
-            for a in obs:
-                pi = _masked_softmax(nets[a].forward(obs[a]), infos[a]["action_mask"])
-                out[a] = int(sample_rng.choice(N_ACTIONS, p=pi))
-            return out
-        return pol
-    return PGResult(returns, nets, policy, stochastic_policy)
+    @classmethod
+    def _from_meta(cls, meta, reader, names, config, seed, discount):
+        return cls(names, reader.meta_get(meta, "obs_dim", int, lo=1),
+                   reader.meta_get(meta, "horizon", int, lo=1), config, seed,
+                   discount=discount)
+
+    def _state(self):
+        arrays = dict(self.policy_arrays())
+        for a, opt in self.optimizers.items():
+            arrays.update({f"opt.{a}.{k}": v for k, v in opt.state_arrays().items()})
+        arrays["baseline"] = self.baseline
+        meta = {"rng": rng_state(self.rng), "baseline_len": self.baseline_len,
+                "opt_t": [int(self.optimizers[a].t) for a in self.agent_names]}
+        return meta, arrays
+
+    def _restore(self, meta, reader):
+        own = dict(self.policy_arrays())
+        for a, opt in self.optimizers.items():
+            own.update({f"opt.{a}.{k}": v for k, v in opt.state_arrays().items()})
+        own["baseline"] = self.baseline
+        for key, arr in own.items():
+            arr[...] = reader.array(key, arr.shape, arr.dtype)
+        self.baseline_len = reader.meta_get(meta, "baseline_len", int, lo=0)
+        if self.baseline_len > self.horizon:
+            reader.fail(f"baseline_len {self.baseline_len} exceeds the horizon {self.horizon}")
+        for a, t in zip(self.agent_names, reader.counts(meta, "opt_t", len(self.agent_names))):
+            self.optimizers[a].t = t
+        self.rng = rng_from_state(reader.meta_get(meta, "rng", dict), reader)

@@ -1,10 +1,16 @@
-"""Fixed policies for the lattice MDP and the greedy evaluation episode every learner is
-judged by (paper Section VII; docs/decisions.md).
+"""Policies for the lattice MDP and the greedy evaluation episode every learner is judged by
+(paper Section VII; docs/decisions.md).
 
 A *policy* is a callable ``policy(obs, infos) -> {agent: action}`` over the live agents of a
 :class:`u2dmarkov.env.LatticeEnv` (``obs``/``infos`` as the env returns them; ``infos[a]``
-holds ``"action_mask"``, ``"position"``, ``"index"``).  ``MultiAgentDQN.act`` with
-``greedy=True`` has this shape too (``lambda o, i: team.act(o, i, greedy=True)``).
+holds ``"action_mask"``, ``"position"``, ``"index"``, ``"cycle"``).  The fixed policies here
+are plain functions; a learner's greedy policy is a :class:`Policy` object, whose
+:meth:`~Policy.act` is that callable and whose arrays (:meth:`~Policy.state_arrays`) are
+what it depends on, so it can be saved and restored (every learner's
+:meth:`~u2dmarkov.learner.Learner.policy`).
+
+* **Greedy action** (:func:`masked_argmax`, the one home of this arithmetic): the largest
+  value among the available moves, ties to the lowest index.
 
 * **Total utility** of an episode: the sum over UAVs of their discounted returns
   ``U = sum_i sum_{c=0}^{C-1} rho^c r_i^(c)`` over the ``C = env.max_cycles`` cycles of a
@@ -20,12 +26,128 @@ import numpy as np
 from .chain import utility
 from .env import ACTIONS, HOVER, as_lattice_env
 
-__all__ = ["hover_policy", "to_target_policy", "Evaluation", "evaluate"]
+__all__ = ["masked_argmax", "Policy", "OpenLoopPolicy", "hover_policy", "to_target_policy",
+           "Evaluation", "evaluate"]
 
 #: Slack of "this move reduces the horizontal distance to the target" in
 #: :func:`to_target_policy` [m]: a move must gain more than rounding to count.
 _GAIN_TOL = 1e-9
 
+
+# --------------------------------------------------------------------------- greedy action
+def masked_argmax(q, mask):
+    """Index of the largest ``q`` among the available actions (``mask`` true), per row.
+
+    Unavailable actions are never returned.  Ties go to the lowest index.  A NaN among the
+    available values counts as the maximum (as in :func:`numpy.argmax`); if every available
+    value is ``-inf`` the first available action is returned.
+
+    Parameters
+    ----------
+    q : array_like, shape (A,) or (B, A)
+    mask : array_like of bool or of 0/1 integers (PettingZoo's int8 masks), same shape
+        At least one available action per row (``ValueError`` otherwise).
+
+    Returns
+    -------
+    int or ndarray of int, shape (B,)
+
+    Examples
+    --------
+    >>> masked_argmax([3.0, 1.0, 2.0], [False, True, True])
+    2
+    >>> masked_argmax([[1.0, 1.0], [0.0, 5.0]], [[1, 1], [1, 0]]).tolist()
+    [0, 0]
+    """
+    qa = np.asarray(q, dtype=float)
+    ma = np.asarray(mask)
+    if ma.dtype != np.bool_:
+        if ma.dtype.kind not in "iu":
+            raise TypeError(f"mask must be boolean or 0/1 integers, got dtype {ma.dtype}")
+        if not np.isin(ma, (0, 1)).all():
+            raise ValueError(f"mask must hold only 0 and 1, got values {np.unique(ma)[:5]!r}")
+        ma = ma.astype(bool)
+    if qa.shape != ma.shape or qa.ndim not in (1, 2) or qa.shape[-1] == 0:
+        raise ValueError(f"q and mask must have the same shape (A,) or (B, A), got "
+                         f"{qa.shape} and {ma.shape}")
+    empty = ~ma.any(axis=-1)
+    if np.any(empty):
+        rows = np.flatnonzero(np.atleast_1d(empty)).tolist()
+        raise ValueError(f"mask has no available action in row(s) {rows[:10]}")
+    out = _masked_argmax(np.atleast_2d(qa), np.atleast_2d(ma))
+    return int(out[0]) if qa.ndim == 1 else out
+
+
+def _masked_argmax(q, mask):
+    """Kernel of :func:`masked_argmax` on 2-D arrays whose rows each have an available
+    action (``mask`` bool or 0/1)."""
+    best = np.where(mask, q, -np.inf).argmax(axis=1)
+    ok = mask[np.arange(len(best)), best].astype(bool)
+    if not ok.all():                               # every available value was -inf
+        best[~ok] = np.asarray(mask[~ok], bool).argmax(axis=1)
+    return best
+
+
+# --------------------------------------------------------------------------- policy objects
+class Policy:
+    """A deterministic policy as an object: :meth:`act` (also ``policy(obs, infos)``) and
+    the arrays it depends on (:meth:`state_arrays`, :meth:`restore`).
+
+    Subclasses implement :meth:`act` and :meth:`state_arrays`; :meth:`restore` copies
+    arrays of the same names, shapes and dtypes into them (``ValueError`` otherwise), so a
+    policy saved with :func:`u2dmarkov.checkpoint.atomic_savez` comes back bit for bit.
+    """
+
+    def act(self, obs, infos) -> dict:
+        """``{agent: action}`` for every agent in ``obs`` (the masks in ``infos``)."""
+        raise NotImplementedError
+
+    def __call__(self, obs, infos) -> dict:
+        return self.act(obs, infos)
+
+    def state_arrays(self) -> dict:
+        """``{name: ndarray}``: the arrays :meth:`act` reads (views, not copies)."""
+        raise NotImplementedError
+
+    def restore(self, arrays) -> None:
+        """Copy ``arrays`` (as returned by :meth:`state_arrays`) into this policy."""
+        own = self.state_arrays()
+        if set(arrays) != set(own):
+            raise ValueError(f"policy arrays must be {sorted(own)}, got {sorted(arrays)}")
+        for k, dst in own.items():
+            src = np.asarray(arrays[k])
+            if src.shape != dst.shape or src.dtype != dst.dtype:
+                raise ValueError(f"policy array {k!r} must have shape {dst.shape} and dtype "
+                                 f"{dst.dtype}, got {src.shape} {src.dtype}")
+        for k, dst in own.items():
+            np.copyto(dst, arrays[k])
+
+
+class OpenLoopPolicy(Policy):
+    """A fixed move sequence: at cycle ``c`` every agent plays ``actions[c, its column]``
+    (``infos[agent]["cycle"]``), e.g. an exact optimum's moves from the start positions.
+
+    Examples
+    --------
+    >>> pol = OpenLoopPolicy(["uav_0"], [[13], [22]])
+    >>> pol({"uav_0": None}, {"uav_0": {"cycle": 1}})
+    {'uav_0': 22}
+    """
+
+    def __init__(self, agent_names, actions):
+        self.agent_names = tuple(agent_names)
+        acts = np.array(actions, dtype=np.int64)
+        if acts.ndim != 2 or acts.shape[1] != len(self.agent_names) or acts.shape[0] < 1:
+            raise ValueError(f"actions must have shape (C, {len(self.agent_names)}), got "
+                             f"{acts.shape}")
+        self.actions = acts
+        self._column = {a: k for k, a in enumerate(self.agent_names)}
+
+    def act(self, obs, infos) -> dict:
+        return {a: int(self.actions[infos[a]["cycle"], self._column[a]]) for a in obs}
+
+    def state_arrays(self) -> dict:
+        return {"actions": self.actions}
 
 
 # --------------------------------------------------------------------------- fixed policies

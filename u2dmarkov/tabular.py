@@ -1,120 +1,186 @@
 """Independent tabular Q-learning on the lattice MDP (paper Section VII's single-agent
 Q-learning baseline: each UAV learns a table over its own lattice points, treating the others
 as part of the environment).
+
+:class:`IQLLearner` follows the learner protocol of :mod:`u2dmarkov.learner` (train it with
+``u2dmarkov.training.train("iql", env, budget, seed)``); its checkpoints hold the Q tables,
+the generator state and the counters, so a resumed run is the uninterrupted one bit for bit.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
+from .checkpoint import rng_from_state, rng_state
 from .env import N_ACTIONS, as_lattice_env
-from .validation import as_int, as_real, as_rng
+from .learner import ConfigBase, Learner, _check_discount, _env_discount
+from .policies import _masked_argmax
+from .validation import as_int, as_lr, as_mask, as_real
 
-__all__ = ["IQLResult", "train_iql"]
-
-
-def _masked_greedy(q, mask):
-    return int(np.argmax(np.where(mask, q, -np.inf)))
+__all__ = ["IQLConfig", "IQLLearner"]
 
 
-@dataclass
-class IQLResult:
-    """Result of :func:`train_iql`.
+@dataclass(frozen=True)
+class IQLConfig(ConfigBase):
+    """Settings of independent tabular Q-learning (``algo = "iql"``), validated on
+    construction (``TypeError``/``ValueError`` naming the field).
 
-    Attributes
-    ----------
-    returns : ndarray, shape (E, N)
-        Discounted return of each training episode and UAV.
-    q_tables : list of ndarray, each (n_points_i, 27)
-        ``Q_i(own lattice index, action)``.
-    policy : callable
-        The greedy policy ``policy(obs, infos) -> actions`` (masked argmax of ``Q_i``).
+    Examples
+    --------
+    >>> IQLConfig().alpha
+    0.5
+    >>> IQLConfig(alpha=0.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: IQLConfig.alpha must be in (0, 1], got 0.0 (a learning rate above 1 replaces a network by noise in one step; the paper uses 1e-3)
     """
 
-    returns: np.ndarray
-    q_tables: list
-    policy: Callable
+    algo = "iql"
+
+    alpha: float = 0.5
+    """Step of the update, in (0, 1] (the dynamics and rewards are deterministic, so a large
+    step is safe; 0.5 with ``epsilon_end = 0`` reached >= 93 % of the exact optimum on the
+    small test cases of ``tests/test_baselines.py`` in 30 000 steps)."""
+    epsilon_start: float = 1.0
+    """Exploration probability of the first episode, in [0, 1]."""
+    epsilon_end: float = 0.0
+    """Exploration probability after ``epsilon_decay_steps`` steps, in [0, 1]."""
+    epsilon_decay_steps: int = 3000
+    """Environment steps over which epsilon falls linearly, >= 1
+    (:func:`u2dmarkov.training.learner_config`: 80 % of the budget)."""
+    q_init: float = 0.0
+    """Initial Q-values, finite (``1 / (1 - rho)`` is optimistic: every reward is <= 1)."""
+
+    def __post_init__(self):
+        as_lr(self.alpha, "IQLConfig.alpha")
+        as_real(self.epsilon_start, "IQLConfig.epsilon_start", 0.0, 1.0)
+        as_real(self.epsilon_end, "IQLConfig.epsilon_end", 0.0, 1.0)
+        as_int(self.epsilon_decay_steps, "IQLConfig.epsilon_decay_steps", 1)
+        as_real(self.q_init, "IQLConfig.q_init")
+
+    def epsilon(self, env_steps) -> float:
+        """Exploration probability of an episode that starts after ``env_steps`` steps:
+        ``eps0 + (eps1 - eps0) min(1, env_steps / epsilon_decay_steps)``."""
+        frac = min(1.0, env_steps / self.epsilon_decay_steps)
+        return self.epsilon_start + (self.epsilon_end - self.epsilon_start) * frac
 
 
-def train_iql(env, n_episodes, rng, *, alpha=0.5, epsilon_start=1.0, epsilon_end=0.0,
-              epsilon_decay=None, q_init=0.0) -> IQLResult:
+class IQLLearner(Learner):
     """Independent tabular Q-learning: each UAV learns ``Q_i(x_i, a)`` on its own lattice
     index only; the other UAVs are part of its environment.
 
-    Update after every cycle (truncation bootstraps, it is a time limit)::
+    Update after every cycle (a truncation bootstraps, it is a time limit)::
 
         Q_i[s, a] += alpha * (r_i + rho * max_{a' available at s'} Q_i[s', a'] - Q_i[s, a])
 
-    Epsilon-greedy over the available moves, epsilon linear from ``epsilon_start`` to
-    ``epsilon_end`` over ``epsilon_decay`` episodes (default ``0.8 * n_episodes``), then
-    constant.  Randomness only from ``rng``.
+    Epsilon-greedy over the available moves, epsilon constant within an episode at
+    :meth:`IQLConfig.epsilon` of the environment steps done before it.  Randomness from one
+    generator ``default_rng(seed)``: per cycle and UAV (in agent order) one uniform, and
+    an available move when exploring.  The greedy action is
+    :func:`u2dmarkov.policies.masked_argmax` of ``Q_i`` at the UAV's index.  The training
+    loss statistic is the mean squared TD error.
 
     Parameters
     ----------
-    env : LatticeEnv
-    n_episodes : int
-    rng : numpy.random.Generator
-    alpha : float
-        Learning rate in (0, 1] (the dynamics and rewards are deterministic, so a large
-        step is safe; 0.5 with ``epsilon_end = 0`` reached >= 93 % of the exact optimum on
-        the small test cases of ``tests/test_baselines.py`` in 3000 episodes).
-    epsilon_start, epsilon_end : float
-        In [0, 1].
-    epsilon_decay : int, optional
-    q_init : float
-        Initial Q-values (``1 / (1 - rho)`` is optimistic: every reward is <= 1).
-
-    Returns
-    -------
-    IQLResult
+    agent_names : sequence of str
+    n_points : sequence of int
+        Lattice points of each agent's lattice (the rows of its table).
+    config : IQLConfig, optional
+    seed : int
+    discount : float, optional
+        ``rho``; by default the first environment's ``params.discount``.
 
     Examples
     --------
     >>> from u2dmarkov import Params
     >>> from u2dmarkov.env import LatticeEnv
+    >>> from u2dmarkov.learner import fit
     >>> env = LatticeEnv.random(Params(n_uavs=1, cell_radius=40.0), seed=1, max_cycles=3)
-    >>> res = train_iql(env, 5, np.random.default_rng(0))
-    >>> res.returns.shape
-    (5, 1)
+    >>> learner = fit(IQLLearner.from_env(env, seed=0), env, budget=15)
+    >>> learner.episode, learner.history().discounted.shape
+    (5, (5, 1))
     """
-    as_lattice_env(env)
-    n_episodes = as_int(n_episodes, "n_episodes", 0)
-    rng = as_rng(rng, "rng")
-    alpha = as_real(alpha, "alpha", 0.0, 1.0)
-    eps0 = as_real(epsilon_start, "epsilon_start", 0.0, 1.0)
-    eps1 = as_real(epsilon_end, "epsilon_end", 0.0, 1.0)
-    decay = max(1, int(0.8 * n_episodes)) if epsilon_decay is None else \
-        as_int(epsilon_decay, "epsilon_decay", 1)
-    q_init = as_real(q_init, "q_init", -math.inf, math.inf)
-    rho = env.params.discount
-    names = env.possible_agents
-    q = [np.full((lat.n_points, N_ACTIONS), q_init) for lat in env.lattices]
-    returns = np.zeros((n_episodes, len(names)))
-    for e in range(n_episodes):
-        eps = eps0 + (eps1 - eps0) * min(1.0, e / decay)
-        obs, infos = env.reset()
-        t = 0
-        while env.agents:
-            actions = {}
-            for i, a in enumerate(names):
-                mask = infos[a]["action_mask"]
-                if rng.random() < eps:
-                    actions[a] = int(rng.choice(np.flatnonzero(mask)))
-                else:
-                    actions[a] = _masked_greedy(q[i][infos[a]["index"]], mask)
-            obs, rewards, terms, _, nxt = env.step(actions)
-            for i, a in enumerate(names):
-                s, act, s2 = infos[a]["index"], actions[a], nxt[a]["index"]
-                boot = 0.0 if terms[a] else \
-                    np.max(np.where(nxt[a]["action_mask"], q[i][s2], -np.inf))
-                q[i][s, act] += alpha * (rewards[a] + rho * boot - q[i][s, act])
-                returns[e, i] += rho ** t * rewards[a]
-            infos, t = nxt, t + 1
 
-    def policy(obs, infos):
-        return {a: _masked_greedy(q[names.index(a)][infos[a]["index"]],
-                                  infos[a]["action_mask"]) for a in obs}
-    return IQLResult(returns, q, policy)
+    algo = "iql"
+    CONFIG = IQLConfig
+    _FORMAT = "u2dmarkov.tabular.IQLLearner"
+
+    def __init__(self, agent_names, n_points, config=None, seed=0, *, discount=None):
+        self._setup(agent_names, self._config(config), seed)
+        sizes = [as_int(n, f"n_points[{k}]", 1) for k, n in enumerate(n_points)]
+        if len(sizes) != len(self.agent_names):
+            raise ValueError(f"n_points must have one entry per agent "
+                             f"({len(self.agent_names)}), got {len(sizes)}")
+        self._discount = _check_discount(discount)
+        self.q_tables = [np.full((n, N_ACTIONS), self.config.q_init) for n in sizes]
+        self.rng = np.random.default_rng(self.seed)
+        self._eps = self.config.epsilon_start
+
+    @classmethod
+    def from_env(cls, env, config=None, seed=0):
+        """A learner for ``env``'s agents, lattices and discount."""
+        as_lattice_env(env)
+        return cls(env.possible_agents, [lat.n_points for lat in env.lattices], config, seed,
+                   discount=_env_discount(env))
+
+    @property
+    def epsilon(self) -> float:
+        """Exploration probability of the next training episode."""
+        return self.config.epsilon(self.env_steps)
+
+    def _start_episode(self, train):
+        self._eps = self.epsilon
+
+    def _rows(self, infos, names):
+        return np.stack([self.q_tables[self._index[a]][infos[a]["index"]] for a in names])
+
+    def act(self, obs, infos, greedy=False) -> dict:
+        """Epsilon-greedy (``greedy=False``, during training) or greedy actions of the
+        agents in ``obs``."""
+        names = [a for a in self.agent_names if a in obs]
+        masks = np.stack([as_mask(infos[a]["action_mask"], N_ACTIONS,
+                                  f"infos[{a!r}]['action_mask']") for a in names])
+        best = _masked_argmax(self._rows(infos, names), masks)
+        out = {}
+        for k, a in enumerate(names):
+            if not greedy and self.rng.random() < self._eps:
+                out[a] = int(self.rng.choice(np.flatnonzero(masks[k])))
+            else:
+                out[a] = int(best[k])
+        return out
+
+    def _learn(self, obs, infos, actions, rewards, next_obs, terms, next_infos):
+        rho, alpha, losses = self.discount, self.config.alpha, {}
+        for a in self.agent_names:
+            if a not in actions:
+                continue
+            q = self.q_tables[self._index[a]]
+            s, act, s2 = infos[a]["index"], actions[a], next_infos[a]["index"]
+            boot = 0.0 if terms[a] else \
+                np.max(np.where(next_infos[a]["action_mask"], q[s2], -np.inf))
+            td = rewards[a] + rho * boot - q[s, act]
+            q[s, act] += alpha * td
+            losses[a] = float(td * td)
+        return losses
+
+    def policy_arrays(self) -> dict:
+        """The Q tables, ``{"q.<agent>": (n_points_i, 27)}``."""
+        return {f"q.{a}": q for a, q in zip(self.agent_names, self.q_tables)}
+
+    def _meta(self):
+        return {"n_points": [int(q.shape[0]) for q in self.q_tables]}
+
+    @classmethod
+    def _from_meta(cls, meta, reader, names, config, seed, discount):
+        return cls(names, reader.counts(meta, "n_points", len(names)), config, seed,
+                   discount=discount)
+
+    def _state(self):
+        return {"rng": rng_state(self.rng)}, dict(self.policy_arrays())
+
+    def _restore(self, meta, reader):
+        for key, q in self.policy_arrays().items():
+            q[...] = reader.array(key, q.shape, q.dtype)
+        self.rng = rng_from_state(reader.meta_get(meta, "rng", dict), reader)
+

@@ -34,7 +34,7 @@ __all__ = ["as_params", "as_real_array", "as_finite", "as_nonneg", "as_positive"
            "as_probability", "as_not_nan", "as_positions", "as_uav_positions",
            "as_ground_positions", "as_receiver_positions", "as_int", "as_real", "as_choice",
            "as_rng", "as_index_array", "as_cycle_geometry", "scalar_out", "frozen",
-           "kernel_input", "broadcast"]
+           "kernel_input", "broadcast", "LR_MAX", "as_lr", "as_mask", "as_obs"]
 
 _NUMERIC_KINDS = "iuf"
 
@@ -290,6 +290,79 @@ def as_index_array(x, name, size) -> np.ndarray:
     bad = (arr < 0) | (arr >= size)
     if bad.any():
         _refuse(name, arr, bad, f"indices in [0, {size})")
+    return arr
+
+
+# --------------------------------------------------------------------------- learning
+#: Largest learning rate accepted anywhere in the learning layer (the DQN family's and PG's
+#: Adam rate, IQL's step ``alpha``).  Adam moves every parameter by about ``lr`` per step
+#: whatever the gradient's scale (``|m_hat / (sqrt(v_hat) + eps)| <~ 1``), and the paper's
+#: layers start with weights of at most ``sqrt(6 / fan_in) <= 0.45`` in magnitude; a step of
+#: 1 already replaces a network by noise, so nothing above 1 can learn (the paper uses
+#: 1e-3).  For plain SGD on a batch-mean loss the same bound keeps a step at most one
+#: gradient long, and a tabular step ``alpha`` is a convex weight, at most 1 by definition.
+#: The bound exists so that a typo such as ``--lr 1e30`` is refused before any work,
+#: instead of training to NaN weights.
+LR_MAX = 1.0
+
+
+def as_lr(value, name="lr") -> float:
+    """A learning rate: a finite float in ``(0, LR_MAX]`` (:data:`LR_MAX` says why).
+
+    Examples
+    --------
+    >>> as_lr(1e-3)
+    0.001
+    >>> as_lr(2.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: lr must be in (0, 1], got 2.0 (a learning rate above 1 replaces a network by noise in one step; the paper uses 1e-3)
+    """
+    try:
+        return as_real(value, name, 0.0, LR_MAX, lo_open=True)
+    except ValueError as exc:
+        raise ValueError(f"{exc} (a learning rate above {LR_MAX:g} replaces a network by "
+                         f"noise in one step; the paper uses 1e-3)") from None
+
+
+def as_mask(mask, n_actions, name="mask") -> np.ndarray:
+    """The available actions as a bool vector of ``n_actions`` entries, at least one True.
+
+    Integer 0/1 masks (PettingZoo's ``int8`` convention) are accepted and converted; other
+    integers are a ``ValueError``, other dtypes a ``TypeError``.
+
+    Examples
+    --------
+    >>> as_mask(np.array([0, 1, 1], np.int8), 3)
+    array([False,  True,  True])
+    """
+    arr = np.asarray(mask)
+    if arr.dtype != np.bool_:
+        if arr.dtype.kind not in "iu":
+            raise TypeError(f"{name} must be a boolean or 0/1 integer vector (available "
+                            f"actions), got dtype {arr.dtype}")
+        if not np.isin(arr, (0, 1)).all():
+            raise ValueError(f"{name} must hold only 0 and 1, got values "
+                             f"{np.unique(arr)[:5]!r}")
+        arr = arr.astype(bool)
+    if arr.shape != (n_actions,):
+        raise ValueError(f"{name} must have shape ({n_actions},), got {arr.shape}")
+    if not arr.any():
+        raise ValueError(f"{name} has no available action (all False); "
+                         f"at least one action must be allowed")
+    return arr
+
+
+def as_obs(obs, obs_dim, name="obs") -> np.ndarray:
+    """An observation: a finite float64 vector of ``obs_dim`` entries."""
+    try:
+        arr = np.asarray(obs, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a vector of real numbers, got {obs!r}") from exc
+    if arr.shape != (obs_dim,):
+        raise ValueError(f"{name} must be a vector of shape ({obs_dim},), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be finite, got {arr!r}")
     return arr
 
 
