@@ -13,9 +13,10 @@ reviewer expects the two standard cooperative deep baselines:
   ``y = r + rho (1 - terminal) sum_k max_{a'_k available to k in s'} Q_hat_k(s', a'_k)``.
 
 Both are :class:`u2dmarkov.dqn.TeamLearner` subclasses: the same constructor,
-:meth:`~u2dmarkov.dqn.TeamLearner.act`, :meth:`~u2dmarkov.dqn.TeamLearner.run_episode`,
-statistics (:class:`~u2dmarkov.dqn.TrainResult`) and bit-for-bit checkpoints as
-:class:`~u2dmarkov.dqn.MultiAgentDQN`; train them with ``u2dmarkov.training.train("vdn", env, budget, seed)`` (or
+``act``, :meth:`~u2dmarkov.learner.Learner.run_episode`, statistics
+(:class:`~u2dmarkov.learner.History`) and bit-for-bit checkpoints as
+:class:`~u2dmarkov.dqn.MultiAgentDQN`; train them with
+``u2dmarkov.training.train("vdn", env, budget, seed)`` (or
 ``train_multi_agent(env, config, n_episodes, learner=VDN)`` on any PettingZoo-style
 environment).  They take every setting from a :class:`~u2dmarkov.dqn.DQNConfig`
 (:class:`SharedDQNConfig`, :class:`VDNConfig`: the same fields) and the discount from the
@@ -37,7 +38,7 @@ Decisions (where the literature leaves a choice):
   cycle, and a transition is terminal only when all agents terminate together (anything
   else raises ``ValueError``).
 * **Loss statistics.**  Both learners have one loss per update (the shared network's, the
-  team's); :attr:`~u2dmarkov.dqn.TrainResult.mean_loss` repeats it in every agent's column.
+  team's); :attr:`~u2dmarkov.learner.History.mean_loss` repeats it in every agent's column.
 """
 from __future__ import annotations
 

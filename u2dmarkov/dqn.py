@@ -827,6 +827,7 @@ class TeamLearner(Learner):
 
     CONFIG = DQNConfig
     _CONFIG_FAMILY = DQNConfig
+    _META_ARGS = ("obs_dim", "n_actions")
 
     def __init__(self, agent_names, obs_dim, n_actions=N_ACTIONS, config=None, seed=None, *,
                  discount=None):
@@ -884,14 +885,6 @@ class TeamLearner(Learner):
                 live[k] = True
         return x, masks, live
 
-    def _meta(self):
-        return {"obs_dim": self.obs_dim, "n_actions": self.n_actions}
-
-    @classmethod
-    def _from_meta(cls, meta, reader, names, config, seed, discount):
-        return cls(names, reader.meta_get(meta, "obs_dim", int, lo=1),
-                   reader.meta_get(meta, "n_actions", int, lo=1), config, seed,
-                   discount=discount)
 
 
 # =======================================================================================

@@ -155,8 +155,14 @@ class History:
 
     @property
     def total_discounted(self) -> np.ndarray:
-        """Total (all agents) discounted return per episode, shape ``(E,)``."""
+        """Total (all agents) discounted return per episode, shape ``(E,)``: the training
+        curve."""
         return self.discounted.sum(axis=1)
+
+    @property
+    def eval_total(self) -> np.ndarray:
+        """Total utility at each evaluation, shape ``(M,)``."""
+        return self.eval_utilities.sum(axis=1)
 
 
 _HISTORY = (("undiscounted", "history.undiscounted"), ("discounted", "history.discounted"),
@@ -273,13 +279,18 @@ class Learner:
         """Called after every training episode; ``{name: loss or None}``."""
         return {}
 
+    #: The integer constructor arguments (after the agent names) that rebuild the learner
+    #: from a checkpoint, each an attribute of the same name (``_meta``, ``_from_meta``).
+    _META_ARGS: ClassVar[tuple] = ()
+
     def _meta(self) -> dict:
         """What :meth:`_from_meta` needs to rebuild the learner (JSON values)."""
-        raise NotImplementedError
+        return {k: getattr(self, k) for k in self._META_ARGS}
 
     @classmethod
     def _from_meta(cls, meta, reader, names, config, seed, discount):
-        raise NotImplementedError
+        return cls(names, *(reader.meta_get(meta, k, int, lo=1) for k in cls._META_ARGS),
+                   config, seed, discount=discount)
 
     def _state(self):
         """``(meta, arrays)`` of the learner's training state for a checkpoint."""

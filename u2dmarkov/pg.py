@@ -104,6 +104,7 @@ class PGLearner(Learner):
     algo = "pg"
     CONFIG = PGConfig
     _FORMAT = "u2dmarkov.pg.PGLearner"
+    _META_ARGS = ("obs_dim", "horizon")
 
     def __init__(self, agent_names, obs_dim, horizon, config=None, seed=0, *, discount=None):
         self._setup(agent_names, self._config(config), seed)
@@ -214,15 +215,6 @@ class PGLearner(Learner):
     def policy_arrays(self) -> dict:
         """The policy networks' parameters, ``{"net.<agent>": ...}``."""
         return {f"net.{a}": net.params for a, net in self.nets.items()}
-
-    def _meta(self):
-        return {"obs_dim": self.obs_dim, "horizon": self.horizon}
-
-    @classmethod
-    def _from_meta(cls, meta, reader, names, config, seed, discount):
-        return cls(names, reader.meta_get(meta, "obs_dim", int, lo=1),
-                   reader.meta_get(meta, "horizon", int, lo=1), config, seed,
-                   discount=discount)
 
     def _state(self):
         arrays = dict(self.policy_arrays())

@@ -40,7 +40,7 @@ from .coop import SharedDQN, VDN
 from .dqn import DQNConfig, MultiAgentDQN
 from .env import as_lattice_env
 from .equilibrium import iterated_best_response
-from .learner import ConfigBase, Learner, fit
+from .learner import ConfigBase, History, Learner, fit
 from .optimum import solve_uav
 from .pg import PGLearner
 from .policies import Evaluation, OpenLoopPolicy, Policy, evaluate
@@ -113,22 +113,13 @@ def learner_config(algo, budget, *, hidden=None, lr=None, **changes) -> ConfigBa
 
 
 @dataclass(frozen=True)
-class TrainResult:
-    """The result of :func:`train`, the same for every learner.
+class TrainResult(History):
+    """The result of :func:`train`, the same for every learner: the learner's
+    :class:`~u2dmarkov.learner.History` (per-episode returns, the evaluation curve) with
+    what the run was and what it produced.
 
     Attributes
     ----------
-    algo : str
-        One of :data:`ALGOS`.
-    config
-        The learner's configuration (a frozen dataclass; :attr:`config_dict` as a dict).
-    seed : int
-    budget : int
-        Environment steps asked for.
-    env_steps : int
-        Environment steps done (``budget``, unless an ``on_episode`` callback stopped early).
-    episodes : int
-        Training episodes (the last one cut at the budget counts).
     agent_names : tuple of str
         The column order of the per-UAV arrays.
     undiscounted, discounted : ndarray, shape (episodes, N)
@@ -143,6 +134,17 @@ class TrainResult:
     eval_utilities : ndarray, shape (M, N)
         Per-UAV discounted utility of the greedy episode from the start positions at each
         evaluation; the last row is ``evaluation.utilities``.
+    algo : str
+        One of :data:`ALGOS`.
+    config
+        The learner's configuration (a frozen dataclass; :attr:`config_dict` as a dict).
+    seed : int
+    budget : int
+        Environment steps asked for.
+    env_steps : int
+        Environment steps done (``budget``, unless a callback stopped training early).
+    episodes : int
+        Training episodes (the last one cut at the budget counts).
     policy : Policy
         The trained greedy policy (:meth:`~u2dmarkov.learner.Learner.policy`).
     evaluation : Evaluation
@@ -160,13 +162,6 @@ class TrainResult:
     budget: int
     env_steps: int
     episodes: int
-    agent_names: tuple
-    undiscounted: np.ndarray
-    discounted: np.ndarray
-    lengths: np.ndarray
-    mean_loss: np.ndarray
-    eval_steps: np.ndarray
-    eval_utilities: np.ndarray
     policy: Policy
     evaluation: Evaluation
     seconds: float
@@ -176,21 +171,6 @@ class TrainResult:
     def config_dict(self) -> dict:
         """:attr:`config` as JSON-compatible values."""
         return self.config.to_dict()
-
-    @property
-    def total_discounted(self) -> np.ndarray:
-        """The training curve: total discounted return per episode, shape ``(episodes,)``."""
-        return self.discounted.sum(axis=1)
-
-    @property
-    def total_undiscounted(self) -> np.ndarray:
-        """Total undiscounted return per episode, shape ``(episodes,)``."""
-        return self.undiscounted.sum(axis=1)
-
-    @property
-    def eval_total(self) -> np.ndarray:
-        """Total utility at each evaluation, shape ``(M,)``."""
-        return self.eval_utilities.sum(axis=1)
 
 
 def train(algo_or_config, env, budget, seed, *, eval_every=None, on_episode=None,
@@ -303,10 +283,10 @@ def train(algo_or_config, env, budget, seed, *, eval_every=None, on_episode=None
     if not steps.size or steps[-1] != learner.env_steps:
         steps = np.append(steps, learner.env_steps)
         utils = np.vstack([utils, ev.utilities])
-    return TrainResult(algo, learner.config, seed, budget, learner.env_steps, learner.episode,
-                       learner.agent_names, frozen(h.undiscounted), frozen(h.discounted),
-                       frozen(h.lengths, np.int64), frozen(h.mean_loss),
-                       frozen(steps, np.int64), frozen(utils), policy, ev, seconds, learner)
+    return TrainResult(learner.agent_names, frozen(h.undiscounted), frozen(h.discounted),
+                       frozen(h.lengths, np.int64), frozen(h.mean_loss), frozen(steps, np.int64),
+                       frozen(utils), algo, learner.config, seed, budget, learner.env_steps,
+                       learner.episode, policy, ev, seconds, learner)
 
 
 # --------------------------------------------------------------------------- exact reference
