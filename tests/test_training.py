@@ -459,3 +459,24 @@ def test_multi_agent_dqn_is_the_dqn_learner():
     assert set(LEARNERS) == set(ALGOS)
     res = train(DQNConfig(hidden=0, seed=99), tiny_env(), C, seed=4)
     assert res.config.seed == 4 == res.learner.seed           # train's seed wins
+
+
+def test_masks_are_validated_at_the_learners_boundary():
+    from u2dmarkov.validation import as_masks
+
+    with pytest.raises(ValueError, match=r"no available action \(all False\) in row\(s\) \[1\]"):
+        as_masks([[1, 0], [0, 0]], 2, 2)
+    with pytest.raises(ValueError, match="only 0 and 1"):
+        as_masks([[1, 2]], 1, 2)
+    with pytest.raises(TypeError, match="boolean or 0/1"):
+        as_masks([[1.0, 0.0]], 1, 2)
+    with pytest.raises(ValueError, match=r"shape \(2, 2\)"):
+        as_masks([[1, 0]], 2, 2)
+    env = tiny_env()
+    obs, infos = env.reset()
+    bad = {a: {**i, "action_mask": np.zeros(27, bool)} for a, i in infos.items()}
+    for algo in ALGOS:
+        learner = LEARNERS[algo].from_env(env, small_config(algo, C))
+        for greedy in (True, False):
+            with pytest.raises(ValueError, match="no available action"):
+                learner.act(obs, bad, greedy=greedy)

@@ -17,7 +17,7 @@ from .env import N_ACTIONS, as_lattice_env
 from .learner import ConfigBase, Learner, _check_discount, _env_discount
 from .nn import MLP, Adam, as_hidden, hidden_sizes
 from .policies import _masked_argmax
-from .validation import as_int, as_lr, as_mask, as_real, as_rng
+from .validation import as_int, as_lr, as_masks, as_real, as_rng
 
 __all__ = ["PGConfig", "PGLearner"]
 
@@ -138,25 +138,22 @@ class PGLearner(Learner):
     def _start_episode(self, train):
         self._clear()
 
-    def _probabilities(self, obs, infos, a):
-        mask = as_mask(infos[a]["action_mask"], N_ACTIONS, f"infos[{a!r}]['action_mask']")
-        return self.nets[a].forward(obs[a]), mask
-
     def act(self, obs, infos, greedy=False) -> dict:
         """Sampled (``greedy=False``, during training) or greedy actions of the agents in
         ``obs``."""
         return self._act(obs, infos, None if greedy else self.rng)
 
     def _act(self, obs, infos, rng):
+        names = [a for a in self.agent_names if a in obs]
+        masks = as_masks([infos[a]["action_mask"] for a in names], len(names), N_ACTIONS,
+                         "infos[agent]['action_mask']")
         out = {}
-        for a in self.agent_names:
-            if a not in obs:
-                continue
-            logits, mask = self._probabilities(obs, infos, a)
+        for k, a in enumerate(names):           # one sampled action per UAV, in agent order
+            logits = self.nets[a].forward(obs[a])
             if rng is None:
-                out[a] = int(_masked_argmax(logits[None], mask[None])[0])
+                out[a] = int(_masked_argmax(logits[None], masks[k][None])[0])
             else:
-                out[a] = int(rng.choice(N_ACTIONS, p=_masked_softmax(logits, mask)))
+                out[a] = int(rng.choice(N_ACTIONS, p=_masked_softmax(logits, masks[k])))
         return out
 
     def stochastic_policy(self, rng):

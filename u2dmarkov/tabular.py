@@ -16,7 +16,7 @@ from .checkpoint import rng_from_state, rng_state
 from .env import N_ACTIONS, as_lattice_env
 from .learner import ConfigBase, Learner, _check_discount, _env_discount
 from .policies import _masked_argmax
-from .validation import as_int, as_lr, as_mask, as_real
+from .validation import as_int, as_lr, as_masks, as_real
 
 __all__ = ["IQLConfig", "IQLLearner"]
 
@@ -132,33 +132,31 @@ class IQLLearner(Learner):
     def _start_episode(self, train):
         self._eps = self.epsilon
 
-    def _rows(self, infos, names):
-        return np.stack([self.q_tables[self._index[a]][infos[a]["index"]] for a in names])
-
     def act(self, obs, infos, greedy=False) -> dict:
         """Epsilon-greedy (``greedy=False``, during training) or greedy actions of the
         agents in ``obs``."""
         names = [a for a in self.agent_names if a in obs]
-        masks = np.stack([as_mask(infos[a]["action_mask"], N_ACTIONS,
-                                  f"infos[{a!r}]['action_mask']") for a in names])
-        best = _masked_argmax(self._rows(infos, names), masks)
-        out = {}
-        for k, a in enumerate(names):
-            if not greedy and self.rng.random() < self._eps:
-                out[a] = int(self.rng.choice(np.flatnonzero(masks[k])))
-            else:
-                out[a] = int(best[k])
+        masks = as_masks([infos[a]["action_mask"] for a in names], len(names), N_ACTIONS,
+                         "infos[agent]['action_mask']")
+        q = np.array([self.q_tables[self._index[a]][infos[a]["index"]] for a in names])
+        best = _masked_argmax(q, masks).tolist()
+        if greedy:
+            return dict(zip(names, best))
+        rng, eps, out = self.rng, self._eps, {}
+        for k, a in enumerate(names):           # one uniform per UAV, in agent order
+            out[a] = int(rng.choice(np.flatnonzero(masks[k]))) if rng.random() < eps \
+                else best[k]
         return out
 
     def _learn(self, obs, infos, actions, rewards, next_obs, terms, next_infos):
         rho, alpha, losses = self.discount, self.config.alpha, {}
-        for a in self.agent_names:
-            if a not in actions:
-                continue
+        names = [a for a in self.agent_names if a in actions]
+        nxt = as_masks([next_infos[a]["action_mask"] for a in names], len(names), N_ACTIONS,
+                       "next_infos[agent]['action_mask']")
+        for k, a in enumerate(names):
             q = self.q_tables[self._index[a]]
             s, act, s2 = infos[a]["index"], actions[a], next_infos[a]["index"]
-            boot = 0.0 if terms[a] else \
-                np.max(np.where(next_infos[a]["action_mask"], q[s2], -np.inf))
+            boot = 0.0 if terms[a] else q[s2][nxt[k]].max()
             td = rewards[a] + rho * boot - q[s, act]
             q[s, act] += alpha * td
             losses[a] = float(td * td)

@@ -34,7 +34,7 @@ __all__ = ["as_params", "as_real_array", "as_finite", "as_nonneg", "as_positive"
            "as_probability", "as_not_nan", "as_positions", "as_uav_positions",
            "as_ground_positions", "as_receiver_positions", "as_int", "as_real", "as_choice",
            "as_rng", "as_index_array", "as_cycle_geometry", "scalar_out", "frozen",
-           "kernel_input", "broadcast", "LR_MAX", "as_lr", "as_mask", "as_obs"]
+           "kernel_input", "broadcast", "LR_MAX", "as_lr", "as_mask", "as_masks", "as_obs"]
 
 _NUMERIC_KINDS = "iuf"
 
@@ -336,6 +336,22 @@ def as_mask(mask, n_actions, name="mask") -> np.ndarray:
     >>> as_mask(np.array([0, 1, 1], np.int8), 3)
     array([False,  True,  True])
     """
+    return _as_mask_array(mask, (n_actions,), name)
+
+
+def as_masks(masks, n_rows, n_actions, name="masks") -> np.ndarray:
+    """Several agents' masks (:func:`as_mask`) as one bool array ``(n_rows, n_actions)``,
+    validated at once; every row needs an available action.
+
+    Examples
+    --------
+    >>> as_masks([[1, 0], [0, 1]], 2, 2).tolist()
+    [[True, False], [False, True]]
+    """
+    return _as_mask_array(masks, (n_rows, n_actions), name)
+
+
+def _as_mask_array(mask, shape, name):
     arr = np.asarray(mask)
     if arr.dtype != np.bool_:
         if arr.dtype.kind not in "iu":
@@ -345,10 +361,12 @@ def as_mask(mask, n_actions, name="mask") -> np.ndarray:
             raise ValueError(f"{name} must hold only 0 and 1, got values "
                              f"{np.unique(arr)[:5]!r}")
         arr = arr.astype(bool)
-    if arr.shape != (n_actions,):
-        raise ValueError(f"{name} must have shape ({n_actions},), got {arr.shape}")
-    if not arr.any():
-        raise ValueError(f"{name} has no available action (all False); "
+    if arr.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+    empty = ~arr.any(axis=-1)
+    if empty.any():
+        rows = "" if arr.ndim == 1 else f" in row(s) {np.flatnonzero(empty)[:10].tolist()}"
+        raise ValueError(f"{name} has no available action (all False){rows}; "
                          f"at least one action must be allowed")
     return arr
 
