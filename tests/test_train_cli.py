@@ -302,6 +302,10 @@ def test_kill_9_after_a_periodic_checkpoint_resumes_bit_for_bit(algo, tmp_path):
     hidden = ["--hidden", "0"] if algo != "iql" else []
     args = ["--algo", algo, "--episodes", episodes, "--seed", "4", *hidden, *TINY]
     full, cut = tmp_path / "full", tmp_path / "cut"
+    # the uninterrupted run, at the same time (two runs at once: nothing is shared)
+    uninterrupted = subprocess.Popen(command(*args, "--out", str(full)),
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                     text=True)
     p = subprocess.Popen(command(*args, "--checkpoint-every", "1", "--out", str(cut)),
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     meta_path, t0 = cut / "checkpoint.json", time.monotonic()
@@ -319,14 +323,13 @@ def test_kill_9_after_a_periodic_checkpoint_resumes_bit_for_bit(algo, tmp_path):
     p.stderr.close()
     killed_at = json.loads(meta_path.read_text())["checkpoint_episode"]
     assert 1 <= killed_at < int(episodes)           # killed mid-run
-    r = subprocess.run(command(*args, "--out", str(full)), capture_output=True, text=True,
-                       timeout=TIMEOUT)
-    assert r.returncode == 0, r.stderr
     # resume in place, repeating options equal to the checkpoint's
     r = subprocess.run(command("--resume", str(cut / "checkpoint.npz"), "--episodes", episodes,
                                "--out", str(cut), "--seed", "4", "--n-uavs", "2", "--quiet"),
                        capture_output=True, text=True, timeout=TIMEOUT)
     assert r.returncode == 0, r.stderr
+    _, err = uninterrupted.communicate(timeout=TIMEOUT)
+    assert uninterrupted.returncode == 0, err
     assert (full / "returns.csv").read_bytes() == (cut / "returns.csv").read_bytes()
     a, b = _arrays(full / "checkpoint.npz"), _arrays(cut / "checkpoint.npz")
     assert a.keys() == b.keys()

@@ -10,7 +10,7 @@ holding its whole training state in arrays, trained episode by episode
 run resumes bit for bit (:meth:`Learner.save`, :meth:`Learner.load`).
 :func:`u2dmarkov.training.train` is the entry point built on it.
 
-Decisions (docs/decisions.md, "One learner protocol"):
+Decisions (docs/model.md, "One learner protocol"):
 
 * **Budget in environment steps.**  :func:`fit` trains until the learner has made
   ``budget`` environment steps (one ``env.step``, one cycle of the joint game), so learners
