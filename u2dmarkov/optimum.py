@@ -1,6 +1,13 @@
 """The exact optimum of one UAV with the others' trajectories fixed (paper problem (15) for
-one UAV; docs/decisions.md).
+one UAV; docs/decisions.md, docs/references.md).
 
+* **Reward tables.**  With the others' moves of a cycle fixed, :func:`reward_table` gives
+  UAV ``i``'s own reward for every lattice point and move, :func:`team_reward_table` the sum
+  of *all* UAVs' rewards (its moves change the others' service through the allocation
+  ranking).  Both come from :func:`u2dmarkov.chain.focal_success` on the env's cached
+  per-move tables (nothing is gathered or copied): the chain depends on the focal UAV only
+  through its rank class and its success probability per frame, so a table costs a few
+  dozen inner-chain runs and one compiled pass over the UAV's moves.
 * **Single-UAV optimum** (:func:`solve_uav`): UAV ``i`` maximises *its own* discounted
   return while the others follow fixed trajectories (or hover).  With ``horizon=None`` the
   infinite-horizon problem is solved by value iteration, stopped when the sup-norm change of
@@ -10,25 +17,132 @@ one UAV; docs/decisions.md).
   discounted problem is solved exactly by backward induction (its value is the largest
   ``H``-cycle utility any move sequence achieves, the right upper bound for learners
   evaluated over ``C = H`` cycles).
-* Ties between moves go to the lowest action index everywhere.
+* Ties between moves go to the lowest action index everywhere (a compiled Bellman sweep,
+  :func:`backward_induction`).
 """
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from .chain import _clip_rounding, _focal_kernel, utility
+from .chain import (_clip_rounding, _focal_classes, _focal_kernel, _FocalBudgetError,
+                    _interp_one, utility)
 from .env import N_ACTIONS, as_lattice_env
-from .validation import as_int, as_real
+from .marcum import JIT_OPTIONS
+from .validation import as_int, as_real, as_real_array
 
-__all__ = ["VI_TOL", "reward_table", "UAVOptimum", "solve_uav"]
+__all__ = ["VI_TOL", "reward_table", "team_reward_table", "backward_induction",
+           "UAVOptimum", "solve_uav"]
 
 #: Value-iteration tolerance: stop when ``max |V_k - V_{k-1}| < VI_TOL * (1 - rho)``, so the
 #: values are within ``VI_TOL * rho`` of the optimum (rewards are probabilities, values are
 #: at most ``1 / (1 - rho)``); 1e-10 is far below any difference a figure or verdict reads.
 VI_TOL = 1e-10
+
+
+# --------------------------------------------------------------------------- tables
+@dataclass(frozen=True)
+class _Team:
+    """Every UAV's per-move quantities in one cycle: ``pu, pc, score`` ``(T_t, N)``, ``ssp``
+    ``(N,)`` (the focal UAV's column is ignored by the tables)."""
+
+    pu: np.ndarray
+    pc: np.ndarray
+    score: np.ndarray
+    ssp: np.ndarray
+
+
+def _team_state(env, s0, s1, uavs=None, base=None):
+    """:class:`_Team` of the joint move from lattice indices ``s0`` to ``s1`` (``(N,)``, one
+    move apart); only the columns ``uavs`` are gathered (the rest copied from ``base``)."""
+    n, t_t = env.n_uavs, env.params.t_trans
+    acts = env.actions_between(s0, s1, "others_end")
+    if base is None:
+        pu, pc, sc, ssp = np.zeros((t_t, n)), np.zeros((t_t, n)), np.zeros((t_t, n)), \
+            np.zeros(n)
+    else:
+        pu, pc, sc, ssp = base.pu.copy(), base.pc.copy(), base.score.copy(), base.ssp.copy()
+    for j in range(n) if uavs is None else uavs:
+        u, c, s = env.move_probabilities(j, [s0[j]], [acts[j]])
+        pu[:, j], pc[:, j], ssp[j] = u[0], c[0], s[0]
+        sc[:, j] = env.move_scores(j, [s0[j]], [acts[j]])[0]
+    return _Team(pu, pc, sc, ssp)
+
+
+#: The env move tables known to be filled for every available move (filled entries never
+#: change; a new topology brings new table objects).
+_FILLED = weakref.WeakSet()
+
+
+def _move_arrays(env, i):
+    """UAV ``i``'s per-move tables, filled, as flat views ``(P * 27, T_t)`` (``pu, pc,
+    score``) and ``(P * 27,)`` (``ssp``), and the flat ``next_index``."""
+    tab, t_t = env._tables[i], env.params.t_trans
+    if tab not in _FILLED:
+        env.precompute(i)
+        _FILLED.add(tab)
+    return (tab.pu.reshape(-1, t_t), tab.pc.reshape(-1, t_t), tab.score.reshape(-1, t_t),
+            tab.ssp.reshape(-1), env.lattice(i).next_index.reshape(-1))
+
+
+@njit(**JIT_OPTIONS)
+def _table_pass(fu, fc, rows, codes, slot, val_f, val_g, ssp, beta):
+    """``(rows.size, 27)`` table of ``ssp f + beta g`` of the moves from the points ``rows``
+    (:func:`u2dmarkov.chain._interp_one`), ``-inf`` where the code is ``-1``
+    (unavailable)."""
+    out = np.empty((rows.size, N_ACTIONS))
+    w = np.empty(val_f.shape[1])
+    for r in range(rows.size):
+        for a in range(N_ACTIONS):
+            o = r * N_ACTIONS + a
+            if codes[o] < 0:
+                out[r, a] = -np.inf
+                continue
+            q = rows[r] * N_ACTIONS + a
+            f, g = _interp_one(fu, fc, q, slot[codes[o]], val_f, val_g, w)
+            out[r, a] = ssp[q] * f + beta * g
+    return out
+
+
+def _focal_table(env, i, team, beta, rows=None):
+    """Table of ``p_ss,i s_i + beta sum_{j != i} p_ss,j s_j`` over UAV ``i``'s moves from
+    the points ``rows`` (``s`` the inner chain's success), ``(len(rows), 27)``, ``-inf``
+    where unavailable; ``rows=None``: all points.  ``beta = 0``: its own reward;
+    ``beta = 1``: the team's."""
+    pu, pc, sc, ssp, nxt = _move_arrays(env, i)
+    rows = np.arange(env.lattice(i).n_points, dtype=np.int64) if rows is None else rows
+    k = env.params.n_subchannels
+    try:
+        classes = _focal_classes(sc, rows, N_ACTIONS, nxt, team.pu, team.pc, team.score, k, i,
+                                 team.ssp)
+    except _FocalBudgetError:
+        if beta != 0.0:
+            raise
+        # long transmission parts: the focal UAV's own success by the pending-set pass
+        sel = (rows[:, None] * N_ACTIONS + np.arange(N_ACTIONS)).reshape(-1)
+        ok = nxt[sel] >= 0
+        u2d, cell = _focal_kernel(pu[sel[ok]], pc[sel[ok]], team.pu, team.pc, sc[sel[ok]],
+                                  team.score, k, i)
+        _clip_rounding(env.params.t_trans, u2d, cell)
+        out = np.full(sel.size, -np.inf)
+        out[ok] = ssp[sel[ok]] * (u2d + cell)
+        return out.reshape(-1, N_ACTIONS)
+    return _table_pass(pu, pc, rows, *classes, ssp, float(beta))
+
+
+def _cycle_indices(env, uav, others_start, others_end):
+    i = env._uav(uav)
+    n = env.n_uavs
+    s0 = np.array(np.asarray(others_start, dtype=np.int64).reshape(n))
+    s1 = np.array(np.asarray(others_end, dtype=np.int64).reshape(n))
+    s0[i] = s1[i] = env.lattice(i).start_index
+    return i, s0, s1
+
+
 def reward_table(env, uav, others_start, others_end):
     """Cycle rewards of UAV ``uav`` for every lattice point and move, others moving fixed.
 
@@ -45,38 +159,199 @@ def reward_table(env, uav, others_start, others_end):
     ndarray, shape (n_points, 27)
         ``R[p, a] = p_ss (p^u_ts + p^c_ts)`` of UAV ``uav`` moving by action ``a`` from point
         ``p``, ``-inf`` where the move is unavailable; the focal UAV's inner chain is
-        :func:`u2dmarkov.chain.focal_absorption`.  Fills the env's move tables of UAV
-        ``uav`` (the first call per UAV costs ``~n_points * 27 * T_t`` mode-probability
-        evaluations); the others' ``PU, PC`` come from the cache once.
+        :func:`u2dmarkov.chain.focal_success` (equal to ``chain.cycle``'s reward to
+        rounding).  Fills the env's move tables of UAV ``uav`` (the first call per UAV
+        costs ``~n_points * 27 * T_t`` mode-probability evaluations); the others' ``PU, PC``
+        come from the cache once.
+
+    Examples
+    --------
+    >>> from u2dmarkov import Params
+    >>> from u2dmarkov.env import LatticeEnv, HOVER
+    >>> env = LatticeEnv.random(Params(n_uavs=2, n_subchannels=1, cell_radius=60.0), seed=1)
+    >>> idx = [lat.start_index for lat in env.lattices]
+    >>> tab = reward_table(env, 0, idx, idx)
+    >>> start = env.topology.starts
+    >>> bool(np.isclose(tab[idx[0], HOVER], env.cycle_reward(start, start)[0]))
+    True
     """
     as_lattice_env(env)
-    i = env._uav(uav)
-    n = env.n_uavs
-    s0 = np.asarray(others_start, dtype=np.int64).reshape(n)
-    s1 = np.asarray(others_end, dtype=np.int64).reshape(n)
-    s0, s1 = s0.copy(), s1.copy()
-    lat = env.lattice(i)
-    s0[i] = s1[i] = lat.start_index
-    acts = env.actions_between(s0, s1, "others_end")
-    t_t = env.params.t_trans
-    pu_team = np.zeros((t_t, n))
-    pc_team = np.zeros((t_t, n))
-    sc_team = np.zeros((t_t, n))
-    for j in range(n):
-        if j != i:
-            pu, pc, _ = env.move_probabilities(j, [s0[j]], [acts[j]])
-            pu_team[:, j], pc_team[:, j] = pu[0], pc[0]
-            sc_team[:, j] = env.move_scores(j, [s0[j]], [acts[j]])[0]
-    idx, act = np.nonzero(lat.mask)
-    pu, pc, ssp = env.move_probabilities(i, idx, act)
-    u2d, cell = _focal_kernel(pu, pc, pu_team, pc_team, env.move_scores(i, idx, act),
-                              sc_team, env.params.n_subchannels, i)    # env-validated
-    _clip_rounding(t_t, u2d, cell)                       # as cycle() does
-    table = np.full((lat.n_points, N_ACTIONS), -np.inf)
-    table[idx, act] = ssp * (u2d + cell)
-    return table
+    i, s0, s1 = _cycle_indices(env, uav, others_start, others_end)
+    return _focal_table(env, i, _team_state(env, s0, s1), 0.0)
 
 
+def team_reward_table(env, uav, others_start, others_end):
+    """The team's cycle reward ``sum_j r_j`` for every lattice point and move of UAV ``uav``,
+    the others moving fixed.
+
+    UAV ``uav``'s move changes the others' rewards through the allocation (eq. 8): a slot it
+    takes is one an other does not get.  Same arguments as :func:`reward_table`.
+
+    Returns
+    -------
+    ndarray, shape (n_points, 27)
+        ``R[p, a] = sum_j p_ss,j (p^u_ts,j + p^c_ts,j)`` with UAV ``uav`` moving by ``a`` from
+        ``p`` (:func:`u2dmarkov.chain.focal_success` with the others' ``p_ss`` as weights),
+        ``-inf`` where unavailable.
+
+    Raises
+    ------
+    ValueError
+        Beyond the focal chain's budget (:data:`u2dmarkov.chain.FOCAL_MAX_EVALS`: long
+        transmission parts).
+
+    Examples
+    --------
+    >>> from u2dmarkov import Params
+    >>> from u2dmarkov.env import LatticeEnv, HOVER
+    >>> env = LatticeEnv.random(Params(n_uavs=2, n_subchannels=1, cell_radius=60.0), seed=1)
+    >>> idx = [lat.start_index for lat in env.lattices]
+    >>> tab = team_reward_table(env, 0, idx, idx)
+    >>> start = env.topology.starts
+    >>> bool(np.isclose(tab[idx[0], HOVER], env.cycle_reward(start, start).sum()))
+    True
+    """
+    as_lattice_env(env)
+    i, s0, s1 = _cycle_indices(env, uav, others_start, others_end)
+    return _focal_table(env, i, _team_state(env, s0, s1), 1.0)
+
+
+# --------------------------------------------------------------------------- induction
+@njit(**JIT_OPTIONS)
+def _bellman(table, rows, nxt, v, rho, v_out, arg_out):
+    """One Bellman sweep ``v_out[p] = max_a table[r, a] + rho v[nxt[p, a]]`` at the points
+    ``p = rows[r]`` over the available moves; ties to the lowest action index."""
+    for r in range(rows.size):
+        p = rows[r]
+        best = -np.inf
+        arg = -1
+        for a in range(table.shape[1]):
+            k = nxt[p, a]
+            if k >= 0:
+                q = table[r, a] + rho * v[k]
+                if q > best:
+                    best = q
+                    arg = a
+        v_out[p] = best
+        arg_out[p] = arg
+
+
+def _sweep(table, nxt, v, rho, rows=None):
+    """One Bellman sweep at ``rows`` (default all points; ``table`` has one row each):
+    ``(values, argmax)``, ``-inf`` and ``-1`` at the other points."""
+    n_points = nxt.shape[0]
+    rows = np.arange(n_points, dtype=np.int64) if rows is None else rows
+    v_out = np.full(n_points, -np.inf)
+    arg = np.full(n_points, -1, dtype=np.int64)
+    _bellman(np.ascontiguousarray(table, dtype=float), rows, nxt, np.ascontiguousarray(v),
+             rho, v_out, arg)
+    return v_out, arg
+
+
+def _reachable(lat, n_cycles):
+    """Sorted lattice indices reachable from the start in exactly ``c`` moves (hovering
+    allowed, so also in at most ``c``), for ``c = 0 .. n_cycles - 1``."""
+    out = [np.array([lat.start_index], dtype=np.int64)]
+    mark = np.zeros(lat.n_points, dtype=bool)
+    for _ in range(n_cycles - 1):
+        if out[-1].size == lat.n_points:         # everything reached: stays so
+            out.append(out[-1])
+            continue
+        nxt = lat.next_index[out[-1]]
+        mark[nxt[nxt >= 0]] = True
+        out.append(np.flatnonzero(mark))
+    return out
+
+
+def backward_induction(tables, next_index, discount, terminal=None):
+    """Exact finite-horizon optimum of one UAV on its lattice by backward induction.
+
+    .. math::
+        V_H = V_{end}, \\qquad V_c(p) = \\max_{a\\ \\mathrm{available}}
+        R_c[p, a] + \\rho\\, V_{c+1}(\\mathrm{next}(p, a)),
+
+    ties to the lowest action index.
+
+    Parameters
+    ----------
+    tables : sequence of H arrays, shape (n_points, 27)
+        Rewards of each cycle's moves (only moves with ``next_index >= 0`` are read, so
+        unavailable entries may hold anything, e.g. ``-inf``).
+    next_index : ndarray of int, shape (n_points, 27)
+        ``Lattice.next_index`` (``-1`` where unavailable; every point needs a move).
+    discount : float
+        ``rho`` in [0, 1].
+    terminal : array_like, shape (n_points,), optional
+        ``V_H``, default 0.
+
+    Returns
+    -------
+    values : ndarray, shape (n_points,)
+        ``V_0``.
+    policy : ndarray of int, shape (H, n_points)
+        Optimal action per cycle and point.
+
+    References
+    ----------
+    Paper problem (15) for one UAV over ``H`` cycles; docs/references.md.
+
+    Examples
+    --------
+    A line of three points (moves: left, right), reward 1 for moving right from the
+    right end (staying there):
+
+    >>> nxt = np.array([[0, 1], [0, 2], [1, 2]])
+    >>> tab = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    >>> v, pol = backward_induction([tab, tab, tab], nxt, 0.5)
+    >>> v.tolist(), pol[0].tolist()
+    ([0.25, 0.75, 1.75], [1, 1, 1])
+    """
+    nxt = np.asarray(next_index)
+    if nxt.ndim != 2 or nxt.dtype.kind not in "iu":
+        raise ValueError(f"next_index must be a 2-D integer array, got {nxt.dtype} of shape "
+                         f"{nxt.shape}")
+    nxt = np.ascontiguousarray(nxt, dtype=np.int64)
+    if nxt.size and (nxt.max() >= nxt.shape[0] or not (nxt >= 0).any(axis=1).all()):
+        raise ValueError("next_index must hold point indices in [0, n_points) or -1, and "
+                         "every point needs at least one available move")
+    rho = as_real(discount, "discount", 0.0, 1.0)
+    tabs = [as_real_array(t, f"tables[{c}]") for c, t in enumerate(tables)]
+    for c, t in enumerate(tabs):
+        if t.shape != nxt.shape:
+            raise ValueError(f"tables[{c}] must have the shape {nxt.shape} of next_index, "
+                             f"got {t.shape}")
+        if np.isnan(t[nxt >= 0]).any():
+            raise ValueError(f"tables[{c}] must not be NaN at an available move")
+    v = np.zeros(nxt.shape[0]) if terminal is None else as_real_array(terminal, "terminal")
+    if v.shape != (nxt.shape[0],):
+        raise ValueError(f"terminal must have shape ({nxt.shape[0]},), got {v.shape}")
+    return _backward(len(tabs), tabs.__getitem__, nxt, rho, np.array(v, dtype=float))
+
+
+def _backward(n_stages, table_at, nxt, rho, v=None, rows=None):
+    """:func:`backward_induction` on validated inputs, ``table_at(c)`` called last cycle
+    first.  With ``rows`` (``rows[c]`` the points of cycle ``c``, e.g. :func:`_reachable`)
+    ``table_at(c)`` has one row per point of ``rows[c]`` and the values and the policy are
+    computed there only (``-inf`` and ``-1`` elsewhere)."""
+    v = np.zeros(nxt.shape[0]) if v is None else v
+    policy = np.empty((n_stages, nxt.shape[0]), dtype=np.int64)
+    for c in range(n_stages - 1, -1, -1):
+        v, policy[c] = _sweep(table_at(c), nxt, v, rho, None if rows is None else rows[c])
+    return v, policy
+
+
+def _rollout(policy, nxt, start, n_cycles):
+    """Path ``(n_cycles + 1,)`` of lattice indices and actions ``(n_cycles,)`` from
+    ``start``; stage ``min(c, S - 1)`` of ``policy`` applies at cycle ``c``."""
+    path, acts = [int(start)], []
+    for c in range(n_cycles):
+        a = int(policy[min(c, len(policy) - 1), path[-1]])
+        acts.append(a)
+        path.append(int(nxt[path[-1], a]))
+    return np.array(path, dtype=np.int64), np.array(acts, dtype=np.int64)
+
+
+# --------------------------------------------------------------------------- optimum
 @dataclass(frozen=True)
 class UAVOptimum:
     """Result of :func:`solve_uav`.
@@ -139,11 +414,6 @@ def _others_trajectory(env, uav, others):
     return idx
 
 
-def _q_values(table, nxt, values, rho):
-    q = table + rho * values[np.maximum(nxt, 0)]
-    return np.where(nxt >= 0, q, -np.inf)
-
-
 def solve_uav(env, uav, others="hover", *, horizon=None, tol=VI_TOL, max_iter=100_000,
               table_cache=None) -> UAVOptimum:
     """Exact optimum of one UAV's trajectory with the other UAVs' trajectories fixed.
@@ -174,8 +444,8 @@ def solve_uav(env, uav, others="hover", *, horizon=None, tol=VI_TOL, max_iter=10
     max_iter : int
         Sweeps before giving up (``ValueError``).
     table_cache : dict, optional
-        Reward tables keyed by the others' move, reused across calls (see
-        :func:`iterated_best_response`).
+        Reward tables keyed by the others' move, reused across calls (each table holds
+        ``n_points * 27`` floats: 1.4 MB at the paper's sizes, so bound its life).
 
     Returns
     -------
@@ -208,7 +478,7 @@ def solve_uav(env, uav, others="hover", *, horizon=None, tol=VI_TOL, max_iter=10
         c0, c1 = (c, c + 1) if c < n_given else (n_given, n_given)
         key = (i, oth[c0].tobytes(), oth[c1].tobytes())
         if key not in cache:
-            cache[key] = reward_table(env, i, oth[c0], oth[c1])
+            cache[key] = _focal_table(env, i, _team_state(env, oth[c0], oth[c1]), 0.0)
         return cache[key]
 
     iterations, residual = 0, 0.0
@@ -216,7 +486,7 @@ def solve_uav(env, uav, others="hover", *, horizon=None, tol=VI_TOL, max_iter=10
         tail = table(n_given)
         v = np.zeros(lat.n_points)
         while True:
-            vn = _q_values(tail, nxt, v, rho).max(axis=1)
+            vn, arg = _sweep(tail, nxt, v, rho)
             residual = float(np.max(np.abs(vn - v)))
             v = vn
             iterations += 1
@@ -225,34 +495,19 @@ def solve_uav(env, uav, others="hover", *, horizon=None, tol=VI_TOL, max_iter=10
             if iterations >= max_iter:
                 raise ValueError(f"value iteration did not reach tol = {tol} in max_iter = "
                                  f"{max_iter} sweeps (last change {residual:.3g})")
-        stages = [np.argmax(_q_values(tail, nxt, v, rho), axis=1)]
-        for c in range(n_given - 1, -1, -1):
-            q = _q_values(table(c), nxt, v, rho)
-            stages.insert(0, np.argmax(q, axis=1))
-            v = q.max(axis=1)
+        tail_policy = _sweep(tail, nxt, v, rho)[1]
+        v, head = _backward(n_given, table, nxt, rho, v)
+        policy = np.concatenate([head, tail_policy[None]])
         n_cycles = env.max_cycles
     else:
-        v = np.zeros(lat.n_points)
-        stages = []
-        for c in range(horizon - 1, -1, -1):
-            q = _q_values(table(c), nxt, v, rho)
-            stages.insert(0, np.argmax(q, axis=1))
-            v = q.max(axis=1)
+        v, policy = _backward(horizon, table, nxt, rho)
         n_cycles = horizon
-    policy = np.array(stages, dtype=np.int64)
-    k = lat.start_index
-    path, acts, rews = [k], [], []
-    for c in range(n_cycles):
-        a = int(policy[min(c, len(policy) - 1), k])
-        rews.append(table(c)[k, a])
-        acts.append(a)
-        k = int(nxt[k, a])
-        path.append(k)
-    traj = lat.points[np.array(path)]
+    path, acts = _rollout(policy, nxt, lat.start_index, n_cycles)
+    rews = np.array([table(c)[path[c], acts[c]] for c in range(n_cycles)])
+    traj = lat.points[path]
     team = np.stack([np.stack([env.lattice(j).points[oth[min(c, n_given), j]]
                                for j in range(env.n_uavs)]) for c in range(n_cycles + 1)])
     team[:, i] = traj
-    r = np.array(rews)
     v.setflags(write=False)
-    return UAVOptimum(i, horizon, v, policy, traj, team, np.array(acts, dtype=np.int64), r,
-                      float(utility(r, rho)), iterations, residual)
+    return UAVOptimum(i, horizon, v, policy, traj, team, acts, rews,
+                      float(utility(rews, rho)), iterations, residual)
