@@ -1,6 +1,7 @@
-"""Tests of the fixed policies, the exact optimum, IBR and the tabular/PG learners (v0.1.0's
+"""Tests of the fixed policies, the exact optimum and the tabular/PG learners (v0.1.0's
 u2dmarkov.baselines): the focal inner chain, the exact single-UAV optimum against
-brute force, fixed policies, iterated best response and the two learners."""
+brute force, fixed policies and the two learners (iterated best response and the other
+multi-UAV references: tests/test_equilibrium.py)."""
 import itertools
 
 import numpy as np
@@ -11,7 +12,6 @@ import u2dmarkov as um
 from u2dmarkov.chain import focal_absorption
 from u2dmarkov.optimum import VI_TOL, solve_uav
 from u2dmarkov.policies import evaluate, hover_policy, to_target_policy
-from u2dmarkov.equilibrium import iterated_best_response
 from u2dmarkov.tabular import train_iql
 from u2dmarkov.pg import train_pg
 from u2dmarkov.env import HOVER, N_ACTIONS, LatticeEnv
@@ -144,15 +144,6 @@ def test_optimum_beats_fixed_policies(tiny, make_policy):
     for uav in range(tiny.n_uavs):
         best = solve_uav(tiny, uav, ev.trajectory, horizon=tiny.max_cycles)
         assert best.utility >= ev.utilities[uav] - SUM_TOL
-
-
-def test_iterated_best_response_is_an_equilibrium(tiny):
-    res = iterated_best_response(tiny, max_rounds=10)
-    assert res.converged
-    assert res.total_utility == pytest.approx(tiny.total_utility(res.team_trajectory))
-    for uav in range(tiny.n_uavs):   # nobody gains by deviating alone
-        best = solve_uav(tiny, uav, res.team_trajectory, horizon=tiny.max_cycles)
-        assert best.utility <= res.utilities[uav] + SUM_TOL
 
 
 # ----------------------------------------------------------------------------- policies

@@ -221,7 +221,7 @@ def test_focal_success_bad_input():
 
 
 def test_focal_success_budget(monkeypatch):
-    monkeypatch.setattr(chain, "FOCAL_MAX_EVALS", 3)
+    monkeypatch.setattr(chain, "FOCAL_MAX_EVALS", 1)
     with pytest.raises(ValueError, match="FOCAL_MAX_EVALS"):
         focal_success([[0.1, 0.2]], [[0.1, 0.2]], [[0.2, 0.3]] * 2, [[0.2, 0.3]] * 2, 1, 0)
 

@@ -877,9 +877,10 @@ def _focal_kernel(fu, fc, tu, tc, rf, rt, k, focal, max_work=CHAIN_MAX_WORK):
 
 # --------------------------------------------------------------------------- focal success
 #: Budget of :func:`focal_success`: the inner-chain evaluations it may run (rank classes
-#: present times ``2^T_t`` vertices, below).  At the paper's sizes (``T_t = 2``) a call
-#: needs at most ``4 (2 + K T_t)`` of them; the budget (~1-2 s of evaluations) refuses long
-#: transmission parts, whose rank classes grow like ``N^T_t``.
+#: present times ``2^(T_t - 1)``, below).  At the paper's sizes (``T_t = 2``) a call needs
+#: at most ``4 (K + 2)`` of them (2 classes in the first frame, ``K + 2`` in the second);
+#: the budget (~1 s of evaluations) refuses long transmission parts, whose rank classes
+#: grow like ``(K T_t)^T_t``.
 FOCAL_MAX_EVALS = 1 << 15
 #: Largest number of rank-class codes ``prod_t (hi_t - lo_t + 1)`` (a dense index array of
 #: that many entries is built).
@@ -912,10 +913,10 @@ def focal_success(pu_focal, pc_focal, pu_team, pc_team, n_subchannels, focal,
     .. math::
         f(P) = \sum_{v \in \{0, 1\}^{T_t}} f(v) \prod_t P_t^{v_t} (1 - P_t)^{1 - v_t},
 
-    where ``f(v)`` is one exact :func:`absorption` run with the focal UAV's ``PU = v``,
-    ``PC = 0`` at its class's rank.  The cost is one such run per (class vector present,
-    vertex) plus a compiled pass over the batch (docs/references.md, "The focal UAV's
-    reward tables").
+    where ``f(v)`` comes from an exact :func:`absorption` run with the focal UAV's
+    ``P = v`` at its class's rank (one run gives the two vertices that differ in the last
+    frame).  The cost is ``2^(T_t - 1)`` runs per class vector present plus a compiled
+    pass over the batch (docs/references.md, "The focal UAV's reward tables").
 
     Parameters
     ----------
@@ -1020,11 +1021,11 @@ def _focal_classes(rf, rows, width, valid, tu, tc, rt, k, focal, weights):
     seen = np.zeros(n_codes + 1, dtype=bool)
     seen[codes] = True                      # code -1 (skipped) lands in the spare last slot
     present = np.flatnonzero(seen[:-1])
-    n_evals = present.size << t_t
+    n_evals = present.size << (t_t - 1)
     if n_evals > FOCAL_MAX_EVALS:
         raise _FocalBudgetError(
             f"the focal UAV's chain would need {n_evals:,} inner-chain evaluations (rank "
-            f"classes x 2^T_t vertices) for N = {n}, K = {k}, T_t = {t_t}, over "
+            f"classes x 2^(T_t - 1) vertex pairs) for N = {n}, K = {k}, T_t = {t_t}, over "
             f"FOCAL_MAX_EVALS = {FOCAL_MAX_EVALS:,}; use focal_absorption for the focal "
             f"UAV's own success")
     slot = np.full(n_codes, -1, dtype=np.int64)
@@ -1053,30 +1054,38 @@ def _class_layout(k, n, t_t):
 def _class_values(codes, lo, radix, stride, tu, tc, rt, k, focal, weights):
     """Vertex values ``f(v)`` (focal success) and ``g(v)`` (others' weighted success) of
     each class vector in ``codes``: arrays ``(len(codes), 2^T_t)``; vertex ``v`` has
-    ``P_t = (v >> t) & 1``."""
+    ``P_t = (v >> t) & 1``.
+
+    One chain run gives two vertices: the focal UAV succeeds by ``PU = v_t`` before the
+    last frame and by ``PC = 1`` in it, so its U2D absorption is ``f`` at ``P_last = 0``
+    and the sum of both ``f`` at ``P_last = 1``; its outcome in the last frame changes no
+    other UAV's, so ``g`` is the same at both."""
     t_t, n = tu.shape
     others = [j for j in range(n) if j != focal]
     # the others' order in each frame: by score, ties to the lower index (as eq. 8)
     orders = [sorted(others, key=lambda j, t=t: (-rt[t, j], j)) for t in range(t_t)]
     pu, pc = np.array(tu, dtype=float), np.array(tc, dtype=float)
     pc[:, focal] = 0.0
+    pc[-1, focal] = 1.0
+    pu[-1, focal] = 0.0
     w = np.array(weights, dtype=float)
     w[focal] = 0.0
-    n_v = 1 << t_t
-    val_f = np.empty((len(codes), n_v))
-    val_g = np.empty((len(codes), n_v))
+    half = 1 << (t_t - 1)
+    val_f = np.empty((len(codes), 2 * half))
+    val_g = np.empty((len(codes), 2 * half))
     score = np.empty((t_t, n))
     for row, code in enumerate(codes.tolist()):
         for t in range(t_t):
             c = (code // int(stride[t])) % int(radix[t]) + int(lo[t])
             ranked = orders[t][:c] + [focal] + orders[t][c:]   # distinct scores: no ties
             score[t, ranked] = -np.arange(n, dtype=float)
-        for v in range(n_v):
-            pu[:, focal] = [(v >> t) & 1 for t in range(t_t)]
+        for v in range(half):
+            pu[:-1, focal] = [(v >> t) & 1 for t in range(t_t - 1)]
             u2d, cell, _ = _absorb(pu, pc, k, "recursion", score)
             s = u2d + cell
-            val_f[row, v] = s[focal]
-            val_g[row, v] = float(w @ s)
+            val_f[row, v] = u2d[focal]
+            val_f[row, v + half] = s[focal]
+            val_g[row, v] = val_g[row, v + half] = float(w @ s)
     return val_f, val_g
 
 

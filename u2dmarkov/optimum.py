@@ -248,19 +248,34 @@ def _sweep(table, nxt, v, rho, rows=None):
     return v_out, arg
 
 
+#: Reachable sets per lattice: ``id(lattice) -> (weak reference, {n_cycles: sets})``; an
+#: entry leaves with its lattice.
+_REACHABLE = {}
+
+
 def _reachable(lat, n_cycles):
     """Sorted lattice indices reachable from the start in exactly ``c`` moves (hovering
-    allowed, so also in at most ``c``), for ``c = 0 .. n_cycles - 1``."""
-    out = [np.array([lat.start_index], dtype=np.int64)]
-    mark = np.zeros(lat.n_points, dtype=bool)
-    for _ in range(n_cycles - 1):
-        if out[-1].size == lat.n_points:         # everything reached: stays so
-            out.append(out[-1])
-            continue
-        nxt = lat.next_index[out[-1]]
-        mark[nxt[nxt >= 0]] = True
-        out.append(np.flatnonzero(mark))
-    return out
+    allowed, so also in at most ``c``), for ``c = 0 .. n_cycles - 1``; cached per lattice
+    (read-only arrays)."""
+    key = id(lat)
+    entry = _REACHABLE.get(key)
+    if entry is None or entry[0]() is not lat:
+        entry = (weakref.ref(lat, lambda _, k=key: _REACHABLE.pop(k, None)), {})
+        _REACHABLE[key] = entry
+    if n_cycles not in entry[1]:
+        out = [np.array([lat.start_index], dtype=np.int64)]
+        mark = np.zeros(lat.n_points, dtype=bool)
+        for _ in range(n_cycles - 1):
+            if out[-1].size < lat.n_points:       # else everything is reached: stays so
+                nxt = lat.next_index[out[-1]]
+                mark[nxt[nxt >= 0]] = True
+                out.append(np.flatnonzero(mark))
+                out[-1].setflags(write=False)
+            else:
+                out.append(out[-1])
+        out[0].setflags(write=False)
+        entry[1][n_cycles] = out
+    return entry[1][n_cycles]
 
 
 def backward_induction(tables, next_index, discount, terminal=None):
