@@ -802,6 +802,17 @@ def focal_absorption(pu_focal, pc_focal, pu_team, pc_team, n_subchannels, focal,
     >>> u.tolist(), float(absorption([[0.7, 0.6]], [[0.2, 0.2]], 1).u2d[0])
     ([0.0, 0.7], 0.7)
     """
+    fu, fc, tu, tc, rf, rt, k, focal = _check_focal(pu_focal, pc_focal, pu_team, pc_team,
+                                                    n_subchannels, focal, score_focal,
+                                                    score_team)
+    return _focal_kernel(fu, fc, tu, tc, rf, rt, k, focal, _check_max_work(max_work))
+
+
+def _check_focal(pu_focal, pc_focal, pu_team, pc_team, n_subchannels, focal, score_focal,
+                 score_team):
+    """Validated inputs of :func:`focal_absorption` and :func:`focal_success`:
+    ``(fu, fc, tu, tc, rf, rt, k, focal)`` with the ranking scores defaulted to
+    ``PU + PC``."""
     fu = as_probability(pu_focal, "pu_focal")
     fc = as_probability(pc_focal, "pc_focal")
     if fu.ndim != 2 or fu.shape != fc.shape:
@@ -819,7 +830,7 @@ def focal_absorption(pu_focal, pc_focal, pu_team, pc_team, n_subchannels, focal,
     rf = pf if score_focal is None else _check_scores(score_focal, pf.shape, "score_focal")
     rt = (tu + tc) if score_team is None else _check_scores(score_team, tu.shape,
                                                             "score_team")
-    return _focal_kernel(fu, fc, tu, tc, rf, rt, k, focal, _check_max_work(max_work))
+    return fu, fc, tu, tc, rf, rt, k, focal
 
 
 def _focal_kernel(fu, fc, tu, tc, rf, rt, k, focal, max_work=CHAIN_MAX_WORK):
@@ -965,23 +976,10 @@ def focal_success(pu_focal, pc_focal, pu_team, pc_team, n_subchannels, focal,
     >>> absorption([[0.7, 0.6]], [[0.2, 0.2]], 1).success.round(12).tolist()
     [0.9, 0.0]
     """
-    fu = as_probability(pu_focal, "pu_focal")
-    fc = as_probability(pc_focal, "pc_focal")
-    if fu.ndim != 2 or fu.shape != fc.shape:
-        raise ValueError(f"pu_focal and pc_focal must have the same shape (B, T_t), got "
-                         f"{fu.shape} and {fc.shape}")
-    tu, tc, k = _check_inputs(pu_team, pc_team, n_subchannels)
-    if tu.shape[0] != fu.shape[1]:
-        raise ValueError(f"pu_team and pc_team must have shape (T_t, N) with T_t = "
-                         f"{fu.shape[1]} (the frames of pu_focal), got {tu.shape}")
+    fu, fc, tu, tc, rf, rt, k, focal = _check_focal(pu_focal, pc_focal, pu_team, pc_team,
+                                                    n_subchannels, focal, score_focal,
+                                                    score_team)
     n = tu.shape[1]
-    focal = as_int(focal, "focal", 0, n - 1)
-    pf = fu + fc
-    if np.any(pf > 1.0 + PROB_SUM_TOL):
-        raise ValueError("pu_focal + pc_focal must be <= 1 (+ PROB_SUM_TOL)")
-    rf = pf if score_focal is None else _check_scores(score_focal, pf.shape, "score_focal")
-    rt = (tu + tc) if score_team is None else _check_scores(score_team, tu.shape,
-                                                            "score_team")
     if weights is None:
         w = np.ones(n)
     else:
