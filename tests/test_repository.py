@@ -372,3 +372,29 @@ def test_quoted_numbers_match_the_library(quoted, stated, compute, tol):
     assert len(got) == len(stated)
     assert all(abs(g - q) <= tol for g, q in zip(got, stated)), \
         f"docs/errata.md quotes {stated} for {quoted!r}; the library gives {got}"
+
+
+# --------------------------------------------------------------------------- code on the pages
+def python_blocks() -> list[tuple[str, int, str]]:
+    """``(page, line, code)`` of every fenced ``python`` block of docs/*.md."""
+    out = []
+    for page, text in doc_pages().items():
+        lines = text.splitlines()
+        start = None
+        for n, line in enumerate(lines):
+            if start is None and line.strip() == "```python":
+                start = n + 1
+            elif start is not None and line.strip() == "```":
+                out.append((page, start, "\n".join(lines[start:n])))
+                start = None
+    return out
+
+
+@pytest.mark.parametrize("page, line, code", python_blocks(),
+                         ids=[f"{p}:{n}" for p, n, _ in python_blocks()])
+def test_python_examples_on_the_pages_run(page, line, code, capsys):
+    """Every example a page shows runs against the current API: erratum 3's example still
+    passed ``DQNConfig(discount=...)`` after the discount had moved to ``Params``.  (The
+    numbers they print are checked where that is cheap and machine-independent: QUOTED.)"""
+    exec(compile(code, f"docs/{page}:{line}", "exec"), {"__name__": "__docs__"})
+    assert capsys.readouterr().out, f"docs/{page}:{line} prints nothing"
