@@ -7,7 +7,7 @@ that no other test holds.
   before it trains, so an interrupted new run never leaves another run's metadata beside
   its own checkpoint.
 
-Both run the command in-process on a tiny case (2 UAVs on a 60 m cell, 5-cycle episodes).
+All run the command in-process on a tiny case (2 UAVs on a 60 m cell, 5-cycle episodes).
 """
 import json
 import shutil
@@ -15,20 +15,16 @@ import shutil
 import numpy as np
 import pytest
 
-from u2dmarkov import cli
+from u2dmarkov.cli import main
 from u2dmarkov.env import LatticeEnv
 
 TINY = ["--n-uavs", "2", "--cell-radius", "60", "--max-cycles", "5", "--hidden", "0",
         "--quiet"]
 
 
-def run(argv, capsys):
-    try:
-        code = cli.main(argv)
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
+def _interrupted(env, actions):
+    """``LatticeEnv.step`` replaced: Ctrl-C in the middle of training."""
+    raise KeyboardInterrupt
 
 
 def _arrays(path):
@@ -41,22 +37,22 @@ def test_resume_trusts_the_checkpoint_over_a_lagging_json(tmp_path, capsys):
     last one (episode 2 of 4, no result yet) resumes from the 4 episodes in the npz: it
     refuses a total between the two counts, and continues exactly as the intact folder."""
     intact, lagging = tmp_path / "intact", tmp_path / "lagging"
-    assert run(["train", "--algo", "dqn", "--episodes", "4", "--checkpoint-every", "2",
-                "--seed", "1", "--out", str(intact), *TINY], capsys)[0] == 0
+    assert main(["train", "--algo", "dqn", "--episodes", "4", "--checkpoint-every", "2",
+                 "--seed", "1", "--out", str(intact), *TINY]) == 0
     shutil.copytree(intact, lagging)
     meta = json.loads((lagging / "checkpoint.json").read_text())
     assert meta["checkpoint_episode"] == 4
     meta.update(checkpoint_episode=2, result=None)         # as written after episode 2
     (lagging / "checkpoint.json").write_text(json.dumps(meta))
 
-    code, _, err = run(["train", "--resume", str(lagging / "checkpoint.npz"), "--episodes",
-                        "3", "--out", str(lagging), "--quiet"], capsys)
+    code = main(["train", "--resume", str(lagging / "checkpoint.npz"), "--episodes", "3",
+                 "--out", str(lagging), "--quiet"])
+    err = capsys.readouterr().err
     assert code == 2 and "below the 4 episodes already in the checkpoint" in err, err
 
     for folder in (intact, lagging):
-        code, _, err = run(["train", "--resume", str(folder / "checkpoint.npz"),
-                            "--episodes", "6", "--out", str(folder), "--quiet"], capsys)
-        assert code == 0, err
+        assert main(["train", "--resume", str(folder / "checkpoint.npz"), "--episodes", "6",
+                     "--out", str(folder), "--quiet"]) == 0, capsys.readouterr().err
     assert (intact / "returns.csv").read_bytes() == (lagging / "returns.csv").read_bytes()
     assert len((lagging / "returns.csv").read_text().splitlines()) == 1 + 6
     a, b = _arrays(intact / "checkpoint.npz"), _arrays(lagging / "checkpoint.npz")
@@ -66,41 +62,33 @@ def test_resume_trusts_the_checkpoint_over_a_lagging_json(tmp_path, capsys):
     assert json.loads((lagging / "checkpoint.json").read_text())["checkpoint_episode"] == 6
 
 
-def test_a_new_run_removes_the_folders_old_metadata_before_training(tmp_path, capsys,
-                                                                     monkeypatch):
+def test_a_new_run_removes_the_folders_old_metadata_before_training(tmp_path, monkeypatch):
     """A first run leaves its checkpoint and metadata; a second, different run into the
     same folder is interrupted (Ctrl-C) in its first cycle, before any checkpoint of its
     own: the old checkpoint.json is gone, so the folder does not claim to hold the first
     run's state next to whatever the second run writes."""
     out = tmp_path / "run"
-    assert run(["train", "--algo", "dqn", "--episodes", "2", "--seed", "1", "--out",
-                str(out), *TINY], capsys)[0] == 0
+    assert main(["train", "--algo", "dqn", "--episodes", "2", "--seed", "1", "--out",
+                 str(out), *TINY]) == 0
     assert (out / "checkpoint.json").exists()
-
-    def interrupted(self, actions):
-        raise KeyboardInterrupt
-    monkeypatch.setattr(LatticeEnv, "step", interrupted)
-    code, _, _ = run(["train", "--algo", "dqn", "--episodes", "3", "--seed", "2", "--out",
-                      str(out), *TINY], capsys)
-    assert code == 130
+    monkeypatch.setattr(LatticeEnv, "step", _interrupted)
+    assert main(["train", "--algo", "dqn", "--episodes", "3", "--seed", "2", "--out",
+                 str(out), *TINY]) == 130
     assert not (out / "checkpoint.json").exists()
 
 
 @pytest.mark.parametrize("in_place", [True, False])
-def test_resuming_keeps_the_metadata_it_resumes_from(tmp_path, capsys, monkeypatch,
-                                                      in_place):
+def test_resuming_keeps_the_metadata_it_resumes_from(tmp_path, monkeypatch, in_place):
     """The counterpart: a resume is not a new run.  Resumed in place and interrupted, the
     folder keeps its checkpoint.json (it still describes the checkpoint beside it); resumed
     into another folder, that folder's stale metadata is removed as for a new run."""
     src = tmp_path / "src"
-    assert run(["train", "--algo", "dqn", "--episodes", "2", "--seed", "1", "--out",
-                str(src), *TINY], capsys)[0] == 0
+    assert main(["train", "--algo", "dqn", "--episodes", "2", "--seed", "1", "--out",
+                 str(src), *TINY]) == 0
     dst = src if in_place else tmp_path / "dst"
     if not in_place:
         shutil.copytree(src, dst)
-    monkeypatch.setattr(LatticeEnv, "step", lambda self, actions: (_ for _ in ()).throw(
-        KeyboardInterrupt))
-    code, _, _ = run(["train", "--resume", str(src / "checkpoint.npz"), "--episodes", "3",
-                      "--out", str(dst), "--quiet"], capsys)
-    assert code == 130
+    monkeypatch.setattr(LatticeEnv, "step", _interrupted)
+    assert main(["train", "--resume", str(src / "checkpoint.npz"), "--episodes", "3",
+                 "--out", str(dst), "--quiet"]) == 130
     assert (dst / "checkpoint.json").exists() == in_place
