@@ -156,18 +156,17 @@ def test_chain_geometry(capsys):
     assert code == 0 and "N = 2 UAVs" in out
 
 
-def test_chain_work_bound_is_an_upper_bound():
-    """The work estimate behind MAX_CHAIN_WORK bounds the pending sets the recursion can
-    reach: at most 2^(K t) after t frames (each frame branches on <= K served UAVs)."""
-    assert cli.chain_work(3, 1, 2) == (1 + 2) * 2
-    assert cli.chain_work(30, 2, 64) > cli.MAX_CHAIN_WORK       # ran out of memory (measured)
-    assert cli.chain_work(10, 2, 2) < cli.MAX_CHAIN_WORK        # Table III sizes pass
-    assert cli.chain_work(100_000, 2, 2) < cli.MAX_CHAIN_WORK   # the recursion's big N case
-
-
 # --------------------------------------------------------------------------- bad input
 def _tiny_json(n_frames, n_uavs, value=0.1):
     return json.dumps([[value] * n_uavs] * n_frames)
+
+
+def _random_json(n_frames, n_uavs, seed):
+    """Per-frame probabilities in [0, 0.4) that change the ranking every frame (the case
+    whose reachable pending sets grow like 2^(K t): v0.1.0 ran 9 s and 660 MB at 15 x 20)."""
+    import numpy as np
+    return json.dumps((np.random.default_rng(seed).random((n_frames, n_uavs)) * 0.4)
+                      .round(3).tolist())
 
 
 @pytest.mark.parametrize("argv, fragment", [
@@ -187,7 +186,9 @@ def _tiny_json(n_frames, n_uavs, value=0.1):
     (["switching", "--samples", str(cli.MAX_SAMPLES + 1)], f"<= {cli.MAX_SAMPLES}"),
     (["chain", "--pu", _tiny_json(cli.MAX_FRAMES + 1, 1), "--pc",
       _tiny_json(cli.MAX_FRAMES + 1, 1)], f"at most {cli.MAX_FRAMES}"),
-    (["chain", "--pu", _tiny_json(64, 30), "--pc", _tiny_json(64, 30)], "units of work"),
+    # a runaway chain: refused by the library's work budget (chain.CHAIN_MAX_WORK)
+    (["chain", "--pu", _random_json(15, 20, 0), "--pc", _random_json(15, 20, 1)],
+     "max_work"),
     (["chain", "--uav", "0,0,100", "--dev", "0,10", "--t-trans", "300"], "frames"),
     # devices and targets outside the cell
     (["map", "--device", "600,0"], "outside the cell"),

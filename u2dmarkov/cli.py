@@ -18,7 +18,8 @@ Before any work every command checks its input and its output paths: ``--out`` m
 folder it can create and write (:func:`u2dmarkov.files.prepare_output_dir`, which also
 removes temporary files left by killed runs), ``--name`` a plain file stem, devices and
 targets inside the cell, sizes within :data:`MAX_MAP_GRID`, :data:`MAX_SWITCH_GRID`,
-:data:`MAX_SAMPLES`, :data:`MAX_FRAMES` and :data:`MAX_CHAIN_WORK`.  Exit statuses: 0 done,
+:data:`MAX_SAMPLES` and :data:`MAX_FRAMES` (the chain's work is bounded by the library:
+:data:`u2dmarkov.chain.CHAIN_MAX_WORK`).  Exit statuses: 0 done,
 1 the computation failed (training diverged), 2 bad input -- one line ``u2dmarkov: error:
 ...`` on stderr, no traceback (``--debug`` shows it) --, 130 interrupted.  Every file is
 written atomically (:mod:`u2dmarkov.files`).
@@ -42,7 +43,7 @@ from .cliutil import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, Parser, UsageEr
                       check_type, output_dir, point, point_value, settings)
 
 __all__ = ["Command", "COMMANDS", "UsageError", "build_parser", "main", "MAX_MAP_GRID",
-           "MAX_SWITCH_GRID", "MAX_SAMPLES", "MAX_FRAMES", "MAX_CHAIN_WORK"]
+           "MAX_SWITCH_GRID", "MAX_SAMPLES", "MAX_FRAMES"]
 
 #: Illustrative per-frame probabilities of ``chain --matrix`` without ``--pu/--pc``: the
 #: paper's example size N = 3, K = 1, T_t = 2 (the paper prints no numbers).
@@ -58,14 +59,11 @@ MAX_MAP_GRID = 1001
 #: brackets the roots, which brentq then refines to ROOT_XTOL).
 MAX_SWITCH_GRID = 201
 MAX_SAMPLES = 201
-#: ``chain``: at most 256 frames T_t (the recursion descends one Python frame per
-#: transmission frame; Python's default limit is 1000), and at most 5e6 units of work,
-#: estimated as ``sum_t min(2^(K t), 2^N) * min(N, K T_t)`` (each frame, the outcomes of
-#: the <= K served UAVs multiply the reachable pending sets by at most 2^K, and there are
-#: at most 2^N; each set carries a row over the UAVs that can be served): measured 4 s and
-#: 0.4 GB at 3e6 on this machine; 1.3e7 took 15 s and 1.2 GB, 8e7 ran out of memory.
+#: ``chain``: at most 256 frames T_t given on the command line (the table printed has two
+#: columns per frame; a longer chain is a job for ``u2dmarkov.absorption`` from Python).  The
+#: chain's work is bounded by the library itself (``chain.CHAIN_MAX_WORK``: a runaway is
+#: refused in well under a second, with the limit and the alternatives in the message).
 MAX_FRAMES = 256
-MAX_CHAIN_WORK = 5_000_000
 
 
 class Command(NamedTuple):
@@ -187,7 +185,7 @@ def _switching(args):
 
 
 # --------------------------------------------------------------------------- chain
-_CHAIN_DEFAULTS = dict(pu=None, pc=None, uavs=None, devices=None, chain_method="recursion")
+_CHAIN_DEFAULTS = dict(pu=None, pc=None, uavs=None, devices=None, algorithm="recursion")
 
 
 def _json_matrix(text):
@@ -205,8 +203,8 @@ def _chain_args(p):
                    help="a hovering UAV X,Y,Z [m] (repeat; with --dev per UAV)")
     p.add_argument("--dev", dest="devices", type=point, action="append",
                    help="that UAV's device X,Y [m] (repeat, same order as --uav)")
-    p.add_argument("--chain-method", choices=("recursion", "matrix"),
-                   help="inner-chain method (default recursion)")
+    p.add_argument("--algorithm", choices=("recursion", "matrix"),
+                   help="inner-chain algorithm (default recursion)")
     p.add_argument("--matrix", action="store_true",
                    help="print the explicit transition matrices with state labels "
                         f"(N <= {MATRIX_PRINT_MAX_UAVS}; without --pu/--pc: the paper's "
@@ -214,28 +212,10 @@ def _chain_args(p):
     add_common(p, out=False)
 
 
-def chain_work(n_uavs, n_subchannels, n_frames):
-    """The work estimate of :data:`MAX_CHAIN_WORK` for an inner chain of that size.
-
-    Examples
-    --------
-    >>> chain_work(10, 2, 2), chain_work(1000, 4, 4)
-    (20, 69904)
-    """
-    sets = sum(2 ** min(n_subchannels * t, n_uavs) for t in range(n_frames))
-    return sets * min(n_uavs, n_subchannels * n_frames)
-
-
-def _check_chain_size(t_t, n, k):
+def _check_chain_size(t_t):
     if t_t > MAX_FRAMES:
-        raise ValueError(f"the inner chain has {t_t} frames; at most {MAX_FRAMES} here (one "
-                         "Python frame of recursion per transmission frame)")
-    work = chain_work(n, k, t_t)
-    if work > MAX_CHAIN_WORK:
-        raise ValueError(f"an inner chain of N = {n} UAVs, K = {k}, T_t = {t_t} frames may "
-                         f"reach ~{work:.2g} units of work, over the limit of "
-                         f"{MAX_CHAIN_WORK:.0e} (memory); use u2dmarkov.absorption from "
-                         "Python for larger cases")
+        raise ValueError(f"the inner chain has {t_t} frames; at most {MAX_FRAMES} on the "
+                         "command line (use u2dmarkov.absorption from Python)")
 
 
 def _shape(matrix, key):
@@ -259,11 +239,11 @@ def _chain(args):
         if len(uavs) != len(devs) or not uavs:
             raise ValueError(f"give one --dev per --uav, got {len(uavs)} --uav and "
                              f"{len(devs)} --dev")
-        _check_chain_size(params.t_trans, len(uavs), k)
+        _check_chain_size(params.t_trans)
     elif given:
         if s["pu"] is None or s["pc"] is None:
             raise ValueError("give both --pu and --pc")
-        _check_chain_size(*_shape(s["pu"], "pu"), k)
+        _check_chain_size(_shape(s["pu"], "pu")[0])
         _shape(s["pc"], "pc")
         pu, pc = s["pu"], s["pc"]
     elif args.matrix:
@@ -282,7 +262,7 @@ def _chain(args):
         pu, pc = mode_probabilities(np.array(uavs), np.array(devs), params)
         pu = np.tile(np.atleast_1d(pu), (params.t_trans, 1))
         pc = np.tile(np.atleast_1d(pc), (params.t_trans, 1))
-    res = absorption(pu, pc, k, s["chain_method"])
+    res = absorption(pu, pc, k, algorithm=s["algorithm"])
     pu, pc = np.asarray(pu, dtype=float), np.asarray(pc, dtype=float)
     t_t, n = pu.shape
     if args.matrix and n > MATRIX_PRINT_MAX_UAVS:
