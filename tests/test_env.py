@@ -1,5 +1,6 @@
 """Tests of the lattice MDP (u2dmarkov.env): API conformance, determinism, masks, rewards."""
 import itertools
+import warnings
 
 import numpy as np
 import pytest
@@ -53,7 +54,8 @@ def test_parallel_api_conformance(env):
             assert o.dtype == np.float32 and o.shape == (env.observation_size,)
             assert np.all(np.abs(o) <= 1.0)
             m = infos[a]["action_mask"]
-            assert m.dtype == np.bool_ and m.shape == (N_ACTIONS,) and m[HOVER]
+            assert m.dtype == np.int8 and m.shape == (N_ACTIONS,) and m[HOVER] == 1
+            assert set(np.unique(m)) <= {0, 1}
         live = list(env.agents)
         obs, rew, term, trunc, infos = env.step(_random_actions(env, infos, rng))
         for d in (obs, rew, term, trunc, infos):
@@ -62,7 +64,7 @@ def test_parallel_api_conformance(env):
             assert isinstance(rew[a], float) and 0.0 <= rew[a] <= 1.0
             assert term[a] is False
             assert trunc[a] is (cyc == C_SMALL - 1)
-            assert infos[a]["action_mask"].dtype == np.bool_   # also at the truncation
+            assert infos[a]["action_mask"].dtype == np.int8   # also at the truncation
     assert env.agents == []
     with pytest.raises(ValueError, match="after the episode ended"):
         env.step({a: HOVER for a in env.possible_agents})
@@ -112,10 +114,16 @@ def test_reset_seed_keeps_topology():
     e.reset(options={"topology": other})
     assert np.array_equal(e.topology.devices, other.devices)
     assert np.array_equal(e.positions(), other.starts)
-    with pytest.raises(ValueError, match="unknown option"):
-        e.reset(options={"topolgy": other})
+    e.reset(options={"topolgy": other, "options": 1})       # unknown keys: ignored
+    assert np.array_equal(e.topology.devices, other.devices)
+    with pytest.raises(TypeError, match="options must be a dict"):
+        e.reset(options=[("topology", other)])
     with pytest.raises(ValueError, match="seed"):
         e.reset(seed=-1)
+    with pytest.raises(TypeError, match="seed"):
+        e.reset(seed=1.5)
+    with pytest.raises(TypeError, match="topology must be"):
+        e.reset(options={"topology": other.devices})
 
 
 # ----------------------------------------------------------------------------- masks
@@ -227,10 +235,13 @@ def test_invalid_actions_raise():
         e.step({"uav_0": HOVER, "uav_1": HOVER, "uav_7": HOVER})
     with pytest.raises(ValueError, match="missing action.*uav_1"):
         e.step({"uav_0": HOVER})
-    for bad in (27, -1, 1.5, True, "3"):
+    for bad in (27, -1):
         with pytest.raises(ValueError, match="uav_0"):
             e.step({"uav_0": bad, "uav_1": HOVER})
-    with pytest.raises(ValueError, match="dict"):
+    for bad in (1.5, 13.0, True, np.bool_(True), "3", None, np.array([HOVER])):
+        with pytest.raises(TypeError, match="action of agent 'uav_0' must be an integer"):
+            e.step({"uav_0": bad, "uav_1": HOVER})
+    with pytest.raises(TypeError, match="dict"):
         e.step([HOVER, HOVER])
     assert e.cycle_index == 0            # nothing was applied
     e.step({"uav_0": np.int64(HOVER), "uav_1": HOVER})
@@ -308,3 +319,166 @@ def test_each_distinct_position_is_evaluated_once(t_sense, t_trans):
         key = p.t_cycle * offs + t * ACTIONS[act]
         exact |= {(int(w), *map(int, k)) for w, k in zip(uav, key)}
     assert first.size == len(exact)
+
+
+# ----------------------------------------------------------------------- issue 10, item 1
+def test_pettingzoo_parallel_api_test_passes():
+    """PettingZoo's own conformance test, as it is, with its default 1000 cycles (it sets
+    ``max_cycles``) and no warning; before issue 10 it failed (no ``unwrapped``, no spaces,
+    unknown reset options refused, bool masks)."""
+    from pettingzoo.test import parallel_api_test
+
+    e = LatticeEnv.random(P_SMALL, seed=3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # "Live agent was not given ..." and the like
+        parallel_api_test(e)
+    assert e.max_cycles == 1000
+    e.reset()
+    for _ in range(1000):
+        *_, trunc, infos = e.step({a: HOVER for a in e.agents})
+    assert all(trunc.values()) and e.agents == []
+
+
+def test_pettingzoo_parallel_api_test_at_the_papers_size():
+    from pettingzoo.test import parallel_api_test
+
+    e = LatticeEnv.random(um.Params(), seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        parallel_api_test(e, num_cycles=40)
+    assert e.n_uavs == 10
+
+
+def test_spaces_contain_what_the_env_returns():
+    """Every observation and state lies in its Box (float32, [-1, 1]), every sampled masked
+    action is available, and the spaces are one object per agent."""
+    e = LatticeEnv.random(P_SMALL, seed=2, max_cycles=25)
+    n = 3 * P_SMALL.n_uavs
+    for a in e.possible_agents:
+        assert e.observation_space(a) is e.observation_space(a)
+        assert e.action_space(a) is e.action_space(a)
+        box = e.observation_space(a)
+        assert box.shape == (n,) and box.dtype == np.float32
+        assert np.all(box.low == -1.0) and np.all(box.high == 1.0)
+        assert e.action_space(a).n == N_ACTIONS
+    assert e.action_space("uav_0") is not e.action_space("uav_1")   # seeded separately
+    assert e.state_space.shape == (n,)
+    with pytest.raises(ValueError, match="unknown agent"):
+        e.action_space("uav_9")
+    for a in e.possible_agents:
+        e.action_space(a).seed(11)
+    obs, infos = e.reset(seed=0)
+    while True:
+        assert e.state_space.contains(e.state())
+        assert np.array_equal(e.state(), obs["uav_0"])
+        for a in e.possible_agents:
+            assert e.observation_space(a).contains(obs[a])
+        if not e.agents:
+            break
+        acts = {a: e.action_space(a).sample(mask=infos[a]["action_mask"]) for a in e.agents}
+        for a, v in acts.items():
+            assert infos[a]["action_mask"][v] == 1
+        obs, _, _, _, infos = e.step(acts)
+
+
+def test_observations_at_the_boundary_stay_in_the_box():
+    """UAVs driven to the disc's edge and to both altitude limits: still inside the Box."""
+    e = LatticeEnv.from_positions([[490, 0, 0], [0, -490, 0]], [[0, 0, 0], [0, 0, 0]],
+                                  um.Params(n_uavs=2), max_cycles=12)
+    box = e.observation_space("uav_0")
+    obs, infos = e.reset()
+    def code(dx, dy, dz):
+        return 9 * (dx + 1) + 3 * (dy + 1) + (dz + 1)
+
+    prefer = {"uav_0": [code(1, 0, 1), code(1, 0, 0), code(0, 0, 1)],     # out and up
+              "uav_1": [code(0, -1, -1), code(0, -1, 0), code(0, 0, -1)]}  # out and down
+    while e.agents:
+        acts = {a: next((c for c in prefer[a] if infos[a]["action_mask"][c]), HOVER)
+                for a in e.agents}
+        obs, _, _, _, infos = e.step(acts)
+        assert box.contains(obs["uav_0"])
+    pos = e.positions()
+    assert pos[0, 2] == 150.0 and pos[1, 2] == 50.0
+    assert np.hypot(*pos[0, :2]) > 475 and np.hypot(*pos[1, :2]) > 475
+
+
+def test_unwrapped_render_close_metadata():
+    e = LatticeEnv.random(P_SMALL, seed=1, max_cycles=2, render_mode="ansi")
+    assert e.unwrapped is e
+    assert e.metadata["render_modes"] == ["ansi"] and e.metadata["name"]
+    e.reset()
+    frame = e.render()
+    assert frame.splitlines()[0] == "cycle 0/2" and len(frame.splitlines()) == 4
+    x = e.positions()[2]
+    assert frame.splitlines()[3] == f"  uav_2: ({x[0]:.1f}, {x[1]:.1f}, {x[2]:.1f}) m"
+    assert e.num_agents == e.max_num_agents == 3
+    assert LatticeEnv.random(P_SMALL, seed=1).render() is None
+    e.close()
+    e.step({a: HOVER for a in e.agents})        # close releases nothing the env needs
+    with pytest.raises(ValueError, match="render_mode"):
+        LatticeEnv.random(P_SMALL, seed=1, render_mode="human")
+    with pytest.raises(ValueError, match="max_cycles"):
+        e.max_cycles = 0
+    with pytest.raises(TypeError, match="max_cycles"):
+        e.max_cycles = 2.0
+
+
+def test_masks_are_read_only_int8_views_of_the_lattice():
+    e = LatticeEnv.random(P_SMALL, seed=4, max_cycles=3)
+    obs, infos = e.reset()
+    for i, a in enumerate(e.possible_agents):
+        m = infos[a]["action_mask"]
+        lat = e.lattice(i)
+        assert np.array_equal(m.astype(bool), lat.mask[infos[a]["index"]])
+        with pytest.raises(ValueError, match="read-only"):
+            m[HOVER] = 0
+    assert np.array_equal(e.action_masks(),
+                          np.stack([infos[a]["action_mask"] for a in e.possible_agents]) == 1)
+
+
+def test_int8_masks_are_checked_by_the_learners_validation():
+    """The learners turn int8 masks into bool (u2dmarkov._nncheck.as_mask) and still refuse
+    anything but 0/1."""
+    from u2dmarkov._nncheck import as_mask
+
+    m = np.zeros(N_ACTIONS, np.int8)
+    m[[0, HOVER]] = 1
+    out = as_mask(m, N_ACTIONS)
+    assert out.dtype == np.bool_ and np.flatnonzero(out).tolist() == [0, HOVER]
+    for bad in (2, -1):
+        b = m.copy()
+        b[5] = bad
+        with pytest.raises(ValueError, match="only 0 and 1"):
+            as_mask(b, N_ACTIONS)
+    with pytest.raises(TypeError, match="boolean or 0/1 integer"):
+        as_mask(m.astype(float), N_ACTIONS)
+
+
+def test_pettingzoo_wrappers_step_the_env():
+    """Through PettingZoo's AEC conversion and its order-enforcing and bounds-asserting
+    wrappers, and back to parallel: the same rewards as stepping the env directly."""
+    from pettingzoo.test import api_test
+    from pettingzoo.utils import aec_to_parallel, parallel_to_aec, wrappers
+
+    def wrapped():
+        aec = parallel_to_aec(LatticeEnv.random(P_SMALL, seed=5, max_cycles=C_SMALL))
+        return wrappers.OrderEnforcingWrapper(wrappers.AssertOutOfBoundsWrapper(aec))
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")         # api_test warns about obs-only style checks
+        api_test(wrapped(), num_cycles=50)
+    direct = LatticeEnv.random(P_SMALL, seed=5, max_cycles=C_SMALL)
+    par = aec_to_parallel(wrapped())
+    assert par.unwrapped.metadata["name"] == direct.metadata["name"]
+    rng = np.random.default_rng(0)
+    obs, infos = par.reset(seed=1)
+    d_obs, d_infos = direct.reset(seed=1)
+    total = 0.0
+    while par.agents:
+        acts = {a: int(rng.choice(np.flatnonzero(infos[a]["action_mask"]))) for a in par.agents}
+        obs, rew, term, trunc, infos = par.step(acts)
+        d_obs, d_rew, _, d_trunc, d_infos = direct.step(acts)
+        assert rew == d_rew and trunc == d_trunc
+        assert all(np.array_equal(obs[a], d_obs[a]) for a in obs)
+        total += sum(rew.values())
+    assert total > 0 and direct.agents == []

@@ -1,4 +1,4 @@
-"""The multi-UAV lattice MDP (paper Section V) with a PettingZoo-style parallel API.
+"""The multi-UAV lattice MDP (paper Section V) as a PettingZoo parallel environment.
 
 Each UAV ``i`` moves on its own lattice of pitch ``Delta = params.delta`` centred at its
 start ``x_i^(1)`` (above its device at ``params.h_start``).  A cycle's joint action is one
@@ -9,13 +9,23 @@ of a cycle; the reward of UAV ``i`` for a joint move is
 ``u2dmarkov.chain.cycle(start, end, devices, targets, params).reward[i]``, an expected value,
 so the dynamics are deterministic.  (The learning code imports the chain, never the reverse.)
 
-API (PettingZoo's parallel API without depending on PettingZoo)::
+API: PettingZoo's parallel API (``pettingzoo.ParallelEnv``, checked by
+``pettingzoo.test.parallel_api_test``), with gymnasium spaces but without importing
+PettingZoo (it is not a dependency; :class:`LatticeEnv` is duck-typed)::
 
     env = LatticeEnv.random(Params(), seed=0)           # or LatticeEnv(make_topology(...))
     obs, infos = env.reset()
     while env.agents:
         actions = {a: policy(obs[a], infos[a]["action_mask"]) for a in env.agents}
         obs, rewards, terminations, truncations, infos = env.step(actions)
+
+``observation_space(agent)`` is ``Box(-1, 1, (3 N,), float32)``, ``action_space(agent)``
+``Discrete(27)`` (one object per agent, the same at every call, so seeding a space sticks),
+``state()``/``state_space`` the same joint vector as every observation, ``unwrapped`` the env
+itself, ``render()`` a text frame (``render_mode="ansi"``) or nothing, ``close()`` a no-op.
+``infos[agent]`` holds ``"action_mask"`` (``int8`` 0/1, the convention that
+``Discrete.sample(mask=...)`` takes), ``"position"`` [m], ``"index"`` (the lattice index)
+and ``"cycle"``.
 
 Decisions (where the paper is silent):
 
@@ -31,9 +41,16 @@ Decisions (where the paper is silent):
   in agent order, ``(x / R, y / R, (z - h_mid) / h_half)`` with ``R = cell_radius``,
   ``h_mid = (h_min + h_max) / 2``, ``h_half = (h_max - h_min) / 2``, so every entry is in
   ``[-1, 1]``.
-* **Seeds.**  The topology is fixed at construction; ``reset(seed=...)`` never changes it
-  (``options={"topology": t}`` replaces it explicitly).  Nothing in the env is random, so the
-  seed is validated and recorded only.
+* **Seeds and options.**  The topology is fixed at construction; ``reset(seed=...)`` never
+  changes it (``options={"topology": t}`` replaces it explicitly).  Nothing in the env is
+  random, so the seed is validated and recorded only.  Other ``options`` keys are ignored,
+  as gymnasium and PettingZoo expect of an env that does not use them
+  (``parallel_api_test`` resets with ``options={"options": 1}``).
+* **Bad input.**  ``TypeError`` for a value of the wrong type (``actions`` not a dict, an
+  action that is not an integer -- ``numpy`` integers are integers, ``bool`` and ``1.0`` are
+  not --, ``options`` not a dict, a topology that is not a :class:`Topology`);
+  ``ValueError`` for a wrong value (unknown or missing agents, an action outside ``0..26``
+  or outside the mask, stepping before ``reset`` or after the end).
 * **Caching.**  A UAV's mode probabilities ``PU, PC`` at the transmission frames and its
   sensing probability ``p_ss`` depend only on its own ``(start, move)`` (its device and
   target are fixed), so they are kept in dense per-UAV tables indexed by
@@ -62,6 +79,7 @@ import numbers
 from dataclasses import dataclass
 
 import numpy as np
+from gymnasium import spaces
 
 from .chain import _cycle_outcome, cycle, utility
 from .link import MODE_METHODS, _O_MODE_C, _O_MODE_U, _O_OUT_C, _O_OUT_U, _link_arrays, link_state
@@ -70,8 +88,8 @@ from .topology import LATTICE_MOVES, Topology, make_topology, random_topology
 from .validation import as_choice, as_index_array, as_int, as_params, as_positions, frozen
 
 __all__ = ["ACTIONS", "N_ACTIONS", "HOVER", "DEFAULT_MAX_CYCLES", "BOUNDARY_TOL",
-           "ENV_MAX_TABLE_BYTES", "LATTICE_MAX_POINTS", "Lattice", "LinkProbabilities",
-           "LatticeEnv", "agent_name"]
+           "ENV_MAX_TABLE_BYTES", "LATTICE_MAX_POINTS", "RENDER_MODES", "Lattice",
+           "LinkProbabilities", "LatticeEnv", "agent_name"]
 
 #: The 27 unit moves ``(dx, dy, dz)``, in action order (see the module docstring): the
 #: package's one move table, :data:`u2dmarkov.topology.LATTICE_MOVES`.
@@ -95,6 +113,8 @@ _FILL_CHUNK = 200_000
 ENV_MAX_TABLE_BYTES = 2 ** 31
 #: Largest lattice box (points before the disc/band cut) a UAV's lattice may span.
 LATTICE_MAX_POINTS = 50_000_000
+#: ``render_mode`` values: ``None`` (``render()`` returns None) or ``"ansi"`` (a text frame).
+RENDER_MODES = ("ansi",)
 
 
 def agent_name(i: int) -> str:
@@ -248,6 +268,13 @@ class _MoveTable:
         self.known = np.zeros((n_points, N_ACTIONS), dtype=bool)
 
 
+def _frozen_mask(lat):
+    """A lattice's availability mask as read-only ``int8`` 0/1 ``(n, 27)``."""
+    m = (lat.next_index >= 0).astype(np.int8)
+    m.setflags(write=False)
+    return m
+
+
 # --------------------------------------------------------------------------- the env
 def as_lattice_env(env, name="env"):
     """``env`` if it is a :class:`LatticeEnv` (or a subclass), else ``TypeError``."""
@@ -257,7 +284,7 @@ def as_lattice_env(env, name="env"):
 
 
 class LatticeEnv:
-    """Multi-UAV lattice MDP of Section V, PettingZoo-style parallel API.
+    """Multi-UAV lattice MDP of Section V, a PettingZoo parallel environment.
 
     Parameters
     ----------
@@ -272,6 +299,8 @@ class LatticeEnv:
         Episode length ``C`` [cycles], default ``DEFAULT_MAX_CYCLES = 30``.
     method : {"exact", "paper"}
         Mode-selection method passed to the chain (Proposition 1).
+    render_mode : {None, "ansi"}
+        What :meth:`render` returns: nothing, or a text frame.
 
     Attributes
     ----------
@@ -281,6 +310,11 @@ class LatticeEnv:
         The live agents: all of them between ``reset`` and the truncation, else empty.
     cycle_index : int
         Cycles done in the current episode.
+    max_cycles : int
+        Episode length ``C`` [cycles]; may be changed between episodes (validated), as
+        ``parallel_api_test`` does.
+    state_space : gymnasium.spaces.Box
+        The space of :meth:`state`, equal to every observation space.
 
     Examples
     --------
@@ -293,23 +327,45 @@ class LatticeEnv:
     ...     obs, rew, term, trunc, infos = env.step({a: HOVER for a in env.agents})
     >>> trunc, env.agents
     ({'uav_0': True, 'uav_1': True}, [])
+    >>> env.action_space("uav_0"), env.observation_space("uav_0").shape
+    (Discrete(27), (6,))
     """
 
-    metadata = {"name": "u2dmarkov_lattice_v0", "is_parallelizable": True}
+    metadata = {"name": "u2dmarkov_lattice_v0", "render_modes": list(RENDER_MODES),
+                "is_parallelizable": True}
 
-    def __init__(self, topology, params=None, *, max_cycles=DEFAULT_MAX_CYCLES, method="exact"):
+    def __init__(self, topology, params=None, *, max_cycles=DEFAULT_MAX_CYCLES, method="exact",
+                 render_mode=None):
         self.params = as_params(params)
-        self.max_cycles = as_int(max_cycles, "max_cycles", 1)
+        self.max_cycles = max_cycles
         self.method = as_choice(method, "method", MODE_METHODS)
+        if render_mode is not None:
+            render_mode = as_choice(render_mode, "render_mode", RENDER_MODES)
+        self.render_mode = render_mode
         n = self.params.n_uavs
         self.possible_agents = [agent_name(i) for i in range(n)]
         self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
         self.agents = []
         self.cycle_index = 0
         self.seed = None
+        # one space object per agent, built once: PettingZoo requires the same object at
+        # every call (a seeded space keeps its generator)
+        box = dict(low=-1.0, high=1.0, shape=(3 * n,), dtype=np.float32)
+        self._observation_spaces = {a: spaces.Box(**box) for a in self.possible_agents}
+        self._action_spaces = {a: spaces.Discrete(N_ACTIONS) for a in self.possible_agents}
+        self.state_space = spaces.Box(**box)
         self._set_topology(topology)
         self._idx = None
         self._done = False
+
+    @property
+    def max_cycles(self) -> int:
+        """Episode length ``C`` [cycles], an integer >= 1."""
+        return self._max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, value):
+        self._max_cycles = as_int(value, "max_cycles", 1)
 
     @classmethod
     def random(cls, params=None, seed=0, **kwargs) -> "LatticeEnv":
@@ -337,7 +393,7 @@ class LatticeEnv:
     # ---- topology and caches -----------------------------------------------------------
     def _set_topology(self, topology):
         if not isinstance(topology, Topology):
-            raise ValueError(f"topology must be a u2dmarkov.topology.Topology "
+            raise TypeError(f"topology must be a u2dmarkov.topology.Topology "
                              f"(make_topology / random_topology), got {type(topology).__name__}")
         p = self.params
         if topology.n_uavs != p.n_uavs:
@@ -355,6 +411,8 @@ class LatticeEnv:
                     f"fewer UAVs, a coarser delta or a smaller cell_radius")
         self.topology = topology
         self.lattices = lattices
+        # the masks of infos, int8 0/1 (PettingZoo's convention), read-only rows
+        self._masks = [_frozen_mask(lat) for lat in lattices]
         self._tables = [_MoveTable(lat.n_points, p.t_trans) for lat in self.lattices]
         # all lattices in one index space (UAV i's points from _base[i]), for the fill
         self._base = np.cumsum([0] + [lat.n_points for lat in lattices])
@@ -552,7 +610,64 @@ class LatticeEnv:
         self._joint[key] = reward
         return reward
 
-    # ---- PettingZoo-style API ----------------------------------------------------------
+    # ---- PettingZoo parallel API -------------------------------------------------------
+    def observation_space(self, agent) -> spaces.Box:
+        """``Box(-1, 1, (3 N,), float32)``: the same object for an agent at every call."""
+        return self._observation_spaces[self._agent_key(agent)]
+
+    def action_space(self, agent) -> spaces.Discrete:
+        """``Discrete(27)`` (action order in the module docstring): the same object for an
+        agent at every call."""
+        return self._action_spaces[self._agent_key(agent)]
+
+    def _agent_key(self, agent):
+        if agent not in self._agent_index:
+            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        return agent
+
+    @property
+    def unwrapped(self) -> "LatticeEnv":
+        """The env itself (it wraps nothing)."""
+        return self
+
+    @property
+    def num_agents(self) -> int:
+        """Number of live agents."""
+        return len(self.agents)
+
+    @property
+    def max_num_agents(self) -> int:
+        """Number of possible agents ``N``."""
+        return len(self.possible_agents)
+
+    def state(self) -> np.ndarray:
+        """The global state: the normalised joint position, float32 ``(3 N,)`` in
+        :attr:`state_space` (what every agent observes)."""
+        return self.observation(self.positions())
+
+    def render(self):
+        """``render_mode="ansi"``: a text frame (cycle, each UAV's position [m]); ``None``:
+        nothing (returns None).
+
+        Examples
+        --------
+        >>> from u2dmarkov import Params
+        >>> env = LatticeEnv.random(Params(n_uavs=1), seed=0, render_mode="ansi")
+        >>> _ = env.reset()
+        >>> print(env.render())                                # doctest: +ELLIPSIS
+        cycle 0/30
+          uav_0: (..., ..., 100.0) m
+        """
+        if self.render_mode is None:
+            return None
+        lines = [f"cycle {self.cycle_index}/{self.max_cycles}"]
+        for a, x in zip(self.possible_agents, self.positions()):
+            lines.append(f"  {a}: ({x[0]:.1f}, {x[1]:.1f}, {x[2]:.1f}) m")
+        return "\n".join(lines)
+
+    def close(self):
+        """Nothing to release (no window, no subprocess); the caches stay."""
+
     def reset(self, seed=None, options=None):
         """Start an episode at the start positions.
 
@@ -562,25 +677,22 @@ class LatticeEnv:
             Validated (``None`` or an integer >= 0) and stored in :attr:`seed`; the env has
             no randomness, so it changes nothing (in particular not the topology).
         options : dict, optional
-            ``{"topology": Topology}`` replaces the topology (and clears the caches); no
-            other key is allowed.
+            ``{"topology": Topology}`` replaces the topology (and clears the caches); other
+            keys are ignored (module docstring, "Seeds and options").
 
         Returns
         -------
         obs : dict
             ``agent -> float32 (3N,)``, the same normalised joint position for every agent.
         infos : dict
-            ``agent -> {"action_mask": bool (27,), "position": (3,) [m], "index": int,
-            "cycle": int}``.
+            ``agent -> {"action_mask": int8 (27,) of 0/1, "position": (3,) [m], "index":
+            int, "cycle": int}``.
         """
         if seed is not None:
             seed = as_int(seed, "seed", 0)
         if options is not None:
             if not isinstance(options, dict):
-                raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
-            extra = set(options) - {"topology"}
-            if extra:
-                raise ValueError(f"unknown option(s) {sorted(extra)}; allowed: ['topology']")
+                raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
             if "topology" in options:
                 self._set_topology(options["topology"])
         self.seed = seed
@@ -594,10 +706,9 @@ class LatticeEnv:
         obs = self.observation(self.positions())
         infos = {}
         for i, a in enumerate(self.possible_agents):
-            lat = self.lattices[i]
             k = int(self._idx[i])
-            infos[a] = {"action_mask": lat.next_index[k] >= 0,
-                        "position": lat.points[k].copy(), "index": k,
+            infos[a] = {"action_mask": self._masks[i][k],
+                        "position": self.lattices[i].points[k].copy(), "index": k,
                         "cycle": self.cycle_index}
         return {a: obs for a in self.possible_agents}, infos
 
@@ -630,8 +741,8 @@ class LatticeEnv:
             raise ValueError(f"step() called after the episode ended (all agents truncated "
                              f"after max_cycles = {self.max_cycles} cycles); call reset()")
         if not isinstance(actions, dict):
-            raise ValueError(f"actions must be a dict agent -> action, got "
-                             f"{type(actions).__name__}")
+            raise TypeError(f"actions must be a dict agent -> action, got "
+                            f"{type(actions).__name__}")
         unknown = [a for a in actions if a not in self._agent_index]
         if unknown:
             raise ValueError(f"unknown agent name(s) {unknown!r}; the agents are "
@@ -644,8 +755,8 @@ class LatticeEnv:
         for a, v in actions.items():
             i = self._agent_index[a]
             if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
-                raise ValueError(f"action of agent {a!r} must be an integer in "
-                                 f"[0, {N_ACTIONS}), got {v!r}")
+                raise TypeError(f"action of agent {a!r} must be an integer in "
+                                f"[0, {N_ACTIONS}), got {v!r} of type {type(v).__name__}")
             if not 0 <= v < N_ACTIONS:
                 raise ValueError(f"action of agent {a!r} must be in [0, {N_ACTIONS}), got {v}")
             k = int(self._idx[i])
@@ -679,9 +790,11 @@ class LatticeEnv:
 
         Raises
         ------
+        TypeError
+            ``actions`` not a dict, or an action that is not an integer.
         ValueError
             Before ``reset``, after the end of the episode, for unknown or missing agents,
-            non-integer or out-of-range actions, or actions outside the mask.
+            out-of-range actions, or actions outside the mask.
         """
         act = self._check_actions(actions)
         reward = self._rewards(self._idx, act)
