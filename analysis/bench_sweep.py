@@ -9,7 +9,8 @@ then serve every run of it from them.
 
 Printed per pass: wall time, runs per hour, and per run the medians of the training time
 and of the whole run (training + greedy evaluation + exploitability), wall seconds inside
-the workers.
+the workers, and its CPU time, from which ``workers * 3600 / CPU seconds`` estimates the
+runs per hour of unshared cores (the machine is shared: wall times include other jobs).
 
 Run: ``python3 -m analysis.bench_sweep [--runs R] [--workers W] [--episodes E]``.
 """
@@ -53,7 +54,9 @@ def main(argv=None):
         print(f"  exploitability {'on ' if expl else 'off'}: {wall:.0f} s wall, "
               f"{3600 * a.runs / wall:.0f} runs/hour; per run (median) training "
               f"{rows.train_seconds.median():.1f} s, whole run {rows.seconds.median():.1f} s "
-              f"(range {rows.seconds.min():.1f}-{rows.seconds.max():.1f} s)")
+              f"(range {rows.seconds.min():.1f}-{rows.seconds.max():.1f} s), CPU "
+              f"{rows.cpu_seconds.median():.1f} s: {3600 * a.workers / rows.cpu_seconds.median():.0f}"
+              f" runs/hour on {a.workers} unshared cores")
 
 
 if __name__ == "__main__":

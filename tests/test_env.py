@@ -482,3 +482,17 @@ def test_pettingzoo_wrappers_step_the_env():
         assert all(np.array_equal(obs[a], d_obs[a]) for a in obs)
         total += sum(rew.values())
     assert total > 0 and direct.agents == []
+
+
+def test_the_pettingzoo_page_runs_as_written(capsys):
+    """docs/pettingzoo.md's example: PettingZoo's test and wrappers on the env."""
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "pettingzoo.md").read_text()
+    blocks = page.split("```python")[1:]
+    assert len(blocks) == 1
+    exec(compile(blocks[0].split("```")[0], "docs/pettingzoo.md", "exec"), {})
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "Passed Parallel API test"
+    assert out[1].startswith("AEC episode: 10 cycles, total reward ")
+    assert out[2].startswith("hover through both conversions: total reward ")

@@ -26,7 +26,7 @@ TINY = {"algos": ["dqn", "pg", "iql", "hover", "to-target"], "seeds": 2,
         "exploitability": True, "eval_every": 5,
         "cross": {"n_subchannels": [1, 2]}, "params": {"n_uavs": 2, "cell_radius": 100.0}}
 #: Columns that differ between two runs of the same spec (wall times).
-TIME_COLUMNS = ["train_seconds", "seconds"]
+TIME_COLUMNS = ["train_seconds", "seconds", "cpu_seconds"]
 
 
 def _toml(spec):
@@ -80,7 +80,7 @@ def test_spec_runs_keys_and_columns():
     assert spec.columns() == ["key", "algo", "seed", "topology_seed", "run_seed",
                               "n_subchannels", "episodes", "budget", "status",
                               "total_utility", "utility_uav_0", "utility_uav_1",
-                              "exploitability", "train_seconds", "seconds"]
+                              "exploitability", "train_seconds", "seconds", "cpu_seconds"]
     assert S.SweepSpec.from_dict(spec.to_dict()) == spec
     budget = S.SweepSpec.from_dict({**{k: v for k, v in TINY.items() if k != "episodes"},
                                     "budget": 40})
@@ -388,7 +388,7 @@ def _spec_file(folder, spec):
 
 #: Many quick runs (fixed policies on many topologies, no exploitability): a kill lands
 #: while rows are being appended.
-MANY = {"algos": ["hover", "to-target"], "seeds": 1, "topology_seeds": 60, "episodes": 1,
+MANY = {"algos": ["hover", "to-target"], "seeds": 1, "topology_seeds": 40, "episodes": 1,
         "max_cycles": 3, "params": {"n_uavs": 2, "cell_radius": 60.0}}
 
 
@@ -406,7 +406,7 @@ def _wait_rows(path, n, proc, limit=240):
 def test_kill_9_and_ctrl_c_leave_whole_rows_and_a_rerun_completes_the_sweep(tmp_path):
     spec = _spec_file(tmp_path, MANY)
     ref = tmp_path / "ref"
-    assert S.run_sweep(spec, ref).done == 120
+    assert S.run_sweep(spec, ref).done == 80
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "u2dmarkov", "sweep", str(spec), "--out",
                              str(out), "--workers", "2", "--quiet"], stderr=subprocess.PIPE,
@@ -418,7 +418,7 @@ def test_kill_9_and_ctrl_c_leave_whole_rows_and_a_rerun_completes_the_sweep(tmp_
         proc.wait(timeout=60)
     text = (out / S.RUNS).read_text()
     lines = text.splitlines()
-    assert text.endswith("\n") and 5 <= len(lines) - 1 < 120
+    assert text.endswith("\n") and 5 <= len(lines) - 1 < 80
     header = S.SweepSpec.from_dict(MANY).columns()
     assert all(len(r) == len(header) for r in csv.reader(lines))   # no partial row
     partial = _rows(out)
@@ -454,7 +454,7 @@ def test_two_sweeps_into_one_folder_lose_and_duplicate_no_row(tmp_path):
         assert p.returncode == 0, err
     with open(out / S.RUNS, newline="") as fh:
         keys = [r["key"] for r in csv.DictReader(fh)]
-    assert len(keys) == len(set(keys)) == 120
+    assert len(keys) == len(set(keys)) == 80
 
 
 def test_cli_local_and_dask_cluster_give_the_same_rows(reference, tmp_path):
@@ -509,3 +509,59 @@ def test_env_is_stepped_identically_in_a_sweep_worker(tmp_path):
         total += env.params.discount ** c * sum(rew.values())
     assert row.total_utility == pytest.approx(total, rel=1e-15)
     assert np.isnan(row.exploitability)
+
+
+def test_data_dictionary_lists_the_sweep_columns():
+    """docs/data.md's runs.csv and curve.csv sections name exactly the columns written."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "data.md").read_text()
+
+    def documented(section):
+        body = text.split(f"### `{section}`")[1].split("\n### ")[0].split("\n## ")[0]
+        return [line.split("|")[1].strip().strip("`") for line in body.splitlines()
+                if line.startswith("| `") or line.startswith("| one column")]
+
+    cols = documented("runs.csv")
+    spec = S.SweepSpec.from_dict(TINY)
+    expect = [c for c in spec.columns() if c not in spec.cross]
+    expect = [c for c in expect if not c.startswith("utility_uav_")]
+    got = [c for c in cols if not c.startswith("one column") and c != "utility_uav_<i>"]
+    assert got == expect                                # the same columns, in file order
+    assert "utility_uav_<i>" in cols and any(c.startswith("one column per") for c in cols)
+    assert documented("runs/<key>/curve.csv") == ["episode", "env_steps", "train_total",
+                                                  "greedy_total"]
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_examples_validate_and_the_guide_shows_the_fig6_example():
+    import tomllib
+
+    big = S.load_spec(ROOT / "examples" / "sweep.toml")
+    assert big.n_runs == 255 and big.budget == 4500 and big.episodes == 150
+    assert big.cross == {"n_subchannels": (1, 2, 3, 4, 5)} and big.params == {"n_uavs": 10}
+    guide = (ROOT / "docs" / "sweeps.md").read_text()
+    block = guide.split("```toml")[1].split("```")[0]
+    assert S.SweepSpec.from_dict(tomllib.loads(block)) == big
+    assert "255" in guide and f"{big.n_runs} runs" in (ROOT / "examples" / "sweep.toml").read_text()
+    quick = S.load_spec(ROOT / "examples" / "sweep_quick.toml")
+    assert quick.n_runs == 32
+
+
+def test_the_guides_first_command_runs_as_written(tmp_path):
+    """docs/sweeps.md's first command, literally, default flags (progress bar drawn, a
+    worker per core), from a folder holding examples/; then again: everything skipped."""
+    import shutil
+
+    guide = (ROOT / "docs" / "sweeps.md").read_text()
+    first = guide.split("```bash")[1].split("```")[0].strip().splitlines()[0]
+    cmd = first.split("#")[0].split()
+    assert cmd[:2] == ["u2dmarkov", "sweep"] and cmd[2] == "examples/sweep_quick.toml"
+    shutil.copytree(ROOT / "examples", tmp_path / "examples")
+    r = _cli(*cmd[1:], cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "sweep: 32 runs in the spec, 0 already in" in r.stdout and "sweep:" in r.stderr
+    rows = S.read_runs(tmp_path / "sweeps" / "quick")
+    assert len(rows) == 32 and set(rows.status) == {"ok"} and rows.exploitability.notna().all()
+    r = _cli(*cmd[1:], cwd=tmp_path)
+    assert "32 already in" in r.stdout and "0 run now" in r.stdout

@@ -383,7 +383,7 @@ class SweepSpec:
         return (["key", "algo", "seed", "topology_seed", "run_seed", *self.cross,
                  "episodes", "budget", "status", "total_utility"]
                 + [f"utility_uav_{i}" for i in range(self.max_uavs)]
-                + ["exploitability", "train_seconds", "seconds"])
+                + ["exploitability", "train_seconds", "seconds", "cpu_seconds"])
 
 
 def load_spec(path) -> SweepSpec:
@@ -563,7 +563,7 @@ def run_task(task: dict) -> dict:
     ``row`` the run's values by column.  BLAS is pinned to one thread for the run."""
     from threadpoolctl import threadpool_limits
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     episodes = 0 if task["algo"] in FIXED_POLICIES else task["episodes"]   # no training
     with threadpool_limits(limits=1):
         env = _worker_env(task)
@@ -586,7 +586,7 @@ def run_task(task: dict) -> dict:
               for i, u in enumerate(ev.utilities if ev is not None else
                                     [math.nan] * env.n_uavs)},
            "exploitability": expl, "train_seconds": train_seconds,
-           "seconds": time.perf_counter() - t0}
+           "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
     return {"key": task["key"], "row": row, "curve": curve}
 
 
