@@ -184,6 +184,14 @@ def test_sub_sweep_on_a_process_pool_gives_the_same_rows(reference, tmp_path):
         assert row == ref[key]
 
 
+def test_a_thread_pool_gives_the_same_rows(reference, tmp_path):
+    """Tasks in threads of one process (as on a dask worker with several threads): each
+    thread has its own cached envs, and the rows equal the serial ones."""
+    with cf.ThreadPoolExecutor(2) as ex:
+        assert S.run_sweep(TINY, tmp_path, ex).done == 16
+    assert _rows(tmp_path) == _rows(reference)
+
+
 def test_a_row_is_reproduced_by_run_learner_with_its_run_seed(reference):
     """The recorded run_seed repeats the run outside the sweep (what `u2dmarkov train
     --seed RUN_SEED` does), on a fresh env without precomputed tables."""
@@ -300,7 +308,7 @@ def test_each_run_pins_blas_to_one_thread(tmp_path, monkeypatch):
 
 
 def test_worker_env_is_filled_once_per_topology_and_shared_across_k():
-    S._WORKER_ENVS.clear()
+    S._worker_envs().clear()
     spec = S.SweepSpec.from_dict(TINY)
     tasks = [r.task(spec) for r in spec.runs()]
     e1 = S._worker_env(tasks[0])                        # K = 1
@@ -311,9 +319,9 @@ def test_worker_env_is_filled_once_per_topology_and_shared_across_k():
     assert S._worker_env(tasks[0]) is e1
     for t in range(1, 1 + S.WORKER_CACHE_TOPOLOGIES):  # older topologies are dropped
         S._worker_env({**tasks[0], "topology_seed": t})
-    assert len(S._WORKER_ENVS) == S.WORKER_CACHE_TOPOLOGIES
+    assert len(S._worker_envs()) == S.WORKER_CACHE_TOPOLOGIES
     assert S._worker_env(tasks[0]) is not e1
-    S._WORKER_ENVS.clear()
+    S._worker_envs().clear()
 
 
 # ----------------------------------------------------------------------------- exploitability

@@ -442,9 +442,7 @@ class LatticeEnv:
 
     def _uav(self, uav):
         if isinstance(uav, str):
-            if uav not in self._agent_index:
-                raise ValueError(f"unknown agent {uav!r}; agents are {self.possible_agents}")
-            return self._agent_index[uav]
+            return self._agent_index[self._agent_key(uav)]
         return as_int(uav, "uav", 0, self.n_uavs - 1)
 
     def cache_info(self) -> dict:

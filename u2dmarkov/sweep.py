@@ -49,8 +49,9 @@ Decisions:
   (``episodes = budget / max_cycles``); ``vi`` reads ``episodes`` as its maximum number of
   best-response rounds (:func:`u2dmarkov.training.run_learner`); the fixed policies train
   for nothing (their rows say ``episodes = budget = 0``).  ``hidden`` applies to the
-  DQN and PG, ``lr`` to the DQN, PG and IQL (its step ``alpha``); elsewhere the column is
-  empty.  Unset: the learner's default.
+  DQN and PG, ``lr`` to the DQN, PG and IQL (its step ``alpha``); unset: the learner's
+  default.  Crossed, they multiply the runs of every algo like any crossed key (an IQL
+  run per ``hidden`` value is one more replicate).
 * **Divergence.**  A run whose training diverges (``ArithmeticError``) is a result: its row
   has ``status = "diverged"`` and empty utilities.  Any other exception stops the sweep
   (:class:`SweepRunError`, naming the run); the rows written so far stay.
@@ -59,7 +60,9 @@ Decisions:
   fixed count).  A worker keeps the env of its last :data:`WORKER_CACHE_TOPOLOGIES`
   topologies with every move table filled once (:meth:`LatticeEnv.precompute`) and shares
   them across ``n_subchannels`` (:func:`u2dmarkov.training.with_subchannels`); runs are
-  submitted grouped by topology.  Results do not depend on what a worker ran before
+  submitted grouped by topology.  The cache is per thread (an env is stateful), so
+  executors that run tasks in threads (dask workers with ``--nthreads 2``, a
+  ``ThreadPoolExecutor``) stay correct, at one cache per thread.  Results do not depend on what a worker ran before
   (cached and fresh tables agree to the last bit: ``tests/test_env.py``).
 
 References
@@ -77,6 +80,7 @@ import json
 import math
 import os
 import re
+import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -530,7 +534,13 @@ def exploitability(env, evaluation) -> float:
     return total
 
 
-_WORKER_ENVS: OrderedDict = OrderedDict()
+_LOCAL = threading.local()     # an env is stateful: one cache per thread (dask's threads)
+
+
+def _worker_envs() -> OrderedDict:
+    if not hasattr(_LOCAL, "envs"):
+        _LOCAL.envs = OrderedDict()
+    return _LOCAL.envs
 
 
 def _worker_env(task):
@@ -538,19 +548,20 @@ def _worker_env(task):
     from .env import LatticeEnv
     from .training import with_subchannels
 
+    cache = _worker_envs()
     params = Params.from_dict(task["params"])
     base_key = json.dumps([task["topology_seed"], task["max_cycles"],
                            params.replace(n_subchannels=1).to_dict()], sort_keys=True)
-    entry = _WORKER_ENVS.get(base_key)
+    entry = cache.get(base_key)
     if entry is None:
         base = LatticeEnv.random(params, seed=task["topology_seed"],
                                  max_cycles=task["max_cycles"])
         base.precompute()
         entry = {"base": base, "by_k": {}}
-        _WORKER_ENVS[base_key] = entry
-        while len(_WORKER_ENVS) > WORKER_CACHE_TOPOLOGIES:
-            _WORKER_ENVS.popitem(last=False)
-    _WORKER_ENVS.move_to_end(base_key)
+        cache[base_key] = entry
+        while len(cache) > WORKER_CACHE_TOPOLOGIES:
+            cache.popitem(last=False)
+    cache.move_to_end(base_key)
     k = params.n_subchannels
     env = entry["by_k"].get(k)
     if env is None:
@@ -560,23 +571,27 @@ def _worker_env(task):
 
 def run_task(task: dict) -> dict:
     """Run one task (:meth:`Run.task`) in a worker; returns ``{"key", "row", "curve"}`` with
-    ``row`` the run's values by column.  BLAS is pinned to one thread for the run."""
+    ``row`` the run's values by column.
+
+    Pins the process's BLAS to one thread and leaves it so (a worker is one core; a
+    context that restored the count on exit would unpin a run still going in another
+    thread of the same worker)."""
     from threadpoolctl import threadpool_limits
 
     t0, c0 = time.perf_counter(), time.process_time()
     episodes = 0 if task["algo"] in FIXED_POLICIES else task["episodes"]   # no training
-    with threadpool_limits(limits=1):
-        env = _worker_env(task)
-        try:
-            ev, curve, train_seconds = train_run(
-                env, task["algo"], task["episodes"], task["run_seed"], hidden=task["hidden"],
-                lr=task["lr"], eval_every=task["eval_every"])
-        except ArithmeticError:
-            ev, curve, train_seconds, status = None, None, math.nan, "diverged"
-        else:
-            status = "ok"
-        expl = exploitability(env, ev) if ev is not None and task["exploitability"] \
-            else math.nan
+    threadpool_limits(limits=1)
+    env = _worker_env(task)
+    try:
+        ev, curve, train_seconds = train_run(
+            env, task["algo"], task["episodes"], task["run_seed"], hidden=task["hidden"],
+            lr=task["lr"], eval_every=task["eval_every"])
+    except ArithmeticError:
+        ev, curve, train_seconds, status = None, None, math.nan, "diverged"
+    else:
+        status = "ok"
+    expl = exploitability(env, ev) if ev is not None and task["exploitability"] \
+        else math.nan
     row = {"key": task["key"], "algo": task["algo"], "seed": task["seed"],
            "topology_seed": task["topology_seed"], "run_seed": task["run_seed"],
            **task["cross"], "episodes": episodes, "budget": episodes * task["max_cycles"],
@@ -779,12 +794,15 @@ def run_sweep(spec, out, executor=None, *, progress=False, on_result=None) -> Sw
 
     try:
         if executor is None:
-            for r in todo:
-                try:
-                    result = run_task(r.task(spec))
-                except Exception as exc:  # noqa: BLE001 -- named, then re-raised
-                    raise SweepRunError(r.key, exc) from exc
-                record(result)
+            from threadpoolctl import threadpool_limits
+
+            with threadpool_limits(limits=1):      # restored here when the sweep ends
+                for r in todo:
+                    try:
+                        result = run_task(r.task(spec))
+                    except Exception as exc:  # noqa: BLE001 -- named, then re-raised
+                        raise SweepRunError(r.key, exc) from exc
+                    record(result)
         else:
             futures = {executor.submit(run_task, r.task(spec)): r for r in todo}
             try:
