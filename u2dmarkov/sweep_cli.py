@@ -50,7 +50,7 @@ def add_arguments(p):
     p.add_argument("--out", metavar="DIR", required=True,
                    help="sweep folder: runs.csv, runs/<key>/, spec.json; a rerun resumes")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int,
+    where.add_argument("--workers", type=int, metavar="N",
                        help=f"local worker processes, 1..{MAX_WORKERS} (default: the number "
                             f"of cores, here {_default_workers()})")
     where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
