@@ -11,7 +11,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import u2dmarkov as um
@@ -261,6 +261,11 @@ coords = st.one_of(st.floats(-1e4, 1e4), st.floats(-1e300, 1e300))
 @given(any_params(), st.lists(st.tuples(coords, coords, heights, coords, coords),
                               min_size=1, max_size=6),
        st.sampled_from(["exact", "paper"]))
+@example(  # found by hypothesis: a far device, where oa + pa * c_g rounded to 1 + 1 ulp
+    p=um.Params(p_uav_dbm=7.0, p_bs_dbm=0.0, noise_dbm=-53.265625, fc_ghz=0.99999, h_bs=2.0,
+                r_th=1e-10, fading="paper"),
+    pts=[(0.0, 0.0, 23.0, 0.0, 0.0), (7799.0, 2079.5, 113.5, 0.0, 2744228.0)],
+    method="exact")
 def test_whole_validated_domain(p, pts, method):
     """Powers, noise, carrier, threshold, K, BS height and positions drawn across their
     whole validated domains: no exception, no warning, probabilities in [0, 1] and

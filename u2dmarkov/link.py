@@ -559,6 +559,12 @@ def _link_point(u, d, c, tab, std_fw, edges, tags, out):
     s_g, c_g = _exp_tails(v if power else 0.5 * v * v)
     pc = pa * s_g
     oc = oa + pa * c_g
+    # Each tail pair sums to 1 only up to rounding, so a sum such as oa + pa * c_g can
+    # land one ulp above 1 (a far device, oa ~ 1); the clip moves nothing by more than that.
+    pu = min(pu, 1.0)
+    ou = min(ou, 1.0)
+    pc = min(pc, 1.0)
+    oc = min(oc, 1.0)
     out[_O_PU_STP] = pu
     out[_O_OUT_U] = ou
     out[_O_PC_STP] = pc
