@@ -18,6 +18,7 @@ import pytest
 import u2dmarkov as um
 from u2dmarkov import sweep as S
 from u2dmarkov.env import HOVER, LatticeEnv
+from u2dmarkov.equilibrium import exploitability
 
 #: A sweep small enough for CI (N = 2, 100 m cell, C = 4 cycles, 10 episodes): 16 runs
 #: with every kind of algo, two K and the exploitability, ~1 s of work.
@@ -227,7 +228,7 @@ def test_rows_and_curves(reference):
     ev = evaluate(env, hover_policy(env))
     hover = rows[(rows.algo == "hover") & (rows.n_subchannels == 1)].iloc[0]
     assert hover.total_utility == ev.total_utility
-    assert hover.exploitability == pytest.approx(S.exploitability(env, ev), abs=0)
+    assert hover.exploitability == pytest.approx(exploitability(env, ev).exploitability, abs=0)
     for key in learners.key:
         curve = np.genfromtxt(reference / S.RUNS_DIR / key / S.CURVE, delimiter=",",
                               names=True)
@@ -365,26 +366,8 @@ def test_exploitability_equals_exhaustive_best_responses(policy):
     gains = [_best_by_enumeration(env, i, ev.trajectory) - ev.utilities[i] for i in range(2)]
     assert min(gains) > -1e-12                          # the policy's own path is enumerated
     expect = sum(max(g, 0.0) for g in gains)
-    assert S.exploitability(env, ev) == pytest.approx(expect, rel=1e-12, abs=1e-12)
+    assert exploitability(env, ev).exploitability == pytest.approx(expect, rel=1e-12, abs=1e-12)
     assert expect > 0                                   # hovering is not a best response here
-
-
-def test_exploitability_is_zero_at_an_equilibrium_and_refuses_an_impossible_gain():
-    from u2dmarkov.equilibrium import iterated_best_response
-    from u2dmarkov.policies import Evaluation
-
-    p = um.Params(n_uavs=2, n_subchannels=1, cell_radius=40.0)
-    env = LatticeEnv.random(p, seed=3, max_cycles=3)
-    ibr = iterated_best_response(env, max_rounds=20)
-    assert ibr.converged
-    traj = ibr.team_trajectory
-    r = env.trajectory_rewards(traj)
-    u = np.array([float(um.utility(r[:, i], p.discount)) for i in range(2)])
-    ev = Evaluation(float(u.sum()), u, r, np.zeros((3, 2), np.int64), traj)
-    assert S.exploitability(env, ev) <= S.EXPLOITABILITY_TOL * 2
-    inflated = Evaluation(ev.total_utility + 1, u + [1.0, 0.0], r, ev.actions, traj)
-    with pytest.raises(RuntimeError, match="best response of UAV 0"):
-        S.exploitability(env, inflated)
 
 
 # ----------------------------------------------------------------------------- as people use it

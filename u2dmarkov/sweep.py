@@ -92,7 +92,7 @@ from .params import Params
 
 __all__ = ["SPEC_KEYS", "CROSS_LEARNER_KEYS", "FIXED_POLICIES", "DETERMINISTIC_ALGOS",
            "SWEEP_ALGOS", "RUNS", "SPEC_FILE", "RUNS_DIR", "CURVE", "SPEC_VERSION",
-           "EXPLOITABILITY_TOL", "WORKER_CACHE_TOPOLOGIES", "SweepSpec", "Run", "SweepReport",
+           "WORKER_CACHE_TOPOLOGIES", "SweepSpec", "Run", "SweepReport",
            "MAX_RUNS", "SweepRunError", "load_spec", "run_seed", "run_sweep", "run_task", "train_run",
            "exploitability", "read_runs", "finished_keys"]
 
@@ -112,11 +112,6 @@ RUNS, SPEC_FILE, RUNS_DIR, CURVE = "runs.csv", "spec.json", "runs", "curve.csv"
 _LOCK = ".runs.lock"
 #: Version of the ``spec.json`` layout and of the ``runs.csv`` columns.
 SPEC_VERSION = 1
-#: Exploitability: a best-response gain in ``[-tol, 0)`` is rounding and counts as 0 (the
-#: exact optimum and the evaluated utility are two sums of <= C rewards in [0, 1], so they
-#: agree to ~1e-13); a gain below ``-tol`` means the "best" response is worse than the
-#: policy itself, a defect, and raises.
-EXPLOITABILITY_TOL = 1e-9
 #: Topologies whose env (tables filled, ~95 MB at N = 10) a worker keeps.
 WORKER_CACHE_TOPOLOGIES = 2
 #: Learners whose hidden preset / learning rate the spec sets (see the module docstring).
@@ -506,34 +501,6 @@ def train_run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=Non
     return res.evaluation, curve, res.seconds
 
 
-def exploitability(env, evaluation) -> float:
-    """Sum over UAVs of the exact best-response gain against the others' trajectories.
-
-    .. math:: E = \\sum_{i=1}^N \\max\\Big(0, \\max_{\\pi_i} U_i(\\pi_i, \\tau_{-i})
-              - U_i\\Big),
-
-    with ``U_i`` UAV i's utility in ``evaluation`` (a greedy episode of ``C =
-    env.max_cycles`` cycles) and the best response the exact ``C``-cycle optimum
-    ``optimum.solve_uav(env, i, others=evaluation.trajectory, horizon=C)``.  Gains in
-    ``[-EXPLOITABILITY_TOL, 0)`` are rounding and count as 0; a more negative one raises
-    ``RuntimeError`` (the best response cannot be worse than the policy).  Zero iff no UAV
-    can gain by deviating alone: the joint trajectory is a Nash equilibrium of the
-    ``C``-cycle game with open-loop opponents.  (A stand-in for
-    ``u2dmarkov.equilibrium.exploitability``, which replaces it when it lands.)
-    """
-    from .optimum import solve_uav
-
-    total = 0.0
-    for i in range(env.n_uavs):
-        best = solve_uav(env, i, others=evaluation.trajectory, horizon=env.max_cycles).utility
-        gain = float(best) - float(evaluation.utilities[i])
-        if gain < -EXPLOITABILITY_TOL:
-            raise RuntimeError(f"the exact best response of UAV {i} ({best!r}) is below its "
-                               f"utility under the policy ({evaluation.utilities[i]!r})")
-        total += max(gain, 0.0)
-    return total
-
-
 _LOCAL = threading.local()     # an env is stateful: one cache per thread (dask's threads)
 
 
@@ -590,7 +557,9 @@ def run_task(task: dict) -> dict:
         ev, curve, train_seconds, status = None, None, math.nan, "diverged"
     else:
         status = "ok"
-    expl = exploitability(env, ev) if ev is not None and task["exploitability"] \
+    from .equilibrium import exploitability
+
+    expl = exploitability(env, ev).exploitability if ev is not None and task["exploitability"] \
         else math.nan
     row = {"key": task["key"], "algo": task["algo"], "seed": task["seed"],
            "topology_seed": task["topology_seed"], "run_seed": task["run_seed"],
