@@ -357,10 +357,11 @@ def _as_mask_array(mask, shape, name):
         if arr.dtype.kind not in "iu":
             raise TypeError(f"{name} must be a boolean or 0/1 integer vector (available "
                             f"actions), got dtype {arr.dtype}")
-        if not np.isin(arr, (0, 1)).all():
+        as_bool = arr.astype(bool)
+        if (arr != as_bool).any():       # 1.4 us a mask; np.isin took 28 us (every step)
             raise ValueError(f"{name} must hold only 0 and 1, got values "
                              f"{np.unique(arr)[:5]!r}")
-        arr = arr.astype(bool)
+        arr = as_bool
     if arr.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
     empty = ~arr.any(axis=-1)
