@@ -258,10 +258,10 @@ def test_rows_and_curves(reference):
         assert curve["episode"].tolist() == list(range(1, 11))
         assert curve["env_steps"].tolist() == [4 * e for e in range(1, 11)]
         greedy = ~np.isnan(curve["greedy_total"])
-        assert greedy.tolist() == ([e % 5 == 0 for e in range(1, 11)] if key.startswith("dqn")
-                                   else [False] * 10)
-        if key.startswith("dqn"):                     # the last greedy point is the row's
-            assert curve["greedy_total"][-1] == rows.set_index("key").total_utility[key]
+        # every learner has its greedy-evaluation curve (eval_every = 5 episodes)
+        assert greedy.tolist() == [e % 5 == 0 for e in range(1, 11)]
+        # the last greedy point is the row's
+        assert curve["greedy_total"][-1] == rows.set_index("key").total_utility[key]
     assert not (reference / S.RUNS_DIR / "hover-t0-n_subchannels=1").exists()
     meta = json.loads((reference / S.SPEC_FILE).read_text())
     assert meta["fixed"] == S.SweepSpec.from_dict(TINY).fixed()
