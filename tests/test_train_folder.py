@@ -10,6 +10,7 @@ that no other test holds.
 All run the command in-process on a tiny case (2 UAVs on a 60 m cell, 5-cycle episodes).
 """
 import json
+import re
 import shutil
 
 import numpy as np
@@ -48,7 +49,8 @@ def test_resume_trusts_the_checkpoint_over_a_lagging_json(tmp_path, capsys):
     code = main(["train", "--resume", str(lagging / "checkpoint.npz"), "--episodes", "3",
                  "--out", str(lagging), "--quiet"])
     err = capsys.readouterr().err
-    assert code == 2 and "below the 4 episodes already in the checkpoint" in err, err
+    # the count is the npz's (4), not the lagging json's (2)
+    assert code == 2 and re.search(r"below the 4 episodes .*already in the checkpoint", err), err
 
     for folder in (intact, lagging):
         assert main(["train", "--resume", str(folder / "checkpoint.npz"), "--episodes", "6",
