@@ -54,7 +54,7 @@ def build_parser():
 
 def run(args):
     from analysis import registry
-    from analysis.common import FIGURES_DIR, REPORT_JSON, REPORT_MD
+    from analysis.common import FIGURES_DIR, REPORT_JSON, REPORT_MD, VERDICTS
     from u2dmarkov.files import prepare_output_dir
 
     if args.list:
@@ -72,10 +72,9 @@ def run(args):
         raise ValueError(f"--out {args.out}: {exc}") from None
     log = (lambda msg: print(msg, file=sys.stderr, flush=True))
     res = registry.run_all(chosen, args.out, args.quick, args.seed, log=log, debug=args.debug)
-    counts = {k: sum(v.verdict == k for v in res.verdicts) for k in ("holds", "partly",
-                                                                        "fails")}
+    counts = {k: sum(v.verdict == k for v in res.verdicts) for k in VERDICTS}
     print(f"{len(res.verdicts)} verdicts ({counts['holds']} hold, {counts['partly']} partly, "
-          f"{counts['fails']} fail) in {sum(res.timings.values()):.1f} s; report: "
+          f"{counts['fails']} fail, {counts['inconclusive']} inconclusive) in {sum(res.timings.values()):.1f} s; report: "
           f"{Path(args.out) / 'REPORT.md'}")
     for name, err in res.errors.items():
         print(f"not run: {name}: {err}")

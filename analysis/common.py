@@ -38,8 +38,9 @@ __all__ = ["FIGURES_DIR", "Verdict", "out_dir_or_default", "out_path", "figure",
 FIGURES_DIR = Path("figures")
 REPORT_MD, REPORT_JSON = "REPORT.md", "report.json"
 
-#: The allowed verdicts of a claim.
-VERDICTS = ("holds", "fails", "partly")
+#: The allowed verdicts of a claim: "inconclusive" is a learning verdict whose 95 %
+#: interval straddles the claimed boundary (analysis/stats.py).
+VERDICTS = ("holds", "fails", "partly", "inconclusive")
 
 
 @dataclass

@@ -221,9 +221,12 @@ def run_all(analyses, out_dir=None, quick=False, seed=0, log=print, debug=False)
                       + ", ".join(recomputed) + ".")
     if kept:
         header.append("Kept from earlier runs: " + ", ".join(kept) + ".")
-    header += ["", "Verdicts: **holds** / **partly** / **fails**; the numbers are those behind "
-               "each verdict (fractions are of the stated region or sample); the run column "
-               "says which run produced each verdict."]
+    header += ["", "Verdicts: **holds** / **partly** / **fails**, and for the learning claims "
+               "**inconclusive** (the 95 % interval of the paired difference straddles the "
+               "claimed boundary at this budget); the numbers are those behind each verdict "
+               "(fractions are of the stated region or sample; learning rows quote the "
+               "estimate, its interval and the runs); the run column says which run "
+               "produced each verdict."]
     if res.errors:
         header += ["", "Not run this time:"] + [f"- {k}: {v}" for k, v in res.errors.items()]
     timings = dict(res.timings, total=total)
