@@ -277,6 +277,44 @@ def test_rerun_skips_finished_runs_and_a_grown_spec_runs_only_the_new(reference,
     assert _rows(tmp_path) == _rows(reference)
 
 
+def test_grown_algos_add_the_cooperative_references_and_keep_the_finished_rows(
+        reference, tmp_path):
+    """A folder made with the old algos accepts the spec grown by the references and runs
+    only them; their rows are the exact references of equilibrium, computed directly."""
+    from u2dmarkov.equilibrium import cooperative_ascent, cooperative_upper_bound
+    from u2dmarkov.policies import evaluate, to_target_policy
+
+    S.run_sweep(TINY, tmp_path)
+    before = _rows(tmp_path)
+    grown = {**TINY, "algos": TINY["algos"] + ["coop-ascent", "coop-bound"]}
+    report = S.run_sweep(grown, tmp_path)
+    assert (report.total, report.skipped, report.done) == (20, 16, 4)
+    rows = _rows(tmp_path)
+    assert {k: rows[k] for k in before} == before == _rows(reference)
+    for k in (1, 2):
+        env = LatticeEnv.random(um.Params(n_uavs=2, cell_radius=100.0, n_subchannels=k),
+                                seed=0, max_cycles=4)
+        tt = evaluate(env, to_target_policy(env))
+        asc = cooperative_ascent(env, init=tt)
+        ub = cooperative_upper_bound(env, lower=asc.total_utility)
+        a = rows[f"coop-ascent-t0-n_subchannels={k}"]
+        b = rows[f"coop-bound-t0-n_subchannels={k}"]
+        assert float(a["total_utility"]) == asc.total_utility
+        assert [float(a[f"utility_uav_{i}"]) for i in range(2)] == asc.utilities.tolist()
+        assert float(a["exploitability"]) == exploitability(env, asc.team_trajectory
+                                                            ).exploitability
+        assert float(b["total_utility"]) == ub.upper_bound
+        assert b["utility_uav_0"] == b["exploitability"] == ""
+        for r in (a, b):
+            assert (r["seed"], r["run_seed"], r["episodes"], r["budget"]) == ("", "", "0", "0")
+        # the references bracket every joint policy of the sweep at this K
+        totals = [float(r["total_utility"]) for key, r in rows.items()
+                  if key.endswith(f"n_subchannels={k}") and r["total_utility"]]
+        assert float(a["total_utility"]) >= float(rows[f"to-target-t0-n_subchannels={k}"]
+                                                  ["total_utility"])
+        assert max(totals) == float(b["total_utility"])
+
+
 def test_an_incomparable_spec_is_refused(reference, tmp_path):
     S.run_sweep({**TINY, "algos": ["hover"]}, tmp_path)
     before = (tmp_path / S.RUNS).read_bytes()

@@ -43,8 +43,19 @@ Decisions:
   The row records ``run_seed``: ``u2dmarkov train --algo A --seed RUN_SEED --topology-seed T
   --episodes E`` repeats a run.  The topology uses ``topology_seed`` itself, so every algo
   and seed of a topology sees the same devices and targets (paired comparisons).
-* **Deterministic algos** (``vi``, ``hover``, ``to-target``) ignore seeds: they run once
-  per topology and crossed values, with an empty ``seed`` and ``run_seed``.
+* **Deterministic algos** (``vi``, ``hover``, ``to-target``, ``coop-ascent``,
+  ``coop-bound``) ignore seeds: they run once per topology and crossed values, with an
+  empty ``seed`` and ``run_seed``.
+* **References.**  ``coop-ascent`` is :func:`u2dmarkov.equilibrium.cooperative_ascent`
+  started from fly-to-target's joint trajectory (so it never ends below fly-to-target),
+  at most :data:`COOP_ROUNDS` rounds: a feasible joint trajectory, so its row has
+  utilities and (with ``exploitability``) an exploitability like any joint policy.
+  ``coop-bound`` is :func:`u2dmarkov.equilibrium.cooperative_upper_bound` with that
+  ascent's total as the step target: only a total (``total_utility`` = the bound), its
+  per-UAV utilities and exploitability empty.  Both train for nothing
+  (``episodes = budget = 0``).  Adding them to a finished sweep's spec keeps its rows
+  valid (the algos are not part of ``spec.json``'s fixed settings): a rerun runs only
+  them.
 * **Budget.**  ``budget`` is in environment steps and must be a whole number of episodes
   (``episodes = budget / max_cycles``), the same for every learner, so learners are
   compared at equal budgets (:func:`train_run`); ``vi`` reads ``episodes`` as its maximum
@@ -92,9 +103,10 @@ import numpy as np
 
 from .params import Params
 
-__all__ = ["SPEC_KEYS", "CROSS_LEARNER_KEYS", "FIXED_POLICIES", "DETERMINISTIC_ALGOS",
+__all__ = ["SPEC_KEYS", "CROSS_LEARNER_KEYS", "FIXED_POLICIES", "REFERENCES",
+           "DETERMINISTIC_ALGOS",
            "SWEEP_ALGOS", "RUNS", "SPEC_FILE", "RUNS_DIR", "CURVE", "SPEC_VERSION",
-           "WORKER_CACHE_TOPOLOGIES", "SweepSpec", "Run", "SweepReport",
+           "WORKER_CACHE_TOPOLOGIES", "COOP_ROUNDS", "SweepSpec", "Run", "SweepReport",
            "MAX_RUNS", "SweepRunError", "load_spec", "run_seed", "run_sweep", "run_task", "train_run",
            "read_runs", "finished_keys"]
 
@@ -105,17 +117,23 @@ SPEC_KEYS = ("algos", "seeds", "topology_seeds", "budget", "episodes", "max_cycl
 CROSS_LEARNER_KEYS = ("hidden", "lr")
 #: Fixed policies (no training; :mod:`u2dmarkov.policies`).
 FIXED_POLICIES = ("hover", "to-target")
+#: The exact cooperative references (:mod:`u2dmarkov.equilibrium`; no training):
+#: ``coop-ascent`` the cooperative lower bound (a joint trajectory), ``coop-bound`` the
+#: proven upper bound (a total only).
+REFERENCES = ("coop-ascent", "coop-bound")
 #: Algos that use no seed: one run per topology and crossed values.
-DETERMINISTIC_ALGOS = ("vi",) + FIXED_POLICIES
-#: Everything a sweep can run: the learners of :data:`u2dmarkov.training.ALGOS` and the
-#: fixed policies.
-SWEEP_ALGOS = ("dqn", "shared_dqn", "vdn", "pg", "iql", "vi") + FIXED_POLICIES
+DETERMINISTIC_ALGOS = ("vi",) + FIXED_POLICIES + REFERENCES
+#: Everything a sweep can run: the learners of :data:`u2dmarkov.training.ALGOS`, the
+#: fixed policies and the references.
+SWEEP_ALGOS = ("dqn", "shared_dqn", "vdn", "pg", "iql", "vi", *FIXED_POLICIES, *REFERENCES)
 RUNS, SPEC_FILE, RUNS_DIR, CURVE = "runs.csv", "spec.json", "runs", "curve.csv"
 _LOCK = ".runs.lock"
 #: Version of the ``spec.json`` layout and of the ``runs.csv`` columns.
 SPEC_VERSION = 1
 #: Topologies whose env (tables filled, ~95 MB at N = 10) a worker keeps.
 WORKER_CACHE_TOPOLOGIES = 2
+#: Most rounds of the ``coop-ascent`` reference (``cooperative_ascent``'s default).
+COOP_ROUNDS = 20
 #: Learners whose hidden preset / learning rate the spec sets (see the module docstring).
 _HIDDEN_ALGOS = ("dqn", "shared_dqn", "vdn", "pg")
 _LR_ALGOS = _HIDDEN_ALGOS + ("iql",)
@@ -471,8 +489,9 @@ def train_run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=Non
     :func:`~u2dmarkov.training.learner_config`'s configuration (``hidden``, ``lr``), so a
     row is repeated by ``u2dmarkov train`` with the row's ``run_seed``; ``vi`` is
     :func:`~u2dmarkov.training.solve_exact` with ``episodes`` best-response rounds at most.
-    ``evaluation`` is a :class:`u2dmarkov.policies.Evaluation`; ``curve`` ``None`` (fixed
-    policies, ``vi``) or a dict of equal-length lists ``episode``, ``env_steps``,
+    ``evaluation`` is a :class:`u2dmarkov.policies.Evaluation` (for the references an
+    object with its ``total_utility``, ``utilities`` and ``trajectory``: :func:`_reference`);
+    ``curve`` ``None`` (fixed policies, references, ``vi``) or a dict of equal-length lists ``episode``, ``env_steps``,
     ``train_total`` (total discounted return of each training episode, with exploration)
     and ``greedy_total`` (the greedy total utility after that episode where evaluated,
     every ``eval_every`` episodes and at the end, else NaN); ``seconds`` the training's
@@ -483,6 +502,10 @@ def train_run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=Non
     if algo in FIXED_POLICIES:
         make = hover_policy if algo == "hover" else to_target_policy
         return evaluate(env, make(env)), None, 0.0
+    if algo in REFERENCES:
+        t0 = time.perf_counter()
+        ref = _reference(env, algo)
+        return ref, None, time.perf_counter() - t0
     from .training import learner_config, solve_exact, train
 
     if algo == "vi":
@@ -500,6 +523,30 @@ def train_run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=Non
              "train_total": res.total_discounted.astype(float).tolist(),
              "greedy_total": greedy.tolist()}
     return res.evaluation, curve, res.seconds
+
+
+@dataclass(frozen=True)
+class _Joint:
+    """A reference's outcome: ``total_utility``, ``utilities`` (N,) (NaN for a bound) and
+    ``trajectory`` (C + 1, N, 3) (None for a bound)."""
+
+    total_utility: float
+    utilities: np.ndarray
+    trajectory: np.ndarray | None
+
+
+def _reference(env, algo) -> _Joint:
+    """``coop-ascent`` (from fly-to-target) or ``coop-bound`` (module docstring)."""
+    from .equilibrium import cooperative_ascent, cooperative_upper_bound
+    from .policies import evaluate, to_target_policy
+
+    ascent = cooperative_ascent(env, max_rounds=COOP_ROUNDS,
+                                init=evaluate(env, to_target_policy(env)))
+    if algo == "coop-ascent":
+        return _Joint(ascent.total_utility, np.asarray(ascent.utilities, dtype=float),
+                      ascent.team_trajectory)
+    bound = cooperative_upper_bound(env, lower=ascent.total_utility)
+    return _Joint(bound.upper_bound, np.full(env.n_uavs, math.nan), None)
 
 
 _LOCAL = threading.local()     # an env is stateful: one cache per thread (dask's threads)
@@ -547,7 +594,8 @@ def run_task(task: dict) -> dict:
     from threadpoolctl import threadpool_limits
 
     t0, c0 = time.perf_counter(), time.process_time()
-    episodes = 0 if task["algo"] in FIXED_POLICIES else task["episodes"]   # no training
+    no_training = task["algo"] in FIXED_POLICIES + REFERENCES
+    episodes = 0 if no_training else task["episodes"]
     threadpool_limits(limits=1)
     env = _worker_env(task)
     try:
@@ -560,8 +608,9 @@ def run_task(task: dict) -> dict:
         status = "ok"
     from .equilibrium import exploitability
 
-    expl = exploitability(env, ev).exploitability if ev is not None and task["exploitability"] \
-        else math.nan
+    trajectory = getattr(ev, "trajectory", None)
+    expl = (exploitability(env, trajectory).exploitability
+            if trajectory is not None and task["exploitability"] else math.nan)
     row = {"key": task["key"], "algo": task["algo"], "seed": task["seed"],
            "topology_seed": task["topology_seed"], "run_seed": task["run_seed"],
            **task["cross"], "episodes": episodes, "budget": episodes * task["max_cycles"],
