@@ -239,22 +239,93 @@ def test_prop34_outputs_and_verdicts(prop34):
     delta = um.Params().delta
     # every row's tests recomputed from its stored trajectory
     for _, r in df.iterrows():
-        tr = paths[(paths.config == r.config) & (paths.policy == r.policy)] \
-            .sort_values("cycle")[["x_m", "y_m", "z_m"]].to_numpy()
+        sel = (paths.config == r.config) & (paths.policy == r.policy)
+        if r.policy == "dqn":
+            sel &= paths.seed == r.seed
+        tr = paths[sel].sort_values("cycle")[["x_m", "y_m", "z_m"]].to_numpy()
         assert len(tr) == 31
         res = prop34_trajectories.analyse_trajectory(
             tr, [r.device_x, r.device_y], [r.target_x, r.target_y], delta)
         assert res["inside"] == r.inside and res["settle"] == r.settle
         assert res["max_dist_m"] == pytest.approx(r.max_dist_m, rel=CSV_REL, abs=1e-9)
+    # configuration c is LatticeEnv.random(params, seed=c): its own seed
+    p = um.Params(n_uavs=1, cell_radius=L.QUICK_RADIUS)
+    for _, r in ex.iterrows():
+        dev = LatticeEnv.random(p, seed=int(r.config)).topology.devices[0]
+        assert (r.device_x, r.device_y) == (dev[0], dev[1])
+    # the DQN rows are the quick spec's runs, with the sweep's run seeds
+    spec = prop34_trajectories.dqn_spec(quick=True)
+    want = {(r.topology_seed, r.seed, r.run_seed) for r in spec.runs() if r.algo == "dqn"}
+    dq = df[df.policy == "dqn"]
+    assert set(zip(dq.config, dq.seed, dq.run_seed)) == want
     v3, v4, v4_limit = verdicts[0], verdicts[1], verdicts[2]
-    assert v3.numbers["fraction inside (whole trajectory)"] == pytest.approx(ex.inside.mean())
-    assert v3.verdict == prop34_trajectories._grade(ex.inside.mean())
-    assert v4.verdict == prop34_trajectories._grade(ex.settles.mean())
-    assert v4_limit.verdict == prop34_trajectories._grade(ex.limit_adjacent.astype(bool).mean())
+    assert v3.numbers["rate: estimate"] == pytest.approx(ex.inside.mean())
+    assert v3.numbers["failing configurations"] == int((~ex.inside).sum())
+    # a universal claim on exact data: holds iff no counterexample, else fails
+    assert v3.verdict == ("holds" if ex.inside.all() else "fails")
+    assert v4.verdict == ("holds" if ex.settles.all() else "fails")
+    assert v4_limit.verdict == ("holds" if ex.limit_adjacent.astype(bool).all() else "fails")
     again = prop34_trajectories.verdicts(df, "prop34_trajectories_quick.png")
     assert [(v.claim, v.verdict, v.numbers) for v in again] == \
         [(v.claim, v.verdict, v.numbers) for v in verdicts]
-    assert (df[df.policy == "dqn"].fraction_of_exact <= 1 + 1e-12).all()
+    # the DQN is below the exact 30-cycle optimum; the constrained optimum below it too
+    assert (dq.fraction_of_optimum <= 1 + 1e-12).all()
+    assert ((ex.constrained_loss >= -1e-12) & (ex.constrained_loss < 1)).all()
+    # the class table's bookkeeping
+    cls = pd.read_csv(out / "prop34_trajectories_quick_classes.csv").set_index("class")
+    assert cls.loc["all", "configs"] == len(ex)
+    assert cls.loc["all", "failing"] == int((~ex.inside).sum())
+    assert cls.drop("all").configs.sum() == len(ex)
+
+
+def test_constrained_optimum_against_a_slow_dynamic_programme():
+    """The triangle-constrained optimum equals a plain-Python backward induction over the
+    allowed points whose rewards come from ``env.cycle_reward`` (the chain, not the reward
+    table), and restricting to every point gives the unconstrained optimum."""
+    p = um.Params(n_uavs=1, cell_radius=60.0)
+    env = LatticeEnv.random(p, seed=4, max_cycles=6)
+    lat = env.lattice(0)
+    dev, tgt = env.topology.devices[0], env.topology.targets[0]
+    allowed = L.prism_distance(lat.points, dev, tgt) <= p.delta
+    assert 0 < allowed.sum() < lat.n_points
+    u_con, u_opt, path = prop34_trajectories.constrained_optimum(env, allowed, horizon=6)
+    assert allowed[path].all() and u_con <= u_opt
+    pts = np.flatnonzero(allowed)
+    r = {(k, a): env.cycle_reward(lat.points[k][None], lat.points[n][None])[0]
+         for k in pts for a, n in enumerate(lat.next_index[k]) if n >= 0 and allowed[n]}
+    v = dict.fromkeys(pts, 0.0)
+    for _ in range(6):
+        v = {k: max(r[k, a] + p.discount * v[lat.next_index[k, a]]
+                    for a in range(27) if (k, a) in r) for k in pts}
+    assert u_con == pytest.approx(v[lat.start_index], rel=1e-9)
+    everything = prop34_trajectories.constrained_optimum(env, np.ones(lat.n_points, bool), 6)
+    assert everything[0] == pytest.approx(u_opt, rel=1e-12)
+    assert everything[1] == u_opt
+    with pytest.raises(ValueError, match="allowed"):
+        prop34_trajectories.constrained_optimum(env, np.zeros(lat.n_points, bool))
+
+
+@given(st.floats(-400, 400), st.floats(-400, 400), st.floats(-400, 400), st.floats(-400, 400))
+def test_triangle_geometry(dx, dy, tx, ty):
+    """Smallest angle at most 60 degrees and the angles sum to 180 (law of cosines against
+    atan2 angles); the off-axis angle is in [0, 22.5] and invariant under a 45-degree
+    rotation of the plane."""
+    g = prop34_trajectories.geometry([dx, dy], [tx, ty])
+    assert 0.0 <= g["off_axis_deg"] <= 22.5 + 1e-9
+    assert 0.0 <= g["compactness"] <= 3 ** 0.5 / 36 + 1e-12
+    pts = np.array([[0.0, 0.0], [dx, dy], [tx, ty]])
+    if g["min_angle_deg"] > 0.1:
+        ang = []
+        for i in range(3):
+            u, w = pts[(i + 1) % 3] - pts[i], pts[(i + 2) % 3] - pts[i]
+            ang.append(abs(np.degrees(np.arctan2(u[0] * w[1] - u[1] * w[0], u @ w))))
+        assert sum(ang) == pytest.approx(180.0, abs=1e-6)
+        assert g["min_angle_deg"] == pytest.approx(min(ang), abs=1e-6)
+        c, s = np.cos(np.pi / 4), np.sin(np.pi / 4)
+        rot = pts @ np.array([[c, s], [-s, c]])
+        h = prop34_trajectories.geometry(rot[1], rot[2])
+        assert h["off_axis_deg"] == pytest.approx(g["off_axis_deg"], abs=1e-6)
+        assert h["min_angle_deg"] == pytest.approx(g["min_angle_deg"], abs=1e-6)
 
 
 # ---------------------------------------------------------------- verdicts from stored runs
@@ -278,7 +349,7 @@ def test_from_stored_recomputes_the_verdicts_and_redraws(which, request):
 def test_train_cli_reproduces_a_figure_dqn_run(prop34, tmp_path, capsys):
     """`u2dmarkov train` with a figure's seed, episodes and set-up trains the very same DQN
     as the figure: here the quick Propositions 3-4 DQN of configuration 0 (one UAV, 100 m
-    cell, seed 0; Fig. 8 builds its DQN the same way, with 20 episodes on a 400 m cell):
+    cell, the sweep's run seed; Fig. 8 builds its DQN the same way, with 20 episodes on a 400 m cell):
     the same greedy utility, bit for bit, and the same trajectory."""
     from u2dmarkov import cli
     from u2dmarkov.policies import evaluate
@@ -288,9 +359,11 @@ def test_train_cli_reproduces_a_figure_dqn_run(prop34, tmp_path, capsys):
     rows = pd.read_csv(out / "prop34_trajectories_quick.csv")
     paths = pd.read_csv(out / "prop34_trajectories_quick_paths.csv")
     r = rows[(rows.config == 0) & (rows.policy == "dqn")].iloc[0]
-    path = paths[(paths.config == 0) & (paths.policy == "dqn")].sort_values("cycle")
+    path = paths[(paths.config == 0) & (paths.policy == "dqn") & (paths.seed == r.seed)] \
+        .sort_values("cycle")
     argv = ["train", "--algo", "dqn", "--episodes",
-            str(prop34_trajectories.DQN_EPISODES_QUICK), "--seed", "0", "--n-uavs", "1",
+            str(prop34_trajectories.QUICK_SPEC["episodes"]), "--seed", str(int(r.run_seed)),
+            "--n-uavs", "1",
             "--cell-radius", repr(L.QUICK_RADIUS),
             "--device", f"{float(r.device_x)!r},{float(r.device_y)!r}",
             "--target", f"{float(r.target_x)!r},{float(r.target_y)!r}", "--max-cycles", "30",

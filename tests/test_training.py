@@ -376,8 +376,9 @@ def test_learner_config_keeps_the_figures_schedules():
                                 (fig7_learning.QUICK_EPISODES, QUICK_CYCLES),
                                 (fig8_trajectory.DQN_EPISODES, fig8_trajectory.CYCLES),
                                 (fig8_trajectory.QUICK_DQN_EPISODES, fig8_trajectory.CYCLES),
-                                (prop34_trajectories.DQN_EPISODES, 30),
-                                (prop34_trajectories.DQN_EPISODES_QUICK, 30), (3, 5), (1, 1)]]
+                                (prop34_trajectories.dqn_spec().episodes, 30),
+                                (prop34_trajectories.QUICK_SPEC["episodes"], 30), (3, 5),
+                                (1, 1)]]
     for e, c in runs:
         cfg = learner_config("dqn", e * c)
         assert cfg.epsilon_decay_steps == min(3000, max(int(0.4 * e * c), 1)), (e, c)
