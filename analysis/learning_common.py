@@ -35,6 +35,8 @@ Quick mode (CI): ``QUICK_PARAMS`` shrinks the cell to ``QUICK_RADIUS = 100`` m (
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from u2dmarkov import Params
@@ -44,7 +46,7 @@ from u2dmarkov.training import (ALGOS, TrainResult, best_response_fraction, lear
 __all__ = ["ALGOS", "QUICK_RADIUS", "QUICK_CYCLES", "QUICK_PARAMS", "SETTLE_CYCLES",
            "SETTLE_MAX_POINTS", "TIE_TOL", "TrainResult", "train", "learner_config", "run",
            "with_subchannels", "best_response_fraction", "prism_distance", "in_prism",
-           "settling", "sign_changes", "convergence_episode", "limit_cycle"]
+           "settling", "sign_changes", "convergence_episode", "limit_cycle", "cached_evaluation"]
 
 #: Quick-mode cell radius [m]: ~50 lattice points a layer, 5 layers.
 QUICK_RADIUS = 100.0
@@ -75,6 +77,34 @@ def run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=None) -> 
     cfg = learner_config(algo, budget, hidden=hidden, lr=lr)
     return train(cfg, env, budget, seed,
                  eval_every=None if eval_every is None else eval_every * env.max_cycles)
+
+
+def cached_evaluation(path, compute):
+    """The greedy team trajectory ``(C + 1, N, 3)`` [m] and per-UAV utilities ``(N,)`` of
+    one run: read from the table ``path`` if an earlier call stored it, else
+    ``compute()`` (returning a :class:`u2dmarkov.policies.Evaluation`) and stored there
+    atomically (columns ``cycle, uav, x_m, y_m, z_m, utility``; full precision), so an
+    interrupted analysis resumes where it stopped.  The caller names ``path`` by
+    everything that determines the run."""
+    import pandas as pd
+
+    from u2dmarkov.files import save_table
+
+    path = Path(path)
+    if path.is_file():
+        t = pd.read_csv(path).sort_values(["cycle", "uav"])
+        n = int(t.uav.max()) + 1
+        tr = t[["x_m", "y_m", "z_m"]].to_numpy().reshape(-1, n, 3)
+        return tr, t[t.cycle == 0].utility.to_numpy(dtype=float)
+    ev = compute()
+    tr = np.asarray(ev.trajectory, dtype=float)
+    c, n = tr.shape[:2]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    flat = tr.reshape(-1, 3)
+    save_table(pd.DataFrame({"cycle": np.repeat(np.arange(c), n), "uav": np.tile(np.arange(n), c),
+                             "x_m": flat[:, 0], "y_m": flat[:, 1], "z_m": flat[:, 2],
+                             "utility": np.tile(np.asarray(ev.utilities, float), c)}), path)
+    return tr, np.asarray(ev.utilities, dtype=float)
 
 
 # --------------------------------------------------------------------------- geometry

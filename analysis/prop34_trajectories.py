@@ -192,24 +192,19 @@ def _path_table(config, policy, seed, tr):
 def _dqn_run(env, run, spec, cache):
     """The greedy trajectory ``(C + 1, 3)`` and utility of one DQN run of the spec: the
     sweep's run (:func:`u2dmarkov.sweep.train_run`, the run's seed, BLAS on one thread as
-    in a sweep worker), from the cache file when an earlier run stored it."""
+    in a sweep worker), from the cache file when an earlier run stored it
+    (:func:`analysis.learning_common.cached_evaluation`)."""
     from threadpoolctl import threadpool_limits
 
-    from u2dmarkov.files import save_table
-
-    path = cache / f"{run.key}.csv"
-    if path.is_file():
-        t = pd.read_csv(path)
-        return t[["x_m", "y_m", "z_m"]].to_numpy(), float(t.utility.iloc[0])
     task = run.task(spec)
-    with threadpool_limits(limits=1):
-        ev, _, _ = train_run(env, run.algo, spec.episodes, run.run_seed, hidden=task["hidden"],
-                             lr=task["lr"], eval_every=task["eval_every"])
-    tr = ev.trajectory[:, 0]
-    cache.mkdir(parents=True, exist_ok=True)
-    save_table(pd.DataFrame({"x_m": tr[:, 0], "y_m": tr[:, 1], "z_m": tr[:, 2],
-                             "utility": ev.total_utility}), path)
-    return tr, float(ev.total_utility)
+
+    def compute():
+        with threadpool_limits(limits=1):
+            return train_run(env, run.algo, spec.episodes, run.run_seed,
+                             hidden=task["hidden"], lr=task["lr"],
+                             eval_every=task["eval_every"])[0]
+    tr, u = L.cached_evaluation(cache / f"{run.key}-e{spec.episodes}.csv", compute)
+    return tr[:, 0], float(u[0])
 
 
 def main(out_dir=None, quick=False, seed=0):
