@@ -1,6 +1,8 @@
 """The learning analyses (Figs. 6-8, Propositions 3-4): the verdict logic on constructed
 inputs with known answers, and each analysis in quick mode -- outputs written, verdicts
 consistent with the CSV behind them, CSV numbers checked against independent recomputation."""
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -10,6 +12,7 @@ from hypothesis import strategies as st
 import u2dmarkov as um
 from analysis import fig6_utility, fig7_learning, fig8_trajectory, prop34_trajectories
 from analysis import learning_common as L
+from analysis import stats
 from u2dmarkov.chain import cycle
 from u2dmarkov.env import LatticeEnv
 
@@ -208,7 +211,8 @@ def test_fig7_outputs_and_verdicts(fig7):
 def test_fig8_outputs_and_verdicts(fig8):
     out, verdicts = fig8
     df = _outputs(out, "fig8_trajectory")
-    vi = df[df.policy.str.startswith("exact")].sort_values("cycle")
+    alone = df[df.setting == fig8_trajectory.ALONE]
+    vi = alone[alone.policy == fig8_trajectory.EXACT].sort_values("cycle")
     assert len(vi) == 31
     p = um.Params(n_uavs=1, cell_radius=fig8_trajectory.QUICK_RADIUS)
     x = vi[["x_m", "y_m", "z_m"]].to_numpy()
@@ -218,16 +222,50 @@ def test_fig8_outputs_and_verdicts(fig8):
     np.testing.assert_allclose(vi.p_c, um.stp_cellular(x, dev, p), rtol=1e-10)
     pu, pc = um.mode_probabilities(x, dev, p)
     np.testing.assert_allclose(vi.mode_u - vi.mode_c, pu - pc, atol=1e-12)
+    # seeds: QUICK_SEEDS DQN runs alone and with competitors, a best response per team
+    comp = df[df.setting == fig8_trajectory.COMPETE]
+    seeds = list(range(fig8_trajectory.QUICK_SEEDS))
+    for frame, pol in ((alone, fig8_trajectory.DQN), (comp, fig8_trajectory.DQN),
+                       (comp, fig8_trajectory.BEST_TO_DQN)):
+        assert sorted(frame[frame.policy == pol].seed.unique().tolist()) == seeds
+    assert (comp.n_uavs == fig8_trajectory.N_COMPETE_QUICK).all()
+    # no DQN beats its exact reference (the 30-cycle optimum / the best response)
+    for frame in (alone, comp):
+        d = frame[frame.policy == fig8_trajectory.DQN]
+        assert (d.utility <= d.reference_utility * (1 + 1e-12)).all()
     # the verdicts' numbers recomputed from the CSV
-    v_first, v_prism, v_settle, v_switch = verdicts
+    v_first, v_prism, v_settle, v_switch, v_alone, v_team = verdicts
     d = vi.dist_target_m.to_numpy()
     assert (v_first.verdict == "holds") == bool(np.all(np.diff(d[:6]) < 0))
     inside = np.mean(L.prism_distance(x, dev, fig8_trajectory.TARGET) <= p.delta)
     assert v_prism.numbers["fraction of positions inside"] == pytest.approx(inside)
     assert v_settle.numbers["exact"] == L.settling(x, p.delta)
-    changes = L.sign_changes(pu - pc)
-    assert v_switch.numbers["PU-PC sign changes (cycle index)"] == str(changes)
-    assert (v_switch.verdict == "holds") == any((pu - pc)[c] < 0 for c in changes)
+    su, sc = um.stp_u2d(x, dev, p), um.stp_cellular(x, dev, p)
+    cross = L.sign_changes(su - sc)
+    assert v_switch.numbers["P^u = P^c crossing (cycle index)"] == str(cross)
+    assert v_switch.numbers["PU = PC crossing (cycle index)"] == str(L.sign_changes(pu - pc))
+    assert (v_switch.verdict == "holds") == any((su - sc)[c] < 0 for c in cross)
+    # the DQN gaps: the one-sample interval of the stored per-seed differences
+    gaps = (alone[alone.policy == fig8_trajectory.DQN].groupby("seed")
+            .apply(lambda g: g.utility.iloc[0] - g.reference_utility.iloc[0]).to_numpy())
+    ref = stats.mean_interval({0: gaps})
+    assert v_alone.numbers["DQN - optimum: estimate"] == round(ref.estimate, 4)
+    assert v_alone.verdict == stats.verdict(ref, ">=")
+
+
+def test_fig8_paper_geometry_crossings():
+    """On the full 500 m cell the committed exact lone trajectory's P^u = P^c crossing is at
+    cycle 10 and the PU = PC crossing at cycle 14 (the numbers the report quotes)."""
+    path = Path(__file__).resolve().parents[1] / "figures" / "fig8_trajectory.csv"
+    df = pd.read_csv(path)
+    alone = df[df.setting == "alone"] if "setting" in df else df     # older layout: alone
+    vi = alone[alone.policy == fig8_trajectory.EXACT].sort_values("cycle")
+    x = vi[["x_m", "y_m", "z_m"]].to_numpy()
+    p = um.Params(n_uavs=1)
+    dev = np.array(fig8_trajectory.DEVICE)
+    assert L.sign_changes(um.stp_u2d(x, dev, p) - um.stp_cellular(x, dev, p)) == [10]
+    pu, pc = um.mode_probabilities(x, dev, p)
+    assert L.sign_changes(pu - pc) == [14]
 
 
 def test_prop34_outputs_and_verdicts(prop34):
@@ -329,6 +367,28 @@ def test_triangle_geometry(dx, dy, tx, ty):
 
 
 # ---------------------------------------------------------------- verdicts from stored runs
+_LAYOUT = {"fig8": ("fig8_trajectory.csv", "setting"),
+           "prop34": ("prop34_trajectories.csv", "constrained_loss")}
+
+
+@pytest.mark.parametrize("which", ["fig8", "prop34"])
+def test_committed_tables_give_the_committed_verdicts(which):
+    """The Fig. 8 and Propositions 3-4 verdicts recomputed from the committed tables in
+    figures/ equal those of figures/report.json (what ``python3 -m analysis`` writes)."""
+    from analysis.common import read_report
+
+    figs = Path(__file__).resolve().parents[1] / "figures"
+    table, column = _LAYOUT[which]
+    if column not in pd.read_csv(figs / table, nrows=1):
+        pytest.skip(f"figures/{table} is of the layout before {column!r} (full run pending)")
+    module = {"fig8": fig8_trajectory, "prop34": prop34_trajectories}[which]
+    df = pd.read_csv(figs / table)
+    again = (module.verdicts(df, module.NAME + ".png", um.Params().delta) if which == "fig8"
+             else module.verdicts(df, module.NAME + ".png"))
+    stored = [v for v in read_report(figs) if v.analysis == module.NAME]
+    _same_verdicts(stored, again)
+
+
 @pytest.mark.parametrize("which", ["fig6", "fig7", "fig8", "prop34"])
 def test_from_stored_recomputes_the_verdicts_and_redraws(which, request):
     """Each learning analysis recomputes its verdicts from the tables a run stored (what
