@@ -15,6 +15,7 @@ from analysis import learning_common as L
 from analysis import stats
 from u2dmarkov.chain import cycle
 from u2dmarkov.env import LatticeEnv
+from u2dmarkov.optimum import solve_uav
 
 #: The CSVs are written by pandas with full float precision (repr round-trip), so numbers
 #: re-read from them agree with the in-memory ones to rounding.
@@ -254,14 +255,12 @@ def test_fig8_outputs_and_verdicts(fig8):
 
 
 def test_fig8_paper_geometry_crossings():
-    """On the full 500 m cell the committed exact lone trajectory's P^u = P^c crossing is at
-    cycle 10 and the PU = PC crossing at cycle 14 (the numbers the report quotes)."""
-    path = Path(__file__).resolve().parents[1] / "figures" / "fig8_trajectory.csv"
-    df = pd.read_csv(path)
-    alone = df[df.setting == "alone"] if "setting" in df else df     # older layout: alone
-    vi = alone[alone.policy == fig8_trajectory.EXACT].sort_values("cycle")
-    x = vi[["x_m", "y_m", "z_m"]].to_numpy()
+    """On the full 500 m cell the exact lone trajectory's P^u = P^c crossing is at cycle 10
+    and the PU = PC crossing at cycle 14 (the numbers the report quotes; the paper: 9)."""
     p = um.Params(n_uavs=1)
+    env = LatticeEnv.from_positions([fig8_trajectory.DEVICE], [fig8_trajectory.TARGET], p,
+                                    max_cycles=fig8_trajectory.CYCLES)
+    x = solve_uav(env, 0, "hover").trajectory
     dev = np.array(fig8_trajectory.DEVICE)
     assert L.sign_changes(um.stp_u2d(x, dev, p) - um.stp_cellular(x, dev, p)) == [10]
     pu, pc = um.mode_probabilities(x, dev, p)
@@ -379,6 +378,8 @@ def test_committed_tables_give_the_committed_verdicts(which):
 
     figs = Path(__file__).resolve().parents[1] / "figures"
     table, column = _LAYOUT[which]
+    if not (figs / table).is_file():
+        pytest.skip(f"figures/{table} not committed yet (its full run is pending)")
     if column not in pd.read_csv(figs / table, nrows=1):
         pytest.skip(f"figures/{table} is of the layout before {column!r} (full run pending)")
     module = {"fig8": fig8_trajectory, "prop34": prop34_trajectories}[which]
