@@ -71,7 +71,7 @@ TARGET = (50.0, -200.0, 0.0)
 FIRST_LEG = 5
 #: The paper's switching cycle (for the caption and the numbers only).
 PAPER_SWITCH = 9
-DQN_EPISODES, QUICK_DQN_EPISODES = 300, 4
+DQN_EPISODES, QUICK_DQN_EPISODES = 300, 2
 #: DQN episodes of the team with competitors (N = 10: ~0.6 s of CPU an episode).
 COMPETE_EPISODES = 100
 N_SEEDS, QUICK_SEEDS = 5, 2
