@@ -1,155 +1,253 @@
-"""Fig. 7: learning curves of the multi-agent DQN -- (a) for several learning rates, policy
-gradient (PG) as the benchmark; (b) for Z = 0, 1, 3, 5 hidden layers (HIDDEN_PRESETS).
+"""Fig. 7: learning curves -- every learner, the DQN's learning rates and hidden-layer
+counts -- with seed bands, from the sweep runner.
 
-One topology (``seed``; devices and targets uniform in the disc), K = 2.  Each variant is
-trained from scratch with the same seed.  Curves: the **training return** (total discounted
-return of each training episode, with exploration; drawn as a moving average of
-``SMOOTH`` episodes) and, for the DQN, the **total utility** of a greedy episode every
-``EVAL_EVERY`` episodes (markers).  Final utility = the greedy total utility after training
-(:func:`u2dmarkov.policies.evaluate`).
+Runs (N = 10, K = 2, the 3 topologies and 5 seeds of Fig. 6, 1 500 environment steps =
+50 episodes of C = 30 cycles, a greedy evaluation every 5 episodes):
 
-Convergence episode (:func:`analysis.learning_common.convergence_episode`): the first episode
-after which the moving average of the training return stays within 5 % of its final value;
-measured the same way for the DQN and PG.  The DQN's epsilon decays linearly 1.0 -> 0.1 over
-``min(3000, 0.4 * episodes * C)`` steps per UAV (:func:`u2dmarkov.training.learner_config`;
-80 episodes in the full run), so its training return cannot settle before that.
+* **every learner** (dqn, shared_dqn, vdn, pg, iql): Fig. 6's runs at K = 2
+  (``<out>/runs/fig6``, :mod:`analysis.fig6_utility`);
+* **learning rates** 1e-2 and 1e-4 of the DQN: ``analysis/specs/fig7_lr.toml`` into
+  ``<out>/runs/fig7_lr``; **hidden-layer presets** Z = 0, 1, 5:
+  ``analysis/specs/fig7_depth.toml`` into ``<out>/runs/fig7_depth``; the base variant
+  (lr 1e-3, Z = 3) is Fig. 6's DQN at K = 2, the same fixed settings (joined, not re-run).
 
-Verdicts: "DQN converges within ~100 episodes and faster than PG" (DQN with lr = 1e-3, Z = 3);
-"a smaller learning rate gives a higher final utility" (monotone over the rates);
-"more hidden layers give a higher utility" (monotone over Z).
+Curves (``runs/<key>/curve.csv``): the **training return** (total discounted return of each
+training episode, with exploration) and the **greedy total utility** every
+``eval_every`` episodes; drawn per variant as the mean over topologies of the seed means
+with its 95 % interval (:func:`analysis.learning_sweep.summary`), the band.
 
-Full: N = 10, Table III cell, C = 30, ``EPISODES`` episodes.  Quick: N = 2, 100 m cell,
-C = 10, ``QUICK_EPISODES`` episodes (the epsilon schedule scaled to 40 % of the steps).
+Verdicts (paired by topology, :mod:`analysis.stats`, "at this budget"): the paper's "a
+smaller learning rate gives a higher utility" and "more hidden layers give a higher
+utility" as comparisons of neighbouring variants of the final greedy utility (each holds /
+fails / inconclusive, combined by :func:`analysis.learning_sweep.combine`), and "the DQN
+converges within ~100 episodes and faster than PG": the convergence episode of each run
+(:func:`analysis.learning_common.convergence_episode` on its training return) paired DQN
+vs PG; the 50-episode budget cannot see episode 100, so "within ~100 episodes" is reported
+as the DQN's greedy gain over the second half of its budget with its interval (``holds``
+there: still improving when the budget ends, so convergence is not yet reached), not
+judged.
+
+Quick (CI): Fig. 6's quick folder for the learners and the base DQN (Z = 1), and
+:data:`QUICK_LR` / :data:`QUICK_DEPTH` with its fixed settings.
 """
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
 
-from u2dmarkov import Params
-from u2dmarkov.env import LatticeEnv
+from u2dmarkov import sweep as S
 
+from . import fig6_utility as F6
 from . import learning_common as L
-from .common import PALETTE, Verdict, caption_for, figure, out_path, progress, save_figure
+from . import learning_sweep as LS
+from .common import PALETTE, Verdict, caption_for, figure, save_figure
+from . import stats
+from .stats import verdict
 
-__all__ = ["main", "LEARNING_RATES", "HIDDEN", "verdicts", "from_stored"]
+__all__ = ["main", "from_stored", "verdicts", "curves", "NAME", "LR_SPEC", "DEPTH_SPEC",
+           "QUICK_LR", "QUICK_DEPTH", "BASE_LR", "BASE_Z", "K_FIG7"]
 
 NAME = "fig7_learning"
-LEARNING_RATES = (1e-2, 1e-3, 1e-4)
-HIDDEN = (0, 1, 3, 5)
-#: DQN baseline variant shared by (a) and (b).
+LR_SPEC, DEPTH_SPEC = LS.SPECS_DIR / "fig7_lr.toml", LS.SPECS_DIR / "fig7_depth.toml"
+#: The DQN's defaults (:func:`u2dmarkov.training.learner_config`): Fig. 6's DQN.
 BASE_LR, BASE_Z = 1e-3, 3
-EPISODES, QUICK_EPISODES = 200, 30
-EVAL_EVERY, QUICK_EVAL_EVERY = 10, 5
-#: "Within ~100 episodes" (the paper's Fig. 7(a)).
-PAPER_CONVERGENCE = 100
-FULL = dict(n_uavs=10, radius=500.0, cycles=30)
-QUICK = dict(n_uavs=2, radius=L.QUICK_RADIUS, cycles=L.QUICK_CYCLES)
+#: Fig. 7's number of subchannels.
+K_FIG7 = 2
+_Q = {k: v for k, v in F6.QUICK_SPEC.items() if k not in ("algos", "cross")}
+QUICK_LR = {**_Q, "algos": ["dqn"], "cross": {"n_subchannels": [K_FIG7], "lr": [1e-2, 1e-4]}}
+QUICK_DEPTH = {**{k: v for k, v in _Q.items() if k != "hidden"}, "algos": ["dqn"],
+               "cross": {"n_subchannels": [K_FIG7], "hidden": [0, 3]}}
+K = "n_subchannels"
 
 
-def main(out_dir=None, quick=False, seed=0):
-    """Fig. 7 (module docstring)."""
-    st = QUICK if quick else FULL
-    n_ep = QUICK_EPISODES if quick else EPISODES
-    every = QUICK_EVAL_EVERY if quick else EVAL_EVERY
-    params = Params(n_uavs=st["n_uavs"], cell_radius=st["radius"])
-    env = LatticeEnv.random(params, seed=seed, max_cycles=st["cycles"])
-    env.precompute()
-    variants = [("a", f"lr={lr:g}", lr, BASE_Z) for lr in LEARNING_RATES]
-    variants += [("b", f"Z={z}", BASE_LR, z) for z in HIDDEN if z != BASE_Z]
-    runs = {}
-    for panel, label, lr, z in progress(variants, "fig7 variants", enable=not quick):
-        runs[label] = L.run(env, "dqn", n_ep, seed, hidden=z, lr=lr, eval_every=every)
-    runs["PG"] = L.run(env, "pg", n_ep, seed)
-    runs[f"Z={BASE_Z}"] = runs[f"lr={BASE_LR:g}"]
-    rows = []
-    for label, run in runs.items():
-        panel = "b" if label.startswith("Z=") else "a"
-        if label == f"Z={BASE_Z}":
-            panel = "b"
-        # greedy evaluations: the DQN's, every ``every`` episodes (data.md)
-        greedy = dict(zip((run.eval_steps // st["cycles"]).tolist(), run.eval_total.tolist())) \
-            if run.algo == "dqn" else {}
-        for e, r in enumerate(run.total_discounted, start=1):
-            rows.append({"panel": panel, "variant": label, "algo": run.algo, "episode": e,
-                         "train_return": r, "greedy_utility": greedy.get(e, np.nan),
-                         "final_utility": run.evaluation.total_utility,
-                         "seconds": run.seconds})
-    df = pd.DataFrame(rows)
-    name = NAME + ("_quick" if quick else "")
-    _plot(df, params, st, n_ep, out_dir, name, quick)
-    return verdicts(df, name + ".png")
+def _specs(quick):
+    if quick:
+        return (S.SweepSpec.from_dict(QUICK_LR, "fig7 quick lr spec"),
+                S.SweepSpec.from_dict(QUICK_DEPTH, "fig7 quick depth spec"))
+    return S.load_spec(LR_SPEC), S.load_spec(DEPTH_SPEC)
+
+
+def _base_z(quick):
+    return F6.QUICK_SPEC["hidden"] if quick else BASE_Z
+
+
+def main(out_dir=None, quick=False, seed=0, workers=None):
+    """Run or resume Fig. 6's learners at K = 2 (a sub-spec into Fig. 6's folder) and the
+    two variant sweeps, then summarise (:func:`from_stored`).  ``seed`` is unused (the
+    specs fix the seeds)."""
+    workers = workers or (1 if quick else F6.FULL_WORKERS)
+    base = F6._spec(quick).to_dict()
+    base.update(algos=list(F6.LEARNERS), cross={K: [K_FIG7]})
+    LS.run(base, LS.runs_dir(out_dir, "fig6"), workers, progress=not quick)
+    lr, depth = _specs(quick)
+    LS.run(lr, LS.runs_dir(out_dir, "fig7_lr"), workers, progress=not quick)
+    LS.run(depth, LS.runs_dir(out_dir, "fig7_depth"), workers, progress=not quick)
+    return from_stored(out_dir, quick)[0]
+
+
+def _rows(out_dir, quick):
+    """The runs of every variant: ``variant`` (``dqn``, ``pg``, ..., ``lr=0.01``, ``Z=0``),
+    ``family`` (``learners``, ``lr``, ``depth``), the folder each came from."""
+    parts = []
+    f6 = LS.read(LS.runs_dir(out_dir, "fig6"))
+    f6 = f6[(f6[K] == K_FIG7) & f6.algo.isin(F6.LEARNERS)].copy()
+    f6["folder"] = "fig6"
+    for fam in ("learners", "lr", "depth"):
+        d = f6.copy()
+        d["family"] = fam
+        d["variant"] = (d.algo if fam == "learners" else
+                        f"lr={BASE_LR:g}" if fam == "lr" else f"Z={_base_z(quick)}")
+        if fam != "learners":
+            d = d[d.algo == "dqn"]
+        parts.append(d)
+    for fam, col, fmt in (("lr", "lr", "lr={:g}"), ("depth", "hidden", "Z={}")):
+        try:
+            d = LS.read(LS.runs_dir(out_dir, f"fig7_{fam}"))
+        except FileNotFoundError:
+            continue
+        d = d.copy()
+        d["folder"], d["family"] = f"fig7_{fam}", fam
+        d["variant"] = [fmt.format(v) for v in d[col]]
+        parts.append(d)
+    return pd.concat(parts, ignore_index=True)
 
 
 def from_stored(out_dir=None, quick=False):
-    """The verdicts recomputed from a stored ``fig7_learning[_quick].csv`` in ``out_dir``,
-    and the figure redrawn from it (no training); returns ``(verdicts, [csv name])``.
-    ``FileNotFoundError`` if the table is not there."""
+    """The curve table, the figure and the verdicts from the stored runs; returns
+    ``(verdicts, [runs tables])``.  ``FileNotFoundError`` if Fig. 6's folder has no rows."""
+    rows = _rows(out_dir, quick)
+    used = sorted({f"runs/{f}/{S.RUNS}" for f in rows.folder})
     name = NAME + ("_quick" if quick else "")
-    df = pd.read_csv(out_path(out_dir, name + ".csv"))
-    st = QUICK if quick else FULL
-    params = Params(n_uavs=st["n_uavs"], cell_radius=st["radius"])
-    _plot(df, params, st, int(df.episode.max()), out_dir, name, quick)
-    return verdicts(df, name + ".png"), [name + ".csv"]
+    table = curves(rows, out_dir)
+    _plot(table, rows, out_dir, name, quick)
+    return verdicts(rows, table, _convergence(rows, out_dir), name + ".png"), used
 
 
-def verdicts(df, png):
-    """The Fig. 7 verdicts from the tidy table (recomputable from the CSV)."""
-    final = df.groupby("variant").final_utility.first()
-    conv = {v: L.convergence_episode(g.sort_values("episode").train_return.to_numpy())
-            for v, g in df.groupby("variant")}
-    n_ep = int(df.episode.max())
-    base = f"lr={BASE_LR:g}"
-    c_dqn, c_pg = conv[base], conv["PG"]
-    within = c_dqn <= PAPER_CONVERGENCE
-    faster = c_dqn < c_pg
-    v = [Verdict("Fig. 7(a): the DQN converges within ~100 episodes and faster than policy "
-                 "gradient (training return within 5 % of its final value)",
-                 "holds" if within and faster else ("partly" if within or faster else "fails"),
-                 {"DQN convergence episode": c_dqn, "PG convergence episode": c_pg,
-                  "episodes trained": n_ep, "DQN final utility": float(final[base]),
-                  "PG final utility": float(final["PG"])}, png)]
-    lr_vals = [float(final[f"lr={lr:g}"]) for lr in sorted(LEARNING_RATES)]  # small -> large
-    mono = all(a >= b for a, b in zip(lr_vals, lr_vals[1:]))
-    v.append(Verdict("Fig. 7(a): a smaller learning rate gives a higher final total utility",
-                     "holds" if mono else ("partly" if lr_vals[0] > lr_vals[-1] else "fails"),
-                     {f"final utility lr={lr:g}": u for lr, u in zip(sorted(LEARNING_RATES),
-                                                                     lr_vals)}
-                     | {f"convergence episode lr={lr:g}": conv[f"lr={lr:g}"]
-                        for lr in sorted(LEARNING_RATES)}, png))
-    z_vals = [float(final[f"Z={z}"]) for z in HIDDEN]
-    mono = all(a <= b for a, b in zip(z_vals, z_vals[1:]))
-    v.append(Verdict("Fig. 7(b): more hidden layers give a higher total utility",
-                     "holds" if mono else ("partly" if z_vals[-1] > z_vals[0] else "fails"),
-                     {f"final utility Z={z}": u for z, u in zip(HIDDEN, z_vals)}, png))
-    return v
+def _curves_of(rows, out_dir):
+    parts = []
+    for folder, g in rows.groupby("folder"):
+        c = LS.read_curves(LS.runs_dir(out_dir, folder), g.drop_duplicates("key"))
+        parts.append(c.merge(g[["key", "family", "variant"]], on="key"))
+    return pd.concat(parts, ignore_index=True)
 
 
-def _plot(df, params, st, n_ep, out_dir, name, quick):
-    fig, ax = figure(1, 2, figsize=(11, 4.2), sharey=True)
-    w = max(1, n_ep // 20)
-    # the baseline variant (lr 1e-3, Z = 3) has one colour in both panels
-    colors = {"PG": "blue", f"lr={BASE_LR:g}": "orange", f"Z={BASE_Z}": "orange"}
-    spare = iter(["vermillion", "green", "sky", "purple", "black", "grey"])
-    for panel, a in (("a", ax[0]), ("b", ax[1])):
-        for label, g in df[(df.panel == panel) | ((df.variant == "PG") & (panel == "a"))] \
-                .groupby("variant", sort=False):
-            g = g.sort_values("episode")
-            if label not in colors:
-                colors[label] = next(spare)
-            color = PALETTE[colors[label]]
-            ma = np.convolve(g.train_return, np.ones(w) / w, mode="valid")
-            name_ = "policy gradient (benchmark)" if label == "PG" else f"DQN {label}"
-            a.plot(g.episode.to_numpy()[w - 1:], ma, color=color, label=name_ + " (training)")
-            ge = g.dropna(subset=["greedy_utility"])
-            if len(ge):
-                a.plot(ge.episode, ge.greedy_utility, "o", ms=3, color=color)
-        a.set(xlabel="episode", title=f"({panel}) " + ("learning rates" if panel == "a"
-                                                        else "hidden layers Z"))
-        a.legend(fontsize=7)
-    ax[0].set_ylabel("total utility (lines: training return; dots: greedy)")
-    cap = caption_for(params, N=st["n_uavs"], K=params.n_subchannels, C=st["cycles"],
-                      episodes=n_ep, smoothing=w, R=f"{st['radius']:g} m")
+def curves(rows, out_dir) -> pd.DataFrame:
+    """Per (family, variant, curve, episode): the band (docs/data.md,
+    ``fig7_learning.csv``)."""
+    c = _curves_of(rows, out_dir)
+    out = []
+    for q, name in (("train_total", "train_return"), ("greedy_total", "greedy_utility")):
+        s = LS.summary(c, ("family", "variant", "episode"), q, lambda key: False)
+        s.insert(2, "curve", name)
+        out.append(s)
+    return pd.concat(out, ignore_index=True)
+
+
+def _chain(rows, family, order, text, png):
+    """Neighbouring variants ``order[i+1] > order[i]`` of the final greedy utility."""
+    d = rows[rows.family == family]
+    present = [v for v in order if v in set(d.variant)]
+    parts, nums = [], {}
+    for lo, hi in zip(present, present[1:]):
+        diff = LS.compare(d[d.variant == hi], d[d.variant == lo])
+        if diff is None:
+            continue
+        v = verdict(diff, ">")
+        parts.append(v)
+        nums[f"{hi} - {lo}"] = f"{diff.text(3)} {v}"
+    if not parts:
+        return None
+    return Verdict(text, LS.combine(parts), nums, png)
+
+
+def _convergence(rows, out_dir):
+    """Per learner run: its convergence episode (training return) and ``late_gain``, its
+    greedy utility at the last evaluation minus that at the last one in the first half of
+    the budget."""
+    c = _curves_of(rows[rows.family == "learners"], out_dir)
+    conv, gain = {}, {}
+    for k, g in c.groupby("key"):
+        g = g.sort_values("episode")
+        conv[k] = L.convergence_episode(g.train_total.to_numpy())
+        e = g.dropna(subset=["greedy_total"])
+        first = e[e.episode <= e.episode.max() // 2]
+        gain[k] = (e.greedy_total.iloc[-1] - first.greedy_total.iloc[-1] if len(first)
+                   else np.nan)
+    r = rows[rows.family == "learners"].drop_duplicates("key").copy()
+    r["convergence"], r["late_gain"] = r.key.map(conv), r.key.map(gain)
+    return r
+
+
+def verdicts(rows, table, conv, png):
+    """The Fig. 7 verdicts from the runs, the band table (:func:`curves`) and the learner
+    runs with their convergence episodes (:func:`_convergence`)."""
+    out = []
+    lrs = sorted({float(v[3:]) for v in rows[rows.family == "lr"].variant}, reverse=True)
+    v = _chain(rows, "lr", [f"lr={x:g}" for x in lrs],
+               "Fig. 7(a): a smaller learning rate gives the DQN a higher utility (each "
+               "neighbouring pair of rates, paired by topology, at this budget)", png)
+    if v is not None:
+        out.append(v)
+    zs = sorted({int(v[2:]) for v in rows[rows.family == "depth"].variant})
+    v = _chain(rows, "depth", [f"Z={z}" for z in zs],
+               "Fig. 7(b): more hidden layers give the DQN a higher utility (each "
+               "neighbouring pair of presets Z, paired by topology, at this budget)", png)
+    if v is not None:
+        out.append(v)
+    return out + _convergence_verdict(rows, table, conv, png)
+
+
+def _convergence_verdict(rows, table, conv, png):
+    learners = rows[rows.family == "learners"]
+    d = LS.compare(conv[conv.algo == "dqn"], conv[conv.algo == "pg"], value="convergence")
+    if d is None:
+        return []
+    ep = int(learners.episodes.max())
+    nums = {"DQN - PG convergence episode": f"{d.text(1)} {verdict(d, '<')}",
+            "budget [episodes]": ep}
+    late = stats.groups(conv[conv.algo == "dqn"], "late_gain")
+    if late:
+        m = stats.mean_interval(late)
+        nums["DQN greedy gain over the second half of the budget"] = (
+            f"{m.text(3)} {verdict(m, '>')}")
+    nums["within ~100 episodes"] = (f"not decidable: the runs end at episode {ep}"
+                                    if ep < 100 else "see the curves")
+    return [Verdict("Fig. 7(a): the DQN converges faster than PG (convergence episode of the "
+                    "training return, paired by topology; 'within ~100 episodes' is beyond "
+                    "this budget)", verdict(d, "<"), nums, png)]
+
+
+_COLORS = [PALETTE[c] for c in ("vermillion", "purple", "green", "blue", "orange", "sky",
+                                "grey", "black")]
+_TITLES = {"learners": "(a) every learner (K = 2)", "lr": "(b) DQN learning rate",
+           "depth": "(c) DQN hidden-layer preset Z"}
+
+
+def _plot(table, rows, out_dir, name, quick):
+    fig, ax = figure(2, 3, figsize=(15, 7.5), sharex=True)
+    for j, fam in enumerate(("learners", "lr", "depth")):
+        t = table[table.family == fam]
+        for i, var in enumerate(sorted(set(t.variant), key=str)):
+            col = _COLORS[i % len(_COLORS)]
+            for r, curve in enumerate(("train_return", "greedy_utility")):
+                g = t[(t.variant == var) & (t.curve == curve)].dropna(subset=["mean"])
+                if not len(g):
+                    continue
+                a = ax[r, j]
+                a.plot(g.episode, g["mean"], color=col, label=var,
+                       marker="o" if curve == "greedy_utility" else "", ms=3)
+                a.fill_between(g.episode, g.ci_low, g.ci_high, color=col, alpha=0.18, lw=0)
+        ax[0, j].set(title=_TITLES[fam], ylabel="training return")
+        ax[1, j].set(xlabel="episode", ylabel="greedy total utility")
+        ax[0, j].legend(fontsize=7)
+    spec = F6._spec(quick)
+    from u2dmarkov import Params
+
+    p = Params.from_dict({**spec.params, K: K_FIG7})
+    cap = caption_for(p, N=p.n_uavs, C=spec.max_cycles, K=K_FIG7,
+                      topologies=len(spec.topology_seeds), seeds=len(spec.seeds),
+                      budget=f"{spec.budget} steps", band="95 % interval over seeds",
+                      runs=len(rows.drop_duplicates(["folder", "key"])))
     if quick:
-        cap = "QUICK (N=2, 100 m cell, 30 episodes): " + cap
-    save_figure(fig, out_dir, name, cap, df)
+        cap = "QUICK (N=3, 100 m cell, short training): " + cap
+    save_figure(fig, out_dir, name, cap, table)

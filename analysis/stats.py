@@ -54,6 +54,7 @@ results are for the budget they were trained with.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -62,7 +63,7 @@ import numpy as np
 from scipy import stats as _sps
 
 __all__ = ["CONFIDENCE", "BOOTSTRAP_RESAMPLES", "CLAIMS", "Difference", "paired_difference",
-           "mean_interval", "verdict", "groups", "describe"]
+           "mean_interval", "verdict", "groups"]
 
 #: Confidence level of every interval.
 CONFIDENCE = 0.95
@@ -117,7 +118,8 @@ class Difference:
         est = f"{self.estimate:+.{digits}f}"
         ci = (f"[{self.low:.{digits}f}, {self.high:.{digits}f}]" if self.has_interval
               else f"(no interval: {self.reason})")
-        return f"{est} {ci} ({self.n_a} vs {self.n_b} runs, {self.n_topologies} topologies)"
+        runs = f"{self.n_a} vs {self.n_b} runs" if self.n_b else f"{self.n_a} runs"
+        return f"{est} {ci} ({runs}, {self.n_topologies} topologies)"
 
 
 def _as_groups(x, name):
@@ -270,8 +272,7 @@ def _bootstrap(ga, gb, exact_a, exact_b, tops, confidence, seed, n_resamples):
 def mean_interval(a, *, exact=False, method="welch", confidence=CONFIDENCE, seed=0
                   ) -> Difference:
     """The mean over topologies of the seed means of one algo, with its interval: the
-    paired difference against an exact zero (same conventions; ``n_b`` is then the
-    number of topologies).
+    paired difference against an exact zero (same conventions; ``n_b`` is 0).
 
     Examples
     --------
@@ -280,8 +281,9 @@ def mean_interval(a, *, exact=False, method="welch", confidence=CONFIDENCE, seed
     (2.0, -0.4841, 4.4841)
     """
     g = _as_groups(a, "a")
-    return paired_difference(g, {t: [0.0] for t in g}, exact_a=exact, exact_b=True,
-                             method=method, confidence=confidence, seed=seed)
+    d = paired_difference(g, {t: [0.0] for t in g}, exact_a=exact, exact_b=True,
+                          method=method, confidence=confidence, seed=seed)
+    return dataclasses.replace(d, n_b=0)
 
 
 def verdict(diff: Difference, claim: str = ">") -> str:
@@ -317,16 +319,3 @@ def groups(df, value="total_utility", topology="topology_seed") -> dict:
     """``{topology: values}`` of the rows of a runs table ``df`` (NaN values dropped)."""
     d = df[[topology, value]].dropna()
     return {t: g[value].to_numpy(dtype=float) for t, g in d.groupby(topology, sort=True)}
-
-
-def describe(diff: Difference, prefix="") -> dict:
-    """The numbers of a REPORT row for ``diff``: estimate, interval, runs, topologies."""
-    p = f"{prefix}: " if prefix else ""
-    out = {f"{p}estimate": round(diff.estimate, 4)}
-    if diff.has_interval:
-        out[f"{p}{round(100 * diff.confidence)} % CI"] = (f"[{diff.low:.4g}, "
-                                                         f"{diff.high:.4g}]")
-    else:
-        out[f"{p}CI"] = f"none ({diff.reason})"
-    out[f"{p}runs"] = f"{diff.n_a} vs {diff.n_b} on {diff.n_topologies} topologies"
-    return out

@@ -8,7 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import u2dmarkov as um
-from analysis import fig6_utility, fig7_learning, fig8_trajectory, prop34_trajectories
+from analysis import fig8_trajectory, prop34_trajectories
 from analysis import learning_common as L
 from u2dmarkov.chain import cycle
 from u2dmarkov.env import LatticeEnv
@@ -124,18 +124,6 @@ def test_with_subchannels_equals_fresh_env():
 
 # ---------------------------------------------------------------- analyses, quick mode
 @pytest.fixture(scope="module")
-def fig6(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fig6")
-    return out, fig6_utility.main(out, quick=True, seed=0)
-
-
-@pytest.fixture(scope="module")
-def fig7(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fig7")
-    return out, fig7_learning.main(out, quick=True, seed=0)
-
-
-@pytest.fixture(scope="module")
 def fig8(tmp_path_factory):
     out = tmp_path_factory.mktemp("fig8")
     return out, fig8_trajectory.main(out, quick=True, seed=0)
@@ -162,47 +150,6 @@ def _same_verdicts(a, b):
                 assert y.numbers[k] == pytest.approx(x.numbers[k], rel=CSV_REL), k
             else:
                 assert y.numbers[k] == x.numbers[k], k
-
-
-def test_fig6_outputs_and_verdicts(fig6):
-    out, verdicts = fig6
-    df = _outputs(out, "fig6_utility")
-    assert set(df.algo) == {"dqn", "pg", "iql", "hover", "to-target", "ibr"}
-    assert sorted(df.K.unique()) == list(fig6_utility.QUICK["ks"])
-    assert df.topology.nunique() == fig6_utility.QUICK["n_topologies"]
-    _same_verdicts(verdicts, fig6_utility.verdicts(df, "fig6_utility_quick.png"))
-    assert len(verdicts) == 3 and all(v.figure == "fig6_utility_quick.png" for v in verdicts)
-    # best-response fractions are fractions of an exact optimum
-    fr = df.uav0_fraction.dropna()
-    assert ((fr >= 0) & (fr <= 1 + 1e-12)).all()      # 0: UAV 0 never served (K=1)
-
-
-def test_fig6_hover_row_against_the_chain(fig6):
-    """Hovering repeats one cycle: U = sum_i r_i (1 - rho^C) / (1 - rho), r from chain.cycle."""
-    out, _ = fig6
-    df = _outputs(out, "fig6_utility")
-    q = fig6_utility.QUICK
-    for (k, t), g in df[df.algo == "hover"].groupby(["K", "topology"]):
-        p = um.Params(n_uavs=q["n_uavs"], cell_radius=q["radius"], n_subchannels=int(k))
-        topo = LatticeEnv.random(p, seed=int(t)).topology
-        r = cycle(topo.starts, topo.starts, topo.devices, topo.targets, p).reward
-        rho, c = p.discount, q["cycles"]
-        assert g.total_utility.iloc[0] == pytest.approx(r.sum() * (1 - rho ** c) / (1 - rho),
-                                                        rel=1e-10)
-
-
-def test_fig7_outputs_and_verdicts(fig7):
-    out, verdicts = fig7
-    df = _outputs(out, "fig7_learning")
-    variants = set(df.variant)
-    assert {f"lr={lr:g}" for lr in fig7_learning.LEARNING_RATES} <= variants
-    assert {f"Z={z}" for z in fig7_learning.HIDDEN} <= variants and "PG" in variants
-    assert df.groupby("variant").episode.max().eq(fig7_learning.QUICK_EPISODES).all()
-    _same_verdicts(verdicts, fig7_learning.verdicts(df, "fig7_learning_quick.png"))
-    # the final greedy utility is the last greedy evaluation of the DQN curves
-    for v, g in df[df.algo == "dqn"].groupby("variant"):
-        last = g.dropna(subset=["greedy_utility"]).sort_values("episode").iloc[-1]
-        assert last.greedy_utility == pytest.approx(last.final_utility, rel=CSV_REL)
 
 
 def test_fig8_outputs_and_verdicts(fig8):
@@ -258,14 +205,13 @@ def test_prop34_outputs_and_verdicts(prop34):
 
 
 # ---------------------------------------------------------------- verdicts from stored runs
-@pytest.mark.parametrize("which", ["fig6", "fig7", "fig8", "prop34"])
+@pytest.mark.parametrize("which", ["fig8", "prop34"])   # Figs. 6-7: tests/test_fig67.py
 def test_from_stored_recomputes_the_verdicts_and_redraws(which, request):
     """Each learning analysis recomputes its verdicts from the tables a run stored (what
     ``python3 -m analysis`` does when it does not train), equal to the run's own, and redraws
     its figure from them."""
     out, verdicts = request.getfixturevalue(which)
-    module = {"fig6": fig6_utility, "fig7": fig7_learning, "fig8": fig8_trajectory,
-              "prop34": prop34_trajectories}[which]
+    module = {"fig8": fig8_trajectory, "prop34": prop34_trajectories}[which]
     png = out / f"{module.NAME}_quick.png"
     png.unlink()
     again, used = module.from_stored(out, quick=True)
@@ -304,24 +250,3 @@ def test_train_cli_reproduces_a_figure_dqn_run(prop34, tmp_path, capsys):
                                     [[r.target_x, r.target_y, 0.0]], p, max_cycles=30)
     ev = evaluate(env, lambda o, i: team.act(o, i, greedy=True))
     np.testing.assert_array_equal(ev.trajectory[:, 0], path[["x_m", "y_m", "z_m"]].to_numpy())
-
-
-@pytest.mark.parametrize("algo", ["pg", "iql"])
-def test_train_cli_reproduces_figure_6_runs(algo, fig6, tmp_path, capsys):
-    """`u2dmarkov train` with Fig. 6's seed, episodes and set-up trains the very same PG and
-    IQL as the figure (quick mode: topology 0, K = 2): the same greedy utility, bit for bit,
-    and the same best-response fraction of UAV 0."""
-    from u2dmarkov import cli
-
-    out, _ = fig6
-    rows = pd.read_csv(out / "fig6_utility_quick.csv")
-    r = rows[(rows.algo == algo) & (rows.K == 2) & (rows.topology == 0)].iloc[0]
-    q = fig6_utility.QUICK
-    argv = ["train", "--algo", algo, "--episodes", str(fig6_utility.QUICK_EPISODES[algo]),
-            "--seed", "0", "--topology-seed", "0", "--n-uavs", str(q["n_uavs"]),
-            "--cell-radius", repr(q["radius"]), "--max-cycles", str(q["cycles"]),
-            "--n-subchannels", "2", "--out", str(tmp_path), "--quiet"]
-    assert cli.main(argv) == 0, capsys.readouterr().err
-    meta = __import__("json").loads((tmp_path / "checkpoint.json").read_text())
-    assert meta["result"]["total_utility"] == r.total_utility          # CSV: repr round trip
-    assert meta["result"]["best_response"]["uav_0"]["fraction"] == r.uav0_fraction

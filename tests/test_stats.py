@@ -185,13 +185,13 @@ def test_bad_input_names_the_argument():
         S.verdict((0, 1), ">")
 
 
-def test_groups_and_describe():
+def test_groups_and_text():
     import pandas as pd
 
     df = pd.DataFrame({"topology_seed": [0, 0, 1, 1], "total_utility": [1.0, 2.0, np.nan, 4.0]})
     g = S.groups(df)
     assert list(g) == [0, 1] and g[0].tolist() == [1.0, 2.0] and g[1].tolist() == [4.0]
     d = S.paired_difference({0: [1.0, 2.0]}, {0: [0.0]}, exact_b=True)
-    nums = S.describe(d, "K=1")
-    assert nums["K=1: estimate"] == 1.5 and "95 % CI" in " ".join(nums)
-    assert nums["K=1: runs"] == "2 vs 1 on 1 topologies"
+    assert d.text(2) == "+1.50 [-4.85, 7.85] (2 vs 1 runs, 1 topologies)"
+    m = S.mean_interval({0: [1.0, 2.0]})
+    assert m.n_b == 0 and m.text(2) == "+1.50 [-4.85, 7.85] (2 runs, 1 topologies)"

@@ -1,0 +1,188 @@
+"""Figs. 6 and 7 from the sweep runner (analysis/fig6_utility.py, analysis/fig7_learning.py):
+quick mode end to end, the summary tables against an independent recomputation from the
+stored runs, the verdicts recomputed from the runs tables (the quick folder, and the
+committed full folders when the checkout has them, against figures/report.json), and the
+report machinery recomputing them without training."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats as sps
+
+import u2dmarkov as um
+from analysis import fig6_utility as F6
+from analysis import fig7_learning as F7
+from analysis import learning_sweep as LS
+from analysis import registry
+from u2dmarkov import sweep as S
+from u2dmarkov.chain import cycle
+from u2dmarkov.env import LatticeEnv
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Summary numbers re-derived by plain pandas/scipy in float64: rounding only.
+REL = 1e-9
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("figs67")
+    return out, F6.main(out, quick=True), F7.main(out, quick=True)
+
+
+def _key(v):
+    return (v.claim, v.verdict, v.numbers)
+
+
+def test_fig6_quick_runs_every_algo_and_the_summary_is_recomputable(quick):
+    out, _, _ = quick
+    runs = pd.read_csv(out / "runs" / "fig6" / S.RUNS)
+    spec = S.SweepSpec.from_dict(F6.QUICK_SPEC)
+    assert set(runs.algo) == set(F6.QUICK_SPEC["algos"]) and len(runs) == spec.n_runs
+    table = pd.read_csv(out / "fig6_utility_quick.csv")
+    assert list(table.columns) == ["quantity", "algo", "K", "mean", "ci_low", "ci_high",
+                                   "n_runs", "n_topologies"]
+    # independent: per topology the seed mean, the mean over topologies, Welch variance
+    for r in table.itertuples():
+        g = runs[(runs.algo == r.algo) & (runs.n_subchannels == r.K)].dropna(
+            subset=[r.quantity])
+        by = g.groupby("topology_seed")[r.quantity]
+        assert r.mean == pytest.approx(by.mean().mean(), rel=REL)
+        assert (r.n_runs, r.n_topologies) == (len(g), by.ngroups)
+        if r.algo in S.DETERMINISTIC_ALGOS:
+            assert r.ci_low == r.ci_high == pytest.approx(r.mean, rel=REL)
+        else:
+            v = (by.var(ddof=1) / by.count()).to_numpy() / by.ngroups ** 2
+            df = v.sum() ** 2 / (v ** 2 / (by.count().to_numpy() - 1)).sum()
+            h = sps.t.ppf(0.975, df) * np.sqrt(v.sum())
+            assert (r.ci_low, r.ci_high) == pytest.approx((r.mean - h, r.mean + h), rel=REL)
+    assert set(table[table.quantity == "exploitability"].algo) == set(
+        F6.QUICK_SPEC["algos"]) - {"coop-bound"}          # a bound has no joint policy
+
+
+def test_fig6_hover_rows_against_the_chain(quick):
+    """Hovering repeats one cycle: U = sum_i r_i (1 - rho^C) / (1 - rho), r from chain.cycle."""
+    out, _, _ = quick
+    runs = pd.read_csv(out / "runs" / "fig6" / S.RUNS)
+    q = F6.QUICK_SPEC
+    for r in runs[runs.algo == "hover"].itertuples():
+        p = um.Params(**q["params"], n_subchannels=int(r.n_subchannels))
+        topo = LatticeEnv.random(p, seed=int(r.topology_seed)).topology
+        rew = cycle(topo.starts, topo.starts, topo.devices, topo.targets, p).reward
+        c = q["max_cycles"]
+        assert r.total_utility == pytest.approx(
+            rew.sum() * (1 - p.discount ** c) / (1 - p.discount), rel=1e-10)
+
+
+def test_fig6_references_bracket_every_joint_policy(quick):
+    out, _, _ = quick
+    runs = pd.read_csv(out / "runs" / "fig6" / S.RUNS)
+    for (t, k), g in runs.groupby(["topology_seed", "n_subchannels"]):
+        tot = g.set_index("key").total_utility
+        bound = g[g.algo == "coop-bound"].total_utility.item()
+        ascent = g[g.algo == "coop-ascent"].total_utility.item()
+        assert (tot <= bound).all(), (t, k)
+        assert ascent >= g[g.algo == "to-target"].total_utility.item()
+
+
+def test_fig6_verdicts_recomputed_from_the_runs_table(quick):
+    out, v6, _ = quick
+    again = F6.verdicts(LS.read(out / "runs" / "fig6"), "fig6_utility_quick.png")
+    assert [_key(v) for v in again] == [_key(v) for v in v6]
+    claims = [v.claim for v in v6]
+    assert any("higher total utility than policy gradient" in c for c in claims)
+    assert any("single-agent Q-learning (every K" in c for c in claims)
+    for v in v6:
+        assert v.verdict in ("holds", "fails", "partly", "inconclusive")
+        assert all("runs" in str(x) for x in v.numbers.values())   # intervals quote runs
+    png = out / "fig6_utility_quick.png"
+    png.unlink()
+    stored, used = F6.from_stored(out, quick=True)
+    assert [_key(v) for v in stored] == [_key(v) for v in v6]
+    assert png.stat().st_size > 0 and all((out / u).is_file() for u in used)
+    with pytest.raises(FileNotFoundError):
+        F6.from_stored(out / "empty", quick=True)
+
+
+def test_fig6_a_per_k_verdict_is_the_paired_interval(quick):
+    """One per-K number of the DQN-PG row rebuilt by hand from the runs table."""
+    out, v6, _ = quick
+    runs = LS.read(out / "runs" / "fig6")
+    row = next(v for v in v6 if "than policy gradient" in v.claim)
+    a = runs[(runs.algo == "dqn") & (runs.n_subchannels == 2)]
+    b = runs[(runs.algo == "pg") & (runs.n_subchannels == 2)]
+    ga = {t: g.total_utility.to_numpy() for t, g in a.groupby("topology_seed")}
+    gb = {t: g.total_utility.to_numpy() for t, g in b.groupby("topology_seed")}
+    est = np.mean([ga[t].mean() - gb[t].mean() for t in ga])
+    text = row.numbers["K=2: dqn - pg"]
+    assert text.startswith(f"{est:+.3f} [") and text.split()[-1] in (
+        "holds", "fails", "inconclusive")
+
+
+def test_fig7_quick_joins_fig6_and_the_variant_sweeps(quick):
+    out, _, v7 = quick
+    rows = F7._rows(out, quick=True)
+    fam = rows.groupby("family").variant.unique()
+    assert set(fam["learners"]) == set(F6.LEARNERS)
+    assert set(fam["lr"]) == {"lr=0.01", "lr=0.001", "lr=0.0001"}
+    assert set(fam["depth"]) == {"Z=0", "Z=1", "Z=3"}
+    base = rows[(rows.family == "lr") & (rows.variant == "lr=0.001")]
+    assert set(base.folder) == {"fig6"} and (base.n_subchannels == F7.K_FIG7).all()
+    table = pd.read_csv(out / "fig7_learning_quick.csv")
+    assert set(table.curve) == {"train_return", "greedy_utility"}
+    # one band point by hand: the mean over topologies of the seed means at episode 2
+    c = F7._curves_of(rows, out)
+    g = c[(c.family == "depth") & (c.variant == "Z=0") & (c.episode == 2)]
+    r = table[(table.family == "depth") & (table.variant == "Z=0")
+              & (table.curve == "greedy_utility") & (table.episode == 2)].iloc[0]
+    assert r["mean"] == pytest.approx(g.groupby("topology_seed").greedy_total.mean().mean(),
+                                      rel=REL)
+    # every learner has greedy evaluations
+    ev = table[(table.family == "learners") & (table.curve == "greedy_utility")].dropna()
+    assert set(ev.variant) == set(F6.LEARNERS)
+    again, used = F7.from_stored(out, quick=True)
+    assert [_key(v) for v in again] == [_key(v) for v in v7]
+    assert set(used) == {"runs/fig6/runs.csv", "runs/fig7_lr/runs.csv",
+                         "runs/fig7_depth/runs.csv"}
+    assert len(v7) == 3 and "not decidable" in v7[2].numbers["within ~100 episodes"]
+
+
+def test_the_report_recomputes_the_learning_verdicts_without_training(quick, monkeypatch):
+    """What a plain `python3 -m analysis` does for learning analyses it does not run."""
+    out, v6, v7 = quick
+
+    def no_training(*a, **k):
+        raise AssertionError("trained")
+    monkeypatch.setattr(S, "run_sweep", no_training)
+    registry.run_all([], out, quick=True, log=lambda m: None)
+    report = json.loads((out / "report.json").read_text())
+    got = [(v["claim"], v["verdict"], v["numbers"]) for v in report
+           if v["analysis"] in ("fig6_utility", "fig7_learning")]
+    assert got == [_key(v) for v in v6 + v7]
+    assert "inconclusive" in (out / "REPORT.md").read_text()
+
+
+def _committed(name):
+    return (ROOT / "figures" / "runs" / name / S.RUNS).is_file()
+
+
+@pytest.mark.skipif(not _committed("fig6"), reason="no committed figures/runs/fig6")
+def test_committed_fig6_verdicts_match_the_report():
+    report = json.loads((ROOT / "figures" / "report.json").read_text())
+    want = [(v["claim"], v["verdict"], v["numbers"]) for v in report
+            if v["analysis"] == "fig6_utility"]
+    got = F6.verdicts(LS.read(ROOT / "figures" / "runs" / "fig6"), "fig6_utility.png")
+    assert [_key(v) for v in got] == want
+
+
+@pytest.mark.skipif(not _committed("fig6"), reason="no committed figures/runs/fig6")
+def test_committed_fig7_verdicts_match_the_report():
+    report = json.loads((ROOT / "figures" / "report.json").read_text())
+    want = [(v["claim"], v["verdict"], v["numbers"]) for v in report
+            if v["analysis"] == "fig7_learning"]
+    rows = F7._rows(ROOT / "figures", quick=False)
+    table = F7.curves(rows, ROOT / "figures")
+    got = F7.verdicts(rows, table, F7._convergence(rows, ROOT / "figures"),
+                      "fig7_learning.png")
+    assert [_key(v) for v in got] == want
