@@ -124,10 +124,12 @@ def from_stored(out_dir=None, quick=False):
 
 
 def _curves_of(rows, out_dir):
-    parts = []
-    for folder, g in rows.groupby("folder"):
-        c = LS.read_curves(LS.runs_dir(out_dir, folder), g.drop_duplicates("key"))
-        parts.append(c.merge(g[["key", "family", "variant"]], on="key"))
+    """The curves of ``rows`` with their family and variant (a run joined into several
+    families appears once per family)."""
+    parts = [LS.read_curves(LS.runs_dir(out_dir, folder), g.drop_duplicates("key")).merge(
+        g[["key", "family", "variant"]], on="key") for folder, g in rows.groupby("folder")]
+    if not parts:
+        return LS.read_curves(out_dir, rows.iloc[:0]).assign(family=[], variant=[])
     return pd.concat(parts, ignore_index=True)
 
 
@@ -239,7 +241,8 @@ def _plot(table, rows, out_dir, name, quick):
                 a.fill_between(g.episode, g.ci_low, g.ci_high, color=col, alpha=0.18, lw=0)
         ax[0, j].set(title=_TITLES[fam], ylabel="training return")
         ax[1, j].set(xlabel="episode", ylabel="greedy total utility")
-        ax[0, j].legend(fontsize=7)
+        if ax[0, j].get_legend_handles_labels()[0]:
+            ax[0, j].legend(fontsize=7)
     spec = F6._spec(quick)
     from u2dmarkov import Params
 
