@@ -38,7 +38,8 @@ from . import learning_sweep as LS
 from .common import PALETTE, Verdict, caption_for, figure, integer_ticks, save_figure
 from .stats import verdict
 
-__all__ = ["main", "from_stored", "verdicts", "summary", "NAME", "SPEC", "QUICK_SPEC",
+__all__ = ["main", "from_stored", "verdicts", "summary", "sweep_spec", "NAME", "SPEC",
+           "QUICK_SPEC",
            "LEARNERS", "BASELINES", "REFERENCES"]
 
 NAME = "fig6_utility"
@@ -58,7 +59,8 @@ FULL_WORKERS = max(1, min(2, os.cpu_count() or 1))
 K = "n_subchannels"
 
 
-def _spec(quick):
+def sweep_spec(quick=False) -> S.SweepSpec:
+    """Fig. 6's sweep: :data:`QUICK_SPEC` or the committed :data:`SPEC`."""
     return S.SweepSpec.from_dict(QUICK_SPEC, "fig6 quick spec") if quick else S.load_spec(SPEC)
 
 
@@ -67,7 +69,7 @@ def main(out_dir=None, quick=False, seed=0, workers=None):
     (:func:`from_stored`).  ``seed`` is not used: the spec fixes the seeds (a sweep's run
     seeds are derived from each run's identity, :func:`u2dmarkov.sweep.run_seed`)."""
     folder = LS.runs_dir(out_dir, "fig6")
-    LS.run(_spec(quick), folder, workers or (1 if quick else FULL_WORKERS),
+    LS.run(sweep_spec(quick), folder, workers or (1 if quick else FULL_WORKERS),
            progress=not quick)
     return from_stored(out_dir, quick)[0]
 
@@ -80,7 +82,7 @@ def from_stored(out_dir=None, quick=False):
     df = LS.read(folder)
     name = NAME + ("_quick" if quick else "")
     table = summary(df)
-    _plot(table, df, _spec(quick), out_dir, name, quick)
+    _plot(table, df, sweep_spec(quick), out_dir, name, quick)
     return verdicts(df, name + ".png"), [f"runs/fig6/{S.RUNS}"]
 
 

@@ -76,7 +76,7 @@ def main(out_dir=None, quick=False, seed=0, workers=None):
     two variant sweeps, then summarise (:func:`from_stored`).  ``seed`` is unused (the
     specs fix the seeds)."""
     workers = workers or (1 if quick else F6.FULL_WORKERS)
-    base = F6._spec(quick).to_dict()
+    base = F6.sweep_spec(quick).to_dict()
     base.update(algos=list(F6.LEARNERS), cross={K: [K_FIG7]})
     LS.run(base, LS.runs_dir(out_dir, "fig6"), workers, progress=not quick)
     lr, depth = _specs(quick)
@@ -243,7 +243,7 @@ def _plot(table, rows, out_dir, name, quick):
         ax[1, j].set(xlabel="episode", ylabel="greedy total utility")
         if ax[0, j].get_legend_handles_labels()[0]:
             ax[0, j].legend(fontsize=7)
-    spec = F6._spec(quick)
+    spec = F6.sweep_spec(quick)
     from u2dmarkov import Params
 
     p = Params.from_dict({**spec.params, K: K_FIG7})

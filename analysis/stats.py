@@ -14,7 +14,7 @@ comparison is **paired by topology**: per topology the difference of the seed me
 
 ``s^2`` the unbiased sample variances over seeds.
 
-**What is inferred** (a decision, docs/decisions.md): the *topologies are fixed* -- the
+**What is inferred** (a decision, docs/decisions.md, D32): the *topologies are fixed* -- the
 estimand is ``Delta = (1/T) sum_t (E[A_t] - E[B_t])``, the expected difference over the
 population of learner seeds *on these topologies*; the topology-to-topology spread is not
 sampled (three topologies are too few to generalise to the disc's population, and a

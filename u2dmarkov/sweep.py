@@ -491,9 +491,9 @@ def train_run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=Non
     :func:`~u2dmarkov.training.solve_exact` with ``episodes`` best-response rounds at most.
     ``evaluation`` is a :class:`u2dmarkov.policies.Evaluation` (for the references an
     object with its ``total_utility``, ``utilities`` and ``trajectory``: :func:`_reference`);
-    ``curve`` ``None`` (fixed policies, references, ``vi``) or a dict of equal-length lists ``episode``, ``env_steps``,
-    ``train_total`` (total discounted return of each training episode, with exploration)
-    and ``greedy_total`` (the greedy total utility after that episode where evaluated,
+    ``curve`` ``None`` (fixed policies, references, ``vi``) or a dict of equal-length
+    lists ``episode``, ``env_steps``, ``train_total`` (total discounted return of each
+    training episode, with exploration) and ``greedy_total`` (the greedy total utility after that episode where evaluated,
     every ``eval_every`` episodes and at the end, else NaN); ``seconds`` the training's
     wall time.
     """
