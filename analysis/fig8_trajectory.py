@@ -277,7 +277,7 @@ def verdicts(df, png, delta=25.0):
                  "DQN mean utility": float(np.mean([t.utility.iloc[0] for t in dqn.values()])),
                  "exact optimum (VI rollout)": u_opt,
                  "exact 30-cycle optimum": float(exact.reference_utility.iloc[0]),
-                 **stats.describe(d_alone, "DQN - optimum")}, png),
+                 **L.interval_numbers(d_alone, "DQN - optimum")}, png),
         Verdict(f"Fig. 8 (with {int(_n_uavs(df))} UAVs): the focal UAV's DQN trajectory is its "
                 "best response to the others (its utility reaches the exact best response to "
                 "the same team's trajectories)", stats.verdict(d_team, ">="),
@@ -286,7 +286,7 @@ def verdicts(df, png, delta=25.0):
                  "best response per seed": str({s: round(float(t.reference_utility.iloc[0]), 4)
                                                 for s, t in team.items()}),
                  "best response to fly-to-target": float(br_tt.utility.iloc[0]),
-                 **stats.describe(d_team, "DQN - best response")}, png),
+                 **L.interval_numbers(d_team, "DQN - best response")}, png),
     ]
 
 

@@ -46,7 +46,7 @@ from u2dmarkov.training import (ALGOS, TrainResult, best_response_fraction, lear
 __all__ = ["ALGOS", "QUICK_RADIUS", "QUICK_CYCLES", "QUICK_PARAMS", "SETTLE_CYCLES",
            "SETTLE_MAX_POINTS", "TIE_TOL", "TrainResult", "train", "learner_config", "run",
            "with_subchannels", "best_response_fraction", "prism_distance", "in_prism",
-           "settling", "sign_changes", "convergence_episode", "limit_cycle", "cached_evaluation"]
+           "settling", "sign_changes", "convergence_episode", "limit_cycle", "cached_evaluation", "interval_numbers"]
 
 #: Quick-mode cell radius [m]: ~50 lattice points a layer, 5 layers.
 QUICK_RADIUS = 100.0
@@ -105,6 +105,13 @@ def cached_evaluation(path, compute):
                              "x_m": flat[:, 0], "y_m": flat[:, 1], "z_m": flat[:, 2],
                              "utility": np.tile(np.asarray(ev.utilities, float), c)}), path)
     return tr, np.asarray(ev.utilities, dtype=float)
+
+
+def interval_numbers(diff, name) -> dict:
+    """A REPORT row's numbers for an :class:`analysis.stats.Difference`: ``{name: estimate,
+    name + " (95 % CI, runs)": diff.text(4)}``."""
+    return {name: round(float(diff.estimate), 4),
+            f"{name} ({round(100 * diff.confidence)} % CI, runs)": diff.text(4)}
 
 
 # --------------------------------------------------------------------------- geometry

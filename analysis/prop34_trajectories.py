@@ -301,7 +301,7 @@ def _every(g, column, exact):
     a = _by_config(g, column)
     d = stats.paired_difference(a, {c: [1.0] for c in a}, exact_a=exact, exact_b=True)
     rate = stats.mean_interval(a, exact=exact)
-    return stats.verdict(d, ">="), {**stats.describe(rate, "rate"), "n configurations": len(a),
+    return stats.verdict(d, ">="), {**L.interval_numbers(rate, "rate"), "n configurations": len(a),
                                    "n runs": int(sum(len(v) for v in a.values()))}
 
 
@@ -334,7 +334,7 @@ def verdicts(df, png):
                                                f"{int(cls.loc[c, 'configs'])}")
         else:
             frac = stats.mean_interval(_by_config(g, "fraction_of_optimum"))
-            nums.update(stats.describe(frac, "utility / 30-cycle optimum"))
+            nums.update(L.interval_numbers(frac, "utility / 30-cycle optimum"))
         out.append(Verdict(f"Proposition 3 ({label}): the trajectory stays within the "
                            "BS-device-target triangle (prism), up to one lattice step", v,
                            nums, png))
