@@ -262,6 +262,22 @@ def test_prop34_outputs_and_verdicts(prop34):
     assert cls.drop("all").configs.sum() == len(ex)
 
 
+def test_prop34_resumes_from_its_run_cache(prop34, monkeypatch):
+    """A rerun into the same folder trains nothing: every DQN run comes from its cached file
+    (prop34_runs_quick/), and the verdicts are the first run's."""
+    out, verdicts = prop34
+    cached = sorted((out / "prop34_runs_quick").glob("*.csv"))
+    spec = prop34_trajectories.dqn_spec(quick=True)
+    assert len(cached) == sum(r.algo == "dqn" for r in spec.runs())
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("trained although the run is cached")
+    monkeypatch.setattr(prop34_trajectories, "train_run", no_training)
+    again = prop34_trajectories.main(out, quick=True)
+    assert [(v.claim, v.verdict, v.numbers) for v in again] == \
+        [(v.claim, v.verdict, v.numbers) for v in verdicts]
+
+
 def test_constrained_optimum_against_a_slow_dynamic_programme():
     """The triangle-constrained optimum equals a plain-Python backward induction over the
     allowed points whose rewards come from ``env.cycle_reward`` (the chain, not the reward
