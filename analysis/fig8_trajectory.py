@@ -226,7 +226,8 @@ def verdicts(df, png, delta=25.0):
     n = len(dqn)
 
     def per_seed(claims, key):
-        return str({s: c[key] for s, c in claims.items()})
+        return str({s: round(c[key], 4) if isinstance(c[key], float) else c[key]
+                    for s, c in claims.items()})
 
     d_alone, g_alone = _gap(dqn)
     d_team, g_team = _gap(team)
