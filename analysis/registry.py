@@ -69,10 +69,11 @@ ANALYSES = (
     Analysis("switching_map", "analysis.switching_map",
              "Switching point of PU - PC along the device-BS line for every device position"),
     Analysis("fig6_utility", "analysis.fig6_utility",
-             "Fig. 6: total utility against K for DQN, policy gradient and single-agent Q",
+             "Fig. 6: total utility against K, every learner with 95 % intervals, references",
              learning=True),
     Analysis("fig7_learning", "analysis.fig7_learning",
-             "Fig. 7: learning curves for learning rates and hidden-layer counts", learning=True),
+             "Fig. 7: seed bands of the learning curves, learning rates, hidden layers",
+             learning=True),
     Analysis("fig8_trajectory", "analysis.fig8_trajectory",
              "Fig. 8: a learned UAV trajectory and its STPs per cycle", learning=True),
     Analysis("prop34_trajectories", "analysis.prop34_trajectories",
@@ -221,9 +222,12 @@ def run_all(analyses, out_dir=None, quick=False, seed=0, log=print, debug=False)
                       + ", ".join(recomputed) + ".")
     if kept:
         header.append("Kept from earlier runs: " + ", ".join(kept) + ".")
-    header += ["", "Verdicts: **holds** / **partly** / **fails**; the numbers are those behind "
-               "each verdict (fractions are of the stated region or sample); the run column "
-               "says which run produced each verdict."]
+    header += ["", "Verdicts: **holds** / **partly** / **fails**, and for the learning claims "
+               "**inconclusive** (the 95 % interval of the paired difference straddles the "
+               "claimed boundary at this budget); the numbers are those behind each verdict "
+               "(fractions are of the stated region or sample; learning rows quote the "
+               "estimate, its interval and the runs); the run column says which run "
+               "produced each verdict."]
     if res.errors:
         header += ["", "Not run this time:"] + [f"- {k}: {v}" for k, v in res.errors.items()]
     timings = dict(res.timings, total=total)

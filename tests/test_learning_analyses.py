@@ -1,6 +1,8 @@
 """The learning analyses (Figs. 6-8, Propositions 3-4): the verdict logic on constructed
 inputs with known answers, and each analysis in quick mode -- outputs written, verdicts
 consistent with the CSV behind them, CSV numbers checked against independent recomputation."""
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -8,10 +10,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import u2dmarkov as um
-from analysis import fig6_utility, fig7_learning, fig8_trajectory, prop34_trajectories
+from analysis import fig8_trajectory, prop34_trajectories
 from analysis import learning_common as L
+from analysis import stats
 from u2dmarkov.chain import cycle
 from u2dmarkov.env import LatticeEnv
+from u2dmarkov.optimum import solve_uav
 
 #: The CSVs are written by pandas with full float precision (repr round-trip), so numbers
 #: re-read from them agree with the in-memory ones to rounding.
@@ -124,18 +128,6 @@ def test_with_subchannels_equals_fresh_env():
 
 # ---------------------------------------------------------------- analyses, quick mode
 @pytest.fixture(scope="module")
-def fig6(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fig6")
-    return out, fig6_utility.main(out, quick=True, seed=0)
-
-
-@pytest.fixture(scope="module")
-def fig7(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fig7")
-    return out, fig7_learning.main(out, quick=True, seed=0)
-
-
-@pytest.fixture(scope="module")
 def fig8(tmp_path_factory):
     out = tmp_path_factory.mktemp("fig8")
     return out, fig8_trajectory.main(out, quick=True, seed=0)
@@ -164,51 +156,11 @@ def _same_verdicts(a, b):
                 assert y.numbers[k] == x.numbers[k], k
 
 
-def test_fig6_outputs_and_verdicts(fig6):
-    out, verdicts = fig6
-    df = _outputs(out, "fig6_utility")
-    assert set(df.algo) == {"dqn", "pg", "iql", "hover", "to-target", "ibr"}
-    assert sorted(df.K.unique()) == list(fig6_utility.QUICK["ks"])
-    assert df.topology.nunique() == fig6_utility.QUICK["n_topologies"]
-    _same_verdicts(verdicts, fig6_utility.verdicts(df, "fig6_utility_quick.png"))
-    assert len(verdicts) == 3 and all(v.figure == "fig6_utility_quick.png" for v in verdicts)
-    # best-response fractions are fractions of an exact optimum
-    fr = df.uav0_fraction.dropna()
-    assert ((fr >= 0) & (fr <= 1 + 1e-12)).all()      # 0: UAV 0 never served (K=1)
-
-
-def test_fig6_hover_row_against_the_chain(fig6):
-    """Hovering repeats one cycle: U = sum_i r_i (1 - rho^C) / (1 - rho), r from chain.cycle."""
-    out, _ = fig6
-    df = _outputs(out, "fig6_utility")
-    q = fig6_utility.QUICK
-    for (k, t), g in df[df.algo == "hover"].groupby(["K", "topology"]):
-        p = um.Params(n_uavs=q["n_uavs"], cell_radius=q["radius"], n_subchannels=int(k))
-        topo = LatticeEnv.random(p, seed=int(t)).topology
-        r = cycle(topo.starts, topo.starts, topo.devices, topo.targets, p).reward
-        rho, c = p.discount, q["cycles"]
-        assert g.total_utility.iloc[0] == pytest.approx(r.sum() * (1 - rho ** c) / (1 - rho),
-                                                        rel=1e-10)
-
-
-def test_fig7_outputs_and_verdicts(fig7):
-    out, verdicts = fig7
-    df = _outputs(out, "fig7_learning")
-    variants = set(df.variant)
-    assert {f"lr={lr:g}" for lr in fig7_learning.LEARNING_RATES} <= variants
-    assert {f"Z={z}" for z in fig7_learning.HIDDEN} <= variants and "PG" in variants
-    assert df.groupby("variant").episode.max().eq(fig7_learning.QUICK_EPISODES).all()
-    _same_verdicts(verdicts, fig7_learning.verdicts(df, "fig7_learning_quick.png"))
-    # the final greedy utility is the last greedy evaluation of the DQN curves
-    for v, g in df[df.algo == "dqn"].groupby("variant"):
-        last = g.dropna(subset=["greedy_utility"]).sort_values("episode").iloc[-1]
-        assert last.greedy_utility == pytest.approx(last.final_utility, rel=CSV_REL)
-
-
 def test_fig8_outputs_and_verdicts(fig8):
     out, verdicts = fig8
     df = _outputs(out, "fig8_trajectory")
-    vi = df[df.policy.str.startswith("exact")].sort_values("cycle")
+    alone = df[df.setting == fig8_trajectory.ALONE]
+    vi = alone[alone.policy == fig8_trajectory.EXACT].sort_values("cycle")
     assert len(vi) == 31
     p = um.Params(n_uavs=1, cell_radius=fig8_trajectory.QUICK_RADIUS)
     x = vi[["x_m", "y_m", "z_m"]].to_numpy()
@@ -218,16 +170,48 @@ def test_fig8_outputs_and_verdicts(fig8):
     np.testing.assert_allclose(vi.p_c, um.stp_cellular(x, dev, p), rtol=1e-10)
     pu, pc = um.mode_probabilities(x, dev, p)
     np.testing.assert_allclose(vi.mode_u - vi.mode_c, pu - pc, atol=1e-12)
+    # seeds: QUICK_SEEDS DQN runs alone and with competitors, a best response per team
+    comp = df[df.setting == fig8_trajectory.COMPETE]
+    seeds = list(range(fig8_trajectory.QUICK_SEEDS))
+    for frame, pol in ((alone, fig8_trajectory.DQN), (comp, fig8_trajectory.DQN),
+                       (comp, fig8_trajectory.BEST_TO_DQN)):
+        assert sorted(frame[frame.policy == pol].seed.unique().tolist()) == seeds
+    assert (comp.n_uavs == fig8_trajectory.N_COMPETE_QUICK).all()
+    # no DQN beats its exact reference (the 30-cycle optimum / the best response)
+    for frame in (alone, comp):
+        d = frame[frame.policy == fig8_trajectory.DQN]
+        assert (d.utility <= d.reference_utility * (1 + 1e-12)).all()
     # the verdicts' numbers recomputed from the CSV
-    v_first, v_prism, v_settle, v_switch = verdicts
+    v_first, v_prism, v_settle, v_switch, v_alone, v_team = verdicts
     d = vi.dist_target_m.to_numpy()
     assert (v_first.verdict == "holds") == bool(np.all(np.diff(d[:6]) < 0))
     inside = np.mean(L.prism_distance(x, dev, fig8_trajectory.TARGET) <= p.delta)
     assert v_prism.numbers["fraction of positions inside"] == pytest.approx(inside)
     assert v_settle.numbers["exact"] == L.settling(x, p.delta)
-    changes = L.sign_changes(pu - pc)
-    assert v_switch.numbers["PU-PC sign changes (cycle index)"] == str(changes)
-    assert (v_switch.verdict == "holds") == any((pu - pc)[c] < 0 for c in changes)
+    su, sc = um.stp_u2d(x, dev, p), um.stp_cellular(x, dev, p)
+    cross = L.sign_changes(su - sc)
+    assert v_switch.numbers["P^u = P^c crossing (cycle index)"] == str(cross)
+    assert v_switch.numbers["PU = PC crossing (cycle index)"] == str(L.sign_changes(pu - pc))
+    assert (v_switch.verdict == "holds") == any((su - sc)[c] < 0 for c in cross)
+    # the DQN gaps: the one-sample interval of the stored per-seed differences
+    gaps = (alone[alone.policy == fig8_trajectory.DQN].groupby("seed")
+            .apply(lambda g: g.utility.iloc[0] - g.reference_utility.iloc[0]).to_numpy())
+    ref = stats.mean_interval({0: gaps})
+    assert v_alone.numbers["DQN - optimum"] == round(ref.estimate, 4)
+    assert v_alone.verdict == stats.verdict(ref, ">=")
+
+
+def test_fig8_paper_geometry_crossings():
+    """On the full 500 m cell the exact lone trajectory's P^u = P^c crossing is at cycle 10
+    and the PU = PC crossing at cycle 14 (the numbers the report quotes; the paper: 9)."""
+    p = um.Params(n_uavs=1)
+    env = LatticeEnv.from_positions([fig8_trajectory.DEVICE], [fig8_trajectory.TARGET], p,
+                                    max_cycles=fig8_trajectory.CYCLES)
+    x = solve_uav(env, 0, "hover").trajectory
+    dev = np.array(fig8_trajectory.DEVICE)
+    assert L.sign_changes(um.stp_u2d(x, dev, p) - um.stp_cellular(x, dev, p)) == [10]
+    pu, pc = um.mode_probabilities(x, dev, p)
+    assert L.sign_changes(pu - pc) == [14]
 
 
 def test_prop34_outputs_and_verdicts(prop34):
@@ -239,33 +223,143 @@ def test_prop34_outputs_and_verdicts(prop34):
     delta = um.Params().delta
     # every row's tests recomputed from its stored trajectory
     for _, r in df.iterrows():
-        tr = paths[(paths.config == r.config) & (paths.policy == r.policy)] \
-            .sort_values("cycle")[["x_m", "y_m", "z_m"]].to_numpy()
+        sel = (paths.config == r.config) & (paths.policy == r.policy)
+        if r.policy == "dqn":
+            sel &= paths.seed == r.seed
+        tr = paths[sel].sort_values("cycle")[["x_m", "y_m", "z_m"]].to_numpy()
         assert len(tr) == 31
         res = prop34_trajectories.analyse_trajectory(
             tr, [r.device_x, r.device_y], [r.target_x, r.target_y], delta)
         assert res["inside"] == r.inside and res["settle"] == r.settle
         assert res["max_dist_m"] == pytest.approx(r.max_dist_m, rel=CSV_REL, abs=1e-9)
+    # configuration c is LatticeEnv.random(params, seed=c): its own seed
+    p = um.Params(n_uavs=1, cell_radius=L.QUICK_RADIUS)
+    for _, r in ex.iterrows():
+        dev = LatticeEnv.random(p, seed=int(r.config)).topology.devices[0]
+        assert (r.device_x, r.device_y) == (dev[0], dev[1])
+    # the DQN rows are the quick spec's runs, with the sweep's run seeds
+    spec = prop34_trajectories.dqn_spec(quick=True)
+    want = {(r.topology_seed, r.seed, r.run_seed) for r in spec.runs() if r.algo == "dqn"}
+    dq = df[df.policy == "dqn"]
+    assert set(zip(dq.config, dq.seed, dq.run_seed)) == want
     v3, v4, v4_limit = verdicts[0], verdicts[1], verdicts[2]
-    assert v3.numbers["fraction inside (whole trajectory)"] == pytest.approx(ex.inside.mean())
-    assert v3.verdict == prop34_trajectories._grade(ex.inside.mean())
-    assert v4.verdict == prop34_trajectories._grade(ex.settles.mean())
-    assert v4_limit.verdict == prop34_trajectories._grade(ex.limit_adjacent.astype(bool).mean())
+    assert v3.numbers["rate"] == pytest.approx(ex.inside.mean())
+    assert v3.numbers["failing configurations"] == int((~ex.inside).sum())
+    # a universal claim on exact data: holds iff no counterexample, else fails
+    assert v3.verdict == ("holds" if ex.inside.all() else "fails")
+    assert v4.verdict == ("holds" if ex.settles.all() else "fails")
+    assert v4_limit.verdict == ("holds" if ex.limit_adjacent.astype(bool).all() else "fails")
     again = prop34_trajectories.verdicts(df, "prop34_trajectories_quick.png")
     assert [(v.claim, v.verdict, v.numbers) for v in again] == \
         [(v.claim, v.verdict, v.numbers) for v in verdicts]
-    assert (df[df.policy == "dqn"].fraction_of_exact <= 1 + 1e-12).all()
+    # the DQN is below the exact 30-cycle optimum; the constrained optimum below it too
+    assert (dq.fraction_of_optimum <= 1 + 1e-12).all()
+    assert ((ex.constrained_loss >= -1e-12) & (ex.constrained_loss < 1)).all()
+    # the class table's bookkeeping
+    cls = pd.read_csv(out / "prop34_trajectories_quick_classes.csv").set_index("class")
+    assert cls.loc["all", "configs"] == len(ex)
+    assert cls.loc["all", "failing"] == int((~ex.inside).sum())
+    assert cls.drop("all").configs.sum() == len(ex)
+
+
+def test_prop34_resumes_from_its_run_cache(prop34, monkeypatch):
+    """A rerun into the same folder trains nothing: every DQN run comes from its cached file
+    (prop34_runs_quick/), and the verdicts are the first run's."""
+    out, verdicts = prop34
+    cached = sorted((out / "prop34_runs_quick").glob("*.csv"))
+    spec = prop34_trajectories.dqn_spec(quick=True)
+    assert len(cached) == sum(r.algo == "dqn" for r in spec.runs())
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("trained although the run is cached")
+    monkeypatch.setattr(prop34_trajectories, "train_run", no_training)
+    again = prop34_trajectories.main(out, quick=True)
+    assert [(v.claim, v.verdict, v.numbers) for v in again] == \
+        [(v.claim, v.verdict, v.numbers) for v in verdicts]
+
+
+def test_constrained_optimum_against_a_slow_dynamic_programme():
+    """The triangle-constrained optimum equals a plain-Python backward induction over the
+    allowed points whose rewards come from ``env.cycle_reward`` (the chain, not the reward
+    table), and restricting to every point gives the unconstrained optimum."""
+    p = um.Params(n_uavs=1, cell_radius=60.0)
+    env = LatticeEnv.random(p, seed=4, max_cycles=6)
+    lat = env.lattice(0)
+    dev, tgt = env.topology.devices[0], env.topology.targets[0]
+    allowed = L.prism_distance(lat.points, dev, tgt) <= p.delta
+    assert 0 < allowed.sum() < lat.n_points
+    u_con, u_opt, path = prop34_trajectories.constrained_optimum(env, allowed, horizon=6)
+    assert allowed[path].all() and u_con <= u_opt
+    pts = np.flatnonzero(allowed)
+    r = {(k, a): env.cycle_reward(lat.points[k][None], lat.points[n][None])[0]
+         for k in pts for a, n in enumerate(lat.next_index[k]) if n >= 0 and allowed[n]}
+    v = dict.fromkeys(pts, 0.0)
+    for _ in range(6):
+        v = {k: max(r[k, a] + p.discount * v[lat.next_index[k, a]]
+                    for a in range(27) if (k, a) in r) for k in pts}
+    assert u_con == pytest.approx(v[lat.start_index], rel=1e-9)
+    everything = prop34_trajectories.constrained_optimum(env, np.ones(lat.n_points, bool), 6)
+    assert everything[0] == pytest.approx(u_opt, rel=1e-12)
+    assert everything[1] == u_opt
+    with pytest.raises(ValueError, match="allowed"):
+        prop34_trajectories.constrained_optimum(env, np.zeros(lat.n_points, bool))
+
+
+@given(st.floats(-400, 400), st.floats(-400, 400), st.floats(-400, 400), st.floats(-400, 400))
+def test_triangle_geometry(dx, dy, tx, ty):
+    """Smallest angle at most 60 degrees and the angles sum to 180 (law of cosines against
+    atan2 angles); the off-axis angle is in [0, 22.5] and invariant under a 45-degree
+    rotation of the plane."""
+    g = prop34_trajectories.geometry([dx, dy], [tx, ty])
+    assert 0.0 <= g["off_axis_deg"] <= 22.5 + 1e-9
+    assert 0.0 <= g["compactness"] <= 3 ** 0.5 / 36 + 1e-12
+    pts = np.array([[0.0, 0.0], [dx, dy], [tx, ty]])
+    if g["min_angle_deg"] > 0.1:
+        ang = []
+        for i in range(3):
+            u, w = pts[(i + 1) % 3] - pts[i], pts[(i + 2) % 3] - pts[i]
+            ang.append(abs(np.degrees(np.arctan2(u[0] * w[1] - u[1] * w[0], u @ w))))
+        assert sum(ang) == pytest.approx(180.0, abs=1e-6)
+        assert g["min_angle_deg"] == pytest.approx(min(ang), abs=1e-6)
+        c, s = np.cos(np.pi / 4), np.sin(np.pi / 4)
+        rot = pts @ np.array([[c, s], [-s, c]])
+        h = prop34_trajectories.geometry(rot[1], rot[2])
+        assert h["off_axis_deg"] == pytest.approx(g["off_axis_deg"], abs=1e-6)
+        assert h["min_angle_deg"] == pytest.approx(g["min_angle_deg"], abs=1e-6)
 
 
 # ---------------------------------------------------------------- verdicts from stored runs
-@pytest.mark.parametrize("which", ["fig6", "fig7", "fig8", "prop34"])
+_LAYOUT = {"fig8": ("fig8_trajectory.csv", "setting"),
+           "prop34": ("prop34_trajectories.csv", "constrained_loss")}
+
+
+@pytest.mark.parametrize("which", ["fig8", "prop34"])
+def test_committed_tables_give_the_committed_verdicts(which):
+    """The Fig. 8 and Propositions 3-4 verdicts recomputed from the committed tables in
+    figures/ equal those of figures/report.json (what ``python3 -m analysis`` writes)."""
+    from analysis.common import read_report
+
+    figs = Path(__file__).resolve().parents[1] / "figures"
+    table, column = _LAYOUT[which]
+    if not (figs / table).is_file():
+        pytest.skip(f"figures/{table} not committed yet (its full run is pending)")
+    if column not in pd.read_csv(figs / table, nrows=1):
+        pytest.skip(f"figures/{table} is of the layout before {column!r} (full run pending)")
+    module = {"fig8": fig8_trajectory, "prop34": prop34_trajectories}[which]
+    df = pd.read_csv(figs / table)
+    again = (module.verdicts(df, module.NAME + ".png", um.Params().delta) if which == "fig8"
+             else module.verdicts(df, module.NAME + ".png"))
+    stored = [v for v in read_report(figs) if v.analysis == module.NAME]
+    _same_verdicts(stored, again)
+
+
+@pytest.mark.parametrize("which", ["fig8", "prop34"])   # Figs. 6-7: tests/test_fig67.py
 def test_from_stored_recomputes_the_verdicts_and_redraws(which, request):
     """Each learning analysis recomputes its verdicts from the tables a run stored (what
     ``python3 -m analysis`` does when it does not train), equal to the run's own, and redraws
     its figure from them."""
     out, verdicts = request.getfixturevalue(which)
-    module = {"fig6": fig6_utility, "fig7": fig7_learning, "fig8": fig8_trajectory,
-              "prop34": prop34_trajectories}[which]
+    module = {"fig8": fig8_trajectory, "prop34": prop34_trajectories}[which]
     png = out / f"{module.NAME}_quick.png"
     png.unlink()
     again, used = module.from_stored(out, quick=True)
@@ -278,7 +372,7 @@ def test_from_stored_recomputes_the_verdicts_and_redraws(which, request):
 def test_train_cli_reproduces_a_figure_dqn_run(prop34, tmp_path, capsys):
     """`u2dmarkov train` with a figure's seed, episodes and set-up trains the very same DQN
     as the figure: here the quick Propositions 3-4 DQN of configuration 0 (one UAV, 100 m
-    cell, seed 0; Fig. 8 builds its DQN the same way, with 20 episodes on a 400 m cell):
+    cell, the sweep's run seed; Fig. 8 builds its DQN the same way, with 20 episodes on a 400 m cell):
     the same greedy utility, bit for bit, and the same trajectory."""
     from u2dmarkov import cli
     from u2dmarkov.policies import evaluate
@@ -288,9 +382,11 @@ def test_train_cli_reproduces_a_figure_dqn_run(prop34, tmp_path, capsys):
     rows = pd.read_csv(out / "prop34_trajectories_quick.csv")
     paths = pd.read_csv(out / "prop34_trajectories_quick_paths.csv")
     r = rows[(rows.config == 0) & (rows.policy == "dqn")].iloc[0]
-    path = paths[(paths.config == 0) & (paths.policy == "dqn")].sort_values("cycle")
+    path = paths[(paths.config == 0) & (paths.policy == "dqn") & (paths.seed == r.seed)] \
+        .sort_values("cycle")
     argv = ["train", "--algo", "dqn", "--episodes",
-            str(prop34_trajectories.DQN_EPISODES_QUICK), "--seed", "0", "--n-uavs", "1",
+            str(prop34_trajectories.QUICK_SPEC["episodes"]), "--seed", str(int(r.run_seed)),
+            "--n-uavs", "1",
             "--cell-radius", repr(L.QUICK_RADIUS),
             "--device", f"{float(r.device_x)!r},{float(r.device_y)!r}",
             "--target", f"{float(r.target_x)!r},{float(r.target_y)!r}", "--max-cycles", "30",
@@ -304,24 +400,3 @@ def test_train_cli_reproduces_a_figure_dqn_run(prop34, tmp_path, capsys):
                                     [[r.target_x, r.target_y, 0.0]], p, max_cycles=30)
     ev = evaluate(env, lambda o, i: team.act(o, i, greedy=True))
     np.testing.assert_array_equal(ev.trajectory[:, 0], path[["x_m", "y_m", "z_m"]].to_numpy())
-
-
-@pytest.mark.parametrize("algo", ["pg", "iql"])
-def test_train_cli_reproduces_figure_6_runs(algo, fig6, tmp_path, capsys):
-    """`u2dmarkov train` with Fig. 6's seed, episodes and set-up trains the very same PG and
-    IQL as the figure (quick mode: topology 0, K = 2): the same greedy utility, bit for bit,
-    and the same best-response fraction of UAV 0."""
-    from u2dmarkov import cli
-
-    out, _ = fig6
-    rows = pd.read_csv(out / "fig6_utility_quick.csv")
-    r = rows[(rows.algo == algo) & (rows.K == 2) & (rows.topology == 0)].iloc[0]
-    q = fig6_utility.QUICK
-    argv = ["train", "--algo", algo, "--episodes", str(fig6_utility.QUICK_EPISODES[algo]),
-            "--seed", "0", "--topology-seed", "0", "--n-uavs", str(q["n_uavs"]),
-            "--cell-radius", repr(q["radius"]), "--max-cycles", str(q["cycles"]),
-            "--n-subchannels", "2", "--out", str(tmp_path), "--quiet"]
-    assert cli.main(argv) == 0, capsys.readouterr().err
-    meta = __import__("json").loads((tmp_path / "checkpoint.json").read_text())
-    assert meta["result"]["total_utility"] == r.total_utility          # CSV: repr round trip
-    assert meta["result"]["best_response"]["uav_0"]["fraction"] == r.uav0_fraction
