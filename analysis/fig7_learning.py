@@ -44,7 +44,8 @@ from .common import PALETTE, Verdict, caption_for, figure, save_figure
 from . import stats
 from .stats import verdict
 
-__all__ = ["main", "from_stored", "verdicts", "curves", "NAME", "LR_SPEC", "DEPTH_SPEC",
+__all__ = ["main", "from_stored", "verdicts", "curves", "sweep_specs", "NAME", "LR_SPEC",
+           "DEPTH_SPEC",
            "QUICK_LR", "QUICK_DEPTH", "BASE_LR", "BASE_Z", "K_FIG7"]
 
 NAME = "fig7_learning"
@@ -60,7 +61,9 @@ QUICK_DEPTH = {**{k: v for k, v in _Q.items() if k != "hidden"}, "algos": ["dqn"
 K = "n_subchannels"
 
 
-def _specs(quick):
+def sweep_specs(quick=False):
+    """The learning-rate and depth sweeps: (``QUICK_LR``, ``QUICK_DEPTH``) or the committed
+    (``LR_SPEC``, ``DEPTH_SPEC``)."""
     if quick:
         return (S.SweepSpec.from_dict(QUICK_LR, "fig7 quick lr spec"),
                 S.SweepSpec.from_dict(QUICK_DEPTH, "fig7 quick depth spec"))
@@ -79,7 +82,7 @@ def main(out_dir=None, quick=False, seed=0, workers=None):
     base = F6.sweep_spec(quick).to_dict()
     base.update(algos=list(F6.LEARNERS), cross={K: [K_FIG7]})
     LS.run(base, LS.runs_dir(out_dir, "fig6"), workers, progress=not quick)
-    lr, depth = _specs(quick)
+    lr, depth = sweep_specs(quick)
     LS.run(lr, LS.runs_dir(out_dir, "fig7_lr"), workers, progress=not quick)
     LS.run(depth, LS.runs_dir(out_dir, "fig7_depth"), workers, progress=not quick)
     return from_stored(out_dir, quick)[0]

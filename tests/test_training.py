@@ -368,12 +368,10 @@ def test_learner_config_keeps_the_figures_schedules():
     were counted in steps: the DQN's epsilon over min(3000, int(0.4 E C)) steps, IQL's over
     80 % of the episodes (for every episode count of the figures)."""
     from analysis import fig6_utility, fig7_learning, fig8_trajectory, prop34_trajectories
-    from analysis.learning_common import QUICK_CYCLES
 
-    runs = [(e, c) for e, c in [(fig6_utility.EPISODES["dqn"], 30),
-                                (fig6_utility.QUICK_EPISODES["dqn"], QUICK_CYCLES),
-                                (fig7_learning.EPISODES, 30),
-                                (fig7_learning.QUICK_EPISODES, QUICK_CYCLES),
+    sweeps = [fig6_utility.sweep_spec(), fig6_utility.sweep_spec(quick=True),
+              *fig7_learning.sweep_specs(False), *fig7_learning.sweep_specs(True)]
+    runs = [(e, c) for e, c in [*((sp.episodes, sp.max_cycles) for sp in sweeps),
                                 (fig8_trajectory.DQN_EPISODES, fig8_trajectory.CYCLES),
                                 (fig8_trajectory.QUICK_DQN_EPISODES, fig8_trajectory.CYCLES),
                                 (prop34_trajectories.DQN_EPISODES, 30),
@@ -382,8 +380,7 @@ def test_learner_config_keeps_the_figures_schedules():
         cfg = learner_config("dqn", e * c)
         assert cfg.epsilon_decay_steps == min(3000, max(int(0.4 * e * c), 1)), (e, c)
         assert (cfg.hidden, cfg.lr) == (3, 1e-3)
-    for e, c in [(fig6_utility.EPISODES["iql"], 30),
-                 (fig6_utility.QUICK_EPISODES["iql"], QUICK_CYCLES)]:
+    for e, c in ((sp.episodes, sp.max_cycles) for sp in sweeps[:2]):
         assert learner_config("iql", e * c).epsilon_decay_steps == c * max(1, int(0.8 * e))
     assert learner_config("pg", 100) == PGConfig()
     assert learner_config("shared_dqn", 100, hidden=1, lr=0.01) == \
