@@ -479,3 +479,23 @@ def test_masks_are_validated_at_the_learners_boundary():
         for greedy in (True, False):
             with pytest.raises(ValueError, match="no available action"):
                 learner.act(obs, bad, greedy=greedy)
+
+
+def test_training_runs_blas_on_one_thread_and_restores_the_count():
+    """fit pins BLAS to TRAIN_BLAS_THREADS while it trains (every entry point then sums
+    the DQN's float32 products in the same order) and restores the caller's count."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from u2dmarkov.learner import TRAIN_BLAS_THREADS
+
+    def blas_threads():        # the BLAS numpy's products run on (scipy may bring its own)
+        return {p["num_threads"] for p in threadpool_info()
+                if p["user_api"] == "blas" and "numpy" in p["filepath"]}
+
+    seen = []
+    env = LatticeEnv.random(Params(n_uavs=1, cell_radius=60.0), seed=0, max_cycles=3)
+    with threadpool_limits(limits=2, user_api="blas"):
+        outside = blas_threads()
+        train("dqn", env, 6, 0, on_episode=lambda stats: seen.append(blas_threads()))
+        assert blas_threads() == outside
+    assert TRAIN_BLAS_THREADS == 1 and seen and all(s == {1} for s in seen)

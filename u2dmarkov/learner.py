@@ -56,8 +56,16 @@ from .nn import CheckedReader
 from .policies import Policy
 from .validation import as_int, as_real
 
-__all__ = ["STOP_TRAINING", "ConfigBase", "History", "Learner", "GreedyPolicy", "fit",
-           "episode_seed"]
+__all__ = ["STOP_TRAINING", "TRAIN_BLAS_THREADS", "ConfigBase", "History", "Learner",
+           "GreedyPolicy", "fit", "blas_pinned", "episode_seed"]
+
+#: BLAS threads while a learner trains (:func:`fit`) and is evaluated by
+#: :func:`u2dmarkov.training.train`: one.  The networks' products are small (batch 50, at
+#: most 500 wide), where a second thread costs more than it gains: on the shared 2-core
+#: machine a one-UAV DQN run of 600 steps took 1.3 s of CPU on one thread and 34 s on two.
+#: The DQN's float32 sums depend on the thread count, so one fixed count also makes every
+#: entry point (``u2dmarkov train``, the figures, a sweep worker) give the same run.
+TRAIN_BLAS_THREADS = 1
 
 #: Returned by a :func:`fit` callback to stop training (a unique object: no other return
 #: value, True included, stops it; a progress bar's ``update()`` returns True when it
@@ -579,6 +587,23 @@ def fit(learner, env, *, budget=None, episodes=None, max_cycles=None, callback=N
                          f"continued, so the learner cannot be trained further (resume from "
                          f"a periodic checkpoint, or give a budget that is a multiple of "
                          f"the episode length)")
+    with blas_pinned():
+        _fit_loop(learner, env, todo, budget, max_cycles, callback, checkpoint_path,
+                  checkpoint_every, on_checkpoint, evaluate, eval_every)
+    return learner
+
+
+def blas_pinned():
+    """A context in which BLAS runs on :data:`TRAIN_BLAS_THREADS` thread(s)
+    (threadpoolctl): every training loop and the final greedy evaluation of
+    :func:`u2dmarkov.training.train` run in it."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=TRAIN_BLAS_THREADS)
+
+
+def _fit_loop(learner, env, todo, budget, max_cycles, callback, checkpoint_path,
+              checkpoint_every, on_checkpoint, evaluate, eval_every):
     while todo() > 0:
         before = learner.env_steps
         cap = max_cycles
@@ -604,4 +629,3 @@ def fit(learner, env, *, budget=None, episodes=None, max_cycles=None, callback=N
         learner.save(checkpoint_path)
         if on_checkpoint is not None:
             on_checkpoint(learner)
-    return learner

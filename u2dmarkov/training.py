@@ -40,7 +40,7 @@ from .coop import SharedDQN, VDN
 from .dqn import DQNConfig, MultiAgentDQN
 from .env import as_lattice_env
 from .equilibrium import iterated_best_response
-from .learner import ConfigBase, History, Learner, fit
+from .learner import ConfigBase, History, Learner, blas_pinned, fit
 from .optimum import solve_uav
 from .pg import PGLearner
 from .policies import Evaluation, OpenLoopPolicy, Policy, evaluate
@@ -277,7 +277,8 @@ def train(algo_or_config, env, budget, seed, *, eval_every=None, on_episode=None
         eval_every=eval_every)
     seconds = time.perf_counter() - t0
     policy = learner.policy()
-    ev = evaluate(env, policy)
+    with blas_pinned():
+        ev = evaluate(env, policy)
     h = learner.history()
     steps, utils = h.eval_steps, h.eval_utilities
     if not steps.size or steps[-1] != learner.env_steps:
