@@ -4,6 +4,7 @@ import ast
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from u2dmarkov import plotting
@@ -73,3 +74,40 @@ def test_integer_ticks():
     fig.canvas.draw()
     ticks = ax.get_xticks()
     assert all(float(t).is_integer() for t in ticks)
+
+
+#: A saved figure's colours differ from the full-colour render by at most this on average
+#: (0-255 scale; measured 0.26 on a viridis gradient with a red line): nothing visible.
+PNG_MEAN_ERROR_TOL = 1.0
+#: ... and 99 % of the channel values by at most this (measured 7: the anti-aliased line).
+PNG_P99_ERROR_TOL = 12.0
+
+
+def test_saved_png_is_a_compact_palette_image_close_to_the_render(tmp_path):
+    import io
+
+    from PIL import Image
+
+    import matplotlib.pyplot as plt
+
+    from u2dmarkov.plotting import PNG_COLORS, save_figure
+
+    def draw():
+        fig, ax = plt.subplots(figsize=(4, 3))
+        ax.imshow(np.linspace(0, 1, 400).reshape(20, 20), cmap="viridis")
+        ax.plot([0, 19], [0, 19], "r-")
+        return fig
+
+    buf = io.BytesIO()
+    fig = draw()
+    fig.savefig(buf, bbox_inches="tight", format="png")
+    plt.close(fig)
+    raw = np.asarray(Image.open(io.BytesIO(buf.getvalue())).convert("RGB"), dtype=float)
+    path = save_figure(draw(), tmp_path, "gradient")
+    with Image.open(path) as im:
+        assert im.mode == "P" and len(im.getcolors(PNG_COLORS)) <= PNG_COLORS
+        saved = np.asarray(im.convert("RGB"), dtype=float)
+    assert saved.shape == raw.shape
+    err = np.abs(saved - raw)
+    assert err.mean() <= PNG_MEAN_ERROR_TOL and np.percentile(err, 99) <= PNG_P99_ERROR_TOL
+    assert path.stat().st_size < len(buf.getvalue())
