@@ -398,3 +398,18 @@ def test_python_examples_on_the_pages_run(page, line, code, capsys):
     numbers they print are checked where that is cheap and machine-independent: QUOTED.)"""
     exec(compile(code, f"docs/{page}:{line}", "exec"), {"__name__": "__docs__"})
     assert capsys.readouterr().out, f"docs/{page}:{line} prints nothing"
+
+
+#: The committed results' budget (issue: "figures/ under 8 MB"), in bytes (10^6 per MB).
+FIGURES_MAX_BYTES = 8_000_000
+
+
+def test_figures_stay_under_their_size_budget():
+    """Everything committed under figures/ (PNGs, tables, the learning runs' folders and
+    caches; not figures/quick/, which runs write) fits the budget."""
+    root = ROOT / "figures"
+    if not (root / "REPORT.md").exists():
+        pytest.skip("no figures/ in this tree")
+    sizes = [p.stat().st_size for p in root.rglob("*")
+             if p.is_file() and "quick" not in p.relative_to(root).parts]
+    assert sum(sizes) < FIGURES_MAX_BYTES, f"figures/ holds {sum(sizes)} bytes"
