@@ -49,8 +49,8 @@ exclude_patterns = ["_build", "README.md", "Thumbs.db", ".DS_Store"]
 nitpicky = True
 # ... but only references into this package are checked.  Without intersphinx (the build is
 # offline) references to numpy, scipy, pandas or the standard library cannot resolve, and
-# some docstrings name a sibling object by its short name (``train_pg`` for
-# ``u2dmarkov.pg.train_pg``), which renders as plain text.  Fully qualified names
+# some docstrings name a sibling object by its short name (``fit`` for
+# ``u2dmarkov.learner.fit``), which renders as plain text.  Fully qualified names
 # ``u2dmarkov.<module>.<name>`` -- what docs/*.md uses -- must resolve.
 nitpick_ignore_regex = [(r"py:.*", r"(?!u2dmarkov\.).*"),
                         # private names (a base class such as ``nn._Optimizer``, a private
