@@ -499,3 +499,18 @@ def test_training_runs_blas_on_one_thread_and_restores_the_count():
         train("dqn", env, 6, 0, on_episode=lambda stats: seen.append(blas_threads()))
         assert blas_threads() == outside
     assert TRAIN_BLAS_THREADS == 1 and seen and all(s == {1} for s in seen)
+
+
+def test_base_classes_refuse_an_incomplete_subclass():
+    """Policy and Learner are abstract: a subclass missing a required method is a TypeError
+    when made, not a NotImplementedError deep in training."""
+    from u2dmarkov.learner import Learner
+
+    class HalfPolicy(Policy):
+        def act(self, obs, infos):
+            return {}
+
+    with pytest.raises(TypeError, match="state_arrays"):
+        HalfPolicy()
+    with pytest.raises(TypeError, match="abstract"):
+        Learner.__new__(type("HalfLearner", (Learner,), {}))

@@ -60,6 +60,7 @@ Decisions (``docs/decisions.md``; ``docs/errata.md`` for the paper's target):
 """
 from __future__ import annotations
 
+from abc import abstractmethod
 import math
 import sys
 import types
@@ -848,9 +849,9 @@ class TeamLearner(Learner):
                    discount=_env_discount(env))
 
     # ---- what a subclass provides ------------------------------------------------------
+    @abstractmethod
     def _build(self, discount):
         """Create the learners, among them ``self._core`` (a :class:`_DQNCore`)."""
-        raise NotImplementedError
 
     # ---- shared --------------------------------------------------------------------------
     @property

@@ -45,6 +45,7 @@ Decisions (docs/model.md, "One learner protocol"):
 from __future__ import annotations
 
 import dataclasses
+from abc import ABC, abstractmethod
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -195,7 +196,7 @@ def _check_discount(discount, name="discount"):
 # =======================================================================================
 # The learner protocol
 # =======================================================================================
-class Learner:
+class Learner(ABC):
     """Base of every learner (module docstring): identity, episodes, statistics, the greedy
     policy, checkpoints.
 
@@ -255,18 +256,18 @@ class Learner:
 
     # ---- what a subclass provides ------------------------------------------------------
     @classmethod
+    @abstractmethod
     def from_env(cls, env, config=None, seed=0):
         """A learner for ``env``'s agents and observations (and its discount)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def act(self, obs, infos, greedy=False) -> dict:
         """Actions for every agent in ``obs`` (the masks in ``infos[name]["action_mask"]``);
         ``greedy=True``: the greedy action, drawing no randomness."""
-        raise NotImplementedError
 
+    @abstractmethod
     def policy_arrays(self) -> dict:
         """``{name: ndarray}``: the arrays the greedy action reads (views)."""
-        raise NotImplementedError
 
     @property
     def discount(self):
@@ -300,12 +301,13 @@ class Learner:
         return cls(names, *(reader.meta_get(meta, k, int, lo=1) for k in cls._META_ARGS),
                    config, seed, discount=discount)
 
+    @abstractmethod
     def _state(self):
         """``(meta, arrays)`` of the learner's training state for a checkpoint."""
-        raise NotImplementedError
 
+    @abstractmethod
     def _restore(self, meta, reader):
-        raise NotImplementedError
+        """Set the training state from a checkpoint's ``meta`` and ``reader``."""
 
     # ---- shared --------------------------------------------------------------------------
     def policy(self) -> "GreedyPolicy":

@@ -38,6 +38,7 @@ Decisions:
 """
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 import math
 import numbers
 import os
@@ -537,7 +538,7 @@ def _check_threshold(threshold, dtype):
     return t
 
 
-class _Optimizer:
+class _Optimizer(ABC):
     """What Adam and SGD share: rows, step counters, per-row learning rates, the
     divergence check."""
 
@@ -590,9 +591,9 @@ class _Optimizer:
                               f"non-finite {what}{where} (NaN or inf); the parameters now "
                               f"hold the failed step")
 
+    @abstractmethod
     def state_arrays(self) -> dict:
         """The optimiser's arrays for a checkpoint."""
-        raise NotImplementedError
 
 
 class Adam(_Optimizer):

@@ -18,6 +18,7 @@ what it depends on, so it can be saved and restored (every learner's
 """
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Callable
 
@@ -89,7 +90,7 @@ def _masked_argmax(q, mask):
 
 
 # --------------------------------------------------------------------------- policy objects
-class Policy:
+class Policy(ABC):
     """A deterministic policy as an object: :meth:`act` (also ``policy(obs, infos)``) and
     the arrays it depends on (:meth:`state_arrays`, :meth:`restore`).
 
@@ -98,16 +99,16 @@ class Policy:
     policy saved with :func:`u2dmarkov.checkpoint.atomic_savez` comes back bit for bit.
     """
 
+    @abstractmethod
     def act(self, obs, infos) -> dict:
         """``{agent: action}`` for every agent in ``obs`` (the masks in ``infos``)."""
-        raise NotImplementedError
 
     def __call__(self, obs, infos) -> dict:
         return self.act(obs, infos)
 
+    @abstractmethod
     def state_arrays(self) -> dict:
         """``{name: ndarray}``: the arrays :meth:`act` reads (views, not copies)."""
-        raise NotImplementedError
 
     def restore(self, arrays) -> None:
         """Copy ``arrays`` (as returned by :meth:`state_arrays`) into this policy."""
