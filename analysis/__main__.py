@@ -55,7 +55,7 @@ def build_parser():
 def run(args):
     from analysis import registry
     from analysis.common import FIGURES_DIR, REPORT_JSON, REPORT_MD, VERDICTS
-    from u2dmarkov.files import prepare_output_dir
+    from u2dmarkov.util.files import prepare_output_dir
 
     if args.list:
         for a in registry.ANALYSES:

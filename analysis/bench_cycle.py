@@ -5,7 +5,7 @@
    :mod:`analysis.v010`), CPU time, one thread, alternating in two fresh worker processes;
    the ratio.  Then this tree's split into its parts: the per-cycle link state (one pass
    of the compiled kernel: positions, sensing, PU, PC, ranking score;
-   :func:`u2dmarkov.link.cycle_state`) and the inner chain (``absorption``).
+   :func:`u2dmarkov.model.link.cycle_state`) and the inner chain (``absorption``).
 2. ``simulate_protocol`` throughput [runs/s] at N = 10 for both fading conventions and a
    few chunk sizes (the default is ``PROTOCOL_CHUNK``).
 3. ``cycle()`` against a 1e5-run ``simulate_protocol`` of the same cycle, timed in
@@ -27,8 +27,8 @@ import time
 import numpy as np
 
 from u2dmarkov import Params, absorption, cycle, cycle_state
-from u2dmarkov.simulate import PROTOCOL_CHUNK, simulate_protocol
-from u2dmarkov.topology import random_cycle
+from u2dmarkov.markov.simulate import PROTOCOL_CHUNK, simulate_protocol
+from u2dmarkov.model.topology import random_cycle
 from analysis.timing import fmt_time, median_time, per_call, pinned
 from analysis.v010 import ROOT, Worker, fmt_ratio, materialise, side_by_side
 
@@ -42,7 +42,7 @@ def geometry(params, family, seed=SEED):
 SETUP = f"""
 import numpy as np
 import u2dmarkov as um
-from u2dmarkov.topology import random_cycle
+from u2dmarkov.model.topology import random_cycle
 p = um.Params()
 geo = {{f: random_cycle(p, np.random.default_rng({SEED}), 0 if f == "start" else 12)
        for f in ("start", "wandered")}}
@@ -99,7 +99,7 @@ def throughput(repeats, n_runs):
     print("|---|---:|---:|---:|---:|")
     with Worker(ROOT) as new, Worker(materialise()) as old:
         for w in (new, old):
-            w.exec(SETUP + "from u2dmarkov.simulate import simulate_protocol\n")
+            w.exec(SETUP + "from u2dmarkov.markov.simulate import simulate_protocol\n")
         for fading in ("paper", "power"):
             setup = (f"q = p.replace(fading={fading!r}); "
                      f"g = random_cycle(q, np.random.default_rng({SEED}), 12)")

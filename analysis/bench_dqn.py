@@ -5,8 +5,8 @@ full replay memory of M = 3000, network 30-500-250-120-27 (Z = 3), float32, the 
 network's forward on s' with the next-state action mask and max (the masked double-forward
 target), MSE loss on Q(s, a), backward, Adam.  Compared, at 1 and 2 threads:
 
-* ``numpy 1``: one :class:`u2dmarkov.dqn.DQNAgent` update;
-* ``numpy 10``: one :meth:`u2dmarkov.dqn.MultiAgentDQN.update` of a 10-agent team (the
+* ``numpy 1``: one :class:`u2dmarkov.learn.dqn.DQNAgent` update;
+* ``numpy 10``: one :meth:`u2dmarkov.learn.dqn.MultiAgentDQN.update` of a 10-agent team (the
   agents' networks stacked, one batched pass), reported per agent-update;
 * ``torch 1 (fused)`` / ``torch 1 (default)``: the same step in PyTorch with
   ``Adam(fused=True)``, its fastest CPU Adam, and with the default (for-each) Adam;
@@ -50,7 +50,7 @@ except ImportError as exc:                   # pragma: no cover - declared in th
     raise SystemExit("bench_dqn needs threadpoolctl to pin BLAS threads on both sides: "
                      "pip install -e '.[bench]'") from exc
 
-from u2dmarkov.dqn import DQNAgent, DQNConfig, MultiAgentDQN
+from u2dmarkov.learn.dqn import DQNAgent, DQNConfig, MultiAgentDQN
 
 OBS_DIM, N_ACTIONS, MEMORY, BATCH, TEAM = 30, 27, 3000, 50, 10
 SIZES = (OBS_DIM, 500, 250, 120, N_ACTIONS)

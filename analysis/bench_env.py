@@ -31,7 +31,7 @@ SETUP = f"""
 import statistics, time
 import numpy as np
 import u2dmarkov as um
-from u2dmarkov.env import LatticeEnv
+from u2dmarkov.game.env import LatticeEnv
 p = um.Params()
 fresh = [LatticeEnv.random(p, seed={SEED}) for _ in range(12)]
 
@@ -76,8 +76,8 @@ def precompute(repeats):
 def bench_vi():
     """Seconds to build one UAV's reward table (tables filled first) and to run VI."""
     import u2dmarkov as um
-    from u2dmarkov.optimum import reward_table, solve_uav
-    from u2dmarkov.env import LatticeEnv
+    from u2dmarkov.game.optimum import reward_table, solve_uav
+    from u2dmarkov.game.env import LatticeEnv
 
     env = LatticeEnv.random(um.Params(), seed=SEED)
     env.precompute(0)

@@ -1,4 +1,4 @@
-"""Benchmark of u2dmarkov.marcum.marcum_q1 against scipy.stats.ncx2.sf and v0.1.0.
+"""Benchmark of u2dmarkov.model.marcum.marcum_q1 against scipy.stats.ncx2.sf and v0.1.0.
 
 Prints the median CPU cost per point over 10^5 typical points (a in [0, 12], b in
 [0, 15], and the STP case a = sqrt(2K), K = 15 dB), one thread, of this tree's compiled
@@ -18,8 +18,8 @@ import mpmath as mp
 import numpy as np
 from scipy import stats
 
-from u2dmarkov.marcum import marcum_q1, marcum_q1_cdf
-from u2dmarkov.reference import marcum_q1_mp
+from u2dmarkov.model.marcum import marcum_q1, marcum_q1_cdf
+from u2dmarkov.model.reference import marcum_q1_mp
 from analysis.timing import pinned
 from analysis.v010 import ROOT, Worker, fmt_ratio, materialise, side_by_side
 

@@ -34,7 +34,7 @@ SEED = 0
 SETUP = f'''
 import numpy as np
 import u2dmarkov as um
-from u2dmarkov.transmission import mode_probabilities
+from u2dmarkov.model.transmission import mode_probabilities
 rng = np.random.default_rng({SEED})
 n = {max(SIZES)}
 r = 500.0 * np.sqrt(rng.random((2, n)))
@@ -73,7 +73,7 @@ def accuracy(sample=24, seed=SEED):
     """Rows per (fading, K): max |error| of this tree and of v0.1.0 against adaptive quad,
     and quad's CPU seconds per point."""
     import u2dmarkov as um
-    from u2dmarkov.reference import mode_probabilities_quad
+    from u2dmarkov.model.reference import mode_probabilities_quad
 
     out = []
     with Worker(materialise()) as old:

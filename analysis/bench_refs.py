@@ -40,9 +40,9 @@ N_RANDOM_POLICIES = 3
 SETUP = f"""
 import numpy as np
 import u2dmarkov as um
-from u2dmarkov.env import LatticeEnv
-from u2dmarkov.optimum import reward_table, solve_uav
-from u2dmarkov.policies import evaluate, to_target_policy
+from u2dmarkov.game.env import LatticeEnv
+from u2dmarkov.game.optimum import reward_table, solve_uav
+from u2dmarkov.game.policies import evaluate, to_target_policy
 env = LatticeEnv.random(um.Params(n_subchannels=2), seed={SEED})
 env.precompute()
 idx = np.array([lat.start_index for lat in env.lattices])
@@ -65,7 +65,7 @@ def versus_base(repeats):
             as old:
         new.exec(SETUP)
         old.exec(SETUP)
-        new.exec("from u2dmarkov.equilibrium import exploitability")
+        new.exec("from u2dmarkov.game.equilibrium import exploitability")
         t_new, t_old, r = side_by_side(new, old, "reward_table(env, 0, idx, idx)",
                                        repeats=repeats, min_time=0.3)
         print(f"| reward table, UAV 0, others hovering | {fmt_time(t_new)} | "
@@ -88,10 +88,10 @@ def cpu(fn):
 
 def sweep(repeats, ibr_rounds):
     import u2dmarkov as um
-    from u2dmarkov.env import LatticeEnv
-    from u2dmarkov.equilibrium import (cooperative_ascent, cooperative_upper_bound,
+    from u2dmarkov.game.env import LatticeEnv
+    from u2dmarkov.game.equilibrium import (cooperative_ascent, cooperative_upper_bound,
                                        exploitability, iterated_best_response)
-    from u2dmarkov.policies import evaluate, hover_policy, to_target_policy
+    from u2dmarkov.game.policies import evaluate, hover_policy, to_target_policy
 
     print(f"## this tree, N = 10, C = 30, topology {SEED}: CPU seconds, one thread "
           f"(exploitability: median over {2 + N_RANDOM_POLICIES} joint policies x "

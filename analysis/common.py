@@ -2,7 +2,7 @@
 
 Each analysis module exposes ``main(out_dir=None, quick=False, seed=0) -> list[Verdict]``;
 it writes ``<name>.png`` and the tidy table behind it (``<name>.csv``, or ``<name>.csv.gz``
-for gridded outputs: :func:`u2dmarkov.files.save_table`) into ``out_dir`` (default
+for gridded outputs: :func:`u2dmarkov.util.files.save_table`) into ``out_dir`` (default
 :data:`FIGURES_DIR`) and returns the verdicts of the claims it checks, which
 ``python3 -m analysis`` collects into ``REPORT.md`` and ``report.json``
 (:func:`write_report`).  The learning analyses also expose ``from_stored(out_dir, quick)``:
@@ -20,12 +20,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")   # a batch layer: never a window
-from u2dmarkov import files  # noqa: E402
-from u2dmarkov.files import atomic_write_text  # noqa: F401,E402 (re-exported)
-from u2dmarkov.plotting import (BS_STYLE, DEVICE_STYLE, PALETTE, TARGET_STYLE,  # noqa: F401
+from u2dmarkov.util import files  # noqa: E402
+from u2dmarkov.util.files import atomic_write_text  # noqa: F401,E402 (re-exported)
+from u2dmarkov.results.plotting import (BS_STYLE, DEVICE_STYLE, PALETTE, TARGET_STYLE,  # noqa: F401
                                 caption_for, figure, integer_ticks)
-from u2dmarkov.plotting import save_figure as _save_figure
-from u2dmarkov.progress import progress  # noqa: F401 (re-exported)
+from u2dmarkov.results.plotting import save_figure as _save_figure
+from u2dmarkov.util.progress import progress  # noqa: F401 (re-exported)
 
 __all__ = ["FIGURES_DIR", "Verdict", "out_dir_or_default", "out_path", "figure",
            "save_figure", "save_csv", "progress", "caption_for", "write_report",
@@ -89,7 +89,7 @@ def save_csv(df, out_dir, name, table=".csv"):
 
 
 def save_figure(fig, out_dir, name, caption=None, df=None, table=".csv"):
-    """:func:`u2dmarkov.plotting.save_figure` into ``out_dir`` (default :data:`FIGURES_DIR`)."""
+    """:func:`u2dmarkov.results.plotting.save_figure` into ``out_dir`` (default :data:`FIGURES_DIR`)."""
     return _save_figure(fig, out_dir_or_default(out_dir), name, caption, df, table)
 
 

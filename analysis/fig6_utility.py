@@ -2,11 +2,11 @@
 
 The runs are the sweep ``analysis/specs/fig6.toml`` (N = 10, the 500 m cell, K = 1..5,
 3 topologies x 5 learner seeds, equal budgets of 1 500 environment steps): the learners
-**dqn** (Algorithm 1), **shared_dqn** and **vdn** (:mod:`u2dmarkov.coop`), **pg**
+**dqn** (Algorithm 1), **shared_dqn** and **vdn** (:mod:`u2dmarkov.learn.coop`), **pg**
 (REINFORCE) and **iql** (single-agent Q-learning), the fixed policies **hover** and
 **to-target** and the exact cooperative references **coop-ascent** (a lower bound on the
 cooperative optimum: a feasible joint trajectory) and **coop-bound** (a proven upper bound),
-each joint policy's exploitability (:func:`u2dmarkov.equilibrium.exploitability`).
+each joint policy's exploitability (:func:`u2dmarkov.game.equilibrium.exploitability`).
 ``python3 -m analysis --only fig6_utility --with-learning`` runs or resumes it into
 ``<out>/runs/fig6`` (:mod:`analysis.learning_sweep`); :func:`from_stored` summarises the
 folder, which ``python3 -m analysis`` does without training.
@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 
 from u2dmarkov import Params
-from u2dmarkov import sweep as S
+from u2dmarkov.runs import sweep as S
 
 from . import learning_common as L
 from . import learning_sweep as LS
@@ -67,7 +67,7 @@ def sweep_spec(quick=False) -> S.SweepSpec:
 def main(out_dir=None, quick=False, seed=0, workers=None):
     """Run or resume the Fig. 6 sweep into ``<out_dir>/runs/fig6``, then summarise it
     (:func:`from_stored`).  ``seed`` is not used: the spec fixes the seeds (a sweep's run
-    seeds are derived from each run's identity, :func:`u2dmarkov.sweep.run_seed`)."""
+    seeds are derived from each run's identity, :func:`u2dmarkov.runs.sweep.run_seed`)."""
     folder = LS.runs_dir(out_dir, "fig6")
     LS.run(sweep_spec(quick), folder, workers or (1 if quick else FULL_WORKERS),
            progress=not quick)

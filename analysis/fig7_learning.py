@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from u2dmarkov import sweep as S
+from u2dmarkov.runs import sweep as S
 
 from . import fig6_utility as F6
 from . import learning_common as L
@@ -50,7 +50,7 @@ __all__ = ["main", "from_stored", "verdicts", "curves", "sweep_specs", "NAME", "
 
 NAME = "fig7_learning"
 LR_SPEC, DEPTH_SPEC = LS.SPECS_DIR / "fig7_lr.toml", LS.SPECS_DIR / "fig7_depth.toml"
-#: The DQN's defaults (:func:`u2dmarkov.training.learner_config`): Fig. 6's DQN.
+#: The DQN's defaults (:func:`u2dmarkov.learn.training.learner_config`): Fig. 6's DQN.
 BASE_LR, BASE_Z = 1e-3, 3
 #: Fig. 7's number of subchannels.
 K_FIG7 = 2

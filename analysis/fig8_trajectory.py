@@ -4,7 +4,7 @@
 Two settings (``K = 2``, ``C = 30`` cycles):
 
 * **alone** (``N = 1``): no competitor, so the UAV's own optimum is exact: the **exact
-  optimum** :func:`u2dmarkov.optimum.solve_uav` (infinite-horizon value iteration, greedy
+  optimum** :func:`u2dmarkov.game.optimum.solve_uav` (infinite-horizon value iteration, greedy
   policy rolled out for ``C`` cycles), beside the greedy trajectories of the DQN (Z = 3,
   lr 1e-3, ``DQN_EPISODES`` episodes) for the ``N_SEEDS`` seeds ``seed, seed + 1, ...``
   (``u2dmarkov train --algo dqn --episodes DQN_EPISODES --seed S --n-uavs 1 --device
@@ -13,7 +13,7 @@ Two settings (``K = 2``, ``C = 30`` cycles):
   UAV 0 of ``N = N_COMPETE`` UAVs; the other UAVs' devices and targets are UAVs ``1..N-1``
   of ``random_topology(Params(n_uavs=N), default_rng(COMPETITOR_SEED))``.  The focal UAV's
   **exact best response** (``solve_uav(env, 0, others=..., horizon=C)``, backward
-  induction) to the others **flying to their targets** (:func:`u2dmarkov.policies.
+  induction) to the others **flying to their targets** (:func:`u2dmarkov.game.policies.
   to_target_policy`), and the DQN team (``COMPETE_EPISODES`` episodes, the same seeds) with,
   per seed, the focal UAV's exact best response to that team's other trajectories.
 
@@ -49,10 +49,10 @@ import numpy as np
 import pandas as pd
 
 from u2dmarkov import Params
-from u2dmarkov.env import LatticeEnv
-from u2dmarkov.optimum import solve_uav
-from u2dmarkov.policies import evaluate, to_target_policy
-from u2dmarkov.topology import random_topology
+from u2dmarkov.game.env import LatticeEnv
+from u2dmarkov.game.optimum import solve_uav
+from u2dmarkov.game.policies import evaluate, to_target_policy
+from u2dmarkov.model.topology import random_topology
 
 from . import learning_common as L
 from . import stats

@@ -1,8 +1,8 @@
 """Fig. 9: transmission-state maps of one UAV over the cell and over (L_BD, L_BT), and the
 verdicts of the paper's Fig. 9 text and Section VIII conclusions.
 
-The maps themselves are computed by :mod:`u2dmarkov.maps` (its docstring states what is
-mapped and the set-up) and drawn by :mod:`u2dmarkov.plotting`; this module checks the
+The maps themselves are computed by :mod:`u2dmarkov.markov.maps` (its docstring states what is
+mapped and the set-up) and drawn by :mod:`u2dmarkov.results.plotting`; this module checks the
 claims and draws both set-ups: as the paper sets it up (competition, ``N = 10``) and with
 the mapped UAV alone (``N = 1``), because with competition the others -- ``P_ts = 1`` to
 double precision above their devices -- take every subchannel (see :func:`main`).
@@ -13,9 +13,9 @@ import numpy as np
 
 from analysis.common import Verdict, out_dir_or_default
 from u2dmarkov import Params
-from u2dmarkov.maps import (DOMINANCE_THRESHOLD, FIG9A_DEVICE, FIG9A_TARGET, MIXED,  # noqa: F401
+from u2dmarkov.markov.maps import (DOMINANCE_THRESHOLD, FIG9A_DEVICE, FIG9A_TARGET, MIXED,  # noqa: F401
                             STATES, PlaneMap, classify, line_map, other_uav_devices, plane_map)
-from u2dmarkov.plotting import STATE_COLORS, plot_line_map, plot_plane_map  # noqa: F401
+from u2dmarkov.results.plotting import STATE_COLORS, plot_line_map, plot_plane_map  # noqa: F401
 
 __all__ = ["DOMINANCE_THRESHOLD", "STATES", "STATE_COLORS", "MIXED", "FIG9A_DEVICE",
            "FIG9A_TARGET", "CLAIM_HOLDS_FRACTION", "CLAIM_PARTLY_FRACTION",

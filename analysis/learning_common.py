@@ -1,14 +1,14 @@
 """What the learning experiments (Figs. 6-8, Propositions 3-4) share: the quick-mode
 settings, the one call that trains a learner for a figure (:func:`run`) and the geometric
-tests of Propositions 3 and 4.  The learner protocol (:func:`u2dmarkov.training.train`), the
-total utility and the best-response fraction live in :mod:`u2dmarkov.training`
+tests of Propositions 3 and 4.  The learner protocol (:func:`u2dmarkov.learn.training.train`), the
+total utility and the best-response fraction live in :mod:`u2dmarkov.learn.training`
 (re-exported here).
 
-Definitions (the first three from :mod:`u2dmarkov.training`):
+Definitions (the first three from :mod:`u2dmarkov.learn.training`):
 
 * **Total utility** of a policy: the sum over UAVs of the discounted return
   ``sum_{c<C} rho^c r_i^(c)`` of one greedy episode of ``C = env.max_cycles`` cycles from the
-  start positions (:func:`u2dmarkov.policies.evaluate`).
+  start positions (:func:`u2dmarkov.game.policies.evaluate`).
 * **Training curve**: the total discounted return of each *training* episode (with the
   learner's exploration: epsilon-greedy for DQN/IQL, sampled actions for PG).
 * **Best-response fraction** of UAV ``i`` (:func:`best_response_fraction`): its utility under
@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from u2dmarkov import Params
-from u2dmarkov.training import (ALGOS, TrainResult, best_response_fraction, learner_config,
+from u2dmarkov.learn.training import (ALGOS, TrainResult, best_response_fraction, learner_config,
                                 train, with_subchannels)
 
 __all__ = ["ALGOS", "QUICK_RADIUS", "QUICK_CYCLES", "QUICK_PARAMS", "SETTLE_CYCLES",
@@ -71,7 +71,7 @@ CONVERGENCE_REL = 0.05
 def run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=None) -> TrainResult:
     """Train ``algo`` for ``episodes`` episodes of ``env`` as the figures do: a budget of
     ``episodes * env.max_cycles`` environment steps, configured by
-    :func:`u2dmarkov.training.learner_config` (what ``u2dmarkov train --episodes`` runs),
+    :func:`u2dmarkov.learn.training.learner_config` (what ``u2dmarkov train --episodes`` runs),
     evaluated every ``eval_every`` episodes."""
     budget = episodes * env.max_cycles
     cfg = learner_config(algo, budget, hidden=hidden, lr=lr)
@@ -82,13 +82,13 @@ def run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=None) -> 
 def cached_evaluation(path, compute):
     """The greedy team trajectory ``(C + 1, N, 3)`` [m] and per-UAV utilities ``(N,)`` of
     one run: read from the table ``path`` if an earlier call stored it, else
-    ``compute()`` (returning a :class:`u2dmarkov.policies.Evaluation`) and stored there
+    ``compute()`` (returning a :class:`u2dmarkov.game.policies.Evaluation`) and stored there
     atomically (columns ``cycle, uav, x_m, y_m, z_m, utility``; full precision), so an
     interrupted analysis resumes where it stopped.  The caller names ``path`` by
     everything that determines the run."""
     import pandas as pd
 
-    from u2dmarkov.files import save_table
+    from u2dmarkov.util.files import save_table
 
     path = Path(path)
     if path.is_file():

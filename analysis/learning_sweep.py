@@ -4,7 +4,7 @@ comparisons of :mod:`analysis.stats` on a runs table.
 
 A figure's sweep folder is ``<out_dir>/runs/<name>`` (``figures/runs/fig6`` for the full
 run, ``figures/quick/runs/fig6`` in quick mode): the same code runs both, only the spec
-differs.  :func:`run` resumes a folder (:func:`u2dmarkov.sweep.run_sweep`), so a long run
+differs.  :func:`run` resumes a folder (:func:`u2dmarkov.runs.sweep.run_sweep`), so a long run
 can span sessions; :func:`read` gives its rows (``FileNotFoundError`` if it has none).
 """
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from u2dmarkov import sweep as S
+from u2dmarkov.runs import sweep as S
 
 from . import stats
 from .common import out_dir_or_default

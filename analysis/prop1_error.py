@@ -7,7 +7,7 @@ probabilities given a subchannel with ``method="exact"`` (the event probabilitie
 ``PU_paper - PU_exact`` and ``PC_paper - PC_exact``.  Both forms give ``PU + PC = P_ts``,
 so the two maps are each other's negative; both are drawn because each is a claim.
 
-A seeded Monte Carlo of the protocol rule (:func:`u2dmarkov.reference.mode_probabilities_mc`,
+A seeded Monte Carlo of the protocol rule (:func:`u2dmarkov.model.reference.mode_probabilities_mc`,
 rates drawn per link, independent of the quadrature) at the point of largest error and at
 points uniform in the disc confirms which form is right: the exact values must lie within
 :data:`Z_BOUND` standard errors of the Monte Carlo, and the printed ones outside it
@@ -25,8 +25,8 @@ import pandas as pd
 from matplotlib.patches import Circle
 
 import u2dmarkov as um
-from u2dmarkov.reference import mode_probabilities_mc
-from u2dmarkov.topology import uniform_disc
+from u2dmarkov.model.reference import mode_probabilities_mc
+from u2dmarkov.model.topology import uniform_disc
 
 from .common import BS_STYLE, DEVICE_STYLE, Verdict, caption_for, figure, save_csv, save_figure
 
@@ -47,7 +47,7 @@ MC_DRAWS_FULL, MC_DRAWS_QUICK = 400_000, 50_000
 #: false-alarm rate is below 0.4 %.
 Z_BOUND = 4.0
 #: Errors below this are the quadrature's, not the formula's: the mode-probability
-#: integral is held to ~1e-8 (u2dmarkov.transmission), so 1e-6 leaves a factor 100.
+#: integral is held to ~1e-8 (u2dmarkov.model.transmission), so 1e-6 leaves a factor 100.
 NUMERIC_TOL = 1e-6
 #: An error of one percentage point in a success probability is one a reader of the
 #: paper's figures would see and a trajectory optimiser would act on.

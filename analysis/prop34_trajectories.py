@@ -13,7 +13,7 @@ its own utility, and without competitors its optimum is exactly computable.
   configurations can be split, resumed and run anywhere, and configuration ``c`` is
   topology seed ``c`` of the sweep spec ``analysis/specs/prop34.toml``.
 * The **exact optimum** on each of ``N_CONFIGS`` configurations
-  (:func:`u2dmarkov.optimum.solve_uav`, infinite-horizon value iteration, greedy policy
+  (:func:`u2dmarkov.game.optimum.solve_uav`, infinite-horizon value iteration, greedy policy
   rolled out over ``C = 30`` cycles), its stationary policy's limit cycle, and the
   **constrained optimum** (:func:`constrained_optimum`): the exact ``C``-cycle optimum
   (backward induction) over the lattice restricted to the points within ``CORRIDOR`` of the
@@ -21,7 +21,7 @@ its own utility, and without competitors its optimum is exactly computable.
   ``U_opt`` is what Proposition 3 costs where it fails.
 * The **DQN** (the runs of the sweep spec: ``analysis/specs/prop34.toml``, 30
   configurations x 3 learner seeds, Z = 3, 1 500 environment steps): each run trained by
-  :func:`u2dmarkov.sweep.train_run` with the run's ``run_seed`` (what ``u2dmarkov sweep``
+  :func:`u2dmarkov.runs.sweep.train_run` with the run's ``run_seed`` (what ``u2dmarkov sweep``
   runs, so every DQN row is the sweep's row; ``u2dmarkov train --seed RUN_SEED
   --topology-seed c`` repeats it) and its greedy trajectory tested.  The sweep's
   ``runs.csv`` does not hold trajectories, so the analysis trains the runs itself, one
@@ -58,9 +58,9 @@ import numpy as np
 import pandas as pd
 
 from u2dmarkov import Params
-from u2dmarkov.env import LatticeEnv
-from u2dmarkov.optimum import backward_induction, reward_table, solve_uav
-from u2dmarkov.sweep import SweepSpec, load_spec, train_run
+from u2dmarkov.game.env import LatticeEnv
+from u2dmarkov.game.optimum import backward_induction, reward_table, solve_uav
+from u2dmarkov.runs.sweep import SweepSpec, load_spec, train_run
 
 from . import learning_common as L
 from . import stats
@@ -149,8 +149,8 @@ def constrained_optimum(env, allowed, horizon=CYCLES):
     lattice points ``allowed`` (bool ``(n_points,)``, the start among them), and the
     unrestricted one: ``(U_con, U_opt, path_con)``.
 
-    Backward induction (:func:`u2dmarkov.optimum.backward_induction`) on the reward table
-    of the hovering-free single-UAV problem (:func:`u2dmarkov.optimum.reward_table`) with
+    Backward induction (:func:`u2dmarkov.game.optimum.backward_induction`) on the reward table
+    of the hovering-free single-UAV problem (:func:`u2dmarkov.game.optimum.reward_table`) with
     every move from an allowed point to a point outside made unavailable (hovering stays
     available, so every allowed point keeps a move); ``path_con`` is the constrained
     optimal path (lattice indices ``(horizon + 1,)``).  ``U_con <= U_opt`` (a restriction).
@@ -191,7 +191,7 @@ def _path_table(config, policy, seed, tr):
 
 def _dqn_run(env, run, spec, cache):
     """The greedy trajectory ``(C + 1, 3)`` and utility of one DQN run of the spec: the
-    sweep's run (:func:`u2dmarkov.sweep.train_run`, the run's seed, BLAS on one thread as
+    sweep's run (:func:`u2dmarkov.runs.sweep.train_run`, the run's seed, BLAS on one thread as
     in a sweep worker), from the cache file when an earlier run stored it
     (:func:`analysis.learning_common.cached_evaluation`)."""
     from threadpoolctl import threadpool_limits

@@ -1,6 +1,6 @@
 """Switching-point map: where along the device-BS line the preferred mode changes, for every
 device position, and the verdict on Proposition 2.  The computation (and its decisions) is
-:func:`u2dmarkov.maps.switching_table`; the figure :func:`u2dmarkov.plotting.plot_switching`.
+:func:`u2dmarkov.markov.maps.switching_table`; the figure :func:`u2dmarkov.results.plotting.plot_switching`.
 """
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import pandas as pd  # noqa: F401 (doctest)
 
 from analysis.common import Verdict, out_dir_or_default
 from u2dmarkov import Params
-from u2dmarkov.maps import (MIN_DEVICE_DISTANCE, ROOT_XTOL, device_grid, line_uav,  # noqa: F401
+from u2dmarkov.markov.maps import (MIN_DEVICE_DISTANCE, ROOT_XTOL, device_grid, line_uav,  # noqa: F401
                             mode_gap, switching_point, switching_summary, switching_table)
-from u2dmarkov.plotting import plot_switching
+from u2dmarkov.results.plotting import plot_switching
 
 __all__ = ["switching_verdict", "main"]
 

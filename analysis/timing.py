@@ -69,10 +69,11 @@ import json, time
 t0 = time.process_time()
 import numpy as np
 import u2dmarkov as um
-from u2dmarkov.env import LatticeEnv
+from u2dmarkov.game.env import LatticeEnv
+from u2dmarkov.model import topology
 out = {"import": time.process_time() - t0}
 p = um.Params()
-g = um.topology.random_cycle(p, 0, wander=4)
+g = topology.random_cycle(p, 0, wander=4)
 for name, fn in (
         ("mode_probabilities", lambda: um.mode_probabilities([0, 0, 100], [50, 0, 0], p)),
         ("cycle", lambda: um.cycle(*g, p)),

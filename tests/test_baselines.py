@@ -9,11 +9,11 @@ import pytest
 from hypothesis import given, strategies as st
 
 import u2dmarkov as um
-from u2dmarkov.chain import focal_absorption
-from u2dmarkov.optimum import VI_TOL, solve_uav
-from u2dmarkov.policies import evaluate, hover_policy, to_target_policy
-from u2dmarkov.training import train
-from u2dmarkov.env import HOVER, N_ACTIONS, LatticeEnv
+from u2dmarkov.markov.chain import focal_absorption
+from u2dmarkov.game.optimum import VI_TOL, solve_uav
+from u2dmarkov.game.policies import evaluate, hover_policy, to_target_policy
+from u2dmarkov.learn.training import train
+from u2dmarkov.game.env import HOVER, N_ACTIONS, LatticeEnv
 
 #: focal_absorption and chain.absorption sum the same products in a different order;
 #: 1e-13 is ~500 ulps of a probability, far below any modelling difference.
@@ -127,7 +127,7 @@ def test_infinite_horizon_value_iteration(tiny):
         vh = solve_uav(tiny, 0, horizon=h).utility
         assert vh - VI_TOL <= opt.values[s] <= vh + rho ** h / (1 - rho) + VI_TOL
     # Bellman equation at the fixed point, with the stationary reward table
-    from u2dmarkov.optimum import reward_table
+    from u2dmarkov.game.optimum import reward_table
     idx = np.array([l.start_index for l in tiny.lattices])
     tab = reward_table(tiny, 0, idx, idx)
     q = np.where(lat.mask, tab + rho * opt.values[np.maximum(lat.next_index, 0)], -np.inf)

@@ -7,10 +7,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from u2dmarkov import Params
-from u2dmarkov.channel import (air_geometry, los_breakpoints, los_probability,
+from u2dmarkov.model.channel import (air_geometry, los_breakpoints, los_probability,
                                pathloss_free_space, pathloss_ground, pathloss_los,
                                pathloss_nlos)
-from u2dmarkov.sensing import cycle_positions, ssp_cycle, ssp_frame
+from u2dmarkov.model.sensing import cycle_positions, ssp_cycle, ssp_frame
 
 #: Both sides evaluate the same closed forms in double precision; they may differ only by
 #: the rounding of a few operations.

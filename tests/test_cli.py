@@ -13,8 +13,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from u2dmarkov import cli
-from u2dmarkov.files import TABLE_DIGITS
+from u2dmarkov.cli import main as cli
+from u2dmarkov.util.files import TABLE_DIGITS
 
 SUBCOMMANDS = list(cli.COMMANDS)
 #: Subprocess tests wait at most this long [s] for a child (imports take ~1-2 s here).
@@ -71,20 +71,21 @@ def test_version(capsys):
 
 
 #: Modules the parser must not import: drawing and the learning stack.
-HEAVY = ("matplotlib", "torch", "u2dmarkov.dqn", "u2dmarkov.env", "u2dmarkov.policies",
-         "u2dmarkov.optimum", "u2dmarkov.equilibrium", "u2dmarkov.tabular", "u2dmarkov.pg",
-         "u2dmarkov.coop",
-         "u2dmarkov.training", "u2dmarkov.nn", "u2dmarkov.plotting")
+#: What building the parser must not import: plotting, the learning stack (the game, the
+#: learners, the runs, the results), the compiled kernels (numba) and the scientific stack
+#: beyond NumPy; a name covers its submodules.
+HEAVY = ("matplotlib", "torch", "numba", "scipy", "pandas", "gymnasium", "u2dmarkov.markov",
+         "u2dmarkov.game", "u2dmarkov.learn", "u2dmarkov.runs", "u2dmarkov.results")
 
 
 def test_building_the_parser_imports_nothing_heavy():
     """``u2dmarkov --help`` and ``u2dmarkov CMD --help`` import neither matplotlib nor the
     learning stack: checked in a fresh interpreter by inspecting ``sys.modules``."""
-    code = ("import sys\nfrom u2dmarkov import cli\nbad = {}\n"
+    code = ("import sys\nfrom u2dmarkov.cli import main as cli\nbad = {}\n"
             f"for argv in {[['--help']] + [[c, '--help'] for c in SUBCOMMANDS]!r}:\n"
             "    try:\n        cli.main(argv)\n    except SystemExit:\n        pass\n"
-            f"    bad[' '.join(argv)] = sorted(m for m in sys.modules if m.split('.')[0] in "
-            f"{HEAVY!r} or m in {HEAVY!r})\n"
+            f"    bad[' '.join(argv)] = sorted(m for m in sys.modules if any(m == h or "
+            f"m.startswith(h + '.') for h in {HEAVY!r}))\n"
             "print('RESULT', __import__('json').dumps(bad))\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=TIMEOUT)
@@ -236,7 +237,7 @@ def test_bad_scenario_files(tmp_path, capsys, content, suffix, needle):
 def test_bad_out_is_found_before_any_work(tmp_path, capsys, monkeypatch):
     """A file-shaped, uncreatable or unwritable --out, or an output name taken by a folder,
     is one line and exit 2 before the map is computed."""
-    import u2dmarkov.maps as maps
+    import u2dmarkov.markov.maps as maps
 
     monkeypatch.setattr(maps, "plane_map", lambda *a, **k: pytest.fail("work before check"))
     f = tmp_path / "a_file"
@@ -331,7 +332,7 @@ def test_temps_of_a_killed_writer_are_removed_by_the_next_run(tmp_path):
     that folder removes it (and leaves a live writer's temp file alone)."""
     out = tmp_path / "o"
     out.mkdir()
-    writer = ("import sys, time\nfrom u2dmarkov.files import atomic_writer\n"
+    writer = ("import sys, time\nfrom u2dmarkov.util.files import atomic_writer\n"
               "with atomic_writer(sys.argv[1]) as tmp:\n"
               "    tmp.write_bytes(b'half a file')\n    print('ready', flush=True)\n"
               "    time.sleep(600)\n")

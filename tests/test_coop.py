@@ -1,4 +1,4 @@
-"""Tests of u2dmarkov.coop: the VDN gradient against finite differences, its target by hand,
+"""Tests of u2dmarkov.learn.coop: the VDN gradient against finite differences, its target by hand,
 one update against a recomputation, bit-for-bit resume of both cooperative learners, and
 learning a coordination task whose optimum is computed exactly."""
 from __future__ import annotations
@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from u2dmarkov.checkpoint import atomic_savez
-from u2dmarkov.coop import VDN, SharedDQN, vdn_loss_and_grad, vdn_targets
-from u2dmarkov.dqn import DivergenceError, DQNConfig, MultiAgentDQN, train_multi_agent
-from u2dmarkov.nn import MLPStack
+from u2dmarkov.util.checkpoint import atomic_savez
+from u2dmarkov.learn.coop import VDN, SharedDQN, vdn_loss_and_grad, vdn_targets
+from u2dmarkov.learn.dqn import DivergenceError, DQNConfig, MultiAgentDQN, train_multi_agent
+from u2dmarkov.learn.nn import MLPStack
 
 def _line_env():
     """The toy environment of tests/test_dqn.py (one definition for both files)."""

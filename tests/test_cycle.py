@@ -13,12 +13,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-import u2dmarkov.chain as chain
-import u2dmarkov.link as link
+import u2dmarkov.markov.chain as chain
+import u2dmarkov.model.link as link
 from u2dmarkov import Params, absorption, cycle, mode_probabilities, ssp_cycle, utility
-from u2dmarkov.chain import PROB_SUM_TOL, ROW_SUM_TOL
-from u2dmarkov.topology import random_cycle
-from u2dmarkov.transmission import outage_total
+from u2dmarkov.markov.chain import PROB_SUM_TOL, ROW_SUM_TOL
+from u2dmarkov.model.topology import random_cycle
+from u2dmarkov.model.transmission import outage_total
 
 #: Agreement of two evaluations of the same floating-point formulas in a different order
 #: (a product of T_s exponentials vs one exponential of a sum, sums over a different
@@ -29,7 +29,7 @@ CHAIN_TOL = 1e-12
 
 def geometry(params, seed, wander=8):
     """Seeded cycle with UAVs wandered within ``wander`` lattice steps of their devices
-    (``P_ts`` well below 1, both modes matter): :func:`u2dmarkov.topology.random_cycle`."""
+    (``P_ts`` well below 1, both modes matter): :func:`u2dmarkov.model.topology.random_cycle`."""
     return random_cycle(params, np.random.default_rng(seed), wander)
 
 

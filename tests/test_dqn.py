@@ -1,4 +1,4 @@
-"""Tests of u2dmarkov.dqn: network gradients, optimisers, losses, schedules, masking,
+"""Tests of u2dmarkov.learn.dqn: network gradients, optimisers, losses, schedules, masking,
 replay, targets, the subnormal guard, checkpoints, and learning a toy optimum."""
 from __future__ import annotations
 
@@ -13,9 +13,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from u2dmarkov import nn
-from u2dmarkov.checkpoint import atomic_savez
-from u2dmarkov.dqn import (HIDDEN_PRESETS, MLP, SGD, STOP_TRAINING, Adam, DivergenceError,
+from u2dmarkov.learn import nn
+from u2dmarkov.util.checkpoint import atomic_savez
+from u2dmarkov.learn.dqn import (HIDDEN_PRESETS, MLP, SGD, STOP_TRAINING, Adam, DivergenceError,
                            DQNAgent, DQNConfig, ExponentialSchedule, LinearSchedule, MLPStack,
                            MultiAgentDQN, ReplayMemory, Transition, epsilon_greedy, huber_loss,
                            masked_argmax, mse_loss, td_loss_and_grad, train_multi_agent)

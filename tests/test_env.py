@@ -1,4 +1,4 @@
-"""Tests of the lattice MDP (u2dmarkov.env): API conformance, determinism, masks, rewards."""
+"""Tests of the lattice MDP (u2dmarkov.game.env): API conformance, determinism, masks, rewards."""
 import itertools
 import warnings
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import u2dmarkov as um
-from u2dmarkov.env import (ACTIONS, BOUNDARY_TOL, DEFAULT_MAX_CYCLES, HOVER, N_ACTIONS,
+from u2dmarkov.game.env import (ACTIONS, BOUNDARY_TOL, DEFAULT_MAX_CYCLES, HOVER, N_ACTIONS,
                            LatticeEnv)
-from u2dmarkov.topology import make_topology, random_topology
+from u2dmarkov.model.topology import make_topology, random_topology
 
 #: The cache must reproduce chain.cycle: the same floating-point expressions are evaluated,
 #: so agreement is expected to the last bits; 1e-12 leaves room for a different summation
@@ -274,7 +274,7 @@ def test_move_probabilities_validates_indices_and_actions(env):
 
 def test_refuses_a_uav_count_whose_tables_would_not_fit():
     """v0.1.0 allocated them (300 UAVs at the paper's sizes: 2.8 GB) or died trying."""
-    from u2dmarkov.env import ENV_MAX_TABLE_BYTES
+    from u2dmarkov.game.env import ENV_MAX_TABLE_BYTES
     p = um.Params(n_uavs=300)
     with pytest.raises(ValueError, match=r"per-move tables of N = 300 UAVs would need more "
                                          r"than .* GiB .*ENV_MAX_TABLE_BYTES = 2 GiB"):
@@ -291,8 +291,8 @@ def test_refuses_a_lattice_too_fine_to_build():
 def test_each_distinct_position_is_evaluated_once(t_sense, t_trans):
     """The fill's matching of positions against an exact rational key: every entry maps
     to a representative at its own position, and representatives are distinct points."""
-    from u2dmarkov.env import _distinct_positions
-    from u2dmarkov.sensing import _positions
+    from u2dmarkov.game.env import _distinct_positions
+    from u2dmarkov.model.sensing import _positions
 
     p = um.Params(n_uavs=2, cell_radius=80.0, t_sense=t_sense, t_trans=t_trans)
     e = LatticeEnv.random(p, seed=1)
@@ -437,9 +437,9 @@ def test_masks_are_read_only_int8_views_of_the_lattice():
 
 
 def test_int8_masks_are_checked_by_the_learners_validation():
-    """The learners turn int8 masks into bool (u2dmarkov.validation.as_mask) and still refuse
+    """The learners turn int8 masks into bool (u2dmarkov.util.checks.as_mask) and still refuse
     anything but 0/1."""
-    from u2dmarkov.validation import as_mask
+    from u2dmarkov.util.checks import as_mask
 
     m = np.zeros(N_ACTIONS, np.int8)
     m[[0, HOVER]] = 1

@@ -1,4 +1,4 @@
-"""Tests of the exact multi-UAV references (u2dmarkov.equilibrium) and the focal-UAV chain
+"""Tests of the exact multi-UAV references (u2dmarkov.game.equilibrium) and the focal-UAV chain
 behind them (chain.focal_success, optimum.reward_table / team_reward_table): against the
 full chain (chain.absorption, chain.cycle) and, on lattices small enough, against brute
 force over every joint trajectory."""
@@ -10,16 +10,16 @@ import scipy.optimize
 from hypothesis import given, strategies as st
 
 import u2dmarkov as um
-from u2dmarkov import chain
-from u2dmarkov.chain import absorption, focal_success
-from u2dmarkov.env import HOVER, N_ACTIONS, LatticeEnv
-from u2dmarkov.equilibrium import (RESPONSE_TOL, CooperativeBound, Exploitability,
+from u2dmarkov.markov import chain
+from u2dmarkov.markov.chain import absorption, focal_success
+from u2dmarkov.game.env import HOVER, N_ACTIONS, LatticeEnv
+from u2dmarkov.game.equilibrium import (RESPONSE_TOL, CooperativeBound, Exploitability,
                                    ResponseDynamics, _dual_table, _dual_usage,
                                    cooperative_ascent, cooperative_upper_bound,
                                    exploitability, iterated_best_response)
-from u2dmarkov.optimum import (backward_induction, reward_table, solve_uav,
+from u2dmarkov.game.optimum import (backward_induction, reward_table, solve_uav,
                                team_reward_table)
-from u2dmarkov.policies import Evaluation, evaluate, hover_policy, to_target_policy
+from u2dmarkov.game.policies import Evaluation, evaluate, hover_policy, to_target_policy
 
 #: focal_success and chain.absorption sum the same products in a different order (and the
 #: interpolation adds at most 2^T_t terms); 1e-13 is ~500 ulps of a probability.

@@ -1,4 +1,4 @@
-"""Tests of u2dmarkov.fading: Marcum Q1 against mpmath, fading laws, rate densities.
+"""Tests of u2dmarkov.model.fading: Marcum Q1 against mpmath, fading laws, rate densities.
 
 Reference values
 ----------------
@@ -27,8 +27,8 @@ import sympy as sp
 from hypothesis import given, strategies as st
 from scipy import integrate, stats
 
-from u2dmarkov import fading as fd
-from u2dmarkov import marcum as mq
+from u2dmarkov.model import fading as fd
+from u2dmarkov.model import marcum as mq
 
 #: Relative-error contract of marcum_q1 / marcum_q1_cdf (the task's requirement).
 #: Measured max is ~2e-13, set by the rounding of (b-a)^2/2 in exp(-(b-a)^2/2) when

@@ -16,9 +16,9 @@ from analysis import fig6_utility as F6
 from analysis import fig7_learning as F7
 from analysis import learning_sweep as LS
 from analysis import registry
-from u2dmarkov import sweep as S
-from u2dmarkov.chain import cycle
-from u2dmarkov.env import LatticeEnv
+from u2dmarkov.runs import sweep as S
+from u2dmarkov.markov.chain import cycle
+from u2dmarkov.game.env import LatticeEnv
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Summary numbers re-derived by plain pandas/scipy in float64: rounding only.

@@ -6,7 +6,7 @@ from hypothesis import given, strategies as st
 
 from analysis import fig9_maps as f9
 from analysis import switching_map as sm
-from u2dmarkov import maps
+from u2dmarkov.markov import maps
 from u2dmarkov import Params, absorption, cycle, focal_absorption
 
 #: Kernel vs cycle()/absorption(): the two are different summations of the same finite

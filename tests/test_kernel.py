@@ -15,10 +15,11 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import u2dmarkov as um
-from u2dmarkov import chain, link
-from u2dmarkov.params import (FC_GHZ_RANGE, H_MODEL_MAX, H_MODEL_MIN, NOISE_DBM_RANGE,
+from u2dmarkov.markov import chain
+from u2dmarkov.model import link, topology
+from u2dmarkov.model.params import (FC_GHZ_RANGE, H_MODEL_MAX, H_MODEL_MIN, NOISE_DBM_RANGE,
                               POWER_DBM_RANGE, R_TH_MAX, RICE_K_DB_RANGE)
-from u2dmarkov.reference import mode_probabilities_quad_direct
+from u2dmarkov.model.reference import mode_probabilities_quad_direct
 
 #: ``PU + PC = P_ts``: both sides are a few roundings of numbers <= 1 (the two integrals
 #: are scaled to sum to the exact tail mass), so 8 ulps of 1.
@@ -80,7 +81,7 @@ def test_high_bs_power_gives_answers_and_tiny_values_are_accurate(p_bs, fading):
 
 def test_direct_reference_agrees_with_the_difference_form_where_both_are_accurate():
     """The direct reference itself: equal to quad's ``P^u - int Psi f`` at moderate values."""
-    from u2dmarkov.reference import mode_probabilities_quad
+    from u2dmarkov.model.reference import mode_probabilities_quad
 
     p = um.Params()
     uav, dev = np.array([-150.0, -100.0, 100.0]), np.array([-350.0, -150.0, 0.0])
@@ -99,7 +100,7 @@ def test_long_transmission_part_is_iterative():
     mat = um.absorption(pu, pc, 1, algorithm="matrix")
     for f in ("u2d", "cellular", "failed"):
         np.testing.assert_allclose(getattr(rec, f), getattr(mat, f), rtol=0, atol=CHAIN_TOL)
-    res = um.cycle(*um.topology.random_cycle(um.Params(n_uavs=2, n_subchannels=1,
+    res = um.cycle(*topology.random_cycle(um.Params(n_uavs=2, n_subchannels=1,
                                                        t_trans=2000), 3, wander=4),
                    um.Params(n_uavs=2, n_subchannels=1, t_trans=2000))
     assert res.pu.shape == (2000, 2) and np.all((res.reward >= 0) & (res.reward <= 1))
@@ -301,7 +302,7 @@ def test_table_cache_is_bounded():
 # ----------------------------------------------------------------------- results frozen
 def test_result_types_are_frozen():
     p = um.Params(n_uavs=2, n_subchannels=1)
-    g = um.topology.random_cycle(p, 0, wander=3)
+    g = topology.random_cycle(p, 0, wander=3)
     res = um.cycle(*g, p)
     for arr in (res.reward, res.pu, res.rank, res.positions):
         with pytest.raises(ValueError):
@@ -319,7 +320,7 @@ def test_result_types_are_frozen():
 
 def test_chain_algorithm_is_named_algorithm_and_method_is_proposition_1():
     p = um.Params(n_uavs=2, n_subchannels=1)
-    g = um.topology.random_cycle(p, 1, wander=3)
+    g = topology.random_cycle(p, 1, wander=3)
     a = um.cycle(*g, p, method="paper", algorithm="matrix")
     b = um.cycle(*g, p, "paper", "recursion")
     np.testing.assert_allclose(a.reward, b.reward, rtol=0, atol=CHAIN_TOL)
@@ -332,6 +333,6 @@ def test_kernel_internal_error_check_is_not_reached_by_valid_input():
     """cycle()'s rounding clip raises only on an internal error (tested with a broken
     kernel in test_cycle.py); valid extremes pass through it."""
     p = um.Params(n_uavs=3, n_subchannels=1, p_bs_dbm=80.0, p_uav_dbm=-60.0)
-    res = um.cycle(*um.topology.random_cycle(p, 5, wander=6), p)
+    res = um.cycle(*topology.random_cycle(p, 5, wander=6), p)
     assert np.all(np.isfinite(res.reward))
     assert math.isfinite(float(chain.PROB_SUM_TOL))

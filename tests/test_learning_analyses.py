@@ -13,9 +13,9 @@ import u2dmarkov as um
 from analysis import fig8_trajectory, prop34_trajectories
 from analysis import learning_common as L
 from analysis import stats
-from u2dmarkov.chain import cycle
-from u2dmarkov.env import LatticeEnv
-from u2dmarkov.optimum import solve_uav
+from u2dmarkov.markov.chain import cycle
+from u2dmarkov.game.env import LatticeEnv
+from u2dmarkov.game.optimum import solve_uav
 
 #: The CSVs are written by pandas with full float precision (repr round-trip), so numbers
 #: re-read from them agree with the in-memory ones to rounding.
@@ -374,9 +374,9 @@ def test_train_cli_reproduces_a_figure_dqn_run(prop34, tmp_path, capsys):
     as the figure: here the quick Propositions 3-4 DQN of configuration 0 (one UAV, 100 m
     cell, the sweep's run seed; Fig. 8 builds its DQN the same way, with 20 episodes on a 400 m cell):
     the same greedy utility, bit for bit, and the same trajectory."""
-    from u2dmarkov import cli
-    from u2dmarkov.policies import evaluate
-    from u2dmarkov.dqn import MultiAgentDQN
+    from u2dmarkov.cli import main as cli
+    from u2dmarkov.game.policies import evaluate
+    from u2dmarkov.learn.dqn import MultiAgentDQN
 
     out, _ = prop34
     rows = pd.read_csv(out / "prop34_trajectories_quick.csv")

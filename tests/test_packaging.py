@@ -32,9 +32,9 @@ def test_metadata_license_and_python():
     assert meta["requires-python"] == ">=3.11" and sys.version_info >= (3, 11)
     assert meta["dynamic"] == ["version"]
     tool = _pyproject()["tool"]["setuptools"]
-    assert tool["packages"] == ["u2dmarkov"]                      # the wheel: the library only
-    assert _pyproject()["tool"]["setuptools"]["dynamic"]["version"]["attr"] == \
-        "u2dmarkov.__version__"
+    # the wheel: the library and its layer subpackages only
+    assert tool["packages"]["find"]["include"] == ["u2dmarkov", "u2dmarkov.*"]
+    assert tool["dynamic"]["version"]["attr"] == "u2dmarkov.util.version.__version__"
     assert any(d.startswith("markdown-it-py") for d in meta["optional-dependencies"]["test"])
 
 
@@ -71,20 +71,8 @@ def test_doctest_flags_agree_with_conftest():
     assert tuple(ini.split()) == DOCTEST_FLAGS
 
 
-#: Files scanned by test_no_file_points_outside_the_repository: the product's (README,
-#: metadata, CI, the reproduction layer, the command line and its helpers, their tests).
-#: The numerical modules and their tests are being cleaned by their owners at the same
-#: time; once merged, this becomes every tracked file (``None``).
-SCANNED = ("README.md", "CHANGELOG.md", "CITATION.cff", "pyproject.toml", "MANIFEST.in",
-           ".ci/", "analysis/", "figures/REPORT.md", "figures/report.json",
-           "u2dmarkov/__init__.py", "u2dmarkov/__main__.py", "u2dmarkov/cli.py",
-           "u2dmarkov/cliutil.py", "u2dmarkov/train_cli.py", "u2dmarkov/training.py",
-           "u2dmarkov/files.py", "u2dmarkov/plotting.py", "u2dmarkov/progress.py",
-           "u2dmarkov/scenario.py", "u2dmarkov/checkpoint.py", "tests/conftest.py",
-           "tests/test_cli.py", "tests/test_train_cli.py", "tests/test_reproduce.py",
-           "tests/test_readme.py", "tests/test_layers.py", "tests/test_packaging.py",
-           "tests/test_plotting.py", "tests/test_learning_analyses.py",
-           "tests/test_prop_analyses.py", "tests/test_claims.py")
+#: Files scanned by test_no_file_points_outside_the_repository: every tracked file.
+SCANNED = None
 
 
 @in_checkout

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from u2dmarkov import plotting
+from u2dmarkov.results import plotting
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Every file that draws: the library's plots (the module under test, checkout or wheel)
@@ -90,7 +90,7 @@ def test_saved_png_is_a_compact_palette_image_close_to_the_render(tmp_path):
 
     import matplotlib.pyplot as plt
 
-    from u2dmarkov.plotting import PNG_COLORS, save_figure
+    from u2dmarkov.results.plotting import PNG_COLORS, save_figure
 
     def draw():
         fig, ax = plt.subplots(figsize=(4, 3))

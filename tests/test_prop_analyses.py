@@ -7,7 +7,7 @@ import pytest
 import u2dmarkov as um
 from analysis import prop1_error, prop12_line
 
-#: The gridded tables (.csv.gz) round to u2dmarkov.files.TABLE_DIGITS = 10 significant
+#: The gridded tables (.csv.gz) round to u2dmarkov.util.files.TABLE_DIGITS = 10 significant
 #: digits: relative agreement 1e-9 (a factor 10 above the rounding).
 CSV_REL = 1e-9
 

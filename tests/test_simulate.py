@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from u2dmarkov import Params, cycle, outage_total
-from u2dmarkov.simulate import ProtocolEstimate, simulate_protocol
-from u2dmarkov.topology import random_cycle
+from u2dmarkov.markov.simulate import ProtocolEstimate, simulate_protocol
+from u2dmarkov.model.topology import random_cycle
 
 #: z-bound of every comparison (see the module docstring for the false-alarm rate).
 Z_BOUND = 5.0

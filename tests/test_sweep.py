@@ -1,4 +1,4 @@
-"""Tests of the sweep runner (u2dmarkov.sweep, ``u2dmarkov sweep``): the spec, run seeds,
+"""Tests of the sweep runner (u2dmarkov.runs.sweep, ``u2dmarkov sweep``): the spec, run seeds,
 resuming, atomic rows under kill -9 and concurrency, exploitability, and a dask cluster."""
 import concurrent.futures as cf
 import csv
@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 import u2dmarkov as um
-from u2dmarkov import sweep as S
-from u2dmarkov.env import HOVER, LatticeEnv
-from u2dmarkov.equilibrium import exploitability
+from u2dmarkov.runs import sweep as S
+from u2dmarkov.game.env import HOVER, LatticeEnv
+from u2dmarkov.game.equilibrium import exploitability
 
 #: A sweep small enough for CI (N = 2, 100 m cell, C = 4 cycles, 10 episodes): 16 runs
 #: with every kind of algo, two K and the exploitability, ~1 s of work.
@@ -199,7 +199,7 @@ def test_a_row_is_reproduced_by_u2dmarkov_train_with_its_run_seed(reference, alg
     """The recorded run_seed repeats the run outside the sweep, as the module docstring
     says: `u2dmarkov train --algo A --seed RUN_SEED --topology-seed T --episodes E` (the
     spec's settings as options), on a fresh env without precomputed tables."""
-    from u2dmarkov.cli import main
+    from u2dmarkov.cli.main import main
 
     row = S.read_runs(reference)
     row = row[(row.algo == algo) & (row.n_subchannels == 2)].iloc[1]
@@ -218,7 +218,7 @@ def test_a_row_is_reproduced_by_u2dmarkov_train_with_its_run_seed(reference, alg
 def test_every_learner_of_the_protocol_runs_in_a_sweep(tmp_path):
     """shared_dqn and vdn (and every learner of training.ALGOS) are sweep algos, trained on
     the spec's budget: each row's total is training.train's on that budget."""
-    from u2dmarkov.training import ALGOS, learner_config, train
+    from u2dmarkov.learn.training import ALGOS, learner_config, train
 
     assert set(ALGOS) <= set(S.SWEEP_ALGOS)
     spec = {**TINY, "algos": ["shared_dqn", "vdn"], "seeds": 1, "episodes": 3,
@@ -247,7 +247,7 @@ def test_rows_and_curves(reference):
     # hover is seed-free and K-independent in its trajectory: its rewards are the chain's
     env = LatticeEnv.random(um.Params(n_uavs=2, cell_radius=100.0, n_subchannels=1), seed=0,
                             max_cycles=4)
-    from u2dmarkov.policies import evaluate, hover_policy
+    from u2dmarkov.game.policies import evaluate, hover_policy
     ev = evaluate(env, hover_policy(env))
     hover = rows[(rows.algo == "hover") & (rows.n_subchannels == 1)].iloc[0]
     assert hover.total_utility == ev.total_utility
@@ -281,8 +281,8 @@ def test_grown_algos_add_the_cooperative_references_and_keep_the_finished_rows(
         reference, tmp_path):
     """A folder made with the old algos accepts the spec grown by the references and runs
     only them; their rows are the exact references of equilibrium, computed directly."""
-    from u2dmarkov.equilibrium import cooperative_ascent, cooperative_upper_bound
-    from u2dmarkov.policies import evaluate, to_target_policy
+    from u2dmarkov.game.equilibrium import cooperative_ascent, cooperative_upper_bound
+    from u2dmarkov.game.policies import evaluate, to_target_policy
 
     S.run_sweep(TINY, tmp_path)
     before = _rows(tmp_path)
@@ -412,7 +412,7 @@ def _best_by_enumeration(env, uav, trajectory):
 @pytest.mark.parametrize("policy", ["hover", "random"])
 def test_exploitability_equals_exhaustive_best_responses(policy):
     """N = 2 on a 40 m cell (45 lattice points), C = 2: every move sequence enumerated."""
-    from u2dmarkov.policies import evaluate, hover_policy
+    from u2dmarkov.game.policies import evaluate, hover_policy
 
     p = um.Params(n_uavs=2, n_subchannels=1, cell_radius=40.0)
     env = LatticeEnv.random(p, seed=3, max_cycles=2)
@@ -536,8 +536,8 @@ def test_cli_local_and_dask_cluster_give_the_same_rows(reference, tmp_path):
 
 def test_cli_unreachable_scheduler_is_one_line(tmp_path, monkeypatch, capsys):
     pytest.importorskip("distributed")
-    from u2dmarkov import sweep_cli
-    from u2dmarkov.cli import main
+    from u2dmarkov.cli import sweep as sweep_cli
+    from u2dmarkov.cli.main import main
 
     monkeypatch.setattr(sweep_cli, "SCHEDULER_TIMEOUT_S", 2)   # nothing listens on port 9
     spec = _spec_file(tmp_path, TINY)

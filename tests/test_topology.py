@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from u2dmarkov import Params
-from u2dmarkov.topology import LATTICE_MOVES, random_cycle, random_topology
+from u2dmarkov.model.topology import LATTICE_MOVES, random_cycle, random_topology
 
 #: Coordinates of up to ~500 m carry ~1e-13 m of rounding when a 25 m step is subtracted.
 ROUND_M = 1e-9
@@ -25,7 +25,7 @@ def test_random_cycle_bounds_and_determinism(wander):
 
 
 def test_lattice_moves_are_the_27_unit_moves_in_action_order():
-    from u2dmarkov.env import ACTIONS
+    from u2dmarkov.game.env import ACTIONS
     np.testing.assert_array_equal(LATTICE_MOVES, ACTIONS)
 
 

@@ -7,12 +7,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from u2dmarkov import Params, cli
-from u2dmarkov.policies import evaluate, masked_argmax
-from u2dmarkov.chain import utility
-from u2dmarkov.dqn import MultiAgentDQN
-from u2dmarkov.env import LatticeEnv
-from u2dmarkov.training import ALGOS, LEARNERS
+from u2dmarkov import Params
+from u2dmarkov.cli import main as cli
+from u2dmarkov.game.policies import evaluate, masked_argmax
+from u2dmarkov.markov.chain import utility
+from u2dmarkov.learn.dqn import MultiAgentDQN
+from u2dmarkov.game.env import LatticeEnv
+from u2dmarkov.learn.training import ALGOS, LEARNERS
 
 #: A tiny case: 2 UAVs on a 60 m cell (lattices of ~60 points), 5-cycle episodes.
 TINY = ["--n-uavs", "2", "--cell-radius", "60", "--max-cycles", "5", "--quiet"]
@@ -125,7 +126,7 @@ def test_resume_is_bit_for_bit(algo, tmp_path, capsys, monkeypatch):
     written, as a killed run leaves it) ends exactly as the uninterrupted 6-episode run."""
     import shutil
 
-    from u2dmarkov import training
+    from u2dmarkov.learn import training
 
     hidden = ["--hidden", "1"] if algo != "iql" else []
     args = [*TINY, *hidden, "--seed", "3", "--checkpoint-every", "3"]
@@ -162,8 +163,8 @@ def test_resume_is_bit_for_bit(algo, tmp_path, capsys, monkeypatch):
 
 def test_extending_a_run_keeps_its_schedule(tmp_path, capsys):
     """--episodes beyond the first run's plan continues with the first run's config (its
-    epsilon schedule was fixed by the planned budget, u2dmarkov.training.learner_config)."""
-    from u2dmarkov.training import learner_config
+    epsilon schedule was fixed by the planned budget, u2dmarkov.learn.training.learner_config)."""
+    from u2dmarkov.learn.training import learner_config
 
     a, b = tmp_path / "a", tmp_path / "b"
     assert run(["train", "--algo", "dqn", "--episodes", "3", "--out", str(a), *TINY],
@@ -344,7 +345,7 @@ def test_kill_9_after_a_periodic_checkpoint_resumes_bit_for_bit(algo, tmp_path):
 
 def test_periodic_checkpoints_carry_their_metadata(tmp_path, capsys):
     """checkpoint.json is rewritten with every periodic checkpoint, consistent with it."""
-    from u2dmarkov import training
+    from u2dmarkov.learn import training
 
     seen = []
     original = training.train
@@ -431,7 +432,7 @@ def test_more_bad_arguments_exit_2(argv, fragment, tmp_path, capsys):
 
 
 def test_bad_out_is_found_before_training(tmp_path, capsys, monkeypatch):
-    from u2dmarkov import training
+    from u2dmarkov.learn import training
 
     monkeypatch.setattr(training, "train", lambda *a, **k: pytest.fail("trained"))
     f = tmp_path / "file"
@@ -442,9 +443,9 @@ def test_bad_out_is_found_before_training(tmp_path, capsys, monkeypatch):
 
 
 def test_divergence_is_one_line_exit_1(tmp_path, capsys, monkeypatch):
-    """An ArithmeticError from training (u2dmarkov.nn.DivergenceError is a
+    """An ArithmeticError from training (u2dmarkov.learn.nn.DivergenceError is a
     FloatingPointError) ends the command with one line and exit status 1."""
-    from u2dmarkov import training
+    from u2dmarkov.learn import training
 
     def diverge(*a, **k):
         raise FloatingPointError("UAV uav_0: non-finite loss at update 7")

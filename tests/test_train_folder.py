@@ -16,8 +16,8 @@ import shutil
 import numpy as np
 import pytest
 
-from u2dmarkov.cli import main
-from u2dmarkov.env import LatticeEnv
+from u2dmarkov.cli.main import main
+from u2dmarkov.game.env import LatticeEnv
 
 TINY = ["--n-uavs", "2", "--cell-radius", "60", "--max-cycles", "5", "--hidden", "0",
         "--quiet"]

@@ -1,4 +1,4 @@
-"""The learner protocol (u2dmarkov.learner, u2dmarkov.training.train) for every learner:
+"""The learner protocol (u2dmarkov.learn.learner, u2dmarkov.learn.training.train) for every learner:
 budgets in environment steps and the cut last episode, bit-for-bit resume, evaluation
 curves that do not change training, greedy policies that draw no randomness, policy
 objects, the discount from Params only, configurations validated once, and the learners'
@@ -13,15 +13,15 @@ import numpy as np
 import pytest
 
 from u2dmarkov import Params
-from u2dmarkov.chain import utility
-from u2dmarkov.coop import SharedDQNConfig, VDNConfig
-from u2dmarkov.dqn import DQNConfig, MultiAgentDQN
-from u2dmarkov.env import LatticeEnv
-from u2dmarkov.learner import STOP_TRAINING, fit
-from u2dmarkov.pg import PGConfig, PGLearner
-from u2dmarkov.policies import OpenLoopPolicy, Policy, evaluate, masked_argmax
-from u2dmarkov.tabular import IQLConfig, IQLLearner
-from u2dmarkov.training import (ALGOS, LEARNERS, TrainResult, learner_config, solve_exact,
+from u2dmarkov.markov.chain import utility
+from u2dmarkov.learn.coop import SharedDQNConfig, VDNConfig
+from u2dmarkov.learn.dqn import DQNConfig, MultiAgentDQN
+from u2dmarkov.game.env import LatticeEnv
+from u2dmarkov.learn.learner import STOP_TRAINING, fit
+from u2dmarkov.learn.pg import PGConfig, PGLearner
+from u2dmarkov.game.policies import OpenLoopPolicy, Policy, evaluate, masked_argmax
+from u2dmarkov.learn.tabular import IQLConfig, IQLLearner
+from u2dmarkov.learn.training import (ALGOS, LEARNERS, TrainResult, learner_config, solve_exact,
                                 train)
 
 #: The tiny case: 2 UAVs on a 60 m cell (lattices of ~60 points), 5-cycle episodes.
@@ -461,7 +461,7 @@ def test_multi_agent_dqn_is_the_dqn_learner():
 
 
 def test_masks_are_validated_at_the_learners_boundary():
-    from u2dmarkov.validation import as_masks
+    from u2dmarkov.util.checks import as_masks
 
     with pytest.raises(ValueError, match=r"no available action \(all False\) in row\(s\) \[1\]"):
         as_masks([[1, 0], [0, 0]], 2, 2)
@@ -486,7 +486,7 @@ def test_training_runs_blas_on_one_thread_and_restores_the_count():
     the DQN's float32 products in the same order) and restores the caller's count."""
     from threadpoolctl import threadpool_info, threadpool_limits
 
-    from u2dmarkov.learner import TRAIN_BLAS_THREADS
+    from u2dmarkov.learn.learner import TRAIN_BLAS_THREADS
 
     def blas_threads():        # the BLAS numpy's products run on (scipy may bring its own)
         return {p["num_threads"] for p in threadpool_info()
@@ -504,7 +504,7 @@ def test_training_runs_blas_on_one_thread_and_restores_the_count():
 def test_base_classes_refuse_an_incomplete_subclass():
     """Policy and Learner are abstract: a subclass missing a required method is a TypeError
     when made, not a NotImplementedError deep in training."""
-    from u2dmarkov.learner import Learner
+    from u2dmarkov.learn.learner import Learner
 
     class HalfPolicy(Policy):
         def act(self, obs, infos):

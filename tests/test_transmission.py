@@ -1,7 +1,7 @@
 """transmission.py: STPs, rate laws and Proposition 1 against independent references.
 
 References (none imports transmission.py or fading.py):
-* mpmath at 30+ digits (``u2dmarkov.reference.marcum_q1_mp`` / ``mode_probabilities_mp``),
+* mpmath at 30+ digits (``u2dmarkov.model.reference.marcum_q1_mp`` / ``mode_probabilities_mp``),
 * adaptive ``scipy.integrate.quad`` over the rate axis with the printed densities,
 * a seeded Monte Carlo of the instantaneous rates, judged with a stated z-bound.
 """
@@ -15,9 +15,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from u2dmarkov import Params
-from u2dmarkov.reference import (link_parameters, marcum_q1_mp, mode_probabilities_mc,
+from u2dmarkov.model.reference import (link_parameters, marcum_q1_mp, mode_probabilities_mc,
                                  mode_probabilities_quad)
-from u2dmarkov.transmission import (mode_probabilities, rate_sf_cellular, rate_sf_u2d,
+from u2dmarkov.model.transmission import (mode_probabilities, rate_sf_cellular, rate_sf_u2d,
                                     outage_total, outage_u2d, stp_air, stp_cellular,
                                     stp_ground, stp_total, stp_u2d)
 
@@ -38,7 +38,7 @@ Z_BOUND = 4.5
 #
 #   import mpmath as mp
 #   from u2dmarkov import Params
-#   from u2dmarkov.reference import mode_probabilities_mp
+#   from u2dmarkov.model.reference import mode_probabilities_mp
 #   with mp.workdps(30):
 #       pu, pc = mode_probabilities_mp([-150, -100, 100], [-350, -150, 0],
 #                                      Params(fading=FAD), METHOD, dps=30)

@@ -1,7 +1,7 @@
 """``python -m u2dmarkov``: the same as the ``u2dmarkov`` command."""
 import sys
 
-from .cli import main
+from .cli.main import main
 
 if __name__ == "__main__":
     sys.exit(main())

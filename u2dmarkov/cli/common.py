@@ -1,0 +1,231 @@
+"""What the subcommands of ``u2dmarkov`` share: the parser, options, scenario merging,
+validation of the command-line values, output folders and the exit statuses.
+
+Light by design: importing it (and building a parser) imports neither matplotlib nor the
+learning stack; each subcommand imports what it needs when it runs.
+
+Exit statuses (:func:`u2dmarkov.cli.main.main`): 0 done, 1 the computation failed (e.g. training
+diverged), 2 bad input -- one line ``u2dmarkov: error: ...`` on stderr, no traceback --, 130
+interrupted (Ctrl-C).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import math
+
+from ..model.params import FADING_CONVENTIONS, RICE_K_MODELS, Params
+from ..model.scenario import load_scenario, params_from
+
+__all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED", "UsageError", "Parser",
+           "lazy_choice", "point", "point_value", "add_params_options", "add_common",
+           "settings", "check_type", "check_int", "check_in_cell", "check_name",
+           "output_dir", "explicit_params"]
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class UsageError(Exception):
+    """A bad command line (turned into one line on stderr and exit status 2)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line (:class:`UsageError`), no usage block."""
+
+    def error(self, message):
+        raise UsageError(f"{self.prog}: error: {message}")
+
+
+class lazy_choice:
+    """``type=`` for argparse: a value of type ``kind`` that must be one of the values of a
+    ``"module:attribute"``, imported only when the option is given -- so a parser can offer a
+    heavy module's choices without importing it when it is built or prints ``--help``
+    (argparse's ``choices=`` is iterated to format the help).
+
+    Examples
+    --------
+    >>> lazy_choice("u2dmarkov.model.params:FADING_CONVENTIONS")("power")
+    'power'
+    """
+
+    def __init__(self, ref, kind=str):
+        self.ref = ref
+        self.kind = kind
+        self.__name__ = kind.__name__      # argparse names the type in its messages
+
+    def choices(self):
+        mod, _, attr = self.ref.partition(":")
+        return tuple(getattr(importlib.import_module(mod), attr))
+
+    def __call__(self, text):
+        try:
+            value = self.kind(text)
+        except ValueError:
+            value = None
+        allowed = self.choices()
+        if value not in allowed:
+            raise argparse.ArgumentTypeError(
+                f"invalid choice: {text!r} (choose from {', '.join(map(str, allowed))})")
+        return value
+
+
+# --------------------------------------------------------------------------- values
+def point(text):
+    """``"X,Y"`` or ``"X,Y,Z"`` [m] -> a tuple of 3 floats (``Z = 0`` if omitted).
+
+    Examples
+    --------
+    >>> point("-350,-150")
+    (-350.0, -150.0, 0.0)
+    """
+    try:
+        vals = [float(v) for v in str(text).split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y or X,Y,Z in metres, got {text!r}")
+    if len(vals) not in (2, 3) or not all(math.isfinite(v) for v in vals):
+        raise argparse.ArgumentTypeError(f"expected X,Y or X,Y,Z in metres, got {text!r}")
+    return tuple(vals + [0.0] * (3 - len(vals)))
+
+
+def point_value(value, key):
+    """A scenario value (list of 2-3 numbers or an ``"X,Y"`` string) -> a 3-tuple [m]."""
+    if isinstance(value, str):
+        try:
+            return point(value)
+        except argparse.ArgumentTypeError as exc:
+            raise ValueError(f"{key}: {exc}") from None
+    if (isinstance(value, (list, tuple)) and len(value) in (2, 3)
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                    and math.isfinite(v) for v in value)):
+        return tuple(float(v) for v in value) + (0.0,) * (3 - len(value))
+    raise ValueError(f"{key} must be [x, y] or [x, y, z] in metres, got {value!r}")
+
+
+_FIELD_TYPES = {"int": int, "float": float, "str": str}
+_FIELD_CHOICES = {"fading": FADING_CONVENTIONS, "rice_k_model": RICE_K_MODELS}
+
+
+def add_params_options(parser):
+    """One option per :class:`Params` field (``--r-th``...), default: not given."""
+    g = parser.add_argument_group("model parameters (Params fields; default: Table III)")
+    for f in dataclasses.fields(Params):
+        g.add_argument("--" + f.name.replace("_", "-"), dest="param_" + f.name,
+                       type=_FIELD_TYPES[f.type], choices=_FIELD_CHOICES.get(f.name),
+                       default=None, metavar=f.name.upper() if f.name not in _FIELD_CHOICES
+                       else None, help=f"Params.{f.name} (default {f.default!r})")
+
+
+def add_common(parser, out=True, out_default="."):
+    """``--scenario``, ``--out`` (if ``out``), ``--quiet`` and the :class:`Params` options."""
+    parser.add_argument("--scenario", metavar="FILE",
+                        help="JSON or TOML file with keys of this command and a 'params' "
+                             "table; options on the command line override it")
+    if out:
+        parser.add_argument("--out", metavar="DIR", default=out_default,
+                            help=f"output folder (default: {out_default}); created, and "
+                                 "checked before any work")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_params_options(parser)
+
+
+def explicit_params(args) -> dict:
+    """The :class:`Params` fields given as options on the command line."""
+    return {f.name: getattr(args, "param_" + f.name) for f in dataclasses.fields(Params)
+            if getattr(args, "param_" + f.name, None) is not None}
+
+
+def settings(args, defaults, points=(), point_lists=()):
+    """Defaults, overlaid by the scenario file, overlaid by explicit options.
+
+    ``points`` names settings that are one position, ``point_lists`` settings that are a
+    list of positions (each converted by :func:`point_value`).  Returns
+    ``(settings, params)``.
+    """
+    got = dict(defaults)
+    fields = {}
+    if args.scenario:
+        data = load_scenario(args.scenario, defaults.keys())
+        fields.update(data.pop("params", {}))
+        got.update(data)
+    for key in defaults:
+        val = getattr(args, key, None)
+        if val is not None:
+            got[key] = val
+    for key in points:
+        if got.get(key) is not None:
+            got[key] = point_value(got[key], key)
+    for key in point_lists:
+        val = got.get(key)
+        if val is None:
+            continue
+        if not isinstance(val, (list, tuple)) or not val:
+            raise ValueError(f"{key} must be a list of [x, y] positions in metres, got {val!r}")
+        got[key] = [point_value(v, key) for v in val]
+    fields.update(explicit_params(args))
+    return got, params_from(fields)
+
+
+def check_type(settings, key, kind):
+    """``settings[key]`` if it is of ``kind`` (int, float -- ints accepted --, str, bool),
+    else ``ValueError`` naming the key (scenario files can hold any JSON value)."""
+    val = settings[key]
+    if kind is float:
+        ok = isinstance(val, (int, float)) and not isinstance(val, bool)
+    elif kind is bool:
+        ok = isinstance(val, bool)
+    else:
+        ok = isinstance(val, kind) and not isinstance(val, bool)
+    if not ok:
+        raise ValueError(f"{key} must be {kind.__name__}, got {val!r}")
+    return float(val) if kind is float else val
+
+
+def check_int(settings, key, lo, hi=None, why=""):
+    """An integer setting in ``[lo, hi]``; the message names the option, the value, the
+    range and (for ``hi``) why the limit is there."""
+    v = check_type(settings, key, int)
+    opt = "--" + key.replace("_", "-")
+    if v < lo:
+        raise ValueError(f"{opt} must be an integer >= {lo}, got {v}")
+    if hi is not None and v > hi:
+        raise ValueError(f"{opt} must be <= {hi}{' (' + why + ')' if why else ''}, got {v}")
+    return v
+
+
+def check_in_cell(position, params, what):
+    """``ValueError`` unless ``position`` lies in the cell disc (radius ``cell_radius``
+    around the BS); returns it."""
+    x, y = float(position[0]), float(position[1])
+    r = math.hypot(x, y)
+    if not r <= params.cell_radius:
+        raise ValueError(f"{what} ({x:g}, {y:g}) is outside the cell: {r:.1f} m from the BS, "
+                         f"cell radius {params.cell_radius:g} m")
+    return position
+
+
+def check_name(name, option="--name"):
+    """An output file stem: non-empty, no path separator, not ``.``/``..``, printable, so
+    that the files stay inside ``--out``.
+
+    Examples
+    --------
+    >>> check_name("fig_a")
+    'fig_a'
+    """
+    if not isinstance(name, str) or not name or name in (".", "..") or "/" in name \
+            or "\\" in name or "\0" in name or not name.isprintable() or name.startswith("-"):
+        raise ValueError(f"{option} must be a file stem without path separators (not '', '.', "
+                         f"'..', nor starting with '-'), got {name!r}")
+    return name
+
+
+def output_dir(path, names=(), option="--out"):
+    """:func:`u2dmarkov.util.files.prepare_output_dir` with the option named in the message."""
+    from ..util.files import prepare_output_dir
+
+    try:
+        return prepare_output_dir(path, names)
+    except ValueError as exc:
+        raise ValueError(f"{option} {path}: {exc}") from None
+

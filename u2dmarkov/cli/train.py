@@ -1,0 +1,444 @@
+"""``u2dmarkov train``: train one learner on a seeded topology, with checkpoints and a curve.
+
+::
+
+    u2dmarkov train --algo dqn|shared_dqn|vdn|pg|iql|vi (--episodes E | --budget STEPS)
+                    --seed S --out DIR
+                    [--topology-seed T | --device X,Y --target X,Y ...] [--max-cycles C]
+                    [--hidden Z] [--lr LR] [--checkpoint-every N] [--resume CHECKPOINT]
+                    [Params options ...]
+
+Writes into ``DIR`` (checked before any work; temporary files of killed runs are removed):
+
+* ``checkpoint.npz`` -- the learner's whole training state
+  (:meth:`u2dmarkov.learn.learner.Learner.save`: networks or Q tables, optimiser state, replay
+  memory, generator states, counters, the history), after every ``--checkpoint-every``
+  episodes and at the end; ``vi``: the optimal values, policy and trajectory (``N = 1``) or
+  the iterated-best-response trajectories (``N > 1``).  Always ``np.savez`` with JSON
+  metadata inside, written atomically (unique temp file + rename).
+* ``checkpoint.json`` -- metadata (:data:`METADATA_VERSION`): ``run`` (algo, seeds, the
+  ``budget`` in environment steps and its ``episodes`` as first planned, ``max_cycles``,
+  hidden, lr, devices/targets if given), every ``Params`` field, the learner's config,
+  ``checkpoint_episode`` (the episodes in ``checkpoint.npz``) and, once finished,
+  ``result``.  Written right after *every* checkpoint, so a run killed after a periodic
+  checkpoint resumes from it.
+* ``returns.csv`` -- per training episode the total and per-UAV discounted return (``vi``:
+  per IBR round, or the one exact solve).
+* ``training_curve.png`` -- that curve, its moving average and the final greedy utility.
+
+Printed: the final **total utility** (sum over UAVs of the discounted return of a greedy
+episode from the start positions) and, for the first ``min(N, BR_MAX_UAVS)`` UAVs, the
+**best-response fraction**: the UAV's utility over the exact optimum of its own C-cycle
+problem with the other UAVs following the *learned* trajectories (``solve_uav(env, i,
+others=learned trajectory, horizon=C)``; for ``N = 1`` the true optimum).
+
+Decisions:
+
+* ``--seed`` seeds the learner; the topology (devices and targets uniform in the disc) uses
+  ``--topology-seed`` (default: the same value).  ``--device``/``--target`` (repeated, one
+  pair per UAV) give the topology instead; ``N`` is then their number.
+* The budget is counted in environment steps (:mod:`u2dmarkov.learn.learner`): ``--budget STEPS``,
+  or ``--episodes E`` for ``E * C`` steps (one or the other).  A budget that is not a
+  multiple of ``C`` ends with the last episode cut at the budget.
+* The learner is configured exactly as the reproduction layer's figures configure it
+  (:func:`u2dmarkov.learn.training.learner_config` for the budget, with ``hidden``/``lr`` only,
+  then :func:`u2dmarkov.learn.training.train`): the same seed, episodes and set-up give the same
+  run, bit for bit, as the figure's (e.g. Fig. 8's DQN: ``--n-uavs 1 --device -350,-150
+  --target 50,-200``).
+* ``--hidden Z`` is a preset of :data:`u2dmarkov.learn.nn.HIDDEN_PRESETS` for the DQN family
+  (default 3) and for PG's policy network (default one hidden layer of 64).  ``--lr`` is the
+  DQN family's initial rate (default 1e-3), PG's Adam rate (1e-2) or IQL's step ``alpha``
+  (0.5), in ``(0, LR_MAX]``; ``vi`` takes neither.
+* ``--episodes`` for ``vi``: the maximum number of best-response rounds (``N > 1``);
+  ``--budget``, ``--checkpoint-every`` and ``--resume`` do not apply to it.
+* ``--resume`` continues any learner's run from its ``checkpoint.npz`` (periodic or final):
+  bit for bit the uninterrupted run, since the learner restores its whole state and the
+  config (epsilon schedule included) saved with it.  ``--episodes``/``--budget`` is the
+  total (default: the first run's plan); a larger total than first planned extends the run
+  with the first run's schedule (not possible after a final episode cut at the budget).
+  Settings not given are taken from ``checkpoint.json``; settings given must equal it.
+* A new (not resumed) run into a folder replaces the run there: its old ``checkpoint.json``
+  is removed before training, so the folder never pairs one run's metadata with another's
+  checkpoint.
+* Training that diverges (``u2dmarkov.learn.nn.DivergenceError``, an ``ArithmeticError``) ends
+  with one line on stderr and exit status 1.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from .common import (add_common, check_in_cell, check_int, check_type, explicit_params,
+                      lazy_choice, output_dir, point, settings)
+
+__all__ = ["add_arguments", "run", "BR_MAX_UAVS", "CHECKPOINT", "METADATA", "RETURNS",
+           "CURVE", "LR_MAX", "METADATA_VERSION", "read_metadata"]
+
+#: Best-response fractions are computed for the first min(N, 3) UAVs (one exact C-cycle
+#: solve each: seconds at the paper's sizes).
+BR_MAX_UAVS = 3
+CHECKPOINT, METADATA, RETURNS, CURVE = ("checkpoint.npz", "checkpoint.json", "returns.csv",
+                                        "training_curve")
+#: The largest ``--lr``: the learning layer's bound (:data:`u2dmarkov.util.checks.LR_MAX`: an
+#: Adam step moves each weight by about ``lr``, and the paper's weights start below 0.45, so a
+#: step of 1 already replaces a network by noise; IQL's ``alpha`` is a convex weight, at most
+#: 1 by definition).
+from ..util.checks import LR_MAX  # noqa: E402
+_FORMAT = "u2dmarkov.train"
+#: Version of the ``checkpoint.json`` layout (2: ``checkpoint_episode``, planned episodes,
+#: devices/targets, resolved hidden/lr; 3: ``run.budget`` in environment steps and every
+#: learner resumable).  Version 2 files are read too (their budget is episodes x C).
+METADATA_VERSION = 3
+_READS = (2, 3)
+_DEFAULTS = dict(algo=None, episodes=None, budget=None, seed=0, topology_seed=None,
+                 max_cycles=30, hidden=None, lr=None, checkpoint_every=None, devices=None,
+                 targets=None)
+#: Settings that must agree between a checkpoint and its resumed run.
+_RUN_KEYS = ("algo", "seed", "topology_seed", "max_cycles", "hidden", "lr", "devices",
+             "targets")
+#: Learners with hidden layers (``--hidden``), and their default preset (None: PG's own).
+_HIDDEN_DEFAULT = {"dqn": 3, "shared_dqn": 3, "vdn": 3, "pg": None}
+
+
+def add_arguments(p):
+    """The options of ``u2dmarkov train`` (imports nothing of the learning stack)."""
+    p.add_argument("--algo", type=lazy_choice("u2dmarkov.learn.training:COMMAND_ALGOS"),
+                   metavar="ALGO",
+                   help="learner: dqn, shared_dqn, vdn, pg, iql, or vi (the exact reference); "
+                        "required")
+    p.add_argument("--episodes", type=int,
+                   help="training episodes in all, a budget of episodes x C environment "
+                        "steps (vi: best-response rounds); or --budget")
+    p.add_argument("--budget", type=int, metavar="STEPS",
+                   help="environment steps in all (the last episode is cut at the budget); "
+                        "or --episodes")
+    p.add_argument("--seed", type=int, help="seed of the learner (default 0)")
+    p.add_argument("--topology-seed", type=int,
+                   help="seed of the devices and targets (default: --seed)")
+    p.add_argument("--device", dest="devices", type=point, action="append",
+                   help="a UAV's device X,Y [m] (repeat, one per UAV, with --target; "
+                        "instead of a random topology)")
+    p.add_argument("--target", dest="targets", type=point, action="append",
+                   help="that UAV's sensing target X,Y [m] (repeat, same order)")
+    p.add_argument("--max-cycles", type=int, help="episode length C [cycles] (default 30)")
+    p.add_argument("--hidden", type=lazy_choice("u2dmarkov.learn.nn:HIDDEN_PRESETS", int),
+                   metavar="Z", help="hidden-layer preset Z, one of u2dmarkov.learn.nn."
+                                     "HIDDEN_PRESETS (dqn, shared_dqn, vdn default 3; pg "
+                                     "default one layer of 64)")
+    p.add_argument("--lr", type=float,
+                   help=f"learning rate in (0, {LR_MAX:g}] (dqn family 1e-3, pg 1e-2, "
+                        f"iql alpha 0.5)")
+    p.add_argument("--checkpoint-every", type=int,
+                   help="also save the learner every N episodes")
+    p.add_argument("--resume", metavar="CHECKPOINT",
+                   help="continue the run of a checkpoint.npz (any learner but vi)")
+    add_common(p)
+
+
+# --------------------------------------------------------------------------- metadata
+def _fail(path, message):
+    raise ValueError(f"--resume: {path}: {message}")
+
+
+def _is_int(v, lo=0):
+    return isinstance(v, int) and not isinstance(v, bool) and v >= lo
+
+
+def _points_field(v):
+    return v is None or (isinstance(v, list) and v and all(
+        isinstance(p, list) and len(p) == 3 and all(
+            isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
+            for c in p) for p in v))
+
+
+def read_metadata(path):
+    """Read and check a ``checkpoint.json``; every malformed field is a ``ValueError``
+    naming the file and the field.  Returns ``(meta, params)``; a version 2 file gets its
+    ``run.budget`` (``episodes * max_cycles``)."""
+    from ..model.params import Params
+    from ..learn.training import COMMAND_ALGOS
+
+    path = Path(path)
+    try:
+        meta = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        _fail(path, f"unreadable or not JSON ({exc})")
+    if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
+        _fail(path, f"not a u2dmarkov train metadata file (format must be {_FORMAT!r})")
+    if meta.get("version") not in _READS:
+        _fail(path, f"version {meta.get('version')!r}; this u2dmarkov reads versions "
+                    f"{', '.join(map(str, _READS))}")
+    run = meta.get("run")
+    if not isinstance(run, dict):
+        _fail(path, "field 'run' must be an object")
+    if meta["version"] == 2 and _is_int(run.get("episodes"), 1) and \
+            _is_int(run.get("max_cycles"), 1):
+        run["budget"] = run["episodes"] * run["max_cycles"]
+    checks = {
+        "algo": (lambda v: v in COMMAND_ALGOS, f"one of {COMMAND_ALGOS}"),
+        "episodes": (lambda v: _is_int(v, 1), "an integer >= 1"),
+        "budget": (lambda v: v is None or _is_int(v, 1), "null or an integer >= 1"),
+        "seed": (_is_int, "an integer >= 0"),
+        "topology_seed": (_is_int, "an integer >= 0"),
+        "max_cycles": (lambda v: _is_int(v, 1), "an integer >= 1"),
+        "hidden": (lambda v: v is None or _is_int(v), "null or an integer >= 0"),
+        "lr": (lambda v: v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)
+                                       and 0 < v <= LR_MAX), f"null or a number in (0, {LR_MAX:g}]"),
+        "devices": (_points_field, "null or a list of [x, y, z]"),
+        "targets": (_points_field, "null or a list of [x, y, z]"),
+    }
+    for key, (ok, allowed) in checks.items():
+        if key not in run or not ok(run[key]):
+            _fail(path, f"field 'run.{key}' = {run.get(key, '<missing>')!r} is not {allowed}")
+    if not _is_int(meta.get("checkpoint_episode")):
+        _fail(path, f"field 'checkpoint_episode' = {meta.get('checkpoint_episode')!r} is not "
+                    "an integer >= 0")
+    if not isinstance(meta.get("params"), dict):
+        _fail(path, "field 'params' must be an object of Params fields")
+    try:
+        params = Params.from_dict(meta["params"])
+    except (TypeError, ValueError) as exc:
+        _fail(path, f"field 'params': {exc}")
+    return meta, params
+
+
+def _resume_settings(args, s):
+    """Merge the settings of a run with those of the checkpoint it resumes."""
+    ckpt = Path(args.resume)
+    if not ckpt.is_file():
+        raise ValueError(f"--resume {args.resume}: no such checkpoint file")
+    meta_path = ckpt.with_name(METADATA)
+    if not meta_path.is_file():
+        raise ValueError(f"--resume {args.resume}: no {METADATA} beside it (not written by "
+                         "u2dmarkov train)")
+    meta, saved = read_metadata(meta_path)
+    run = meta["run"]
+    for key in _RUN_KEYS:
+        given = s[key] if key in ("devices", "targets") else getattr(args, key, None)
+        if key in ("devices", "targets") and given is not None:
+            given = [list(p) for p in given]
+        if given is not None and given != run[key]:
+            raise ValueError(f"--{key.rstrip('s').replace('_', '-')} {given} differs from "
+                             f"the checkpoint's {run[key]!r}")
+        s[key] = run[key]
+    for k, v in explicit_params(args).items():
+        if getattr(saved, k) != v:
+            raise ValueError(f"--{k.replace('_', '-')} {v} differs from the checkpoint's "
+                             f"{getattr(saved, k)!r}")
+    if s["episodes"] is None and s["budget"] is None:
+        s["budget"] = run["budget"]
+    s["planned"] = run                   # the plan that fixed the saved config's schedule
+    return s, saved
+
+
+def _checkpoint_progress(path):
+    """``(episodes, environment steps)`` in a learner's ``checkpoint.npz`` (its own
+    metadata: authoritative even if the ``checkpoint.json`` beside it lags one checkpoint
+    behind after a kill)."""
+    import numpy as np
+
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(z["meta"].tobytes().decode("utf-8"))
+            episode = meta["episode"]
+            steps = meta["env_steps"] if "env_steps" in meta else \
+                int(z["history.lengths"].sum())
+    except Exception as exc:  # noqa: BLE001 -- any defect of the file is one message
+        raise ValueError(f"--resume {path}: checkpoint is corrupt or truncated ({exc})") \
+            from None
+    if not (_is_int(episode) and _is_int(steps)):
+        raise ValueError(f"--resume {path}: checkpoint has no valid episode and step counts")
+    return episode, steps
+
+
+# --------------------------------------------------------------------------- checks
+def _check(s, params):
+    from ..learn.training import ALGOS
+
+    if s["algo"] is None:
+        raise ValueError("give --algo (dqn, shared_dqn, vdn, pg, iql or vi)")
+    algo = s["algo"]
+    if s["episodes"] is not None and s["budget"] is not None:
+        raise ValueError("give --episodes or --budget, not both")
+    if algo == "vi":
+        for key, opt in (("budget", "--budget"), ("checkpoint_every", "--checkpoint-every")):
+            if s[key] is not None:
+                raise ValueError(f"{opt} does not apply to --algo vi (an exact solver; "
+                                 f"--episodes is its number of best-response rounds)")
+    if s["episodes"] is None and s["budget"] is None:
+        raise ValueError("give --episodes E (the total number of training episodes)"
+                         + (" or --budget STEPS (environment steps)" if algo != "vi" else ""))
+    check_int(s, "seed", 0)
+    check_int(s, "max_cycles", 1)
+    if s["episodes"] is not None:
+        check_int(s, "episodes", 1)
+        if algo in ALGOS:
+            s["budget"] = s["episodes"] * s["max_cycles"]
+    else:
+        check_int(s, "budget", 1)
+    if s["topology_seed"] is None:
+        s["topology_seed"] = s["seed"]
+    check_int(s, "topology_seed", 0)
+    if s["lr"] is not None:
+        if algo == "vi":
+            raise ValueError("--lr does not apply to --algo vi (an exact solver)")
+        lr = check_type(s, "lr", float)
+        if not (math.isfinite(lr) and 0 < lr <= LR_MAX):
+            raise ValueError(f"--lr must be in (0, {LR_MAX:g}], got {lr:g}")
+        s["lr"] = lr
+    if s["hidden"] is not None and algo not in _HIDDEN_DEFAULT:
+        raise ValueError(f"--hidden does not apply to --algo {algo} (tabular)")
+    if s["checkpoint_every"] is not None:
+        check_int(s, "checkpoint_every", 1)
+    s["hidden"] = _HIDDEN_DEFAULT.get(algo) if s["hidden"] is None else s["hidden"]
+    devs, tgts = s["devices"], s["targets"]
+    if devs is not None or tgts is not None:
+        devs, tgts = devs or [], tgts or []
+        if len(devs) != len(tgts):
+            raise ValueError(f"give one --target per --device, got {len(devs)} --device and "
+                             f"{len(tgts)} --target")
+        if len(devs) != params.n_uavs:
+            raise ValueError(f"{len(devs)} --device/--target pairs for n_uavs = "
+                             f"{params.n_uavs}; give --n-uavs {len(devs)}")
+        for d in devs:
+            check_in_cell(d, params, "--device")
+        for t in tgts:
+            check_in_cell(t, params, "--target")
+        s["devices"] = [list(map(float, d)) for d in devs]
+        s["targets"] = [list(map(float, t)) for t in tgts]
+    return s
+
+
+# --------------------------------------------------------------------------- run
+def run(args):
+    """Run ``u2dmarkov train`` (module docstring); returns the exit status."""
+    s, params = settings(args, _DEFAULTS, point_lists=("devices", "targets"))
+    if args.resume is not None:
+        s, params = _resume_settings(args, s)
+    s = _check(s, params)
+    algo = s["algo"]
+    start = 0
+    if args.resume is not None:
+        if algo == "vi":
+            raise ValueError("--resume does not apply to --algo vi (an exact solver has "
+                             "nothing to resume)")
+        start, steps = _checkpoint_progress(args.resume)
+        if s["budget"] < steps:
+            given = f"--budget {s['budget']}" if s["episodes"] is None else \
+                f"--episodes {s['episodes']} ({s['budget']} environment steps)"
+            raise ValueError(f"{given} is below the {start} episodes ({steps} environment "
+                             f"steps) already in the checkpoint (it is the total)")
+    out = output_dir(args.out, (CHECKPOINT, METADATA, RETURNS, CURVE + ".png"))
+    resumes_here = (args.resume is not None
+                    and Path(args.resume).resolve() == (out / CHECKPOINT).resolve())
+    if not resumes_here:
+        (out / METADATA).unlink(missing_ok=True)   # never pair old metadata with a new run
+
+    import numpy as np
+    import pandas as pd
+
+    from ..learn import training as L
+    from ..util.checkpoint import atomic_savez
+    from ..game.env import LatticeEnv
+    from ..util.files import atomic_write_text, save_csv
+    from ..game.policies import evaluate
+    from ..util.progress import progress
+
+    if s["devices"] is not None:
+        env = LatticeEnv.from_positions(s["devices"], s["targets"], params,
+                                        max_cycles=s["max_cycles"])
+    else:
+        env = LatticeEnv.random(params, seed=s["topology_seed"], max_cycles=s["max_cycles"])
+    c_len = s["max_cycles"]
+    planned = s.get("planned")
+    if planned is None:
+        planned = {"episodes": s["episodes"] or -(-s["budget"] // c_len),
+                   "budget": s["budget"] if algo != "vi" else None}
+    config = None
+    if algo != "vi" and args.resume is None:
+        # the figures' own configuration: hidden/lr only, the rest from the budget
+        config = L.learner_config(algo, s["budget"], hidden=s["hidden"], lr=s["lr"])
+        if s["lr"] is None:
+            s["lr"] = config.alpha if algo == "iql" else config.lr
+
+    def metadata(checkpoint_episode, config_dict, result=None):
+        return {"format": _FORMAT, "version": METADATA_VERSION,
+                "run": {"episodes": planned["episodes"], "budget": planned["budget"],
+                        **{k: s[k] for k in _RUN_KEYS}},
+                "params": params.to_dict(), "config": config_dict,
+                "checkpoint": CHECKPOINT, "checkpoint_episode": checkpoint_episode,
+                "result": result}
+
+    def on_checkpoint(learner):       # after every checkpoint: its metadata, atomically
+        atomic_write_text(out / METADATA, json.dumps(
+            metadata(learner.episode, learner.config.to_dict()), indent=1))
+
+    total = None if algo == "vi" else -(-s["budget"] // c_len)
+    bar = progress(range(0), f"train {algo}", total=total, enable=not args.quiet)
+    bar.update(start)
+    t0 = time.perf_counter()
+    try:
+        if algo == "vi":
+            res = L.solve_exact(env, max_rounds=s["episodes"])
+            bar.update(len(res.curve))
+        else:
+            res = L.train(algo if config is None else config, env, s["budget"], s["seed"],
+                          on_episode=lambda stats: bar.update(1),
+                          checkpoint_path=out / CHECKPOINT,
+                          checkpoint_every=s["checkpoint_every"], on_checkpoint=on_checkpoint,
+                          resume_from=args.resume)
+    finally:
+        bar.close()
+    seconds = time.perf_counter() - t0
+    evaluation = evaluate(env, res.policy) if algo == "vi" else res.evaluation
+    fractions = {}
+    for i in range(min(env.n_uavs, BR_MAX_UAVS)):
+        u, opt, frac = L.best_response_fraction(env, evaluation, i)
+        fractions[env.possible_agents[i]] = {"utility": u, "best_response": opt,
+                                             "fraction": frac}
+    if algo == "vi":
+        done, steps, curve, per_agent, config_dict = (s["episodes"], None, res.curve,
+                                                      res.per_agent, None)
+    else:
+        done, steps, curve, per_agent, config_dict = (res.episodes, res.env_steps,
+                                                      res.total_discounted, res.discounted,
+                                                      res.config_dict)
+    result = {"episodes_done": done, "env_steps": steps,
+              "total_utility": evaluation.total_utility,
+              "utilities": evaluation.utilities.tolist(), "best_response": fractions,
+              "seconds": seconds}
+    meta = metadata(done, config_dict, result)
+    if algo == "vi":
+        atomic_savez(out / CHECKPOINT, meta, {k: np.asarray(v) for k, v in res.arrays.items()})
+    atomic_write_text(out / METADATA, json.dumps(meta, indent=1))
+    table = pd.DataFrame(per_agent, columns=env.possible_agents)
+    table.insert(0, "total", curve)
+    table.insert(0, "episode", np.arange(1, len(table) + 1))
+    save_csv(table, out / RETURNS)
+    _plot(table, evaluation.total_utility, params, s, out)
+    what = f"{len(curve)} rounds" if algo == "vi" else \
+        f"{len(curve)} episodes ({steps} environment steps)"
+    print(f"{algo}: {what} in {seconds:.1f} s; final greedy total utility "
+          f"{evaluation.total_utility:.6f} "
+          f"(N = {env.n_uavs}, K = {params.n_subchannels}, C = {c_len})")
+    for name, f in fractions.items():
+        print(f"  {name}: utility {f['utility']:.6f} = {100 * f['fraction']:.2f} % of its exact "
+              f"best response {f['best_response']:.6f} (others following the learned policy)")
+    print(f"wrote {out / CHECKPOINT}, {out / METADATA}, {out / RETURNS}, "
+          f"{out / (CURVE + '.png')}")
+    return 0
+
+
+def _plot(table, final, params, s, out):
+    from ..results.plotting import plot_training_curve
+
+    plot_training_curve(table, final, params, s["algo"], s["seed"], s["max_cycles"], out, CURVE,
+                        unit="round" if s["algo"] == "vi" else "episode")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    from .main import main
+    sys.exit(main(["train", *sys.argv[1:]]))

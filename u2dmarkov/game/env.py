@@ -1,0 +1,947 @@
+"""The multi-UAV lattice MDP (paper Section V) as a PettingZoo parallel environment.
+
+Each UAV ``i`` moves on its own lattice of pitch ``Delta = params.delta`` centred at its
+start ``x_i^(1)`` (above its device at ``params.h_start``).  A cycle's joint action is one
+move per UAV out of the 27 moves ``{-Delta, 0, Delta}^3``; a move is *available* iff its
+destination lies in the cell disc (``hypot(x, y) <= cell_radius``) and in the altitude band
+``[h_min, h_max]``, both up to ``BOUNDARY_TOL``.  The state is all UAVs' positions at the start
+of a cycle; the reward of UAV ``i`` for a joint move is
+``u2dmarkov.markov.chain.cycle(start, end, devices, targets, params).reward[i]``, an expected value,
+so the dynamics are deterministic.  (The learning code imports the chain, never the reverse.)
+
+API: PettingZoo's parallel API (``pettingzoo.ParallelEnv``, checked by
+``pettingzoo.test.parallel_api_test``), with gymnasium spaces but without importing
+PettingZoo (it is not a dependency; :class:`LatticeEnv` is duck-typed)::
+
+    env = LatticeEnv.random(Params(), seed=0)           # or LatticeEnv(make_topology(...))
+    obs, infos = env.reset()
+    while env.agents:
+        actions = {a: policy(obs[a], infos[a]["action_mask"]) for a in env.agents}
+        obs, rewards, terminations, truncations, infos = env.step(actions)
+
+``observation_space(agent)`` is ``Box(-1, 1, (3 N,), float32)``, ``action_space(agent)``
+``Discrete(27)`` (one object per agent, the same at every call, so seeding a space sticks),
+``state()``/``state_space`` the same joint vector as every observation, ``unwrapped`` the env
+itself, ``render()`` a text frame (``render_mode="ansi"``) or nothing, ``close()`` a no-op.
+``infos[agent]`` holds ``"action_mask"`` (``int8`` 0/1, the convention that
+``Discrete.sample(mask=...)`` takes), ``"position"`` [m], ``"index"`` (the lattice index)
+and ``"cycle"``.
+
+Decisions (where the paper is silent):
+
+* **Action order.**  Action ``a`` in ``0..26`` is the move ``ACTIONS[a] * Delta`` with
+  ``ACTIONS = list(itertools.product((-1, 0, 1), repeat=3))`` over ``(dx, dy, dz)``, i.e.
+  ``a = 9 (dx + 1) + 3 (dy + 1) + (dz + 1)``; ``HOVER = 13`` is the zero move.
+* **Episode.**  An episode is ``max_cycles = C`` cycles from the start positions, then every
+  agent is *truncated* (never terminated: the problem has an infinite horizon, truncation is
+  a time limit and learners should bootstrap through it).  Default ``C = 30``, the horizon of
+  the paper's Fig. 8; with ``rho = 0.9`` the cycles after the 30th weigh
+  ``rho^30 = 4 %`` of an infinite-horizon utility, and 30 cycles of 25 m cross the cell radius.
+* **Observation.**  The same float32 vector of length ``3 N`` for every agent: for each UAV
+  in agent order, ``(x / R, y / R, (z - h_mid) / h_half)`` with ``R = cell_radius``,
+  ``h_mid = (h_min + h_max) / 2``, ``h_half = (h_max - h_min) / 2``, so every entry is in
+  ``[-1, 1]``.
+* **Seeds and options.**  The topology is fixed at construction; ``reset(seed=...)`` never
+  changes it (``options={"topology": t}`` replaces it explicitly).  Nothing in the env is
+  random, so the seed is validated and recorded only.  Other ``options`` keys are ignored,
+  as gymnasium and PettingZoo expect of an env that does not use them
+  (``parallel_api_test`` resets with ``options={"options": 1}``).
+* **Bad input.**  ``TypeError`` for a value of the wrong type (``actions`` not a dict, an
+  action that is not an integer -- ``numpy`` integers are integers, ``bool`` and ``1.0`` are
+  not --, ``options`` not a dict, a topology that is not a :class:`Topology`);
+  ``ValueError`` for a wrong value (unknown or missing agents, an action outside ``0..26``
+  or outside the mask, stepping before ``reset`` or after the end).
+* **Caching.**  A UAV's mode probabilities ``PU, PC`` at the transmission frames and its
+  sensing probability ``p_ss`` depend only on its own ``(start, move)`` (its device and
+  target are fixed), so they are kept in dense per-UAV tables indexed by
+  ``(lattice index, action)`` and filled lazily, all misses of a step in one call of the
+  per-cycle kernel (:mod:`u2dmarkov.model.link`), or eagerly with :meth:`LatticeEnv.precompute`.
+  A fill evaluates each distinct position once: frame ``t`` of the move ``a`` from the
+  lattice offset ``k`` is the point ``origin + (T_c k + t a) Delta / T_c``, so the integer
+  vector ``T_c k + t a`` names it (the last frame of every move into a point is that
+  point: 142 727 of the 285 454 evaluations of a precompute at the paper's sizes are
+  shared).  Only the inner chain runs per joint step (the same code as
+  :func:`u2dmarkov.markov.chain.cycle`, clip included), and its result is memoised on the joint
+  ``(indices, actions)`` too.  The tables do not depend on ``K`` or ``rho``.
+* **Memory.**  The tables cost ``n_points * 27 * (3 T_t + 1) * 8`` bytes per UAV (9.5 MB
+  at the paper's sizes); an env whose tables would exceed :data:`ENV_MAX_TABLE_BYTES`
+  is refused at construction with a ``ValueError`` (fewer UAVs, a coarser ``delta`` or a
+  smaller cell fit).
+
+References
+----------
+Wu, Zhang, Wu, Song, Section V-A (lattice model, eq. 15), V-B (reward), Algorithm 1 (``C``);
+docs/model.md, "Lattice MDP".
+"""
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+
+import numpy as np
+from gymnasium import spaces
+
+from ..markov.chain import _cycle_outcome, cycle, utility
+from ..model.link import MODE_METHODS, _O_MODE_C, _O_MODE_U, _O_OUT_C, _O_OUT_U, _link_arrays, link_state
+from ..model.sensing import _positions, _ssp
+from ..model.topology import LATTICE_MOVES, Topology, make_topology, random_topology
+from ..util.checks import as_choice, as_index_array, as_int, as_params, as_positions, frozen
+
+__all__ = ["ACTIONS", "N_ACTIONS", "HOVER", "DEFAULT_MAX_CYCLES", "BOUNDARY_TOL",
+           "ENV_MAX_TABLE_BYTES", "LATTICE_MAX_POINTS", "RENDER_MODES", "Lattice",
+           "LinkProbabilities", "LatticeEnv", "agent_name"]
+
+#: The 27 unit moves ``(dx, dy, dz)``, in action order (see the module docstring): the
+#: package's one move table, :data:`u2dmarkov.model.topology.LATTICE_MOVES`.
+ACTIONS = LATTICE_MOVES
+#: Number of actions.
+N_ACTIONS = 27
+#: Index of the zero move (hover).
+HOVER = 13
+#: Default episode length ``C`` [cycles] (the paper's Fig. 8 shows 30 cycles).
+DEFAULT_MAX_CYCLES = 30
+#: Slack [m] of the disc and altitude constraints.  Lattice coordinates are
+#: ``start + k Delta`` in floating point, so a point exactly on the boundary (e.g. a height
+#: of ``h_start + 2 Delta = h_max``) may land an ulp outside; 1e-9 m admits that rounding
+#: and no real lattice point (they are >= Delta apart).
+BOUNDARY_TOL = 1e-9
+#: Entries of the joint-step memo before it is cleared (bounds memory to ~100 MB at N = 10).
+_JOINT_MEMO_MAX = 1 << 18
+#: Moves per fill call (bounds the temporaries; the kernel's cost per point is flat).
+_FILL_CHUNK = 200_000
+#: Budget of the per-move tables of all UAVs together [bytes]; a larger env is refused.
+ENV_MAX_TABLE_BYTES = 2 ** 31
+#: Largest lattice box (points before the disc/band cut) a UAV's lattice may span.
+LATTICE_MAX_POINTS = 50_000_000
+#: ``render_mode`` values: ``None`` (``render()`` returns None) or ``"ansi"`` (a text frame).
+RENDER_MODES = ("ansi",)
+
+
+def agent_name(i: int) -> str:
+    """Name of UAV ``i``'s agent: ``"uav_<i>"``.
+
+    Examples
+    --------
+    >>> agent_name(3)
+    'uav_3'
+    """
+    return f"uav_{int(i)}"
+
+
+# --------------------------------------------------------------------------- lattice
+@dataclass(frozen=True)
+class Lattice:
+    """One UAV's lattice: the points inside the disc and the altitude band, and its moves.
+
+    Attributes
+    ----------
+    origin : ndarray, shape (3,)
+        The UAV's start position, lattice offset ``(0, 0, 0)`` [m].
+    delta : float
+        Pitch [m].
+    offsets : ndarray of int, shape (n, 3)
+        Integer offsets ``k`` of the points, ``point = origin + k * delta``; sorted
+        lexicographically.
+    points : ndarray, shape (n, 3)
+        Coordinates [m].
+    next_index : ndarray of int, shape (n, 27)
+        Index of the point reached by each action, ``-1`` where unavailable.
+    start_index : int
+        Index of ``origin``.
+    """
+
+    origin: np.ndarray
+    delta: float
+    offsets: np.ndarray
+    points: np.ndarray
+    next_index: np.ndarray
+    start_index: int
+    _grid: np.ndarray   # dense offset -> index map (-1 outside), shifted by _lo
+    _lo: np.ndarray
+
+    @property
+    def n_points(self) -> int:
+        """Number of lattice points."""
+        return int(self.points.shape[0])
+
+    @property
+    def mask(self) -> np.ndarray:
+        """Available actions per point, bool ``(n, 27)``."""
+        return self.next_index >= 0
+
+    @classmethod
+    def build(cls, origin, params) -> "Lattice":
+        """The lattice of a UAV starting at ``origin`` [m] under ``params``.
+
+        Examples
+        --------
+        >>> from u2dmarkov import Params
+        >>> lat = Lattice.build([0.0, 0.0, 100.0], Params(cell_radius=40.0))
+        >>> lat.n_points, int(lat.mask[lat.start_index].sum())   # 3 x 3 x 5 points, all 27
+        (45, 27)
+        """
+        p = as_params(params)
+        origin = as_positions(origin, "origin").reshape(3)
+        d = float(p.delta)
+        r = float(p.cell_radius)
+        nxy = int(np.ceil((r + abs(origin[0]) + abs(origin[1])) / d)) + 1
+        kz_lo = int(np.floor((p.h_min - origin[2]) / d)) - 1
+        kz_hi = int(np.ceil((p.h_max - origin[2]) / d)) + 1
+        box = (2 * nxy + 1) ** 2 * (kz_hi - kz_lo + 1)
+        if box > LATTICE_MAX_POINTS:
+            raise ValueError(f"the lattice of pitch delta = {d} m over a cell of radius {r} m "
+                             f"would span {box:,} candidate points, over LATTICE_MAX_POINTS = "
+                             f"{LATTICE_MAX_POINTS:,}; use a coarser delta or a smaller cell")
+        kx = np.arange(-nxy, nxy + 1)
+        kz = np.arange(kz_lo, kz_hi + 1)
+        off = np.stack(np.meshgrid(kx, kx, kz, indexing="ij"), axis=-1).reshape(-1, 3)
+        pts = origin + off * d
+        inside = _inside(pts, p)
+        off, pts = off[inside], pts[inside]
+        lo = off.min(axis=0) - 1
+        shape = tuple(off.max(axis=0) - lo + 2)
+        grid = np.full(shape, -1, dtype=np.int64)
+        grid[tuple((off - lo).T)] = np.arange(off.shape[0])
+        nb = off[:, None, :] + ACTIONS[None, :, :] - lo          # (n, 27, 3), in the grid
+        nxt = grid[nb[..., 0], nb[..., 1], nb[..., 2]]
+        start = grid[tuple(-lo)]
+        if start < 0:
+            raise ValueError(f"the start {origin.tolist()} is outside the cell disc of radius "
+                             f"{r} m or the altitude band [{p.h_min}, {p.h_max}] m")
+        for a in (origin, off, pts, nxt, grid, lo):
+            a.setflags(write=False)
+        return cls(origin, d, off, pts, nxt, int(start), grid, lo)
+
+    def index_of(self, positions) -> np.ndarray:
+        """Lattice indices of ``positions`` ``(..., 3)`` [m]; ``-1`` for points off the lattice.
+
+        A position is on the lattice if it is within ``1e-6 * delta`` of a lattice point.
+        """
+        x = np.asarray(positions, dtype=float)
+        k = (x - self.origin) / self.delta
+        kr = np.rint(k)
+        on = np.all(np.abs(k - kr) <= 1e-6, axis=-1)
+        g = kr.astype(np.int64) - self._lo
+        ok = on & np.all((g >= 0) & (g < np.array(self._grid.shape)), axis=-1)
+        g = np.where(ok[..., None], g, 0)
+        idx = self._grid[g[..., 0], g[..., 1], g[..., 2]]
+        return np.where(ok, idx, -1)
+
+
+def _inside(pts, p):
+    """The availability rule: in the disc and in the altitude band, up to ``BOUNDARY_TOL``."""
+    h = pts[..., 2]
+    return ((np.hypot(pts[..., 0], pts[..., 1]) <= p.cell_radius + BOUNDARY_TOL)
+            & (h >= p.h_min - BOUNDARY_TOL) & (h <= p.h_max + BOUNDARY_TOL))
+
+
+@dataclass(frozen=True)
+class LinkProbabilities:
+    """STPs of a UAV at positions: ``p_u = P^u``, ``p_c = P^c``, ``p_ts = P_ts`` (eq. 4 and
+    docs/model.md, "STPs"), and the mode probabilities given a subchannel ``mode_u = PU``,
+    ``mode_c = PC`` (Proposition 1).  Arrays read-only (a NamedTuple in v0.1.0)."""
+
+    p_u: np.ndarray
+    p_c: np.ndarray
+    p_ts: np.ndarray
+    mode_u: np.ndarray
+    mode_c: np.ndarray
+
+
+class _MoveTable:
+    """Dense cache of one UAV's ``PU, PC`` (transmission frames) and ``p_ss`` per move."""
+
+    @staticmethod
+    def nbytes(n_points, t_trans):
+        """Bytes of one UAV's tables: three ``(n, 27, T_t)`` and one ``(n, 27)`` float64
+        arrays and the ``(n, 27)`` bool mask."""
+        return n_points * N_ACTIONS * (8 * (3 * t_trans + 1) + 1)
+
+    def __init__(self, n_points, t_trans):
+        # separate arrays (2.7 MB each at the paper's sizes): NumPy asks for transparent
+        # huge pages from 4 MB on, and then the first write into each 2 MB of a table
+        # zeroes all of it -- measured 1.6x slower cold env steps than with small pages
+        self.pu = np.zeros((n_points, N_ACTIONS, t_trans))
+        self.pc = np.zeros((n_points, N_ACTIONS, t_trans))
+        self.score = np.zeros((n_points, N_ACTIONS, t_trans))  # eq.-8 rank: -(1 - P_ts)
+        self.ssp = np.zeros((n_points, N_ACTIONS))
+        self.known = np.zeros((n_points, N_ACTIONS), dtype=bool)
+
+
+def _frozen_mask(lat):
+    """A lattice's availability mask as read-only ``int8`` 0/1 ``(n, 27)``."""
+    m = (lat.next_index >= 0).astype(np.int8)
+    m.setflags(write=False)
+    return m
+
+
+# --------------------------------------------------------------------------- the env
+def as_lattice_env(env, name="env"):
+    """``env`` if it is a :class:`LatticeEnv` (or a subclass), else ``TypeError``."""
+    if not isinstance(env, LatticeEnv):
+        raise TypeError(f"{name} must be a u2dmarkov.game.env.LatticeEnv, got {type(env).__name__}")
+    return env
+
+
+class LatticeEnv:
+    """Multi-UAV lattice MDP of Section V, a PettingZoo parallel environment.
+
+    Parameters
+    ----------
+    topology : Topology
+        Devices, targets and start positions, ``(N, 3)`` each [m]
+        (:func:`u2dmarkov.model.topology.make_topology`); ``N`` must equal ``params.n_uavs``.
+        Fixed for the env's life unless ``reset(options={"topology": ...})`` replaces it.
+    params : Params, optional
+        System parameters (``delta``, ``cell_radius``, ``h_min``, ``h_max``,
+        ``n_subchannels``, ``discount`` ...).
+    max_cycles : int, optional
+        Episode length ``C`` [cycles], default ``DEFAULT_MAX_CYCLES = 30``.
+    method : {"exact", "paper"}
+        Mode-selection method passed to the chain (Proposition 1).
+    render_mode : {None, "ansi"}
+        What :meth:`render` returns: nothing, or a text frame.
+
+    Attributes
+    ----------
+    possible_agents : list of str
+        ``["uav_0", ..., "uav_{N-1}"]``, in UAV order.
+    agents : list of str
+        The live agents: all of them between ``reset`` and the truncation, else empty.
+    cycle_index : int
+        Cycles done in the current episode.
+    max_cycles : int
+        Episode length ``C`` [cycles]; may be changed between episodes (validated), as
+        ``parallel_api_test`` does.
+    state_space : gymnasium.spaces.Box
+        The space of :meth:`state`, equal to every observation space.
+
+    Examples
+    --------
+    >>> from u2dmarkov import Params
+    >>> env = LatticeEnv.random(Params(n_uavs=2, n_subchannels=1), seed=0, max_cycles=3)
+    >>> obs, infos = env.reset(seed=42)
+    >>> obs["uav_0"].shape, obs["uav_0"].dtype, infos["uav_1"]["action_mask"].shape
+    ((6,), dtype('float32'), (27,))
+    >>> for _ in range(3):
+    ...     obs, rew, term, trunc, infos = env.step({a: HOVER for a in env.agents})
+    >>> trunc, env.agents
+    ({'uav_0': True, 'uav_1': True}, [])
+    >>> env.action_space("uav_0"), env.observation_space("uav_0").shape
+    (Discrete(27), (6,))
+    """
+
+    metadata = {"name": "u2dmarkov_lattice_v0", "render_modes": list(RENDER_MODES),
+                "is_parallelizable": True}
+
+    def __init__(self, topology, params=None, *, max_cycles=DEFAULT_MAX_CYCLES, method="exact",
+                 render_mode=None):
+        self.params = as_params(params)
+        self.max_cycles = max_cycles
+        self.method = as_choice(method, "method", MODE_METHODS)
+        if render_mode is not None:
+            render_mode = as_choice(render_mode, "render_mode", RENDER_MODES)
+        self.render_mode = render_mode
+        n = self.params.n_uavs
+        self.possible_agents = [agent_name(i) for i in range(n)]
+        self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.agents = []
+        self.cycle_index = 0
+        self.seed = None
+        # one space object per agent, built once: PettingZoo requires the same object at
+        # every call (a seeded space keeps its generator)
+        box = dict(low=-1.0, high=1.0, shape=(3 * n,), dtype=np.float32)
+        self._observation_spaces = {a: spaces.Box(**box) for a in self.possible_agents}
+        self._action_spaces = {a: spaces.Discrete(N_ACTIONS) for a in self.possible_agents}
+        self.state_space = spaces.Box(**box)
+        self._set_topology(topology)
+        self._idx = None
+        self._done = False
+
+    @property
+    def max_cycles(self) -> int:
+        """Episode length ``C`` [cycles], an integer >= 1."""
+        return self._max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, value):
+        self._max_cycles = as_int(value, "max_cycles", 1)
+
+    @classmethod
+    def random(cls, params=None, seed=0, **kwargs) -> "LatticeEnv":
+        """An env on a seeded random topology (:func:`u2dmarkov.model.topology.random_topology`
+        with ``np.random.default_rng(seed)``: devices and targets uniform in the disc).
+
+        Examples
+        --------
+        >>> from u2dmarkov import Params
+        >>> a = LatticeEnv.random(Params(n_uavs=3), seed=5)
+        >>> b = LatticeEnv.random(Params(n_uavs=3), seed=5)
+        >>> bool((a.topology.devices == b.topology.devices).all())
+        True
+        """
+        p = as_params(params)
+        seed = as_int(seed, "seed", 0)
+        return cls(random_topology(p, np.random.default_rng(seed)), p, **kwargs)
+
+    @classmethod
+    def from_positions(cls, devices, targets, params=None, **kwargs) -> "LatticeEnv":
+        """An env on given devices and targets ``(N, 3)`` [m] (:func:`make_topology`)."""
+        p = as_params(params)
+        return cls(make_topology(devices, targets, p), p, **kwargs)
+
+    # ---- topology and caches -----------------------------------------------------------
+    def _set_topology(self, topology):
+        if not isinstance(topology, Topology):
+            raise TypeError(f"topology must be a u2dmarkov.model.topology.Topology "
+                             f"(make_topology / random_topology), got {type(topology).__name__}")
+        p = self.params
+        if topology.n_uavs != p.n_uavs:
+            raise ValueError(f"the topology has {topology.n_uavs} UAVs but params.n_uavs = "
+                             f"{p.n_uavs}")
+        lattices, nbytes = [], 0
+        for i, s in enumerate(topology.starts):       # stop building as soon as over budget
+            lattices.append(Lattice.build(s, p))
+            nbytes += _MoveTable.nbytes(lattices[-1].n_points, p.t_trans)
+            if nbytes > ENV_MAX_TABLE_BYTES:
+                raise ValueError(
+                    f"the per-move tables of N = {p.n_uavs} UAVs would need more than "
+                    f"{nbytes / 2 ** 30:.2f} GiB (the first {i + 1} already), over "
+                    f"ENV_MAX_TABLE_BYTES = {ENV_MAX_TABLE_BYTES / 2 ** 30:.0f} GiB; use "
+                    f"fewer UAVs, a coarser delta or a smaller cell_radius")
+        self.topology = topology
+        self.lattices = lattices
+        # the masks of infos, int8 0/1 (PettingZoo's convention), read-only rows
+        self._masks = [_frozen_mask(lat) for lat in lattices]
+        self._tables = [_MoveTable(lat.n_points, p.t_trans) for lat in self.lattices]
+        # all lattices in one index space (UAV i's points from _base[i]), for the fill
+        self._base = np.cumsum([0] + [lat.n_points for lat in lattices])
+        self._all_points = np.concatenate([lat.points for lat in lattices])
+        self._all_offsets = np.concatenate([lat.offsets for lat in lattices])
+        self._all_next = np.concatenate([np.where(lat.next_index >= 0, lat.next_index + b, -1)
+                                         for lat, b in zip(lattices, self._base)])
+        self._joint = {}
+        self.cache_stats = {"move_hits": 0, "move_misses": 0, "joint_hits": 0,
+                            "joint_misses": 0}
+        self._obs_scale = np.array([p.cell_radius, p.cell_radius, 0.5 * (p.h_max - p.h_min)])
+        self._obs_shift = np.array([0.0, 0.0, 0.5 * (p.h_max + p.h_min)])
+
+    @property
+    def n_uavs(self) -> int:
+        """Number of UAVs ``N``."""
+        return self.params.n_uavs
+
+    @property
+    def observation_size(self) -> int:
+        """Length ``3 N`` of every observation vector."""
+        return 3 * self.n_uavs
+
+    def lattice(self, uav) -> Lattice:
+        """The :class:`Lattice` of UAV ``uav`` (an index or an agent name)."""
+        return self.lattices[self._uav(uav)]
+
+    def _uav(self, uav):
+        if isinstance(uav, str):
+            return self._agent_index[self._agent_key(uav)]
+        return as_int(uav, "uav", 0, self.n_uavs - 1)
+
+    def cache_info(self) -> dict:
+        """Cache statistics: hits and misses of the per-move tables and of the joint memo,
+        their hit rates, and the number of table entries filled."""
+        s = dict(self.cache_stats)
+        for kind in ("move", "joint"):
+            tot = s[f"{kind}_hits"] + s[f"{kind}_misses"]
+            s[f"{kind}_hit_rate"] = s[f"{kind}_hits"] / tot if tot else float("nan")
+        s["entries_filled"] = int(sum(t.known.sum() for t in self._tables))
+        return s
+
+    def move_probabilities(self, uav, indices, actions):
+        """UAV ``uav``'s per-move quantities from the cache, filling it where needed.
+
+        Parameters
+        ----------
+        uav : int or str
+        indices, actions : array_like of int, same shape ``S``
+            Start lattice indices and actions; every move must be available.
+
+        Returns
+        -------
+        pu, pc : ndarray, shape S + (T_t,)
+            Mode probabilities given a subchannel at the transmission frames
+            ``T_s + 1 .. T_c`` of the move (eq. 9 positions, Proposition 1).
+        ssp : ndarray, shape S
+            Successful-sensing probability of the cycle (eq. 10).
+        """
+        i, idx, act = self._moves(uav, indices, actions)
+        self._fill([(i, idx.ravel(), act.ravel())])
+        t = self._tables[i]
+        return t.pu[idx, act], t.pc[idx, act], t.ssp[idx, act]
+
+    def _moves(self, uav, indices, actions):
+        """Validated ``(uav, indices, actions)``: integer arrays of one shape, in range,
+        every move available (``TypeError`` for non-integers, ``ValueError`` else)."""
+        i = self._uav(uav)
+        lat = self.lattices[i]
+        idx = as_index_array(indices, "indices", lat.n_points)
+        act = as_index_array(actions, "actions", N_ACTIONS)
+        if idx.shape != act.shape:
+            raise ValueError(f"indices and actions must have the same shape, got {idx.shape} "
+                             f"and {act.shape}")
+        bad = lat.next_index[idx, act] < 0
+        if bad.any():
+            j = tuple(int(x) for x in np.argwhere(bad)[0]) if bad.ndim else ()
+            raise ValueError(f"the move of UAV {i} by action {int(act[j])} from lattice index "
+                             f"{int(idx[j])} is not available (outside the disc or the "
+                             f"altitude band)")
+        return i, idx, act
+
+    def move_scores(self, uav, indices, actions):
+        """The BS's ranking score per transmission frame of each move, shape ``S + (T_t,)``.
+
+        ``-(1 - P_ts)`` with the outage computed directly (see
+        :func:`u2dmarkov.model.transmission.outage_total`): the order of eq. (8), kept where
+        ``P_ts`` itself rounds to 1.  Same arguments as :meth:`move_probabilities`.
+        """
+        i, idx, act = self._moves(uav, indices, actions)
+        self._fill([(i, idx.ravel(), act.ravel())])
+        return self._tables[i].score[idx, act]
+
+    def precompute(self, uav=None) -> int:
+        """Fill the move tables of UAV ``uav`` (all UAVs if ``None``) for every available
+        move; return the number of entries computed.  Costs one kernel evaluation per
+        distinct transmission-frame position: 142 727 per UAV at the paper's sizes (of the
+        285 454 frame positions of its moves), ~0.4 s a UAV."""
+        uavs = range(self.n_uavs) if uav is None else [self._uav(uav)]
+        req = []
+        for i in uavs:
+            lat = self.lattices[i]
+            todo = lat.mask & ~self._tables[i].known
+            idx, act = np.nonzero(todo)
+            req.append((i, idx, act))
+        return self._fill(req, count_stats=False, distinct=True)
+
+    def _fill(self, requests, count_stats=True, distinct=False):
+        """Compute the unknown entries among ``requests = [(uav, indices, actions), ...]``
+        in chunks of at most ``_FILL_CHUNK`` moves (``distinct``: no request repeats an
+        entry); return how many were computed."""
+        todo, size, computed = [], 0, 0
+        for i, idx, act in requests:
+            tab = self._tables[i]
+            miss = ~tab.known[idx, act]
+            n_miss = int(np.count_nonzero(miss))
+            if count_stats:
+                self.cache_stats["move_misses"] += n_miss
+                self.cache_stats["move_hits"] += int(miss.size) - n_miss
+            if n_miss == 0:
+                continue
+            ix, ac = idx[miss], act[miss]
+            if n_miss > 1 and not distinct:     # a request may repeat an entry: once each
+                key = np.unique(ix * N_ACTIONS + ac)
+                ix, ac = key // N_ACTIONS, key % N_ACTIONS
+            computed += ix.size
+            for lo in range(0, ix.size, _FILL_CHUNK):
+                todo.append((i, ix[lo:lo + _FILL_CHUNK], ac[lo:lo + _FILL_CHUNK]))
+                size += todo[-1][1].size
+                if size >= _FILL_CHUNK:
+                    self._fill_block(todo)
+                    todo, size = [], 0
+        if todo:
+            self._fill_block(todo)
+        return computed
+
+    def _fill_block(self, groups):
+        """Fill the table entries of ``groups = [(uav, indices, actions), ...]`` (distinct
+        moves, each UAV's contiguous)."""
+        p = self.params
+        cut = np.cumsum([0] + [ix.size for _, ix, _ in groups])
+        uav = np.repeat([i for i, _, _ in groups], np.diff(cut))
+        g = self._base[uav] + np.concatenate([ix for _, ix, _ in groups])   # global points
+        act = np.concatenate([ac for _, _, ac in groups])
+        end = self._all_next[g, act]
+        starts, ends = self._all_points[g], self._all_points[end]
+        devices = self.topology.devices[uav]
+        ssp = _ssp(starts, ends, self.topology.targets[uav], p.t_sense, p.t_cycle,
+                   p.sensing_factor * p.frame_s)
+        pos = _positions(starts, ends, p.t_sense + 1, p.t_cycle, p.t_cycle)   # (T_t, M, 3)
+        first, inverse = _distinct_positions(uav, end, self._all_offsets[g], act,
+                                             int(self._base[-1]), p)
+        out = _link_arrays(pos.reshape(-1, 3)[first],
+                           np.broadcast_to(devices, pos.shape).reshape(-1, 3)[first],
+                           p, self.method)[inverse].reshape(pos.shape[:2] + (-1,))
+        pu, pc = out[..., _O_MODE_U].T, out[..., _O_MODE_C].T     # (M, T_t)
+        score = -(out[..., _O_OUT_U] * out[..., _O_OUT_C]).T
+        for (i, ix, ac), lo, hi in zip(groups, cut[:-1], cut[1:]):
+            tab = self._tables[i]
+            tab.pu[ix, ac] = pu[lo:hi]
+            tab.pc[ix, ac] = pc[lo:hi]
+            tab.score[ix, ac] = score[lo:hi]
+            tab.ssp[ix, ac] = ssp[lo:hi]
+            tab.known[ix, ac] = True
+
+    def _rewards(self, idx, act):
+        """Rewards ``(N,)`` of the joint move ``act`` from lattice indices ``idx``."""
+        key = idx.tobytes() + act.tobytes()
+        hit = self._joint.get(key)
+        if hit is not None:
+            self.cache_stats["joint_hits"] += 1
+            return hit
+        self.cache_stats["joint_misses"] += 1
+        n = self.n_uavs
+        tabs = self._tables
+        unknown = [i for i in range(n) if not tabs[i].known[idx[i], act[i]]]
+        self.cache_stats["move_hits"] += n - len(unknown)
+        if unknown:
+            self._fill([(i, idx[i:i + 1], act[i:i + 1]) for i in unknown])
+        t_t = self.params.t_trans
+        pu, pc, score, ssp = np.empty((t_t, n)), np.empty((t_t, n)), np.empty((t_t, n)), \
+            np.empty(n)
+        for i in range(n):
+            t, k, a = tabs[i], idx[i], act[i]
+            pu[:, i] = t.pu[k, a]
+            pc[:, i] = t.pc[k, a]
+            score[:, i] = t.score[k, a]
+            ssp[i] = t.ssp[k, a]
+        reward = _cycle_outcome(ssp, pu, pc, score, self.params.n_subchannels)[3]
+        reward.setflags(write=False)
+        if len(self._joint) >= _JOINT_MEMO_MAX:
+            self._joint.clear()
+        self._joint[key] = reward
+        return reward
+
+    # ---- PettingZoo parallel API -------------------------------------------------------
+    def observation_space(self, agent) -> spaces.Box:
+        """``Box(-1, 1, (3 N,), float32)``: the same object for an agent at every call."""
+        return self._observation_spaces[self._agent_key(agent)]
+
+    def action_space(self, agent) -> spaces.Discrete:
+        """``Discrete(27)`` (action order in the module docstring): the same object for an
+        agent at every call."""
+        return self._action_spaces[self._agent_key(agent)]
+
+    def _agent_key(self, agent):
+        if agent not in self._agent_index:
+            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        return agent
+
+    @property
+    def unwrapped(self) -> "LatticeEnv":
+        """The env itself (it wraps nothing)."""
+        return self
+
+    @property
+    def num_agents(self) -> int:
+        """Number of live agents."""
+        return len(self.agents)
+
+    @property
+    def max_num_agents(self) -> int:
+        """Number of possible agents ``N``."""
+        return len(self.possible_agents)
+
+    def state(self) -> np.ndarray:
+        """The global state: the normalised joint position, float32 ``(3 N,)`` in
+        :attr:`state_space` (what every agent observes)."""
+        return self.observation(self.positions())
+
+    def render(self):
+        """``render_mode="ansi"``: a text frame (cycle, each UAV's position [m]); ``None``:
+        nothing (returns None).
+
+        Examples
+        --------
+        >>> from u2dmarkov import Params
+        >>> env = LatticeEnv.random(Params(n_uavs=1), seed=0, render_mode="ansi")
+        >>> _ = env.reset()
+        >>> print(env.render())                                # doctest: +ELLIPSIS
+        cycle 0/30
+          uav_0: (..., ..., 100.0) m
+        """
+        if self.render_mode is None:
+            return None
+        lines = [f"cycle {self.cycle_index}/{self.max_cycles}"]
+        for a, x in zip(self.possible_agents, self.positions()):
+            lines.append(f"  {a}: ({x[0]:.1f}, {x[1]:.1f}, {x[2]:.1f}) m")
+        return "\n".join(lines)
+
+    def close(self):
+        """Nothing to release (no window, no subprocess); the caches stay."""
+
+    def reset(self, seed=None, options=None):
+        """Start an episode at the start positions.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Validated (``None`` or an integer >= 0) and stored in :attr:`seed`; the env has
+            no randomness, so it changes nothing (in particular not the topology).
+        options : dict, optional
+            ``{"topology": Topology}`` replaces the topology (and clears the caches); other
+            keys are ignored (module docstring, "Seeds and options").
+
+        Returns
+        -------
+        obs : dict
+            ``agent -> float32 (3N,)``, the same normalised joint position for every agent.
+        infos : dict
+            ``agent -> {"action_mask": int8 (27,) of 0/1, "position": (3,) [m], "index":
+            int, "cycle": int}``.
+        """
+        if seed is not None:
+            seed = as_int(seed, "seed", 0)
+        if options is not None:
+            if not isinstance(options, dict):
+                raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+            if "topology" in options:
+                self._set_topology(options["topology"])
+        self.seed = seed
+        self._idx = np.array([lat.start_index for lat in self.lattices], dtype=np.int64)
+        self.cycle_index = 0
+        self._done = False
+        self.agents = list(self.possible_agents)
+        return self._observe()
+
+    def _observe(self):
+        obs = self.observation(self.positions())
+        infos = {}
+        for i, a in enumerate(self.possible_agents):
+            k = int(self._idx[i])
+            infos[a] = {"action_mask": self._masks[i][k],
+                        "position": self.lattices[i].points[k].copy(), "index": k,
+                        "cycle": self.cycle_index}
+        return {a: obs for a in self.possible_agents}, infos
+
+    def observation(self, positions) -> np.ndarray:
+        """The normalised observation of joint ``positions`` ``(N, 3)`` [m]: float32 ``(3N,)``
+        of ``(x / R, y / R, (z - h_mid) / h_half)`` per UAV (module docstring)."""
+        x = np.asarray(positions, dtype=float)
+        if x.shape != (self.n_uavs, 3):
+            raise ValueError(f"positions must have shape ({self.n_uavs}, 3), got {x.shape}")
+        out = ((x - self._obs_shift) / self._obs_scale).astype(np.float32).ravel()
+        out.setflags(write=False)
+        return out
+
+    def positions(self) -> np.ndarray:
+        """Current positions ``(N, 3)`` [m] (the start positions before the first reset)."""
+        if self._idx is None:
+            return self.topology.starts.copy()
+        return np.stack([lat.points[k] for lat, k in zip(self.lattices, self._idx)])
+
+    def action_masks(self) -> np.ndarray:
+        """Available actions of every UAV at the current state, bool ``(N, 27)``."""
+        idx = self._idx if self._idx is not None else \
+            [lat.start_index for lat in self.lattices]
+        return np.stack([lat.next_index[k] >= 0 for lat, k in zip(self.lattices, idx)])
+
+    def _check_actions(self, actions):
+        if self._idx is None:
+            raise ValueError("step() called before reset(); call reset() first")
+        if self._done:
+            raise ValueError(f"step() called after the episode ended (all agents truncated "
+                             f"after max_cycles = {self.max_cycles} cycles); call reset()")
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions must be a dict agent -> action, got "
+                            f"{type(actions).__name__}")
+        unknown = [a for a in actions if a not in self._agent_index]
+        if unknown:
+            raise ValueError(f"unknown agent name(s) {unknown!r}; the agents are "
+                             f"{self.possible_agents}")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"missing action(s) for agent(s) {missing}; every live agent "
+                             f"must act")
+        act = np.empty(self.n_uavs, dtype=np.int64)
+        for a, v in actions.items():
+            i = self._agent_index[a]
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
+                raise TypeError(f"action of agent {a!r} must be an integer in "
+                                f"[0, {N_ACTIONS}), got {v!r} of type {type(v).__name__}")
+            if not 0 <= v < N_ACTIONS:
+                raise ValueError(f"action of agent {a!r} must be in [0, {N_ACTIONS}), got {v}")
+            k = int(self._idx[i])
+            if self.lattices[i].next_index[k, v] < 0:
+                dest = (self.lattices[i].points[k] + ACTIONS[v] * self.params.delta).tolist()
+                avail = np.flatnonzero(self.lattices[i].next_index[k] >= 0).tolist()
+                raise ValueError(f"action {int(v)} (move {ACTIONS[v].tolist()} x delta) of "
+                                 f"agent {a!r} is not available: its destination {dest} is "
+                                 f"outside the cell disc (radius {self.params.cell_radius} m) "
+                                 f"or the altitude band [{self.params.h_min}, "
+                                 f"{self.params.h_max}] m; available actions: {avail}")
+            act[i] = v
+        return act
+
+    def step(self, actions):
+        """Apply one joint move (one cycle).
+
+        Parameters
+        ----------
+        actions : dict
+            ``agent -> int`` in ``0..26`` (action order in the module docstring), one per
+            live agent, each available (``infos[agent]["action_mask"]``).
+
+        Returns
+        -------
+        obs, rewards, terminations, truncations, infos : dict
+            Keyed by agent.  ``rewards[a]`` is a float in [0, 1] (the chain's reward of that
+            UAV for the cycle); ``terminations`` are always False; ``truncations`` become
+            True for all agents after ``max_cycles`` cycles, after which :attr:`agents` is
+            empty.  ``infos`` as in :meth:`reset` (masks of the new state, also at the end).
+
+        Raises
+        ------
+        TypeError
+            ``actions`` not a dict, or an action that is not an integer.
+        ValueError
+            Before ``reset``, after the end of the episode, for unknown or missing agents,
+            out-of-range actions, or actions outside the mask.
+        """
+        act = self._check_actions(actions)
+        reward = self._rewards(self._idx, act)
+        self._idx = np.array([lat.next_index[k, a] for lat, k, a in
+                              zip(self.lattices, self._idx, act)], dtype=np.int64)
+        self.cycle_index += 1
+        done = self.cycle_index >= self.max_cycles
+        obs, infos = self._observe()
+        names = self.possible_agents
+        rewards = {a: float(reward[i]) for i, a in enumerate(names)}
+        terminations = {a: False for a in names}
+        truncations = {a: done for a in names}
+        if done:
+            self._done = True
+            self.agents = []
+        return obs, rewards, terminations, truncations, infos
+
+    # ---- helpers for experiments -------------------------------------------------------
+    def indices_of(self, positions, name="positions"):
+        """Lattice indices ``(N,)`` of joint ``positions`` ``(N, 3)`` [m]; ValueError if a UAV's
+        position is not a point of its lattice."""
+        x = as_positions(positions, name)
+        if x.shape != (self.n_uavs, 3):
+            raise ValueError(f"{name} must have shape ({self.n_uavs}, 3), got {x.shape}")
+        idx = np.array([lat.index_of(x[i]) for i, lat in enumerate(self.lattices)])
+        off = np.flatnonzero(idx < 0)
+        if off.size:
+            raise ValueError(f"{name}[{int(off[0])}] = {x[off[0]].tolist()} is not a point of "
+                             f"UAV {int(off[0])}'s lattice")
+        return idx.astype(np.int64)
+
+    def actions_between(self, idx0, idx1, name="end_positions"):
+        """Actions ``(N,)`` moving each UAV from lattice index ``idx0[i]`` to ``idx1[i]``;
+        ValueError if they are not one move apart."""
+        act = np.empty(self.n_uavs, dtype=np.int64)
+        for i, lat in enumerate(self.lattices):
+            k = lat.offsets[idx1[i]] - lat.offsets[idx0[i]]
+            if np.abs(k).max() > 1:
+                raise ValueError(f"{name}[{i}] is not one lattice move from the start "
+                                 f"(offset {k.tolist()} x delta)")
+            act[i] = int(9 * (k[0] + 1) + 3 * (k[1] + 1) + (k[2] + 1))
+        return act
+
+    def cycle_reward(self, start_positions, end_positions) -> np.ndarray:
+        """Rewards ``(N,)`` of the joint move between lattice points (cached).
+
+        Equals ``chain.cycle(start, end, devices, targets, params).reward``.
+
+        Parameters
+        ----------
+        start_positions, end_positions : array_like, shape (N, 3)
+            Points of each UAV's lattice [m], one available move apart.
+        """
+        i0 = self.indices_of(start_positions, "start_positions")
+        i1 = self.indices_of(end_positions, "end_positions")
+        return self._rewards(i0, self.actions_between(i0, i1)).copy()
+
+    def cycle_result(self, start_positions, end_positions):
+        """The full :class:`u2dmarkov.markov.chain.CycleResult` of a cycle (not cached): per-UAV
+        ``ssp``, ``u2d``, ``cellular``, ``reward``, per-frame ``pu``, ``pc``..."""
+        return cycle(start_positions, end_positions, self.topology.devices,
+                     self.topology.targets, self.params, method=self.method)
+
+    def link_probabilities(self, uav, positions) -> LinkProbabilities:
+        """STPs ``P^u, P^c, P_ts`` and mode probabilities ``PU, PC`` of UAV ``uav`` (towards
+        its own device) at ``positions`` ``(..., 3)`` [m] (any positions, vectorised)."""
+        i = self._uav(uav)
+        s = link_state(positions, self.topology.devices[i], self.params, self.method)
+        return LinkProbabilities(s.p_u, s.p_c, frozen(s.p_ts), s.mode_u, s.mode_c)
+
+    def trajectory_rewards(self, trajectory) -> np.ndarray:
+        """Per-cycle rewards ``(C, N)`` of a joint ``trajectory`` ``(C + 1, N, 3)`` [m] of
+        lattice points, consecutive rows one available move apart (cached)."""
+        tr = as_positions(trajectory, "trajectory")
+        if tr.ndim != 3 or tr.shape[1:] != (self.n_uavs, 3) or tr.shape[0] < 1:
+            raise ValueError(f"trajectory must have shape (C + 1, {self.n_uavs}, 3), got "
+                             f"{tr.shape}")
+        idx = [self.indices_of(x, f"trajectory[{c}]") for c, x in enumerate(tr)]
+        out = np.empty((len(idx) - 1, self.n_uavs))
+        for c in range(len(idx) - 1):
+            act = self.actions_between(idx[c], idx[c + 1], f"trajectory[{c + 1}]")
+            out[c] = self._rewards(idx[c], act)
+        return out
+
+    def total_utility(self, trajectory) -> float:
+        """Total utility of a joint trajectory ``(C + 1, N, 3)``: the sum over UAVs of the
+        discounted returns ``sum_c rho^c r_i^(c)`` (:func:`u2dmarkov.markov.chain.utility`).
+
+        .. math:: U = \\sum_{i=1}^N \\sum_{c=0}^{C-1} \\rho^c r_i^{(c)}
+        """
+        r = self.trajectory_rewards(trajectory)
+        return float(np.sum(utility(r.T, self.params.discount)))
+
+
+def _distinct_positions(uav, end, off, act, n_all, p):
+    """Distinct transmission-frame positions of a batch of moves.
+
+    Frame ``t`` of the move ``a`` (unit steps) from the lattice offset ``k`` is the point
+    ``origin + (T_c k + t a) Delta / T_c``: the integers ``(uav, T_c k + t a)`` name it.
+    The last frame is the end lattice point, shared by every move into it, and every frame
+    of a hover (``a = 0``) is that point too; those are matched through the lattice index.
+    Points of the other frames are matched by their integer names (a sort) only where they
+    can coincide: across two or more such frames, or at ``t = T_c / 2`` (within one frame
+    ``T_c (k - k') = t (a' - a)`` needs ``t (a' - a) = 0 mod T_c`` with ``|a' - a| <= 2``).
+    At the paper's sizes (``T_t = 2``) nothing but the end points is matched.
+
+    ``uav``, ``end`` (the end point in the index space of all ``n_all`` lattice points),
+    ``off`` (the start's lattice offset) and ``act`` per move.  Returns ``(first,
+    inverse)`` over the ``(T_t, M)`` frame-major flattening: the index of one
+    representative per distinct point and, per entry, its representative's position in
+    ``first``.
+    """
+    m = uav.size
+    t_c = p.t_cycle
+    if 16 * m < n_all:                           # few moves: sort them
+        _, slot, end_inverse = np.unique(end, return_index=True, return_inverse=True)
+        n_end = slot.size
+    else:                                        # many: through an array over the points
+        where = np.full(n_all, -1, dtype=np.int64)
+        where[end] = np.arange(m)                # any occurrence represents the point
+        reps = np.flatnonzero(where >= 0)
+        rank = np.empty(n_all, dtype=np.int64)
+        rank[reps] = np.arange(reps.size)
+        slot, end_inverse, n_end = where[reps], rank[end], reps.size
+    first = [(p.t_trans - 1) * m + slot]         # representatives: the end points first
+    inverse = np.empty((p.t_trans, m), dtype=np.int64)
+    inverse[-1] = end_inverse
+    frames = np.arange(p.t_sense + 1, t_c)                      # the other frames
+    if frames.size == 0:
+        return first[0], inverse.reshape(-1)
+    hover = act == HOVER
+    moving = np.flatnonzero(~hover)
+    inverse[:-1, hover] = end_inverse[hover]
+    if frames.size == 1 and 2 * frames[0] != t_c:               # unique to its move
+        first.append(moving)
+        inverse[0, moving] = n_end + np.arange(moving.size)
+        return np.concatenate(first), inverse.reshape(-1)
+    key = (t_c * off[None, moving] + frames[:, None, None] * ACTIONS[act[moving]][None])
+    span = int(np.abs(key).max(initial=0)) + 1
+    base = 2 * span + 1
+    who = np.broadcast_to(uav[moving][None, :, None], key.shape[:2] + (1,))
+    if (int(uav.max(initial=0)) + 1) * base ** 3 < 2 ** 62:      # one int64 name
+        code = ((who[..., 0] * base + (key[..., 0] + span)) * base
+                + (key[..., 1] + span)) * base + (key[..., 2] + span)
+        _, f, inv = np.unique(code.reshape(-1), return_index=True, return_inverse=True)
+    else:                                                         # rows of integers
+        _, f, inv = np.unique(np.concatenate([who, key], axis=-1).reshape(-1, 4), axis=0,
+                              return_index=True, return_inverse=True)
+    rows, cols = np.divmod(f, moving.size)
+    first.append(rows * m + moving[cols])
+    inverse[:-1, moving] = n_end + inv.reshape(frames.size, moving.size)
+    return np.concatenate(first), inverse.reshape(-1)

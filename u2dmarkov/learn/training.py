@@ -1,0 +1,359 @@
+"""Training any learner on a :class:`~u2dmarkov.game.env.LatticeEnv` and evaluating it: the one
+entry point :func:`train`, which ``u2dmarkov train``, the sweep runner and the reproduction
+layer's learning experiments share.
+
+Learners (:data:`ALGOS`): ``dqn`` (independent deep Q-learners, Algorithm 1,
+:class:`~u2dmarkov.learn.dqn.MultiAgentDQN`), ``shared_dqn`` (one parameter-shared network,
+:class:`~u2dmarkov.learn.coop.SharedDQN`), ``vdn`` (value decomposition,
+:class:`~u2dmarkov.learn.coop.VDN`), ``pg`` (REINFORCE with a baseline,
+:class:`~u2dmarkov.learn.pg.PGLearner`), ``iql`` (independent tabular Q-learning,
+:class:`~u2dmarkov.learn.tabular.IQLLearner`).  Each has a frozen configuration dataclass
+(:class:`~u2dmarkov.learn.dqn.DQNConfig`, :class:`~u2dmarkov.learn.coop.SharedDQNConfig`,
+:class:`~u2dmarkov.learn.coop.VDNConfig`, :class:`~u2dmarkov.learn.pg.PGConfig`,
+:class:`~u2dmarkov.learn.tabular.IQLConfig`); :func:`learner_config` gives the one configuration
+the command line and the figures use.  The protocol (budgets in environment steps, the last
+episode cut at the budget, evaluation curves, checkpoints) is :mod:`u2dmarkov.learn.learner`'s.
+
+Definitions (used by every learning figure and by ``u2dmarkov train``):
+
+* **Total utility** of a policy: the sum over UAVs of the discounted return
+  ``sum_{c<C} rho^c r_i^(c)`` of one greedy episode of ``C = env.max_cycles`` cycles from the
+  start positions (:func:`u2dmarkov.game.policies.evaluate`).
+* **Training curve**: the total discounted return of each *training* episode (with the
+  learner's exploration: epsilon-greedy for the Q-learners, sampled actions for PG).
+* **Evaluation curve**: the per-UAV utility of the greedy policy after every ``eval_every``
+  environment steps (at the first episode end at or past each multiple) and at the end.
+* **Best-response fraction** of UAV ``i`` (:func:`best_response_fraction`): its utility under
+  the learned joint policy divided by the exact optimum of its own ``C``-cycle problem with the
+  other UAVs following the *learned* trajectories
+  (``solve_uav(env, i, others=learned trajectory, horizon=C)``).  It is in [0, 1] by
+  construction; for ``N = 1`` it is the fraction of the true optimum.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .coop import SharedDQN, VDN
+from .dqn import DQNConfig, MultiAgentDQN
+from ..game.env import as_lattice_env
+from ..game.equilibrium import iterated_best_response
+from .learner import ConfigBase, History, Learner, blas_pinned, fit
+from ..game.optimum import solve_uav
+from .pg import PGLearner
+from ..game.policies import Evaluation, OpenLoopPolicy, Policy, evaluate
+from .tabular import IQLLearner
+from ..util.checks import as_choice, as_int, frozen
+
+__all__ = ["ALGOS", "COMMAND_ALGOS", "LEARNERS", "TrainResult", "train", "learner_config", "ExactResult",
+           "solve_exact", "with_subchannels", "best_response_fraction"]
+
+#: The learners :func:`train` runs (and ``u2dmarkov train --algo`` besides ``vi``).
+ALGOS = ("dqn", "shared_dqn", "vdn", "pg", "iql")
+#: What ``u2dmarkov train --algo`` accepts: the learners and ``vi``, the exact reference
+#: (:func:`solve_exact`).
+COMMAND_ALGOS = (*ALGOS, "vi")
+#: The learner class of each algorithm.
+LEARNERS = {"dqn": MultiAgentDQN, "shared_dqn": SharedDQN, "vdn": VDN, "pg": PGLearner,
+            "iql": IQLLearner}
+#: Default DQN-family epsilon schedule as a fraction of the budget, when that is shorter
+#: than :attr:`DQNConfig.epsilon_decay_steps` (3000): 2/5, so short runs still exploit for
+#: the remaining 60 % of their steps.
+_DQN_EPSILON_FRACTION = (2, 5)
+#: IQL's default epsilon schedule: 4/5 of the budget (then greedy: ``epsilon_end = 0``).
+_IQL_EPSILON_FRACTION = (4, 5)
+
+
+def learner_config(algo, budget, *, hidden=None, lr=None, **changes) -> ConfigBase:
+    """The configuration of ``algo`` for a budget of ``budget`` environment steps: what
+    ``u2dmarkov train`` and the reproduction layer's figures both use, so the same seed,
+    budget and set-up give the same run.
+
+    * ``dqn``, ``shared_dqn``, ``vdn``: the paper's settings (:class:`DQNConfig`) with
+      ``hidden`` (default preset 3) and ``lr`` (default 1e-3); epsilon decays over
+      ``min(3000, 2 budget // 5)`` steps per UAV (at least 1), so short runs still exploit.
+    * ``pg``: :class:`~u2dmarkov.learn.pg.PGConfig` with ``hidden`` (default one layer of 64) and
+      ``lr`` (default 1e-2).
+    * ``iql``: :class:`~u2dmarkov.learn.tabular.IQLConfig` with ``lr`` as its step ``alpha``
+      (default 0.5) and epsilon falling over ``4 budget // 5`` steps; ``hidden`` does not
+      apply (``ValueError``).
+
+    ``changes`` set any other field (they win over the defaults above).
+
+    Examples
+    --------
+    >>> learner_config("dqn", 1200).epsilon_decay_steps
+    480
+    >>> learner_config("iql", 1200, lr=0.3)
+    IQLConfig(alpha=0.3, epsilon_start=1.0, epsilon_end=0.0, epsilon_decay_steps=960, q_init=0.0)
+    """
+    algo = as_choice(algo, "algo", ALGOS)
+    budget = as_int(budget, "budget", 1)
+    cls = LEARNERS[algo].CONFIG
+    if issubclass(cls, DQNConfig):
+        num, den = _DQN_EPSILON_FRACTION
+        fields = {"hidden": 3 if hidden is None else hidden,
+                  "lr": 1e-3 if lr is None else lr,
+                  "epsilon_decay_steps": min(DQNConfig.epsilon_decay_steps,
+                                             max(1, num * budget // den))}
+    elif algo == "pg":
+        fields = {"hidden": cls.hidden if hidden is None else hidden,
+                  "lr": cls.lr if lr is None else lr}
+    else:
+        if hidden is not None:
+            raise ValueError(f"hidden does not apply to algo 'iql' (a tabular learner), got "
+                             f"{hidden!r}")
+        num, den = _IQL_EPSILON_FRACTION
+        fields = {"alpha": cls.alpha if lr is None else lr,
+                  "epsilon_decay_steps": max(1, num * budget // den)}
+    fields.update(changes)
+    return cls(**fields)
+
+
+@dataclass(frozen=True)
+class TrainResult(History):
+    """The result of :func:`train`, the same for every learner: the learner's
+    :class:`~u2dmarkov.learn.learner.History` (per-episode returns, the evaluation curve) with
+    what the run was and what it produced.
+
+    Attributes
+    ----------
+    agent_names : tuple of str
+        The column order of the per-UAV arrays.
+    undiscounted, discounted : ndarray, shape (episodes, N)
+        Per training episode and UAV the undiscounted return ``sum_c r`` and the discounted
+        return ``sum_c rho^c r`` (with the learner's exploration).
+    lengths : ndarray of int, shape (episodes,)
+        Cycles per episode.
+    mean_loss : ndarray, shape (episodes, N)
+        Mean training loss per episode and UAV (NaN where none).
+    eval_steps : ndarray of int, shape (M,)
+        Environment steps at each greedy evaluation; the last is ``env_steps``.
+    eval_utilities : ndarray, shape (M, N)
+        Per-UAV discounted utility of the greedy episode from the start positions at each
+        evaluation; the last row is ``evaluation.utilities``.
+    algo : str
+        One of :data:`ALGOS`.
+    config
+        The learner's configuration (a frozen dataclass; :attr:`config_dict` as a dict).
+    seed : int
+    budget : int
+        Environment steps asked for.
+    env_steps : int
+        Environment steps done (``budget``, unless a callback stopped training early).
+    episodes : int
+        Training episodes (the last one cut at the budget counts).
+    policy : Policy
+        The trained greedy policy (:meth:`~u2dmarkov.learn.learner.Learner.policy`).
+    evaluation : Evaluation
+        The final greedy episode (:func:`u2dmarkov.game.policies.evaluate`).
+    seconds : float
+        Wall time of the training in this call (scheduled evaluations included, the final
+        one not).
+    learner : Learner
+        The trained learner (its whole state).
+    """
+
+    algo: str
+    config: ConfigBase
+    seed: int
+    budget: int
+    env_steps: int
+    episodes: int
+    policy: Policy
+    evaluation: Evaluation
+    seconds: float
+    learner: Learner = field(repr=False, compare=False)
+
+    @property
+    def config_dict(self) -> dict:
+        """:attr:`config` as JSON-compatible values."""
+        return self.config.to_dict()
+
+
+def train(algo_or_config, env, budget, seed, *, eval_every=None, on_episode=None,
+          checkpoint_path=None, checkpoint_every=None, on_checkpoint=None,
+          resume_from=None) -> TrainResult:
+    """Train a learner on ``env`` for ``budget`` environment steps and evaluate it greedily.
+
+    Parameters
+    ----------
+    algo_or_config : str or configuration
+        One of :data:`ALGOS` (configured by :func:`learner_config` for ``budget``) or a
+        learner configuration (:class:`~u2dmarkov.learn.dqn.DQNConfig`,
+        :class:`~u2dmarkov.learn.coop.SharedDQNConfig`, :class:`~u2dmarkov.learn.coop.VDNConfig`,
+        :class:`~u2dmarkov.learn.pg.PGConfig`, :class:`~u2dmarkov.learn.tabular.IQLConfig`), used as
+        given.  A DQN-family configuration's ``seed`` field is set to ``seed``.
+    env : LatticeEnv
+    budget : int
+        Environment steps (one ``env.step``, one cycle) in all, counting those before a
+        resume; a budget that is not a multiple of the episode length ends with the last
+        episode cut at the budget (:mod:`u2dmarkov.learn.learner`).
+    seed : int
+        Seed of all of the learner's randomness (``>= 0``).
+    eval_every : int, optional
+        Evaluate the greedy policy after every ``eval_every`` environment steps (at the
+        first episode end at or past each multiple); the end is always evaluated.
+    on_episode : callable, optional
+        ``on_episode(stats)`` after every training episode (``stats`` of
+        :meth:`~u2dmarkov.learn.learner.Learner.run_episode`, with ``"episode"`` and
+        ``"env_steps"``); its return value is ignored.
+    checkpoint_path : path, optional
+        Where the learner's whole state is written (every ``checkpoint_every`` episodes and
+        at the end; :meth:`~u2dmarkov.learn.learner.Learner.save`).
+    checkpoint_every : int, optional
+        Episodes between periodic checkpoints.
+    on_checkpoint : callable, optional
+        ``on_checkpoint(learner)`` after every checkpoint written.
+    resume_from : path, optional
+        Continue the run saved there (a checkpoint of the same learner and seed; with a
+        configuration given it must equal the saved one, with an algorithm name the saved
+        one is used).  A run cut at a checkpoint and resumed equals the uninterrupted run
+        bit for bit.
+
+    Returns
+    -------
+    TrainResult
+
+    Raises
+    ------
+    TypeError, ValueError
+        For bad arguments or a checkpoint that does not fit (``ValueError`` naming it).
+    u2dmarkov.learn.nn.DivergenceError
+        When training diverges.
+
+    Examples
+    --------
+    >>> from u2dmarkov import Params
+    >>> from u2dmarkov.game.env import LatticeEnv
+    >>> env = LatticeEnv.random(Params(n_uavs=2, cell_radius=60.0), seed=0, max_cycles=4)
+    >>> res = train("iql", env, budget=10, seed=0)
+    >>> res.episodes, res.lengths.tolist(), res.eval_steps.tolist()
+    (3, [4, 4, 2], [10])
+    """
+    as_lattice_env(env)
+    budget = as_int(budget, "budget", 1)
+    seed = as_int(seed, "seed", 0)
+    if isinstance(algo_or_config, str):
+        algo = as_choice(algo_or_config, "algo", ALGOS)
+        config = None if resume_from is not None else learner_config(algo, budget)
+    elif isinstance(algo_or_config, ConfigBase) and algo_or_config.algo in LEARNERS:
+        algo, config = algo_or_config.algo, algo_or_config
+    else:
+        raise TypeError(f"algo_or_config must be one of {ALGOS} or a learner configuration, "
+                        f"got {algo_or_config!r}")
+    if isinstance(config, DQNConfig):
+        config = config.replace(seed=seed)
+    if eval_every is not None:
+        eval_every = as_int(eval_every, "eval_every", 1)
+    for name, fn in (("on_episode", on_episode), ("on_checkpoint", on_checkpoint)):
+        if fn is not None and not callable(fn):
+            raise TypeError(f"{name} must be callable, got {type(fn).__name__}")
+    cls = LEARNERS[algo]
+    if resume_from is not None:
+        learner = cls.load(resume_from, config)
+        if learner.seed != seed:
+            raise ValueError(f"seed {seed} differs from the checkpoint's seed {learner.seed}")
+        if learner.env_steps > budget:
+            raise ValueError(f"budget {budget} is below the {learner.env_steps} environment "
+                             f"steps already in the checkpoint {resume_from!s} (the budget is "
+                             f"the total)")
+        learner._bind_discount(env)
+    else:
+        learner = cls.from_env(env, config, seed)
+
+    def callback(episode, stats):
+        if on_episode is not None:
+            on_episode(stats)              # its return value never stops training
+
+    def utilities(trained):
+        return evaluate(env, trained.policy()).utilities
+
+    t0 = time.perf_counter()
+    fit(learner, env, budget=budget, callback=callback, checkpoint_path=checkpoint_path,
+        checkpoint_every=checkpoint_every, on_checkpoint=on_checkpoint, evaluate=utilities,
+        eval_every=eval_every)
+    seconds = time.perf_counter() - t0
+    policy = learner.policy()
+    with blas_pinned():
+        ev = evaluate(env, policy)
+    h = learner.history()
+    steps, utils = h.eval_steps, h.eval_utilities
+    if not steps.size or steps[-1] != learner.env_steps:
+        steps = np.append(steps, learner.env_steps)
+        utils = np.vstack([utils, ev.utilities])
+    return TrainResult(learner.agent_names, frozen(h.undiscounted), frozen(h.discounted),
+                       frozen(h.lengths, np.int64), frozen(h.mean_loss), frozen(steps, np.int64),
+                       frozen(utils), algo, learner.config, seed, budget, learner.env_steps,
+                       learner.episode, policy, ev, seconds, learner)
+
+
+# --------------------------------------------------------------------------- exact reference
+@dataclass(frozen=True)
+class ExactResult:
+    """The exact reference of :func:`solve_exact` (``u2dmarkov train --algo vi``).
+
+    Attributes
+    ----------
+    curve : ndarray, shape (R,)
+        Total utility after each best-response round (one entry for ``N = 1``).
+    per_agent : ndarray, shape (R, N)
+        Per-UAV utilities (``N > 1``: of the final round only, NaN before).
+    policy : OpenLoopPolicy
+        The optimal (or best-response) move sequence from the start positions.
+    arrays : dict
+        What a checkpoint of the solution stores: ``values``, ``policy``, ``trajectory``
+        (``N = 1``) or ``team_trajectory``, ``history``, ``converged`` (``N > 1``).
+    """
+
+    curve: np.ndarray
+    per_agent: np.ndarray
+    policy: OpenLoopPolicy
+    arrays: dict
+
+
+def solve_exact(env, max_rounds=1) -> ExactResult:
+    """The exact optimum of one UAV (``N = 1``: value iteration, :func:`solve_uav`) or
+    iterated best response (``N > 1``: :func:`iterated_best_response` with ``max_rounds``)."""
+    as_lattice_env(env)
+    max_rounds = as_int(max_rounds, "max_rounds", 1)
+    if env.n_uavs == 1:
+        opt = solve_uav(env, 0, "hover")
+        moves = np.asarray(opt.actions).reshape(-1, 1)
+        per_agent = np.array([[opt.utility]])
+        curve = per_agent[:, 0]
+        arrays = {"values": opt.values, "policy": opt.policy, "trajectory": opt.trajectory}
+    else:
+        ibr = iterated_best_response(env, max_rounds=max_rounds)
+        moves = np.array([env.actions_between(env.indices_of(a), env.indices_of(b))
+                          for a, b in zip(ibr.team_trajectory[:-1], ibr.team_trajectory[1:])])
+        curve = np.array(ibr.history)          # total utility after each round
+        per_agent = np.full((len(curve), env.n_uavs), np.nan)   # per UAV: final round only
+        per_agent[-1] = ibr.utilities
+        arrays = {"team_trajectory": ibr.team_trajectory, "history": np.array(ibr.history),
+                  "converged": np.array(ibr.converged)}
+    return ExactResult(curve, per_agent, OpenLoopPolicy(env.possible_agents, moves), arrays)
+
+
+# --------------------------------------------------------------------------- helpers
+def with_subchannels(env, k, cls=None):
+    """An env on the same topology with ``n_subchannels = k``, *sharing* ``env``'s per-move
+    tables (they do not depend on ``K``: env.py "Caching"), so the mode probabilities are
+    computed once per topology for all ``K``.  The joint memo is not shared (it depends on K).
+    """
+    cls = cls or type(env)
+    new = cls(env.topology, env.params.replace(n_subchannels=int(k)),
+              max_cycles=env.max_cycles, method=env.method)
+    new._tables = env._tables          # noqa: SLF001 -- same lattices, K-independent tables
+    return new
+
+
+def best_response_fraction(env, evaluation, uav=0):
+    """``(utility, optimum, fraction)`` of UAV ``uav`` under ``evaluation`` against its exact
+    ``C``-cycle best response to the others' trajectories of that evaluation (module
+    docstring).  The fraction is in [0, 1] up to the rounding of the optimum."""
+    opt = solve_uav(env, uav, others=evaluation.trajectory, horizon=env.max_cycles)
+    u = float(evaluation.utilities[uav])
+    return u, opt.utility, (u / opt.utility if opt.utility > 0 else float("nan"))

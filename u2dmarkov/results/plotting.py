@@ -1,0 +1,305 @@
+"""Figures of the library's commands: the shared style, saving, captions, and the plots
+of :mod:`u2dmarkov.markov.maps` and of ``u2dmarkov train``.
+
+Importing this module imports matplotlib (whatever backend the user has; figures are only
+ever saved, never shown); nothing else in the library does, so commands that draw nothing
+stay light.
+Figures are written with :func:`save_figure`: atomically, under a unique temporary name,
+with the caption under the plot and the tidy table behind it beside it (``.csv`` or
+``.csv.gz``, :func:`u2dmarkov.util.files.save_table`).  No ``plt.show()``.
+
+Colours are colour-blind safe: lines and categories use the Okabe-Ito palette
+(:data:`PALETTE`, the default colour cycle of :func:`figure`), continuous maps viridis /
+cividis, signed maps the blue-red ``RdBu_r``; no red-green pairs.
+"""
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from cycler import cycler
+from matplotlib.ticker import MaxNLocator
+
+from ..util.files import atomic_write_bytes, save_table
+from ..markov.maps import ROOT_XTOL, STATES
+
+__all__ = ["PALETTE", "BS_STYLE", "DEVICE_STYLE", "TARGET_STYLE", "STATE_COLORS", "figure",
+           "integer_ticks", "caption_for", "fit_titles", "save_figure", "plot_plane_map", "plot_line_map",
+           "plot_switching", "plot_training_curve"]
+
+#: The Okabe-Ito palette (distinguishable under the common colour-vision deficiencies).
+PALETTE = {"blue": "#0072B2", "orange": "#E69F00", "green": "#009E73",
+           "vermillion": "#D55E00", "purple": "#CC79A7", "sky": "#56B4E9",
+           "yellow": "#F0E442", "black": "#000000", "grey": "#999999"}
+#: Markers for the BS, the device and the target, the same in every map (black edges, so
+#: they show on every colour of a map).
+BS_STYLE = dict(marker="^", color="black", markeredgecolor="white", markersize=9,
+                linestyle="none", label="BS")
+DEVICE_STYLE = dict(marker="s", color=PALETTE["sky"], markeredgecolor="black", markersize=8,
+                    linestyle="none", label="device")
+TARGET_STYLE = dict(marker="*", color=PALETTE["yellow"], markeredgecolor="black",
+                    markersize=13, linestyle="none", label="target")
+#: Colours of the states of :data:`u2dmarkov.markov.maps.STATES` (U2D, cellular, failure) and of
+#: "mixed".
+STATE_COLORS = (PALETTE["blue"], PALETTE["orange"], PALETTE["purple"], "0.85")
+
+_RC = {"figure.dpi": 110, "savefig.dpi": 110, "font.size": 9, "axes.grid": True,
+       "grid.alpha": 0.3, "axes.spines.top": False, "axes.spines.right": False,
+       "legend.frameon": False, "image.cmap": "viridis",
+       "axes.prop_cycle": cycler(color=[PALETTE[c] for c in (
+           "blue", "vermillion", "green", "orange", "purple", "sky", "black", "yellow")])}
+
+
+def figure(*args, **kwargs):
+    """``plt.subplots`` under the shared style."""
+    with plt.rc_context(_RC):
+        return plt.subplots(*args, constrained_layout=True, **kwargs)
+
+
+def integer_ticks(axis):
+    """Integer ticks only on ``axis`` (``ax.xaxis``): for counts such as K."""
+    axis.set_major_locator(MaxNLocator(integer=True))
+
+
+def caption_for(params, **extra) -> str:
+    """A one-line caption with the parameters that matter for a figure."""
+    items = [f"K_ri={params.rice_k_db:g} dB" if params.rice_k_model == "constant"
+             else "K_ri=K(h)", f"fading={params.fading}", f"R_th={params.r_th:g} bit/s/Hz",
+             f"P_u={params.p_uav_dbm:g} dBm", f"P_b={params.p_bs_dbm:g} dBm",
+             f"N0={params.noise_dbm:g} dBm", f"f_c={params.fc_ghz:g} GHz"]
+    items += [f"{k}={v}" for k, v in extra.items()]
+    return ", ".join(items)
+
+
+def fit_titles(fig, max_rounds=3):
+    """Wrap every axes title wider than its axes onto more lines, so that no title runs
+    over a neighbouring colour bar or panel; returns the number of titles wrapped."""
+    import textwrap
+
+    wrapped = 0
+    for _ in range(max_rounds):
+        fig.canvas.draw()
+        changed = False
+        for ax in fig.axes:
+            t = ax.title
+            text = t.get_text()
+            if not text or not t.get_visible():
+                continue
+            width = t.get_window_extent().width
+            room = ax.get_window_extent().width
+            if width <= room * 1.02 or room <= 0:
+                continue
+            longest = max(len(line) for line in text.splitlines())
+            chars = max(8, int(longest * room / width * 0.95))
+            t.set_text("\n".join(textwrap.fill(line, chars) for line in text.splitlines()))
+            wrapped += 1
+            changed = True
+        if not changed:
+            break
+    return wrapped
+
+
+#: Colours of a saved figure: a 256-colour palette (median cut).  Plots and maps drawn with
+#: the colour maps used here lose nothing visible, and the PNGs are ~60 % smaller (all
+#: figures of the reproduction: 2.37 MB -> 0.91 MB), which keeps ``figures/`` small.
+PNG_COLORS = 256
+
+
+def _compact_png(data):
+    """The PNG as an opaque :data:`PNG_COLORS`-colour palette image (every figure is drawn
+    on an opaque white background), with zlib at its best."""
+    from PIL import Image
+
+    with Image.open(io.BytesIO(data)) as im:
+        im = im.convert("RGB").quantize(PNG_COLORS, method=Image.Quantize.MEDIANCUT)
+        out = io.BytesIO()
+        im.save(out, format="PNG", optimize=True)
+    return out.getvalue()
+
+
+def save_figure(fig, out_dir, name, caption=None, df=None, table=".csv") -> Path:
+    """Save ``fig`` as ``out_dir/<name>.png`` (with ``caption`` under it) and ``df`` as
+    ``out_dir/<name><table>`` (``table`` ``".csv"`` or ``".csv.gz"``); both atomic, under
+    unique temporary names.  ``out_dir`` is created.  Titles wider than their axes are
+    wrapped (:func:`fit_titles`).  Returns the PNG path."""
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    fit_titles(fig)
+    if caption:
+        fig.text(0.5, -0.01, caption, ha="center", va="top", fontsize=7, wrap=True)
+    path = d / f"{name}.png"
+    try:
+        buf = io.BytesIO()
+        fig.savefig(buf, bbox_inches="tight", format="png")
+    finally:
+        plt.close(fig)
+    atomic_write_bytes(path, _compact_png(buf.getvalue()))
+    if df is not None:
+        save_table(df, d / f"{name}{table}")
+    return path
+
+
+def _state_image(ax, codes2d, extent):
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    cmap = ListedColormap(STATE_COLORS).with_extremes(bad="white")
+    ax.imshow(np.ma.masked_invalid(codes2d), origin="lower", extent=extent, cmap=cmap,
+              vmin=-0.5, vmax=3.5, interpolation="nearest")
+    return [Patch(color=c, label=l) for c, l in zip(STATE_COLORS, STATES + ("mixed",))]
+
+
+def _to_image(values, mask_shape, inside):
+    img = np.full(mask_shape, np.nan)
+    img[inside] = values
+    return img
+
+
+def plot_plane_map(m, out_dir=".", name="fig9a_map", table=".csv.gz"):
+    """Fig. 9(a) figure: dominant state, ``p^u_ts``, ``p^c_ts``, ``p_tf``, ``p_ss``, valid."""
+    ax_x, ax_y = m.axes
+    xx, yy = np.meshgrid(ax_x, ax_y)
+    inside = np.hypot(xx, yy) <= m.params.cell_radius
+    extent = (ax_x[0], ax_x[-1], ax_y[0], ax_y[-1])
+    d = m.df
+    fig, axs = figure(2, 3, figsize=(13, 8.2))
+    handles = _state_image(axs[0, 0], _to_image(d.state.to_numpy(float), xx.shape, inside),
+             extent)
+    axs[0, 0].set_title(f"dominant state (>= {m.threshold:g}; else mixed)")
+    panels = [("u2d", "p^u_ts: U2D success"), ("cellular", "p^c_ts: cellular success"),
+              ("failed", "p_tf: failure"), ("ssp", "p_ss: sensing success (eq. 10)"),
+              ("valid", "p_ss (p^u_ts + p^c_ts): valid transmission")]
+    for ax, (col, title) in zip(axs.flat[1:], panels):
+        im = ax.imshow(_to_image(d[col].to_numpy(), xx.shape, inside), origin="lower",
+                       extent=extent, vmin=0, vmax=1)
+        fig.colorbar(im, ax=ax, shrink=0.85, label="probability")
+        ax.set_title(title)
+    dev, tgt = m.meta["device"], m.meta["target"]
+    for ax in axs.flat:
+        ax.plot(0, 0, **BS_STYLE)
+        ax.plot(dev[0], dev[1], **DEVICE_STYLE)
+        ax.plot(tgt[0], tgt[1], **TARGET_STYLE)
+        ax.plot(m.other_devices[:, 0], m.other_devices[:, 1], "x", color="black",
+                markersize=5, linestyle="none", label="other UAVs (hovering)")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_aspect("equal")
+        ax.grid(False)
+    h0, _ = axs[0, 0].get_legend_handles_labels()
+    fig.legend(handles=handles + h0, fontsize=8, loc="outside upper center", ncol=9)
+    cap = ("Fig. 9(a): transmission part of UAV 0 (uav_0) hovering at each point (inner chain); "
+           + _others_text(m) + caption_for(
+               m.params, N=m.params.n_uavs, K=m.params.n_subchannels,
+               T_t=m.params.t_trans, h=f"{m.meta['altitude']:g} m", method=m.meta["method"],
+               grid=f"{len(ax_x)}x{len(ax_y)}"))
+    return save_figure(fig, out_dir, name, cap, d, table)
+
+
+def plot_line_map(m, out_dir=".", name="fig9b_map", table=".csv.gz"):
+    """Fig. 9(b) figure: dominant state and the three probabilities over (L_BD, L_BT)."""
+    ax_x, ax_y = m.axes
+    shape = (len(ax_y), len(ax_x))
+    extent = (ax_x[0], ax_x[-1], ax_y[0], ax_y[-1])
+    d = m.df
+    fig, axs = figure(2, 2, figsize=(10, 8.4))
+    handles = _state_image(axs[0, 0], d.state.to_numpy(float).reshape(shape), extent)
+    axs[0, 0].set_title(f"dominant state (>= {m.threshold:g}; else mixed)")
+    panels = [("u2d", "p^u_ts: U2D success"), ("cellular", "p^c_ts: cellular success"),
+              ("failed", "p_tf: failure")]
+    for ax, (col, title) in zip(axs.flat[1:], panels):
+        im = ax.imshow(d[col].to_numpy().reshape(shape), origin="lower", extent=extent,
+                       vmin=0, vmax=1)
+        fig.colorbar(im, ax=ax, shrink=0.85, label="probability")
+        ax.set_title(title)
+    r = m.params.cell_radius
+    for ax in axs.flat:
+        ax.plot([0, r], [0, r], "--", color="white", lw=1.5, label="L_BD = L_BT")
+        ax.plot(0, 0, **{**BS_STYLE, "label": "BS (L = 0)"})
+        ax.plot([50, r], [0, r - 50], ":", color="black", lw=1)
+        ax.plot([0, r - 50], [50, r], ":", color="black", lw=1)
+        for (x0, x1, y0, y1) in ((350, r, 0, 150), (0, 150, 350, r)):
+            ax.add_patch(_rect(x0, x1, y0, y1))
+        ax.set_xlabel("L_BD: BS-device distance [m]")
+        ax.set_ylabel("L_BT: BS-target distance [m] (UAV above target)")
+        ax.set_aspect("equal")
+        ax.grid(False)
+    h0, _ = axs[0, 0].get_legend_handles_labels()
+    fig.legend(handles=handles + h0, fontsize=8, loc="outside upper center", ncol=9)
+    cap = ("Fig. 9(b): UAV 0 (uav_0) hovering over its target; BS, device, target collinear on the ray "
+           f"at {m.meta['ray_deg']:g} deg; " + _others_text(m) + "dotted: regions of conclusions 1-3 (band |L_BD-L_BT| < 50 m, two corner boxes). "
+           + caption_for(m.params, N=m.params.n_uavs, K=m.params.n_subchannels,
+           T_t=m.params.t_trans, h=f"{m.meta['altitude']:g} m",
+           method=m.meta["method"], grid=f"{len(ax_x)}x{len(ax_y)}"))
+    return save_figure(fig, out_dir, name, cap, d, table)
+
+
+def _others_text(m):
+    n = m.params.n_uavs - 1
+    if n == 0:
+        return "no other UAVs (no competition). "
+    return (f"{n} other UAVs compete, hovering over seeded random devices "
+            f"(seed={m.meta['seed']}). ")
+
+
+def _rect(x0, x1, y0, y1):
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls=":", lw=1.2, ec="black")
+
+
+def plot_switching(df, params, altitude, n_grid, out_dir=".", name="switching_map",
+                   table=".csv"):
+    """Map of the switching fraction over device positions, and fraction against ``L_BD``."""
+    from matplotlib.patches import Circle
+
+    fig, (a0, a1) = figure(1, 2, figsize=(11.5, 5))
+    r = params.cell_radius
+    sw = df[df.has_switch]
+    sc = a0.scatter(sw.x, sw.y, c=sw.fraction, cmap="viridis", vmin=0, vmax=1, s=18,
+                    marker="s", label="device (colour: switch fraction)")
+    fig.colorbar(sc, ax=a0, label="switching point L_2D / L_BD [-]")
+    nos = df[~df.has_switch]
+    a0.plot(nos.x, nos.y, "x", color=PALETTE["vermillion"], ms=5, ls="none",
+            label=f"no switch ({len(nos)} devices)")
+    a0.add_patch(Circle((0, 0), r, fill=False, ls="--", color="0.5"))
+    a0.plot(0, 0, **BS_STYLE)
+    a0.set(xlabel="device x [m]", ylabel="device y [m]", xlim=(-1.05 * r, 1.05 * r),
+           ylim=(-1.05 * r, 1.05 * r), title="where PU - PC changes sign on the device-BS line")
+    a0.set_aspect("equal")
+    a0.legend(fontsize=7, loc="upper right", frameon=True)
+    a1.plot(sw.l_bd, sw.fraction, "o", ms=3, label="first sign change")
+    multi = df[df.n_sign_changes > 1]
+    a1.plot(multi.l_bd, multi.fraction, "o", mfc="none", mec=PALETTE["vermillion"], ms=6,
+            label="more than one sign change")
+    a1.plot(nos.l_bd, np.zeros(len(nos)), "x", color=PALETTE["vermillion"], ms=5,
+            label="no switch (at 0)")
+    a1.set(xlabel="BS-device distance L_BD [m]", ylabel="switching point L_2D / L_BD [-]",
+           ylim=(-0.05, 1.05), title="switching fraction against L_BD")
+    a1.legend(fontsize=7)
+    cap = (f"Single UAV at {altitude:g} m on the device-BS segment; roots of PU - PC by brentq "
+           f"(xtol {ROOT_XTOL} m) on brackets of a {n_grid}-point scan. "
+           + caption_for(params))
+    return save_figure(fig, out_dir, name, cap, df, table)
+
+
+def plot_training_curve(table, final, params, algo, seed, max_cycles, out_dir,
+                        name="training_curve", unit="episode"):
+    """Training curve of ``u2dmarkov train``: per-episode total return, its moving average
+    and the final greedy utility (``table`` has columns ``episode`` and ``total``)."""
+    fig, ax = figure(figsize=(6, 3.8))
+    x, y = table.episode.to_numpy(), table.total.to_numpy()
+    ax.plot(x, y, color=PALETTE["grey"], lw=0.7, label="training episode (discounted, total)")
+    w = max(1, len(y) // 20)
+    if len(y) >= w > 1:
+        ax.plot(x[w - 1:], np.convolve(y, np.ones(w) / w, mode="valid"),
+                color=PALETTE["vermillion"],
+                label=f"moving average ({w})")
+    ax.axhline(final, color="k", ls="--", lw=0.8, label=f"final greedy utility {final:.3f}")
+    ax.set(xlabel=unit, ylabel="total utility",
+           title=f"u2dmarkov train --algo {algo} (seed {seed})")
+    ax.legend(fontsize=7)
+    return save_figure(fig, out_dir, name, caption_for(params, N=params.n_uavs,
+                                                       K=params.n_subchannels, C=max_cycles))

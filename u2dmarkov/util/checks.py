@@ -1,0 +1,454 @@
+"""Validation at the public boundary: the one home of every argument check of the library.
+
+Public functions validate their arguments once, here, and hand plain float64 arrays (or
+Python ints and floats) to private kernels that do not check again.  The rules:
+
+* a value of the wrong **type** raises ``TypeError``: ``bool`` where a number is expected
+  (``True`` is not 1 here), complex numbers, strings, ``None`` and other objects;
+* a value of the right type but outside its domain raises ``ValueError``;
+* the message names the argument, the offending value (and its index in an array) and
+  what is allowed.  Nothing is clipped or coerced silently.
+
+Examples
+--------
+>>> from u2dmarkov.util.checks import as_positions, as_int
+>>> as_positions([1, 2, 3], "uav")
+array([1., 2., 3.])
+>>> as_positions([1, 2], "uav")
+Traceback (most recent call last):
+...
+ValueError: uav must have shape (..., 3) (x, y, z in metres), got shape (2,)
+>>> as_int(True, "n_runs", 1)
+Traceback (most recent call last):
+...
+TypeError: n_runs must be an integer >= 1, got True of type bool
+"""
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+
+__all__ = ["as_params", "as_real_array", "as_finite", "as_nonneg", "as_positive",
+           "as_probability", "as_not_nan", "as_positions", "as_uav_positions",
+           "as_ground_positions", "as_receiver_positions", "as_int", "as_real", "as_choice",
+           "as_rng", "as_index_array", "as_cycle_geometry", "scalar_out", "frozen",
+           "kernel_input", "broadcast", "LR_MAX", "as_lr", "as_mask", "as_masks", "as_obs"]
+
+_NUMERIC_KINDS = "iuf"
+
+
+def as_params(params):
+    """``params`` itself if it is a :class:`~u2dmarkov.Params`, ``Params()`` for ``None``."""
+    if params is None:
+        return _params.DEFAULT
+    if not isinstance(params, _params.Params):
+        raise TypeError(f"params must be a u2dmarkov.Params, got {type(params).__name__}")
+    return params
+
+
+# --------------------------------------------------------------------------- arrays
+def as_real_array(x, name) -> np.ndarray:
+    """``x`` as a float64 array; ``TypeError`` unless every entry is a real number.
+
+    Integers and floats of any NumPy width are accepted; ``bool``, complex, strings,
+    ``None`` and other objects are refused (``TypeError``).  No value is checked here.
+    """
+    if type(x) is float:
+        return np.asarray(x)
+    if isinstance(x, np.ndarray) and x.dtype == np.float64:
+        return x
+    if isinstance(x, (bool, np.bool_)) or isinstance(x, (str, bytes)):
+        raise TypeError(f"{name} must be a real number or an array of real numbers, got "
+                        f"{x!r} of type {type(x).__name__}")
+    try:
+        arr = np.asarray(x)
+    except (TypeError, ValueError) as exc:   # ragged nesting and the like
+        raise TypeError(f"{name} must be array-like of real numbers, got {x!r}") from exc
+    kind = arr.dtype.kind
+    if kind == "f":
+        return arr.astype(np.float64, copy=False)
+    if kind in "iu":
+        return arr.astype(np.float64)
+    if kind == "O" and arr.size and all(isinstance(v, numbers.Real)
+                                        and not isinstance(v, (bool, np.bool_))
+                                        for v in arr.flat):
+        return arr.astype(np.float64)
+    what = {"b": "bool", "c": "complex", "U": "str", "S": "bytes"}.get(kind, str(arr.dtype))
+    if kind == "O" and arr.size == 0:
+        what = "an empty object array"
+    raise TypeError(f"{name} must be array-like of real numbers, got {what} values: {x!r}")
+
+
+def _first_bad(arr, bad):
+    """``(index, value)`` of the first ``True`` of ``bad`` (the value as a Python number);
+    ``((), value)`` for 0-d."""
+    if arr.ndim == 0:
+        return (), arr[()].item()
+    idx = tuple(int(i) for i in np.argwhere(bad)[0])
+    return idx, arr[idx].item()
+
+
+def _where(idx):
+    return f" at index {idx}" if idx != () else ""
+
+
+def _refuse(name, arr, bad, allowed):
+    idx, val = _first_bad(arr, bad)
+    raise ValueError(f"{name} must be {allowed}, got {val!r}{_where(idx)}")
+
+
+def as_finite(x, name) -> np.ndarray:
+    """Float array of finite values."""
+    arr = as_real_array(x, name)
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        _refuse(name, arr, bad, "finite")
+    return arr
+
+
+def as_not_nan(x, name) -> np.ndarray:
+    """Float array without NaN (``+-inf`` allowed)."""
+    arr = as_real_array(x, name)
+    bad = np.isnan(arr)
+    if bad.any():
+        _refuse(name, arr, bad, "a number (not NaN)")
+    return arr
+
+
+def as_nonneg(x, name, *, allow_inf=False) -> np.ndarray:
+    """Float array of values ``>= 0``, finite (or also ``+inf`` with ``allow_inf``)."""
+    if type(x) is float and x >= 0.0 and (x < math.inf or allow_inf):   # scalar fast path
+        return np.asarray(x)
+    arr = as_real_array(x, name)
+    ok = arr >= 0.0
+    ok &= (arr < np.inf) if not allow_inf else ok
+    if not ok.all():
+        _refuse(name, arr, ~ok, ">= 0 (finite or +inf)" if allow_inf else "finite and >= 0")
+    return arr
+
+
+def as_positive(x, name) -> np.ndarray:
+    """Float array of finite values ``> 0``."""
+    arr = as_real_array(x, name)
+    ok = (arr > 0.0) & (arr < np.inf)
+    if not ok.all():
+        _refuse(name, arr, ~ok, "finite and > 0")
+    return arr
+
+
+def as_probability(x, name) -> np.ndarray:
+    """Float array with every entry in [0, 1]."""
+    arr = as_real_array(x, name)
+    ok = (arr >= 0.0) & (arr <= 1.0)
+    if not ok.all():
+        _refuse(name, arr, ~ok, "probabilities in [0, 1]")
+    return arr
+
+
+# --------------------------------------------------------------------------- positions
+def as_positions(x, name) -> np.ndarray:
+    """Float array of shape ``(..., 3)`` with finite entries [m]."""
+    arr = as_real_array(x, name)
+    if arr.ndim == 0 or arr.shape[-1] != 3:
+        raise ValueError(f"{name} must have shape (..., 3) (x, y, z in metres), "
+                         f"got shape {arr.shape}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        idx, val = _first_bad(arr, bad)
+        raise ValueError(f"{name} must be finite, got {val!r} at index {idx}")
+    return arr
+
+
+def as_uav_positions(x, name="uav") -> np.ndarray:
+    """UAV positions ``(..., 3)`` with heights in the UMi-AV range (22.5, 300] m."""
+    arr = as_positions(x, name)
+    h = arr[..., 2]
+    lo, hi = _params.H_MODEL_MIN, _params.H_MODEL_MAX
+    bad = ~((h > lo) & (h <= hi))
+    if bad.any():
+        idx, val = _first_bad(h, bad)
+        raise ValueError(f"{name} heights must be in the UMi-AV model's range "
+                         f"({lo}, {hi}] m, got {val!r}{_where(idx)}")
+    return arr
+
+
+def as_ground_positions(x, name="device") -> np.ndarray:
+    """Ground positions ``(..., 3)`` with z = 0 (devices and targets lie on the ground)."""
+    arr = as_positions(x, name)
+    bad = arr[..., 2] != 0.0
+    if bad.any():
+        idx, val = _first_bad(arr[..., 2], bad)
+        raise ValueError(f"{name} must lie on the ground (z = 0), got z={val!r}{_where(idx)}")
+    return arr
+
+
+def as_receiver_positions(x, name, h_bs) -> np.ndarray:
+    """Ground-end positions ``(..., 3)`` of an air-to-ground link: ``0 <= z <= h_bs``.
+
+    A device (z = 0), the BS antenna (z = ``h_bs``) or anything in between; always below
+    every valid UAV height, since ``Params`` keeps ``h_bs <= 22.5`` m.
+    """
+    arr = as_positions(x, name)
+    z = arr[..., 2]
+    bad = ~((z >= 0.0) & (z <= h_bs))
+    if bad.any():
+        idx, val = _first_bad(z, bad)
+        raise ValueError(f"{name} must be a ground receiver with 0 <= z <= h_bs = {h_bs} m "
+                         f"(a device or the BS antenna), got z={val!r}{_where(idx)}")
+    return arr
+
+
+# --------------------------------------------------------------------------- scalars
+def as_int(value, name, lo=None, hi=None) -> int:
+    """A Python ``int`` in ``[lo, hi]``; ``TypeError`` for non-integers (``bool`` too)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer{_range_text(lo, hi)}, got {value!r} "
+                        f"of type {type(value).__name__}")
+    v = int(value)
+    if (lo is not None and v < lo) or (hi is not None and v > hi):
+        raise ValueError(f"{name} must be an integer{_range_text(lo, hi)}, got {v!r}")
+    return v
+
+
+def _range_text(lo, hi):
+    if lo is not None and hi is not None:
+        return f" in [{lo}, {hi}]"
+    if lo is not None:
+        return f" >= {lo}"
+    if hi is not None:
+        return f" <= {hi}"
+    return ""
+
+
+def as_real(value, name, lo=-math.inf, hi=math.inf, *, lo_open=False, hi_open=False,
+            what=None) -> float:
+    """A finite Python ``float`` in the interval from ``lo`` to ``hi`` (closed unless open).
+
+    ``TypeError`` for anything that is not a real number (``bool`` and strings included),
+    ``ValueError`` for NaN, infinities and values outside the interval; ``what`` names
+    the interval in the message (default: the interval itself).
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {value!r} of type "
+                        f"{type(value).__name__}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if not ((v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)):
+        raise ValueError(f"{name} must be {what or _interval_text(lo, hi, lo_open, hi_open)}, "
+                         f"got {value!r}")
+    return v
+
+
+def _interval_text(lo, hi, lo_open, hi_open):
+    if hi == math.inf:
+        return f"{'>' if lo_open else '>='} {lo:g}"
+    if lo == -math.inf:
+        return f"{'<' if hi_open else '<='} {hi:g}"
+    return f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+
+
+def as_choice(value, name, choices):
+    """``value`` if it is one of ``choices`` (compared as given), else ``ValueError``."""
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"{name} must be one of {tuple(choices)}, got {value!r}")
+    return value
+
+
+def as_rng(rng, name="rng", *, none_ok=False) -> np.random.Generator:
+    """A :class:`numpy.random.Generator` from a generator, an integer seed or a
+    :class:`numpy.random.SeedSequence` (``np.random.default_rng(rng)``: the same seed gives
+    the same draws).  ``None`` gives a fresh, unseeded generator only with ``none_ok``
+    (where a function documents it); elsewhere it is a ``TypeError``, like ``bool``,
+    floats and the legacy ``RandomState``.
+    """
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, np.random.SeedSequence) or (rng is None and none_ok):
+        return np.random.default_rng(rng)
+    if isinstance(rng, numbers.Integral) and not isinstance(rng, (bool, np.bool_)):
+        if rng < 0:
+            raise ValueError(f"{name} as a seed must be an integer >= 0, got {rng!r}")
+        return np.random.default_rng(int(rng))
+    raise TypeError(f"{name} must be a numpy.random.Generator, a SeedSequence or an integer "
+                    f"seed{' (or None)' if none_ok else ''}, got {type(rng).__name__}")
+
+
+def as_index_array(x, name, size) -> np.ndarray:
+    """An int64 array of indices in ``[0, size)``; ``TypeError`` unless integers."""
+    arr = np.asarray(x)
+    if arr.dtype.kind not in "iu":
+        if arr.dtype.kind == "O" and arr.size and all(
+                isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_))
+                for v in arr.flat):
+            arr = arr.astype(np.int64)
+        elif not (arr.size == 0 and arr.dtype.kind == "f"):
+            raise TypeError(f"{name} must be integers, got {arr.dtype} values: {x!r}")
+    arr = arr.astype(np.int64, copy=False)
+    bad = (arr < 0) | (arr >= size)
+    if bad.any():
+        _refuse(name, arr, bad, f"indices in [0, {size})")
+    return arr
+
+
+# --------------------------------------------------------------------------- learning
+#: Largest learning rate accepted anywhere in the learning layer (the DQN family's and PG's
+#: Adam rate, IQL's step ``alpha``).  Adam moves every parameter by about ``lr`` per step
+#: whatever the gradient's scale (``|m_hat / (sqrt(v_hat) + eps)| <~ 1``), and the paper's
+#: layers start with weights of at most ``sqrt(6 / fan_in) <= 0.45`` in magnitude; a step of
+#: 1 already replaces a network by noise, so nothing above 1 can learn (the paper uses
+#: 1e-3).  For plain SGD on a batch-mean loss the same bound keeps a step at most one
+#: gradient long, and a tabular step ``alpha`` is a convex weight, at most 1 by definition.
+#: The bound exists so that a typo such as ``--lr 1e30`` is refused before any work,
+#: instead of training to NaN weights.
+LR_MAX = 1.0
+
+
+def as_lr(value, name="lr") -> float:
+    """A learning rate: a finite float in ``(0, LR_MAX]`` (:data:`LR_MAX` says why).
+
+    Examples
+    --------
+    >>> as_lr(1e-3)
+    0.001
+    >>> as_lr(2.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: lr must be in (0, 1], got 2.0 (a learning rate above 1 replaces a network by noise in one step; the paper uses 1e-3)
+    """
+    try:
+        return as_real(value, name, 0.0, LR_MAX, lo_open=True)
+    except ValueError as exc:
+        raise ValueError(f"{exc} (a learning rate above {LR_MAX:g} replaces a network by "
+                         f"noise in one step; the paper uses 1e-3)") from None
+
+
+def as_mask(mask, n_actions, name="mask") -> np.ndarray:
+    """The available actions as a bool vector of ``n_actions`` entries, at least one True.
+
+    Integer 0/1 masks (PettingZoo's ``int8`` convention) are accepted and converted; other
+    integers are a ``ValueError``, other dtypes a ``TypeError``.
+
+    Examples
+    --------
+    >>> as_mask(np.array([0, 1, 1], np.int8), 3)
+    array([False,  True,  True])
+    """
+    return _as_mask_array(mask, (n_actions,), name)
+
+
+def as_masks(masks, n_rows, n_actions, name="masks") -> np.ndarray:
+    """Several agents' masks (:func:`as_mask`) as one bool array ``(n_rows, n_actions)``,
+    validated at once; every row needs an available action.
+
+    Examples
+    --------
+    >>> as_masks([[1, 0], [0, 1]], 2, 2).tolist()
+    [[True, False], [False, True]]
+    """
+    return _as_mask_array(masks, (n_rows, n_actions), name)
+
+
+def _as_mask_array(mask, shape, name):
+    arr = np.asarray(mask)
+    if arr.dtype != np.bool_:
+        if arr.dtype.kind not in "iu":
+            raise TypeError(f"{name} must be a boolean or 0/1 integer vector (available "
+                            f"actions), got dtype {arr.dtype}")
+        as_bool = arr.astype(bool)
+        if (arr != as_bool).any():       # 1.4 us a mask; np.isin took 28 us (every step)
+            raise ValueError(f"{name} must hold only 0 and 1, got values "
+                             f"{np.unique(arr)[:5]!r}")
+        arr = as_bool
+    if arr.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+    empty = ~arr.any(axis=-1)
+    if empty.any():
+        rows = "" if arr.ndim == 1 else f" in row(s) {np.flatnonzero(empty)[:10].tolist()}"
+        raise ValueError(f"{name} has no available action (all False){rows}; "
+                         f"at least one action must be allowed")
+    return arr
+
+
+def as_obs(obs, obs_dim, name="obs") -> np.ndarray:
+    """An observation: a finite float64 vector of ``obs_dim`` entries."""
+    try:
+        arr = np.asarray(obs, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a vector of real numbers, got {obs!r}") from exc
+    if arr.shape != (obs_dim,):
+        raise ValueError(f"{name} must be a vector of shape ({obs_dim},), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be finite, got {arr!r}")
+    return arr
+
+
+# --------------------------------------------------------------------------- results
+def scalar_out(arr):
+    """A 0-d array becomes a NumPy scalar (``scipy.special`` convention)."""
+    arr = np.asarray(arr)
+    return arr[()] if arr.ndim == 0 else arr
+
+
+def broadcast(*arrays):
+    """``arrays`` broadcast to one shape, as read-only views (``np.broadcast_to``: unlike
+    ``np.broadcast_arrays`` they never warn about writes, and :func:`kernel_input` copies
+    them)."""
+    shape = np.broadcast_shapes(*(np.shape(a) for a in arrays))
+    return [np.broadcast_to(a, shape) for a in arrays]
+
+
+def kernel_input(x, *shape):
+    """``x`` as a C-contiguous, writable float64 array (reshaped to ``shape`` if given).
+
+    The compiled kernels are specialised on the array type, read-only included, so every
+    call hands them the same kind of array: one compilation per kernel, not one per
+    flavour of input (a frozen topology, a broadcast view).
+    """
+    arr = np.ascontiguousarray(x, dtype=np.float64)
+    if not arr.flags.writeable:
+        arr = arr.copy()
+    return arr.reshape(shape) if shape else arr
+
+
+def frozen(x, dtype=float) -> np.ndarray:
+    """A read-only array copy of ``x`` (for the frozen result types)."""
+    arr = np.array(x, dtype=dtype)
+    arr.setflags(write=False)
+    return arr
+
+
+# --------------------------------------------------------------------------- a cycle
+def as_cycle_geometry(start, end, devices, targets, params, batch=True):
+    """Validate and broadcast the four ``(..., N, 3)`` arrays of a cycle.
+
+    UAV heights must be in the model's range, devices and targets on the ground, the four
+    must broadcast, the UAV axis must have ``params.n_uavs`` entries; with ``batch=False``
+    no leading dimensions are allowed.  Returns the broadcast arrays.
+    """
+    start = as_uav_positions(start, "start")
+    end = as_uav_positions(end, "end")
+    devices = as_ground_positions(devices, "devices")
+    targets = as_ground_positions(targets, "targets")
+    shape = "(..., N, 3)" if batch else "(N, 3)"
+    try:
+        start, end, devices, targets = broadcast(start, end, devices, targets)
+    except ValueError as exc:
+        raise ValueError(f"start, end, devices and targets must broadcast to {shape}, got "
+                         f"{[np.shape(a) for a in (start, end, devices, targets)]}") from exc
+    if start.ndim < 2 or (not batch and start.ndim != 2):
+        raise ValueError(f"start, end, devices and targets must broadcast to {shape} with a "
+                         f"UAV axis{'' if batch else ' and no batch dimensions'}, "
+                         f"got shape {start.shape}")
+    n = start.shape[-2]
+    if n != params.n_uavs:
+        raise ValueError(f"the UAV axis has N={n} UAVs but params.n_uavs={params.n_uavs}; "
+                         "use params.replace(n_uavs=N)")
+    return start, end, devices, targets
+
+
+# at the end: params imports this module's validators, this module needs params' names
+# only at call time (either module may be imported first)
+from ..model import params as _params  # noqa: E402
