@@ -94,7 +94,7 @@ def cached_evaluation(path, compute):
     if path.is_file():
         t = pd.read_csv(path).sort_values(["cycle", "uav"])
         n = int(t.uav.max()) + 1
-        tr = t[["x_m", "y_m", "z_m"]].to_numpy().reshape(-1, n, 3)
+        tr = np.ascontiguousarray(t[["x_m", "y_m", "z_m"]].to_numpy()).reshape(-1, n, 3)
         return tr, t[t.cycle == 0].utility.to_numpy(dtype=float)
     ev = compute()
     tr = np.asarray(ev.trajectory, dtype=float)
@@ -117,9 +117,14 @@ def interval_numbers(diff, name) -> dict:
 # --------------------------------------------------------------------------- geometry
 def _segment_distance(p, a, b):
     """Horizontal distance of points ``p`` (..., 2) to the segment ``a``-``b``."""
+    # written out, not as `@`: a matrix product may sum in another order for another memory
+    # layout (a trajectory read from its cache is laid out differently from the computed
+    # one), which moved a cached result by an ulp
     ab = b - a
-    den = float(ab @ ab)
-    t = np.zeros(p.shape[:-1]) if den == 0.0 else np.clip(((p - a) @ ab) / den, 0.0, 1.0)
+    den = ab[0] * ab[0] + ab[1] * ab[1]
+    rel = p - a
+    dot = rel[..., 0] * ab[0] + rel[..., 1] * ab[1]
+    t = np.zeros(p.shape[:-1]) if den == 0.0 else np.clip(dot / den, 0.0, 1.0)
     return np.hypot(*np.moveaxis(p - (a + t[..., None] * ab), -1, 0))
 
 

@@ -278,6 +278,19 @@ def test_prop34_resumes_from_its_run_cache(prop34, monkeypatch):
         [(v.claim, v.verdict, v.numbers) for v in verdicts]
 
 
+@given(st.integers(0, 2 ** 32 - 1))
+def test_prism_distance_does_not_depend_on_memory_layout(seed):
+    """The same points in C and in Fortran order (a trajectory computed, and read back from
+    its cache) give the same distances bit for bit; with a matrix product they differed by
+    an ulp, and a rerun from the cache changed a reported number."""
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(-500, 500, (31, 3))
+    dev, tgt = rng.uniform(-400, 400, 2), rng.uniform(-400, 400, 2)
+    a = L.prism_distance(np.ascontiguousarray(pts), dev, tgt)
+    b = L.prism_distance(np.asfortranarray(pts), dev, tgt)
+    assert a.tobytes() == b.tobytes()
+
+
 def test_constrained_optimum_against_a_slow_dynamic_programme():
     """The triangle-constrained optimum equals a plain-Python backward induction over the
     allowed points whose rewards come from ``env.cycle_reward`` (the chain, not the reward
