@@ -27,7 +27,7 @@ import numpy as np
 from ..markov.chain import utility
 from .env import ACTIONS, HOVER, as_lattice_env
 
-__all__ = ["masked_argmax", "Policy", "OpenLoopPolicy", "hover_policy", "to_target_policy",
+__all__ = ["masked_argmax", "masked_argmax_rows", "Policy", "OpenLoopPolicy", "hover_policy", "to_target_policy",
            "Evaluation", "evaluate"]
 
 #: Slack of "this move reduces the horizontal distance to the target" in
@@ -75,13 +75,21 @@ def masked_argmax(q, mask):
     if np.any(empty):
         rows = np.flatnonzero(np.atleast_1d(empty)).tolist()
         raise ValueError(f"mask has no available action in row(s) {rows[:10]}")
-    out = _masked_argmax(np.atleast_2d(qa), np.atleast_2d(ma))
+    out = masked_argmax_rows(np.atleast_2d(qa), np.atleast_2d(ma))
     return int(out[0]) if qa.ndim == 1 else out
 
 
-def _masked_argmax(q, mask):
-    """Kernel of :func:`masked_argmax` on 2-D arrays whose rows each have an available
-    action (``mask`` bool or 0/1)."""
+def masked_argmax_rows(q, mask):
+    """Kernel of :func:`masked_argmax` (validated inputs, no checks): the greedy action of
+    every row of the 2-D arrays ``q`` and ``mask`` (bool or 0/1), each row with an available
+    action; ties to the lowest index.  What the learners' greedy and epsilon-greedy actions
+    run on their own, already validated, arrays.
+
+    Examples
+    --------
+    >>> masked_argmax_rows(np.array([[3.0, 1.0, 2.0]]), np.array([[False, True, True]]))
+    array([2])
+    """
     best = np.where(mask, q, -np.inf).argmax(axis=1)
     ok = mask[np.arange(len(best)), best].astype(bool)
     if not ok.all():                               # every available value was -inf

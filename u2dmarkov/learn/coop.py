@@ -53,7 +53,7 @@ from .dqn import (_ALL, DQNAgent, DQNConfig, MLPStack, TeamLearner, Transition, 
                   _as_actions, _bootstrap, _DQNCore, _epsilon_greedy, _gather, _masked_max,
                   _Ring, _scatter)
 from .nn import _LOSSES, DivergenceError, _loss
-from ..game.policies import _masked_argmax
+from ..game.policies import masked_argmax_rows
 from ..util.checks import as_choice, as_mask, as_obs, as_real
 
 __all__ = ["SharedDQNConfig", "VDNConfig", "SharedDQN", "VDN", "vdn_targets",
@@ -133,7 +133,7 @@ class SharedDQN(TeamLearner):
         ws.x[0, :, :-1] = self._inputs(x[rows], rows)
         q = net._forward(ws)[0]
         if greedy:
-            actions = _masked_argmax(q, masks[rows])
+            actions = masked_argmax_rows(q, masks[rows])
         else:
             eps = self.learner.epsilon
             self._core.steps[0] += 1

@@ -75,7 +75,7 @@ from .learner import (STOP_TRAINING, ConfigBase, Learner, LearnerReader, _check_
 from .nn import (_LOSSES, _OPTIMIZERS, HIDDEN_PRESETS, MLP, SGD, Adam, DivergenceError,
                  ExponentialSchedule, LinearSchedule, MLPStack, _check_threshold, _loss,
                  as_hidden, hidden_sizes, huber_loss, make_optimizer, mse_loss)
-from ..game.policies import _masked_argmax, masked_argmax
+from ..game.policies import masked_argmax_rows, masked_argmax
 from ..util.checks import as_choice, as_int, as_lr, as_mask, as_obs, as_real, as_rng
 
 __all__ = [
@@ -119,7 +119,7 @@ def epsilon_greedy(q, mask, epsilon, rng) -> int:
 def _epsilon_greedy(q, masks, epsilons, rngs):
     """Kernel: per row ``i`` one uniform from ``rngs[i]``; below ``epsilons[i]`` a uniform
     available action (one more integer drawn), else the masked argmax.  Rows in order."""
-    out = _masked_argmax(q, masks)
+    out = masked_argmax_rows(q, masks)
     for i, (eps, rng) in enumerate(zip(epsilons, rngs)):
         if rng.random() < eps:
             valid = np.flatnonzero(masks[i])
@@ -518,7 +518,7 @@ class _DQNCore:
         q = self.q_values(obs)
         rows = np.flatnonzero(live)
         if greedy:
-            return _masked_argmax(q[rows], masks[rows]), rows
+            return masked_argmax_rows(q[rows], masks[rows]), rows
         eps = [self.epsilon_schedule(s) for s in self.steps[rows]]
         self.steps[rows] += 1
         return _epsilon_greedy(q[rows], masks[rows], eps, [self.rngs[k] for k in rows]), rows

@@ -16,7 +16,7 @@ from ..util.checkpoint import rng_from_state, rng_state
 from ..game.env import N_ACTIONS, as_lattice_env
 from .learner import ConfigBase, Learner, _check_discount, _env_discount
 from .nn import MLP, Adam, as_hidden, hidden_sizes
-from ..game.policies import _masked_argmax
+from ..game.policies import masked_argmax_rows
 from ..util.checks import as_int, as_lr, as_masks, as_real, as_rng
 
 __all__ = ["PGConfig", "PGLearner"]
@@ -151,7 +151,7 @@ class PGLearner(Learner):
         for k, a in enumerate(names):           # one sampled action per UAV, in agent order
             logits = self.nets[a].forward(obs[a])
             if rng is None:
-                out[a] = int(_masked_argmax(logits[None], masks[k][None])[0])
+                out[a] = int(masked_argmax_rows(logits[None], masks[k][None])[0])
             else:
                 out[a] = int(rng.choice(N_ACTIONS, p=_masked_softmax(logits, masks[k])))
         return out

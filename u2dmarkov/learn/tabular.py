@@ -15,7 +15,7 @@ import numpy as np
 from ..util.checkpoint import rng_from_state, rng_state
 from ..game.env import N_ACTIONS, as_lattice_env
 from .learner import ConfigBase, Learner, _check_discount, _env_discount
-from ..game.policies import _masked_argmax
+from ..game.policies import masked_argmax_rows
 from ..util.checks import as_int, as_lr, as_masks, as_real
 
 __all__ = ["IQLConfig", "IQLLearner"]
@@ -139,7 +139,7 @@ class IQLLearner(Learner):
         masks = as_masks([infos[a]["action_mask"] for a in names], len(names), N_ACTIONS,
                          "infos[agent]['action_mask']")
         q = np.array([self.q_tables[self._index[a]][infos[a]["index"]] for a in names])
-        best = _masked_argmax(q, masks).tolist()
+        best = masked_argmax_rows(q, masks).tolist()
         if greedy:
             return dict(zip(names, best))
         rng, eps, out = self.rng, self._eps, {}
