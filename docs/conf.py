@@ -50,10 +50,10 @@ nitpicky = True
 # ... but only references into this package are checked.  Without intersphinx (the build is
 # offline) references to numpy, scipy, pandas or the standard library cannot resolve, and
 # some docstrings name a sibling object by its short name (``fit`` for
-# ``u2dmarkov.learn.learner.fit``), which renders as plain text.  Fully qualified names
+# ``u2dmarkov.learn.training.fit``), which renders as plain text.  Fully qualified names
 # ``u2dmarkov.<module>.<name>`` -- what docs/*.md uses -- must resolve.
 nitpick_ignore_regex = [(r"py:.*", r"(?!u2dmarkov\.).*"),
-                        # private names (a base class such as ``nn._Optimizer``, a private
+                        # private names (a base class such as ``optim._Optimizer``, a private
                         # module's constant) are not on the API pages by design
                         (r"py:.*", r"u2dmarkov(\.\w+)*\._\w+(\.\w+)*")]
 # numpydoc turns a module's "References" section into citations; a docstring that lists
@@ -97,7 +97,7 @@ def api_members(package=u2dmarkov) -> dict:
 
     A module's public names are those in its ``__all__`` (or, without one, its names not
     starting with ``_``) that it *defines* itself: a name it re-exports from a sibling
-    (``u2dmarkov.learn.dqn`` re-exports ``u2dmarkov.learn.nn.MLP``) is documented once, where it is
+    (``u2dmarkov.learn.dqn`` imports ``u2dmarkov.learn.networks.MLP``) is documented once, where it is
     defined.  Modules are found by walking the package, so a new module is picked up.
     """
     out = {}

@@ -11,10 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from u2dmarkov.util.checkpoint import atomic_savez
 from u2dmarkov.learn.coop import VDN, SharedDQN, vdn_loss_and_grad, vdn_targets
-from u2dmarkov.learn.dqn import DivergenceError, DQNConfig, MultiAgentDQN, train_multi_agent
-from u2dmarkov.learn.nn import MLPStack
+from u2dmarkov.learn.dqn import DQNConfig, MultiAgentDQN
+from u2dmarkov.learn.networks import MLPStack
+from u2dmarkov.learn.optim import DivergenceError
+from u2dmarkov.util.checkpoint import atomic_savez
+
 
 def _line_env():
     """The toy environment of tests/test_dqn.py (one definition for both files)."""
@@ -26,7 +28,7 @@ def _line_env():
 
 
 _toy = _line_env()
-_STAY, MOVES = _toy._STAY, _toy.MOVES
+_STAY, MOVES, train_team = _toy._STAY, _toy.MOVES, _toy.train_team
 
 
 class TeamLineEnv(_toy.LineEnv):
@@ -144,7 +146,7 @@ def test_vdn_update_matches_a_recomputation(clone_rng):
     mem = team.memory
     for _ in range(20):                             # random joint transitions
         masks = (rng.random((2, 27)) < 0.5) | (np.arange(27) == _STAY)
-        mem._put(rng.random((2, 2)), rng.integers(0, 27, 2), float(rng.random()),
+        mem.put(rng.random((2, 2)), rng.integers(0, 27, 2), float(rng.random()),
                  rng.random((2, 2)), masks, bool(rng.random() < 0.3))
     online = MLPStack(team.online.sizes, [np.random.default_rng(0)] * 2, dtype=np.float64)
     online.params[...] = team.online.params
@@ -173,7 +175,7 @@ def test_vdn_needs_the_whole_team():
             te["uav_1"] = True
             return obs, r, te, tr, inf
     with pytest.raises(ValueError, match="terminate together"):
-        train_multi_agent(Partial(), COOP_CONFIG, 1, learner=VDN)
+        train_team(Partial(), COOP_CONFIG, 1, learner=VDN)
     team = VDN.from_env(TeamLineEnv(), COOP_CONFIG)
     obs, infos = TeamLineEnv().reset(seed=0)
     with pytest.raises(ValueError, match="every agent must act"):
@@ -219,14 +221,14 @@ def _state_arrays(path):
 @pytest.mark.parametrize("learner", [SharedDQN, VDN])
 def test_resume_is_bit_for_bit(learner, tmp_path):
     cfg = COOP_CONFIG.replace(epsilon_decay_steps=40, hidden=(16,))
-    full = train_multi_agent(TeamLineEnv(task="cover"), cfg, 10, learner=learner,
-                             checkpoint_path=tmp_path / "full.npz")
-    half = train_multi_agent(TeamLineEnv(task="cover"), cfg, 5, learner=learner,
-                             checkpoint_path=tmp_path / "half.npz")
+    full = train_team(TeamLineEnv(task="cover"), cfg, 10, learner=learner,
+                      checkpoint_path=tmp_path / "full.npz")
+    half = train_team(TeamLineEnv(task="cover"), cfg, 5, learner=learner,
+                      checkpoint_path=tmp_path / "half.npz")
     assert half.history().undiscounted.shape == (5, 2)
-    resumed = train_multi_agent(TeamLineEnv(task="cover"), cfg, 10, learner=learner,
-                                resume_from=tmp_path / "half.npz",
-                                checkpoint_path=tmp_path / "res.npz")
+    resumed = train_team(TeamLineEnv(task="cover"), cfg, 10, learner=learner,
+                         resume_from=tmp_path / "half.npz",
+                         checkpoint_path=tmp_path / "res.npz")
     a, b = _state_arrays(tmp_path / "full.npz"), _state_arrays(tmp_path / "res.npz")
     assert a.keys() == b.keys()
     for k in a:
@@ -246,8 +248,8 @@ def test_resume_is_bit_for_bit(learner, tmp_path):
 
 @pytest.mark.parametrize("learner", [SharedDQN, VDN])
 def test_checkpoint_with_nan_is_refused(learner, tmp_path):
-    res = train_multi_agent(TeamLineEnv(), COOP_CONFIG.replace(hidden=(8,)), 2, learner=learner,
-                            checkpoint_path=tmp_path / "c.npz")
+    res = train_team(TeamLineEnv(), COOP_CONFIG.replace(hidden=(8,)), 2, learner=learner,
+                     checkpoint_path=tmp_path / "c.npz")
     arrays = _state_arrays(tmp_path / "c.npz")
     meta = json.loads(arrays.pop("meta").tobytes())
     key = "shared.online" if learner is SharedDQN else "online"
@@ -268,7 +270,7 @@ def test_learns_the_optimum(learner):
     env = TeamLineEnv()
     before = learner.from_env(env, COOP_CONFIG)
     untrained, optimum = _greedy_team_return(before, env)
-    res = train_multi_agent(env, COOP_CONFIG, 300, learner=learner)
+    res = train_team(env, COOP_CONFIG, 300, learner=learner)
     learned, _ = _greedy_team_return(res, env)
     assert untrained < 0.9 * optimum
     assert learned >= (1 - 1e-12) * optimum, (learned, optimum)

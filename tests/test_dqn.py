@@ -1,5 +1,7 @@
-"""Tests of u2dmarkov.learn.dqn: network gradients, optimisers, losses, schedules, masking,
-replay, targets, the subnormal guard, checkpoints, and learning a toy optimum."""
+"""Tests of the deep Q-learners (u2dmarkov.learn.dqn) and what they are built on
+(learn.networks, learn.optim, learn.losses, learn.replay, learn.qlearning): network
+gradients, optimisers, losses, schedules, masking, replay, targets, the subnormal guard,
+checkpoints, and learning a toy optimum."""
 from __future__ import annotations
 
 import json
@@ -13,12 +15,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from u2dmarkov.learn import nn
+from u2dmarkov.game.policies import masked_argmax
+from u2dmarkov.learn import optim
+from u2dmarkov.learn.dqn import DQNAgent, DQNConfig, MultiAgentDQN
+from u2dmarkov.learn.losses import ExponentialSchedule, LinearSchedule, huber_loss, mse_loss
+from u2dmarkov.learn.networks import HIDDEN_PRESETS, MLP, MLPStack
+from u2dmarkov.learn.optim import SGD, Adam, DivergenceError
+from u2dmarkov.learn.qlearning import epsilon_greedy, td_loss_and_grad
+from u2dmarkov.learn.replay import ReplayMemory, Transition
+from u2dmarkov.learn.training import STOP_TRAINING, fit
 from u2dmarkov.util.checkpoint import atomic_savez
-from u2dmarkov.learn.dqn import (HIDDEN_PRESETS, MLP, SGD, STOP_TRAINING, Adam, DivergenceError,
-                           DQNAgent, DQNConfig, ExponentialSchedule, LinearSchedule, MLPStack,
-                           MultiAgentDQN, ReplayMemory, Transition, epsilon_greedy, huber_loss,
-                           masked_argmax, mse_loss, td_loss_and_grad, train_multi_agent)
 
 TINY32 = np.finfo(np.float32).tiny
 DATA = pathlib.Path(__file__).with_name("data")
@@ -107,6 +113,16 @@ class LineEnv:
 TOY_CONFIG = DQNConfig(hidden=(64,), memory_size=1000, batch_size=32, target_update=10,
                        lr=3e-3, lr_decay=1.0, epsilon_decay_steps=300, learning_starts=32,
                        seed=3)
+
+
+def train_team(env, config, episodes, *, learner=MultiAgentDQN, resume_from=None, **kwargs):
+    """A team trained on a PettingZoo-style environment for ``episodes`` episodes (counting
+    those before a resume): built for ``env`` (or loaded from ``resume_from``, whose config
+    must equal ``config`` if one is given) and run through ``training.fit``, the training
+    loop that ``training.train`` runs on a LatticeEnv; ``kwargs`` go to ``fit``."""
+    team = learner.from_env(env, config) if resume_from is None else \
+        learner.load(resume_from, config)
+    return fit(team, env, episodes=episodes, **kwargs)
 
 
 def _greedy_returns(team, env):
@@ -610,12 +626,11 @@ def test_agent_checkpoint_roundtrip_and_identical_continuation(tmp_path):
 def test_resumed_training_is_bit_identical(tmp_path):
     env = LineEnv()
     cfg = TOY_CONFIG.replace(epsilon_decay_steps=40)
-    full = train_multi_agent(env, cfg, n_episodes=12)
+    full = train_team(env, cfg, 12)
     ckpt = tmp_path / "run.npz"
-    half = train_multi_agent(LineEnv(), cfg, n_episodes=6, checkpoint_path=ckpt)
+    half = train_team(LineEnv(), cfg, 6, checkpoint_path=ckpt)
     assert half.history().undiscounted.shape == (6, 2)
-    resumed = train_multi_agent(LineEnv(), cfg, n_episodes=12, resume_from=ckpt,
-                                checkpoint_path=ckpt)
+    resumed = train_team(LineEnv(), cfg, 12, resume_from=ckpt, checkpoint_path=ckpt)
     a, b = _all_arrays(full), _all_arrays(resumed)
     assert a.keys() == b.keys()
     for k in a:
@@ -708,7 +723,7 @@ def test_trainer_learns_the_toy_optimum():
     untrained, optimum = _greedy_returns(before, env)
     # 200 episodes = 1000 cycles: greedy is exactly optimal from every start for each of
     # the seeds 0..9 (checked when this test was written), so seed 3 is not a lucky pick.
-    team = train_multi_agent(env, TOY_CONFIG, n_episodes=200)
+    team = train_team(env, TOY_CONFIG, 200)
     result = team.history()
     assert result.undiscounted.shape == (200, 2) and result.lengths.tolist() == [5] * 200
     learned, _ = _greedy_returns(team, env)
@@ -718,24 +733,23 @@ def test_trainer_learns_the_toy_optimum():
     assert result.total_undiscounted[-20:].mean() > result.total_undiscounted[:20].mean()
 
 
-def test_trainer_callback_progress_and_checks(tmp_path, capsys):
+def test_trainer_callback_and_checks(tmp_path):
     env = LineEnv()
     seen = []
-    res = train_multi_agent(env, TOY_CONFIG, n_episodes=10, progress=True,
-                            callback=lambda e, s: seen.append(e) or (STOP_TRAINING if e == 3
-                                                                     else e == 1)).history()
+    res = train_team(env, TOY_CONFIG, 10,
+                     callback=lambda e, s: seen.append(e) or (STOP_TRAINING if e == 3
+                                                              else e == 1)).history()
     # only STOP_TRAINING stops (True, as a tqdm bar's update() returns, does not)
     assert seen == [0, 1, 2, 3] and res.undiscounted.shape == (4, 2)
-    assert "episode 1/10" in capsys.readouterr().err
     assert np.all(res.discounted <= res.undiscounted) and np.all(res.discounted > 0)
     with pytest.raises(ValueError, match="checkpoint_every needs"):
-        train_multi_agent(env, TOY_CONFIG, 2, checkpoint_every=1)
+        train_team(env, TOY_CONFIG, 2, checkpoint_every=1)
     ckpt = tmp_path / "c.npz"
-    train_multi_agent(env, TOY_CONFIG, 2, checkpoint_path=ckpt)
+    train_team(env, TOY_CONFIG, 2, checkpoint_path=ckpt)
     with pytest.raises(ValueError, match="lr: 0.003 != 0.001"):
-        train_multi_agent(env, TOY_CONFIG.replace(lr=1e-3), 4, resume_from=ckpt)
+        train_team(env, TOY_CONFIG.replace(lr=1e-3), 4, resume_from=ckpt)
     with pytest.raises(ValueError, match="env agents"):
-        train_multi_agent(LineEnv(goals=(3, 0, 1)), None, 4, resume_from=ckpt)
+        train_team(LineEnv(goals=(3, 0, 1)), None, 4, resume_from=ckpt)
 
 
 def test_missing_action_mask_is_reported():
@@ -743,7 +757,7 @@ def test_missing_action_mask_is_reported():
         def _infos(self):
             return {a: {} for a in self.agents}
     with pytest.raises(ValueError, match="action_mask"):
-        train_multi_agent(NoMask(), TOY_CONFIG, 1)
+        train_team(NoMask(), TOY_CONFIG, 1)
 
 
 # ---------------------------------------------------------------------------------------
@@ -905,8 +919,8 @@ def test_agents_that_do_not_act_do_not_update():
 def test_int8_action_masks_train_like_bool_masks():
     """PettingZoo's int8 masks are accepted and mean the same as bool masks."""
     cfg = TOY_CONFIG.replace(epsilon_decay_steps=40)
-    a = train_multi_agent(LineEnv(), cfg, n_episodes=4)
-    b = train_multi_agent(LineEnv(mask_dtype=np.int8), cfg, n_episodes=4)
+    a = train_team(LineEnv(), cfg, 4)
+    b = train_team(LineEnv(mask_dtype=np.int8), cfg, 4)
     np.testing.assert_array_equal(a.history().undiscounted, b.history().undiscounted)
     np.testing.assert_array_equal(a.agents["uav_0"].online.params,
                                   b.agents["uav_0"].online.params)
@@ -920,7 +934,7 @@ def test_discount_is_the_environments():
     with pytest.raises(ValueError, match="Params.discount"):
         DQNConfig.from_dict({**DQNConfig().to_dict(), "discount": 0.9})
     env = LineEnv(discount=0.6)
-    team = train_multi_agent(env, TOY_CONFIG, n_episodes=2)
+    team = train_team(env, TOY_CONFIG, 2)
     assert team.discount == 0.6
     # the targets use it: recompute one agent's target by hand
     core = team._core
@@ -936,7 +950,7 @@ def test_discount_is_the_environments():
     bare = LineEnv()
     bare.params = object()                   # an environment without Params.discount
     with pytest.raises(ValueError, match="params.discount"):
-        train_multi_agent(bare, TOY_CONFIG, 1)
+        train_team(bare, TOY_CONFIG, 1)
 
 
 def test_returns_are_named_and_the_discounted_one_is_recomputed():
@@ -977,8 +991,8 @@ def test_v010_checkpoint_loads_with_its_discount(tmp_path):
     assert team.agents["uav_0"].updates == 12
     with pytest.raises(ValueError, match="differs from the learner's 0.8"):
         team.run_episode(LineEnv(discount=0.9))
-    res = train_multi_agent(LineEnv(discount=0.8), None, n_episodes=5, resume_from=path,
-                            checkpoint_path=tmp_path / "c.npz")
+    res = train_team(LineEnv(discount=0.8), None, 5, resume_from=path,
+                     checkpoint_path=tmp_path / "c.npz")
     assert res.history().undiscounted.shape == (5, 2) and res.agents["uav_0"].updates == 22
     assert MultiAgentDQN.load(tmp_path / "c.npz").discount == 0.8
 
@@ -987,9 +1001,9 @@ def test_v010_checkpoint_loads_with_its_discount(tmp_path):
 # training that cannot silently diverge
 # ---------------------------------------------------------------------------------------
 def test_divergence_error_is_a_floating_point_error():
-    assert issubclass(nn.DivergenceError, FloatingPointError)
-    assert issubclass(nn.DivergenceError, ArithmeticError)
-    assert DivergenceError is nn.DivergenceError
+    assert issubclass(optim.DivergenceError, FloatingPointError)
+    assert issubclass(optim.DivergenceError, ArithmeticError)
+    assert DivergenceError is optim.DivergenceError
 
 
 @pytest.mark.parametrize("make", [lambda p: Adam(p, lr=0.1), lambda p: SGD(p, lr=0.1),
@@ -1025,7 +1039,7 @@ def test_nan_weights_stop_training_naming_the_learner():
         team.update()
 
 
-def test_overflowing_rewards_stop_train_multi_agent(tmp_path):
+def test_overflowing_rewards_stop_training(tmp_path):
     """A reward of 1e38 makes the squared TD error overflow: the trainer raises instead of
     training on, and leaves no checkpoint of the diverged state."""
     class Huge(LineEnv):
@@ -1034,7 +1048,7 @@ def test_overflowing_rewards_stop_train_multi_agent(tmp_path):
             return obs, {a: 1e38 for a in r}, te, tr, inf
     ckpt = tmp_path / "c.npz"
     with pytest.raises(ArithmeticError, match="TD loss is inf"):
-        train_multi_agent(Huge(), TOY_CONFIG, 20, checkpoint_path=ckpt)
+        train_team(Huge(), TOY_CONFIG, 20, checkpoint_path=ckpt)
     assert not ckpt.exists()
 
 
@@ -1064,7 +1078,7 @@ def test_checkpoints_with_non_finite_arrays_are_refused(tmp_path):
 def test_mean_loss_nan_of_episodes_without_updates_is_kept(tmp_path):
     """Episodes before the first update have mean loss NaN: that is not a divergence."""
     cfg = TOY_CONFIG.replace(learning_starts=1000)
-    res = train_multi_agent(LineEnv(), cfg, 2, checkpoint_path=tmp_path / "c.npz")
+    res = train_team(LineEnv(), cfg, 2, checkpoint_path=tmp_path / "c.npz")
     assert np.isnan(res.history().mean_loss).all()
     back = MultiAgentDQN.load(tmp_path / "c.npz")
     assert np.isnan(back.history().mean_loss).all()

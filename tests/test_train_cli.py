@@ -443,7 +443,7 @@ def test_bad_out_is_found_before_training(tmp_path, capsys, monkeypatch):
 
 
 def test_divergence_is_one_line_exit_1(tmp_path, capsys, monkeypatch):
-    """An ArithmeticError from training (u2dmarkov.learn.nn.DivergenceError is a
+    """An ArithmeticError from training (u2dmarkov.learn.optim.DivergenceError is a
     FloatingPointError) ends the command with one line and exit status 1."""
     from u2dmarkov.learn import training
 

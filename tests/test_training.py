@@ -1,4 +1,5 @@
-"""The learner protocol (u2dmarkov.learn.learner, u2dmarkov.learn.training.train) for every learner:
+"""The learner protocol (u2dmarkov.learn.learner) and the one entry point
+(u2dmarkov.learn.training.train, with fit, the loop it runs) for every learner:
 budgets in environment steps and the cut last episode, bit-for-bit resume, evaluation
 curves that do not change training, greedy policies that draw no randomness, policy
 objects, the discount from Params only, configurations validated once, and the learners'
@@ -13,16 +14,15 @@ import numpy as np
 import pytest
 
 from u2dmarkov import Params
-from u2dmarkov.markov.chain import utility
+from u2dmarkov.game.env import LatticeEnv
+from u2dmarkov.game.policies import OpenLoopPolicy, Policy, evaluate, masked_argmax
 from u2dmarkov.learn.coop import SharedDQNConfig, VDNConfig
 from u2dmarkov.learn.dqn import DQNConfig, MultiAgentDQN
-from u2dmarkov.game.env import LatticeEnv
-from u2dmarkov.learn.learner import STOP_TRAINING, fit
 from u2dmarkov.learn.pg import PGConfig, PGLearner
-from u2dmarkov.game.policies import OpenLoopPolicy, Policy, evaluate, masked_argmax
 from u2dmarkov.learn.tabular import IQLConfig, IQLLearner
-from u2dmarkov.learn.training import (ALGOS, LEARNERS, TrainResult, learner_config, solve_exact,
-                                train)
+from u2dmarkov.learn.training import (ALGOS, LEARNERS, STOP_TRAINING, TrainResult, fit,
+                                      learner_config, solve_exact, train)
+from u2dmarkov.markov.chain import utility
 
 #: The tiny case: 2 UAVs on a 60 m cell (lattices of ~60 points), 5-cycle episodes.
 P_TINY = Params(n_uavs=2, cell_radius=60.0)
@@ -486,7 +486,7 @@ def test_training_runs_blas_on_one_thread_and_restores_the_count():
     the DQN's float32 products in the same order) and restores the caller's count."""
     from threadpoolctl import threadpool_info, threadpool_limits
 
-    from u2dmarkov.learn.learner import TRAIN_BLAS_THREADS
+    from u2dmarkov.learn.training import TRAIN_BLAS_THREADS
 
     def blas_threads():        # the BLAS numpy's products run on (scipy may bring its own)
         return {p["num_threads"] for p in threadpool_info()

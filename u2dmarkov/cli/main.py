@@ -366,7 +366,7 @@ def main(argv=None):
     """Entry point of ``u2dmarkov``; returns the exit status.
 
     0 done; 1 the computation failed (an ``ArithmeticError`` such as
-    ``u2dmarkov.learn.nn.DivergenceError``: one line on stderr); 2 bad input (one line on stderr,
+    ``u2dmarkov.learn.optim.DivergenceError``: one line on stderr); 2 bad input (one line on stderr,
     no traceback: bad options, files, sizes, a closed output pipe); 130 interrupted (Ctrl-C).
     ``--debug`` re-raises instead.
     """

@@ -45,7 +45,7 @@ Decisions:
   then :func:`u2dmarkov.learn.training.train`): the same seed, episodes and set-up give the same
   run, bit for bit, as the figure's (e.g. Fig. 8's DQN: ``--n-uavs 1 --device -350,-150
   --target 50,-200``).
-* ``--hidden Z`` is a preset of :data:`u2dmarkov.learn.nn.HIDDEN_PRESETS` for the DQN family
+* ``--hidden Z`` is a preset of :data:`u2dmarkov.learn.networks.HIDDEN_PRESETS` for the DQN family
   (default 3) and for PG's policy network (default one hidden layer of 64).  ``--lr`` is the
   DQN family's initial rate (default 1e-3), PG's Adam rate (1e-2) or IQL's step ``alpha``
   (0.5), in ``(0, LR_MAX]``; ``vi`` takes neither.
@@ -60,7 +60,7 @@ Decisions:
 * A new (not resumed) run into a folder replaces the run there: its old ``checkpoint.json``
   is removed before training, so the folder never pairs one run's metadata with another's
   checkpoint.
-* Training that diverges (``u2dmarkov.learn.nn.DivergenceError``, an ``ArithmeticError``) ends
+* Training that diverges (``u2dmarkov.learn.optim.DivergenceError``, an ``ArithmeticError``) ends
   with one line on stderr and exit status 1.
 """
 from __future__ import annotations
@@ -124,8 +124,8 @@ def add_arguments(p):
     p.add_argument("--target", dest="targets", type=point, action="append",
                    help="that UAV's sensing target X,Y [m] (repeat, same order)")
     p.add_argument("--max-cycles", type=int, help="episode length C [cycles] (default 30)")
-    p.add_argument("--hidden", type=lazy_choice("u2dmarkov.learn.nn:HIDDEN_PRESETS", int),
-                   metavar="Z", help="hidden-layer preset Z, one of u2dmarkov.learn.nn."
+    p.add_argument("--hidden", type=lazy_choice("u2dmarkov.learn.networks:HIDDEN_PRESETS", int),
+                   metavar="Z", help="hidden-layer preset Z, one of u2dmarkov.learn.networks."
                                      "HIDDEN_PRESETS (dqn, shared_dqn, vdn default 3; pg "
                                      "default one layer of 64)")
     p.add_argument("--lr", type=float,

@@ -27,8 +27,8 @@ import numpy as np
 from ..markov.chain import utility
 from .env import ACTIONS, HOVER, as_lattice_env
 
-__all__ = ["masked_argmax", "masked_argmax_rows", "Policy", "OpenLoopPolicy", "hover_policy", "to_target_policy",
-           "Evaluation", "evaluate"]
+__all__ = ["masked_argmax", "masked_argmax_rows", "Policy", "OpenLoopPolicy", "hover_policy",
+           "to_target_policy", "Evaluation", "evaluate"]
 
 #: Slack of "this move reduces the horizontal distance to the target" in
 #: :func:`to_target_policy` [m]: a move must gain more than rounding to count.

@@ -16,9 +16,8 @@ Both are :class:`u2dmarkov.learn.dqn.TeamLearner` subclasses: the same construct
 ``act``, :meth:`~u2dmarkov.learn.learner.Learner.run_episode`, statistics
 (:class:`~u2dmarkov.learn.learner.History`) and bit-for-bit checkpoints as
 :class:`~u2dmarkov.learn.dqn.MultiAgentDQN`; train them with
-``u2dmarkov.learn.training.train("vdn", env, budget, seed)`` (or
-``train_multi_agent(env, config, n_episodes, learner=VDN)`` on any PettingZoo-style
-environment).  They take every setting from a :class:`~u2dmarkov.learn.dqn.DQNConfig`
+``u2dmarkov.learn.training.train("vdn", env, budget, seed)``.  They take every setting
+from a :class:`~u2dmarkov.learn.dqn.DQNConfig`
 (:class:`SharedDQNConfig`, :class:`VDNConfig`: the same fields) and the discount from the
 environment (``env.params.discount``).
 
@@ -43,21 +42,25 @@ Decisions (where the literature leaves a choice):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from dataclasses import dataclass
-
-from ..util.checkpoint import rng_from_state, rng_state
-from .dqn import (_ALL, DQNAgent, DQNConfig, MLPStack, TeamLearner, Transition, _action_mask,
-                  _as_actions, _bootstrap, _DQNCore, _epsilon_greedy, _gather, _masked_max,
-                  _Ring, _scatter)
-from .nn import _LOSSES, DivergenceError, _loss
 from ..game.policies import masked_argmax_rows
+from ..util.checkpoint import rng_from_state, rng_state
 from ..util.checks import as_choice, as_mask, as_obs, as_real
+from .dqn import DQNAgent, DQNConfig, TeamLearner, action_mask_of
+from .losses import LOSSES, loss_and_grad
+from .networks import MLPStack
+from .optim import DivergenceError
+from .qlearning import (DQNCore, as_actions, bootstrap_targets, epsilon_greedy_rows,
+                        gather_actions, masked_max_into, scatter_actions)
+from .replay import RingBuffer, Transition
 
 __all__ = ["SharedDQNConfig", "VDNConfig", "SharedDQN", "VDN", "vdn_targets",
            "vdn_loss_and_grad"]
+
+_ALL = slice(None)
 
 
 @dataclass(frozen=True)
@@ -114,7 +117,7 @@ class SharedDQN(TeamLearner):
         self.pooled_config = cfg.replace(memory_size=a * cfg.memory_size,
                                          batch_size=a * cfg.batch_size,
                                          learning_starts=a * cfg.learning_starts)
-        self._core = _DQNCore(self.obs_dim + a, self.n_actions, self.pooled_config,
+        self._core = DQNCore(self.obs_dim + a, self.n_actions, self.pooled_config,
                               [np.random.default_rng(np.random.SeedSequence(self.seed))],
                               discount, labels=["the shared network"])
         self.learner = DQNAgent._of(self._core, 0)
@@ -137,7 +140,7 @@ class SharedDQN(TeamLearner):
         else:
             eps = self.learner.epsilon
             self._core.steps[0] += 1
-            actions = _epsilon_greedy(q, masks[rows], [eps] * rows.size,
+            actions = epsilon_greedy_rows(q, masks[rows], [eps] * rows.size,
                                       [self.learner.rng] * rows.size)
         return {self.agent_names[k]: int(a) for k, a in zip(rows, actions)}
 
@@ -145,7 +148,7 @@ class SharedDQN(TeamLearner):
         for name, action in actions.items():
             k = self._index[name]
             terminal = bool(terms[name])
-            mask = None if terminal else _action_mask(next_infos, name)
+            mask = None if terminal else action_mask_of(next_infos, name)
             self.learner.observe(Transition(
                 np.concatenate([np.asarray(obs[name], float), self._ids[k]]), action,
                 float(rewards[name]),
@@ -189,7 +192,7 @@ def vdn_targets(target_nets, next_obs, next_masks, rewards, terminal, discount):
     Examples
     --------
     >>> import numpy as np
-    >>> from u2dmarkov.learn.nn import MLPStack
+    >>> from u2dmarkov.learn.networks import MLPStack
     >>> from u2dmarkov.learn.coop import vdn_targets
     >>> nets = MLPStack((1, 2), [np.random.default_rng(0), np.random.default_rng(1)])
     >>> nets.params[...] = 0.0
@@ -229,8 +232,8 @@ def vdn_loss_and_grad(nets, obs, actions, targets, loss="mse", huber_delta=1.0):
     grad : ndarray, shape (A, n)
     """
     nets, x, _, y, _ = _vdn_batch(nets, obs, None, targets, None)
-    a = _as_actions(actions, x.shape[:2], nets.sizes[-1])
-    as_choice(loss, "loss", _LOSSES)
+    a = as_actions(actions, x.shape[:2], nets.sizes[-1])
+    as_choice(loss, "loss", LOSSES)
     delta = as_real(huber_delta, "huber_delta", 0.0, lo_open=True)
     ws = nets._workspace(x.shape[1])
     ws.x[:, :, :-1] = x
@@ -271,21 +274,21 @@ def _vdn_batch(nets, obs, masks, values, terminal):
 def _vdn_targets(nets, ws, masks, invalid, qmax, rewards, terminal, discount):
     """Kernel of :func:`vdn_targets` on ``ws.x`` (filled by the caller)."""
     q_next = nets._forward(ws)                                        # scratch view
-    _masked_max(q_next, masks, invalid, qmax)
-    return _bootstrap(rewards, terminal, discount, qmax.sum(axis=0))
+    masked_max_into(q_next, masks, invalid, qmax)
+    return bootstrap_targets(rewards, terminal, discount, qmax.sum(axis=0))
 
 
 def _vdn_loss_grad(nets, ws, actions, y, loss, delta, grad_out):
     """Kernel of :func:`vdn_loss_and_grad`: every agent's ``Q_k(s, a_k)`` gets the
     derivative of the team loss with respect to ``Q_tot``."""
     q = nets._forward(ws)
-    value, g = _loss(_gather(q, actions).sum(axis=0) - y, loss, delta)
-    _scatter(grad_out, actions, g)
+    value, g = loss_and_grad(gather_actions(q, actions).sum(axis=0) - y, loss, delta)
+    scatter_actions(grad_out, actions, g)
     nets._backward(grad_out)
     return value
 
 
-class _JointMemory(_Ring):
+class _JointMemory(RingBuffer):
     """Replay of joint transitions: every agent's observation, action, next observation and
     next mask, the team reward, the team's terminal flag."""
 
@@ -301,9 +304,10 @@ class _JointMemory(_Ring):
 class VDN(TeamLearner):
     """Value decomposition networks: ``Q_tot = sum_k Q_k(s, a_k)`` on the team reward.
 
-    One network per UAV (stacked: the ``A`` networks are one :class:`~u2dmarkov.learn.nn.MLPStack`
-    with one optimiser), one replay memory of joint transitions, the target of the module
-    docstring.  Parameters: see :class:`~u2dmarkov.learn.dqn.TeamLearner`.
+    One network per UAV (stacked: the ``A`` networks are one
+    :class:`~u2dmarkov.learn.networks.MLPStack` with one optimiser), one replay memory of
+    joint transitions, the target of the module docstring.  Parameters: see
+    :class:`~u2dmarkov.learn.dqn.TeamLearner`.
 
     Attributes
     ----------
@@ -332,7 +336,7 @@ class VDN(TeamLearner):
         a = len(self.agent_names)
         cfg = self.config
         children = np.random.SeedSequence(self.seed).spawn(a + 1)
-        self._core = _DQNCore(self.obs_dim, self.n_actions, cfg,
+        self._core = DQNCore(self.obs_dim, self.n_actions, cfg,
                               [np.random.default_rng(c) for c in children[:a]], discount,
                               memories=False, labels=self.agent_names)
         self.rng = np.random.default_rng(children[a])
@@ -371,13 +375,13 @@ class VDN(TeamLearner):
         nxt = np.stack([as_obs(next_obs[n], self.obs_dim, f"next_obs[{n!r}]")
                         for n in self.agent_names])
         masks = np.ones((len(self.agent_names), n_act), bool) if terminal else np.stack(
-            [as_mask(_action_mask(next_infos, n), n_act, f"next_infos[{n!r}]['action_mask']")
+            [as_mask(action_mask_of(next_infos, n), n_act, f"next_infos[{n!r}]['action_mask']")
              for n in self.agent_names])
-        a = _as_actions([actions[n] for n in self.agent_names], (len(self.agent_names),),
+        a = as_actions([actions[n] for n in self.agent_names], (len(self.agent_names),),
                         n_act)
         team_reward = as_real(float(sum(float(rewards[n]) for n in self.agent_names)),
                               "team reward")
-        self.memory._put(x, a, team_reward, nxt, masks, terminal)
+        self.memory.put(x, a, team_reward, nxt, masks, terminal)
         loss = self.update()
         return {n: loss for n in self.agent_names}
 
@@ -385,12 +389,12 @@ class VDN(TeamLearner):
         """One gradient step of the team on a mini-batch of joint transitions; returns the
         loss before the step, or ``None`` before ``config.learning_starts`` transitions.
 
-        Raises :class:`~u2dmarkov.learn.nn.DivergenceError` on a non-finite loss, gradient or
+        Raises :class:`~u2dmarkov.learn.optim.DivergenceError` on a non-finite loss, gradient or
         weight."""
         cfg, core, mem = self.config, self._core, self.memory
         if len(mem) < cfg.learning_starts:
             return None
-        idx = mem._draw(self.rng, cfg.batch_size)
+        idx = mem.draw(self.rng, cfg.batch_size)
         np.copyto(core._ws_online.x[:, :, :-1], mem.obs[idx].transpose(1, 0, 2))
         np.copyto(core._ws_target.x[:, :, :-1], mem.next_obs[idx].transpose(1, 0, 2))
         np.copyto(core._action, mem.action[idx].T)
@@ -419,7 +423,7 @@ class VDN(TeamLearner):
                 **self.memory.state()}
         arrays = {"online": core.online.params, "target": core.target.params,
                   **{f"opt.{k}": v for k, v in core.optimizer.state_arrays().items()},
-                  **self.memory._arrays("mem.")}
+                  **self.memory.arrays("mem.")}
         return meta, arrays
 
     def _restore(self, meta, reader):
@@ -427,7 +431,7 @@ class VDN(TeamLearner):
         for name, arr in (("online", core.online.params), ("target", core.target.params),
                           *((f"opt.{k}", v) for k, v in core.optimizer.state_arrays().items())):
             arr[...] = reader.array(name, arr.shape, arr.dtype)
-        self.memory._restore(meta, reader, "mem.")
+        self.memory.restore(meta, reader, "mem.")
         a = len(self.agent_names)
         for key, dest in (("steps", core.steps), ("updates", core.updates),
                           ("opt_t", core.optimizer._t)):

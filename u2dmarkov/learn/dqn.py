@@ -2,18 +2,20 @@
 
 One learner per UAV learns ``Q_i(s, a_i)`` on the *joint* state ``s`` (all UAVs' positions)
 with 27 outputs, one per lattice move, masked to the moves available at ``s``.
-:class:`MultiAgentDQN` holds the learners of all UAVs; :func:`train_multi_agent` runs
-Algorithm 1 on a PettingZoo-style parallel environment.  Everything is float32 NumPy; no
-deep-learning framework is needed.  The cooperative variants (parameter sharing, VDN) are
-in :mod:`u2dmarkov.learn.coop` and share this module's trainer (:class:`TeamLearner`); every
-learner follows the protocol of :mod:`u2dmarkov.learn.learner`, and
-:func:`u2dmarkov.learn.training.train` trains any of them on an environment-step budget.
+:class:`MultiAgentDQN` holds the learners of all UAVs; train it with
+``u2dmarkov.learn.training.train("dqn", env, budget, seed)`` (the one training entry
+point).  Everything is float32 NumPy; no deep-learning framework is needed.  The
+cooperative variants (parameter sharing, VDN) are in :mod:`u2dmarkov.learn.coop` and share
+this module's team base class (:class:`TeamLearner`); every learner follows the protocol of
+:mod:`u2dmarkov.learn.learner`.
 
-Reading order (top to bottom): action selection, replay memory, configuration
-(:class:`DQNConfig`), the learners' kernel (:class:`_DQNCore`), the single agent
-(:class:`DQNAgent`), the team trainer (:class:`TeamLearner`), :class:`MultiAgentDQN`,
-:func:`train_multi_agent`, checkpoints.  The network, optimisers,
-losses and schedules are in :mod:`u2dmarkov.learn.nn` (re-exported here).
+Reading order (top to bottom): configuration (:class:`DQNConfig`), the single agent
+(:class:`DQNAgent`), the team base class (:class:`TeamLearner`), :class:`MultiAgentDQN`.
+What they are built on: the Q-learning core (TD target and loss, epsilon-greedy, the stacked
+learners :class:`~u2dmarkov.learn.qlearning.DQNCore`) in :mod:`u2dmarkov.learn.qlearning`,
+the replay memory in :mod:`u2dmarkov.learn.replay`, the networks in
+:mod:`u2dmarkov.learn.networks`, the optimisers in :mod:`u2dmarkov.learn.optim`, the losses and
+schedules in :mod:`u2dmarkov.learn.losses`.
 
 Decisions (``docs/decisions.md``; ``docs/errata.md`` for the paper's target):
 
@@ -42,14 +44,15 @@ Decisions (``docs/decisions.md``; ``docs/errata.md`` for the paper's target):
   :func:`u2dmarkov.game.policies.masked_argmax`).
 * **Replay** samples uniformly *with replacement*; updates start once the memory holds
   ``learning_starts`` transitions (default: one mini-batch).
-* **The team updates together.**  The UAVs' networks are one :class:`~u2dmarkov.learn.nn.MLPStack`
-  and one optimiser: every cycle each UAV stores its transition, then all UAVs make their
-  gradient step at once (a batched matrix product per layer over the agent axis).  Each UAV
-  still draws its mini-batch and its exploration from its own generator, so the result is
-  the same as UAVs updating one after the other.
+* **The team updates together.**  The UAVs' networks are one
+  :class:`~u2dmarkov.learn.networks.MLPStack` and one optimiser: every cycle each UAV
+  stores its transition, then all UAVs make their gradient step at once (a batched matrix
+  product per layer over the agent axis).  Each UAV still draws its mini-batch and its
+  exploration from its own generator, so the result is the same as UAVs updating one
+  after the other.
 * **Divergence.**  A non-finite TD loss, gradient or weight stops training with
-  :class:`~u2dmarkov.learn.nn.DivergenceError` naming the UAV; checkpoints holding non-finite
-  arrays are refused on load.
+  :class:`~u2dmarkov.learn.optim.DivergenceError` naming the UAV; checkpoints holding
+  non-finite arrays are refused on load.
 * **Checkpoints** are ``.npz`` archives (never pickle) written atomically; they hold the
   whole training state (per learner: online and target networks, optimiser moments and
   step counts, replay memory, generator states, epsilon and learning-rate positions; the
@@ -60,233 +63,25 @@ Decisions (``docs/decisions.md``; ``docs/errata.md`` for the paper's target):
 """
 from __future__ import annotations
 
-from abc import abstractmethod
 import math
-import sys
-import types
+from abc import abstractmethod
 from dataclasses import dataclass
-from typing import Callable, ClassVar, NamedTuple
+from typing import ClassVar
 
 import numpy as np
 
+from ..game.env import N_ACTIONS
 from ..util.checkpoint import CHECKPOINT_VERSION, atomic_savez, read_npz, rng_from_state, rng_state
-from .learner import (STOP_TRAINING, ConfigBase, Learner, LearnerReader, _check_discount,
-                      _env_discount, episode_seed, fit)
-from .nn import (_LOSSES, _OPTIMIZERS, HIDDEN_PRESETS, MLP, SGD, Adam, DivergenceError,
-                 ExponentialSchedule, LinearSchedule, MLPStack, _check_threshold, _loss,
-                 as_hidden, hidden_sizes, huber_loss, make_optimizer, mse_loss)
-from ..game.policies import masked_argmax_rows, masked_argmax
 from ..util.checks import as_choice, as_int, as_lr, as_mask, as_obs, as_real, as_rng
+from .learner import ConfigBase, Learner, LearnerReader, as_discount, env_discount, episode_seed
+from .losses import LOSSES
+# HIDDEN_PRESETS: the presets DQNConfig.hidden names (u2dmarkov.runs.sweep reads them here)
+from .networks import HIDDEN_PRESETS, MLP, as_hidden, hidden_sizes
+from .optim import OPTIMIZERS, as_flush_threshold, make_optimizer
+from .qlearning import DQNCore
+from .replay import Transition
 
-__all__ = [
-    "HIDDEN_PRESETS", "N_ACTIONS", "CHECKPOINT_VERSION", "DivergenceError",
-    "MLP", "MLPStack", "Adam", "SGD", "mse_loss", "huber_loss",
-    "LinearSchedule", "ExponentialSchedule",
-    "masked_argmax", "epsilon_greedy",
-    "Transition", "ReplayMemory", "DQNConfig", "DQNAgent", "td_loss_and_grad",
-    "TeamLearner", "MultiAgentDQN", "train_multi_agent", "STOP_TRAINING",
-]
-
-#: Number of lattice moves ``{-Delta, 0, Delta}^3`` (the network's output size).
-N_ACTIONS = 27
-
-_ALL = slice(None)
-
-
-# =======================================================================================
-# Action selection
-# =======================================================================================
-def epsilon_greedy(q, mask, epsilon, rng) -> int:
-    """With probability ``epsilon`` a uniform available action, else :func:`masked_argmax`.
-
-    Draws exactly one uniform from ``rng`` per call, plus one integer when exploring.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from u2dmarkov.learn.dqn import epsilon_greedy
-    >>> epsilon_greedy([0.0, 9.0, 1.0], [True, False, True], 0.0, np.random.default_rng(0))
-    2
-    """
-    qa = np.asarray(q, dtype=float)
-    if qa.ndim != 1:
-        raise ValueError(f"q must be a vector of action values, got shape {qa.shape}")
-    m = as_mask(mask, qa.size)
-    eps = as_real(epsilon, "epsilon", 0.0, 1.0)
-    return int(_epsilon_greedy(qa[None, :], m[None, :], [eps], [as_rng(rng)])[0])
-
-
-def _epsilon_greedy(q, masks, epsilons, rngs):
-    """Kernel: per row ``i`` one uniform from ``rngs[i]``; below ``epsilons[i]`` a uniform
-    available action (one more integer drawn), else the masked argmax.  Rows in order."""
-    out = masked_argmax_rows(q, masks)
-    for i, (eps, rng) in enumerate(zip(epsilons, rngs)):
-        if rng.random() < eps:
-            valid = np.flatnonzero(masks[i])
-            out[i] = valid[rng.integers(valid.size)]
-    return out
-
-
-def _masked_max(q, mask, invalid, out):
-    """``out = max over the last axis of q where mask``; ``q`` is scratch (overwritten)."""
-    np.logical_not(mask, out=invalid)
-    np.copyto(q, -np.inf, where=invalid)
-    np.max(q, axis=-1, out=out)
-    return out
-
-
-def _bootstrap(reward, terminal, discount, value):
-    """``r + rho (1 - terminal) value``: the TD target from the next state's value."""
-    return reward + discount * np.where(terminal, 0.0, value).astype(value.dtype)
-
-
-def _gather(q, actions):
-    """``q[..., actions]`` elementwise: ``(R, D, n_actions), (R, D) -> (R, D)``."""
-    return np.take_along_axis(q, actions[..., None], axis=-1)[..., 0]
-
-
-def _scatter(grad_out, actions, g):
-    """``grad_out = 0`` except ``grad_out[..., actions] = g`` (``g`` broadcast to actions)."""
-    grad_out.fill(0.0)
-    np.put_along_axis(grad_out, actions[..., None],
-                      np.broadcast_to(g, actions.shape)[..., None], axis=-1)
-
-
-# =======================================================================================
-# Replay memory
-# =======================================================================================
-class Transition(NamedTuple):
-    """One sample ``m = {s, a_i, r_i, s'}`` of Algorithm 1, plus what the target needs."""
-
-    obs: np.ndarray
-    """Joint state ``s`` (float vector)."""
-    action: int
-    """Action ``a_i`` taken (index into the 27 moves)."""
-    reward: float
-    """Reward ``r_i``."""
-    next_obs: np.ndarray
-    """Next joint state ``s'``."""
-    next_mask: np.ndarray
-    """Actions available in ``s'`` (bool vector); ignored if ``terminal``."""
-    terminal: bool = False
-    """True if ``s'`` is terminal (no bootstrap); a time-limit truncation is not terminal."""
-
-
-class _Ring:
-    """Ring buffer of records in preallocated arrays, one per field; uniform sampling with
-    replacement.  ``spec`` maps field names to ``(shape of one record, dtype)``."""
-
-    def __init__(self, capacity, spec):
-        self.capacity = as_int(capacity, "capacity", 1)
-        self.fields = tuple(spec)
-        for name, (shape, dtype) in spec.items():
-            setattr(self, name, np.zeros((self.capacity, *shape), dtype))
-        self.position = 0          # where the next record goes
-        self.size = 0              # how many are stored
-
-    def __len__(self):
-        return self.size
-
-    def _put(self, *values):
-        i = self.position
-        for name, value in zip(self.fields, values):
-            getattr(self, name)[i] = value
-        self.position = (i + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
-
-    def _draw(self, rng, n):
-        return rng.integers(0, self.size, size=n)
-
-    def state(self) -> dict:
-        """Counters for a checkpoint (the arrays are the attributes themselves)."""
-        return {"position": self.position, "size": self.size}
-
-    def _arrays(self, prefix):
-        return {f"{prefix}{name}": getattr(self, name) for name in self.fields}
-
-    def _restore(self, meta, reader, prefix):
-        for name in self.fields:
-            arr = getattr(self, name)
-            arr[...] = reader.array(f"{prefix}{name}", arr.shape, arr.dtype)
-        size = reader.meta_get(meta, "size", int, lo=0)
-        position = reader.meta_get(meta, "position", int, lo=0)
-        if size > self.capacity or position >= self.capacity:
-            reader.fail(f"replay counters size={size}, position={position} exceed the "
-                        f"capacity {self.capacity}")
-        self.size, self.position = size, position
-
-
-class ReplayMemory(_Ring):
-    """Ring buffer of transitions in preallocated arrays; uniform sampling with replacement.
-
-    When full, each new transition overwrites the oldest one.
-
-    Parameters
-    ----------
-    capacity : int
-        ``M`` (Table III: 3000).
-    obs_dim, n_actions : int
-        Sizes of the state vector and of the action set.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from u2dmarkov.learn.dqn import ReplayMemory, Transition
-    >>> mem = ReplayMemory(2, obs_dim=1, n_actions=2)
-    >>> for k in range(3):
-    ...     mem.add(Transition([k], 0, float(k), [k + 1], [True, True]))
-    >>> len(mem), mem.reward.tolist()          # the third overwrote the first
-    (2, [2.0, 1.0])
-    >>> mem.sample(4, np.random.default_rng(0)).reward.shape
-    (4,)
-    """
-
-    def __init__(self, capacity, obs_dim, n_actions=N_ACTIONS):
-        self.obs_dim = as_int(obs_dim, "obs_dim", 1)
-        self.n_actions = as_int(n_actions, "n_actions", 1)
-        super().__init__(capacity, {"obs": ((obs_dim,), np.float32),
-                                    "action": ((), np.int64),
-                                    "reward": ((), np.float32),
-                                    "next_obs": ((obs_dim,), np.float32),
-                                    "next_mask": ((n_actions,), bool),
-                                    "terminal": ((), bool)})
-
-    def add(self, transition: Transition) -> None:
-        """Store one transition (validated), overwriting the oldest when full."""
-        t = Transition(*transition)
-        obs = as_obs(t.obs, self.obs_dim, "transition.obs")
-        nxt = as_obs(t.next_obs, self.obs_dim, "transition.next_obs")
-        action = as_int(t.action, "transition.action", 0, self.n_actions - 1)
-        reward = as_real(t.reward, "transition.reward")
-        terminal = bool(t.terminal)
-        # a terminal s' is never bootstrapped: store an all-True mask so the max stays finite
-        mask = np.ones(self.n_actions, bool) if terminal else \
-            as_mask(t.next_mask, self.n_actions, "transition.next_mask")
-        self._put(obs, action, reward, nxt, mask, terminal)
-
-    def sample(self, batch_size, rng):
-        """A new mini-batch of ``batch_size`` uniform draws (with replacement).
-
-        The result has arrays ``obs, action, reward, next_obs, next_mask, terminal`` and
-        ``index`` (the slots drawn).
-        """
-        n = as_int(batch_size, "batch_size", 1)
-        if self.size == 0:
-            raise ValueError("cannot sample from an empty replay memory")
-        idx = self._draw(as_rng(rng), n)
-        return types.SimpleNamespace(index=idx, **{name: getattr(self, name)[idx]
-                                                   for name in self.fields})
-
-    def _sample_into(self, rng, n, obs, action, reward, next_obs, next_mask, terminal):
-        """Kernel: ``n`` draws written into the given arrays (``obs``/``next_obs`` may be
-        strided views, e.g. a network's input buffer)."""
-        idx = self._draw(rng, n)
-        for src, dst in ((self.obs, obs), (self.next_obs, next_obs)):
-            np.take(src, idx, axis=0, out=dst, mode="clip")
-        for src, dst in ((self.action, action), (self.reward, reward),
-                         (self.next_mask, next_mask), (self.terminal, terminal)):
-            np.take(src, idx, axis=0, out=dst, mode="clip")
-        return idx
+__all__ = ["DQNConfig", "DQNAgent", "TeamLearner", "MultiAgentDQN", "action_mask_of"]
 
 
 # =======================================================================================
@@ -296,8 +91,8 @@ class ReplayMemory(_Ring):
 class DQNConfig(ConfigBase):
     """Hyper-parameters of the deep Q-learners (Table III and Section VII): of the
     independent learners (:class:`MultiAgentDQN`, ``algo = "dqn"``) and, as the subclasses
-    :class:`u2dmarkov.learn.coop.SharedDQNConfig` and :class:`u2dmarkov.learn.coop.VDNConfig` with the
-    same fields, of the cooperative ones.
+    :class:`u2dmarkov.learn.coop.SharedDQNConfig` and
+    :class:`u2dmarkov.learn.coop.VDNConfig` with the same fields, of the cooperative ones.
 
     Every field is validated on construction: a value of the wrong type raises
     ``TypeError``, an invalid value ``ValueError``, naming the field, the value and what is
@@ -371,9 +166,9 @@ class DQNConfig(ConfigBase):
         as_real(self.lr_decay, f"{cls}.lr_decay", 0.0, 1.0, lo_open=True)
         as_real(self.epsilon_start, f"{cls}.epsilon_start", 0.0, 1.0)
         as_real(self.epsilon_end, f"{cls}.epsilon_end", 0.0, 1.0)
-        as_choice(self.loss, f"{cls}.loss", _LOSSES)
+        as_choice(self.loss, f"{cls}.loss", LOSSES)
         as_real(self.huber_delta, f"{cls}.huber_delta", 0.0, lo_open=True)
-        as_choice(self.optimizer, f"{cls}.optimizer", _OPTIMIZERS)
+        as_choice(self.optimizer, f"{cls}.optimizer", OPTIMIZERS)
         betas = self.adam_betas
         if not isinstance(betas, (tuple, list)) or len(betas) != 2:
             raise ValueError(f"{cls}.adam_betas must be a pair (beta1, beta2), got {betas!r}")
@@ -383,7 +178,7 @@ class DQNConfig(ConfigBase):
         as_real(self.adam_eps, f"{cls}.adam_eps", 0.0, lo_open=True)
         as_real(self.sgd_momentum, f"{cls}.sgd_momentum", 0.0, 1.0, hi_open=True)
         try:
-            _check_threshold(self.flush_threshold, np.float32)
+            as_flush_threshold(self.flush_threshold, np.float32)
         except (TypeError, ValueError) as exc:
             raise type(exc)(f"{cls}.{exc}") from None
 
@@ -396,206 +191,13 @@ class DQNConfig(ConfigBase):
         """``(obs_dim, *hidden_sizes, n_actions)``."""
         return (int(obs_dim), *self.hidden_sizes, int(n_actions))
 
-    def _optimizer(self, params):
+    def make_optimizer(self, params):
+        """The configured optimiser (``optimizer``, ``lr``, ``adam_*``, ``sgd_momentum``,
+        ``flush_threshold``) over the array ``params``
+        (:func:`u2dmarkov.learn.optim.make_optimizer`)."""
         return make_optimizer(self.optimizer, params, self.lr, betas=self.adam_betas,
                               eps=self.adam_eps, momentum=self.sgd_momentum,
                               flush_threshold=self.flush_threshold)
-
-
-# =======================================================================================
-# The learners' kernel: A independent deep Q-learners with stacked networks
-# =======================================================================================
-def td_loss_and_grad(net: MLP, obs, actions, targets, loss="mse", huber_delta=1.0):
-    """Loss of ``Q(s, a)`` against targets ``y`` and its gradient w.r.t. ``net.params``.
-
-    ``value = mean(l(Q(s_j, a_j) - y_j))`` over the batch; the gradient is left in
-    ``net.grad`` (returned as well).  This is the kernel every DQN update runs.
-
-    Parameters
-    ----------
-    net : MLP
-    obs : array_like, shape (B, input)
-    actions : array_like of int, shape (B,)
-    targets : array_like, shape (B,)
-    loss : {"mse", "huber"}
-    huber_delta : float
-
-    Returns
-    -------
-    value : float
-    grad : ndarray
-        ``net.grad``.
-    """
-    if not isinstance(net, MLP):
-        raise TypeError(f"net must be an MLP, got {type(net).__name__}")
-    x = np.asarray(obs, dtype=net.dtype)
-    if x.ndim != 2 or x.shape[1] != net.sizes[0] or x.shape[0] < 1:
-        raise ValueError(f"obs must have shape (B, {net.sizes[0]}), got {x.shape}")
-    a = _as_actions(actions, (x.shape[0],), net.sizes[-1])
-    y = np.asarray(targets, dtype=net.dtype)
-    if y.shape != (x.shape[0],):
-        raise ValueError(f"targets must have shape ({x.shape[0]},), got {y.shape}")
-    as_choice(loss, "loss", _LOSSES)
-    delta = as_real(huber_delta, "huber_delta", 0.0, lo_open=True)
-    ws = net.stack._workspace(x.shape[0], shared=True)
-    ws.x[0, :, :-1] = x
-    grad_out = np.zeros((1, x.shape[0], net.sizes[-1]), net.dtype)
-    value = _td_loss_grad(net.stack, ws, _ALL, a[None], y[None], loss, delta, grad_out)
-    return float(value[0]), net.grad
-
-
-def _as_actions(actions, shape, n_actions):
-    a = np.asarray(actions)
-    if a.shape != shape or a.dtype.kind not in "iu" or np.any((a < 0) | (a >= n_actions)):
-        raise ValueError(f"actions must be integers in [0, {n_actions}) of shape {shape}, "
-                         f"got {a!r}")
-    return a.astype(np.int64)
-
-
-def _td_loss_grad(nets, ws, rows, actions, y, loss, delta, grad_out):
-    """Kernel: forward of networks ``rows`` on ``ws.x``, per-network mean loss of
-    ``Q(s, a) - y``, backward into their rows of ``nets.grad``; returns the losses."""
-    q = nets._forward(ws, rows)
-    values, g = _loss(_gather(q, actions) - y, loss, delta)
-    _scatter(grad_out, actions, g)
-    nets._backward(grad_out, rows)
-    return values
-
-
-class _DQNCore:
-    """``A`` independent deep Q-learners (Algorithm 1) sharing only their storage.
-
-    Learner ``k`` owns row ``k`` of the stacked online and target networks, of the
-    optimiser's state and of the update buffers, the replay memory ``memories[k]``, the
-    generator ``rngs[k]`` and the counters ``steps[k]``, ``updates[k]``.  All learners that
-    update in a cycle do so in one pass (batched GEMMs over the rows).
-    """
-
-    def __init__(self, obs_dim, n_actions, config, rngs, discount, memories=True, labels=None):
-        self.config = cfg = config
-        self.obs_dim, self.n_actions = obs_dim, n_actions
-        self.rngs = list(rngs)
-        n = len(self.rngs)
-        self.labels = [f"learner {k}" for k in range(n)] if labels is None else list(labels)
-        self.online = MLPStack(cfg.layer_sizes(obs_dim, n_actions), self.rngs)
-        self.target = self.online.copy()
-        self.optimizer = cfg._optimizer(self.online.params)
-        self.memories = [ReplayMemory(cfg.memory_size, obs_dim, n_actions)
-                         for _ in range(n)] if memories else None
-        self.epsilon_schedule = LinearSchedule(cfg.epsilon_start, cfg.epsilon_end,
-                                               cfg.epsilon_decay_steps)
-        self.lr_schedule = ExponentialSchedule(cfg.lr, cfg.lr_decay)
-        self.discount = discount
-        self.steps = np.zeros(n, np.int64)
-        self.updates = np.zeros(n, np.int64)
-        d = cfg.batch_size
-        self._ws_act = self.online._workspace(1)
-        self._ws_online = self.online._workspace(d)
-        self._ws_target = self.target._workspace(d)
-        self._index = np.zeros((n, d), np.int64)
-        self._action = np.zeros((n, d), np.int64)
-        self._reward = np.zeros((n, d), np.float32)
-        self._next_mask = np.zeros((n, d, n_actions), bool)
-        self._invalid = np.zeros((n, d, n_actions), bool)
-        self._terminal = np.zeros((n, d), bool)
-        self._qmax = np.zeros((n, d), np.float32)        # max_{a'} Q_hat(s', a')
-        self._grad_out = np.zeros((n, d, n_actions), np.float32)
-
-    @property
-    def n_learners(self):
-        return len(self.rngs)
-
-    def q_values(self, obs):
-        """``Q_k(obs[k], .)`` for every learner: ``(A, obs_dim) -> (A, n_actions)`` (a view
-        of a scratch buffer)."""
-        ws = self._ws_act
-        ws.x[:, 0, :-1] = obs
-        return self.online._forward(ws)[:, 0, :]
-
-    def act(self, obs, masks, live, greedy):
-        """Actions of the learners ``live`` (bool ``(A,)``) for ``obs``, ``masks``; explorers
-        advance their epsilon schedule."""
-        q = self.q_values(obs)
-        rows = np.flatnonzero(live)
-        if greedy:
-            return masked_argmax_rows(q[rows], masks[rows]), rows
-        eps = [self.epsilon_schedule(s) for s in self.steps[rows]]
-        self.steps[rows] += 1
-        return _epsilon_greedy(q[rows], masks[rows], eps, [self.rngs[k] for k in rows]), rows
-
-    def update(self, active):
-        """One gradient step of every learner in ``active`` (bool ``(A,)``) whose memory holds
-        ``learning_starts`` transitions; returns the losses (NaN for the others)."""
-        ready = np.asarray(active) & (np.array([len(m) for m in self.memories])
-                                      >= self.config.learning_starts)
-        losses = np.full(self.n_learners, np.nan)
-        if ready.all():
-            losses[:] = self._update_rows(slice(0, self.n_learners))
-        else:
-            for k in np.flatnonzero(ready):
-                losses[k] = self._update_rows(slice(k, k + 1))[0]
-        return losses
-
-    def _update_rows(self, rows):
-        cfg = self.config
-        ks = range(*rows.indices(self.n_learners))
-        self._sample(ks)                                 # Algorithm 1, line 8
-        y = self._targets(rows)                          # line 9
-        values = _td_loss_grad(self.online, self._ws_online, rows, self._action[rows], y,
-                               cfg.loss, cfg.huber_delta, self._grad_out[rows])
-        if not np.isfinite(values).all():
-            raise DivergenceError(self._diverged(ks, values))
-        try:
-            self.optimizer.step(self.online.grad, self.lr_rows(rows), rows=rows)   # line 10
-        except DivergenceError as exc:
-            raise DivergenceError(f"{exc} (rows {list(ks)}: {[self.labels[k] for k in ks]})"
-                                  ) from None
-        self.updates[rows] += 1
-        self.copy_targets(rows)
-        return values
-
-    def _sample(self, ks):
-        """Mini-batches of the learners ``ks`` into the update buffers (slots drawn in
-        ``_index``)."""
-        for k in ks:
-            self._index[k] = self.memories[k]._sample_into(
-                self.rngs[k], self.config.batch_size, self._ws_online.x[k, :, :-1],
-                self._action[k], self._reward[k], self._ws_target.x[k, :, :-1],
-                self._next_mask[k], self._terminal[k])
-
-    def _targets(self, rows):
-        """``y = r + rho (1 - terminal) max_{a' available in s'} Q_hat(s', a')`` of the rows'
-        sampled batches."""
-        q_next = self.target._forward(self._ws_target, rows)         # scratch view
-        _masked_max(q_next, self._next_mask[rows], self._invalid[rows], self._qmax[rows])
-        return _bootstrap(self._reward[rows], self._terminal[rows], self.rho(),
-                          self._qmax[rows])
-
-    def rho(self):
-        """The discount, which must be known before the first update."""
-        if self.discount is None:
-            raise ValueError("the learner has no discount yet: run it on an environment "
-                             "(the discount is env.params.discount) or pass discount=")
-        return self.discount
-
-    def copy_targets(self, rows):
-        """Target networks of ``rows`` whose update count is a multiple of ``tau`` become
-        copies of the online ones."""
-        for k in range(*rows.indices(self.n_learners)):
-            if self.updates[k] % self.config.target_update == 0:
-                np.copyto(self.target.params[k], self.online.params[k])
-
-    def lr_rows(self, rows):
-        """Learning rates ``lr * lr_decay ** updates`` of ``rows``."""
-        cfg = self.config
-        return cfg.lr * cfg.lr_decay ** self.updates[rows].astype(float)
-
-    def _diverged(self, ks, values):
-        bad = [k for k, v in zip(ks, values) if not math.isfinite(v)]
-        k = bad[0]
-        return (f"{self.labels[k]}: the TD loss is {values[k - ks[0]]} at update "
-                f"{int(self.updates[k]) + 1} (learning rate {self.lr_schedule(self.updates[k]):g})"
-                f"; training diverged (too large a learning rate or rewards?)")
 
 
 # =======================================================================================
@@ -657,7 +259,7 @@ class DQNAgent:
         obs_dim = as_int(obs_dim, "obs_dim", 1)
         n_actions = as_int(n_actions, "n_actions", 1)
         rng = np.random.default_rng(config.seed) if rng is None else as_rng(rng)
-        self._bind(_DQNCore(obs_dim, n_actions, config, [rng],
+        self._bind(DQNCore(obs_dim, n_actions, config, [rng],
                             as_real(discount, "discount", 0.0, 1.0)), 0)
 
     def _bind(self, core, row):
@@ -738,7 +340,7 @@ class DQNAgent:
         Returns the loss before the step, or ``None`` while the memory holds fewer than
         ``config.learning_starts`` transitions.  Every ``config.target_update`` updates the
         target network becomes a copy of the online one.  A non-finite loss, gradient or
-        weight raises :class:`~u2dmarkov.learn.nn.DivergenceError`.
+        weight raises :class:`~u2dmarkov.learn.optim.DivergenceError`.
         """
         loss = self._core.update(self._live)[self.row]
         return None if math.isnan(loss) else float(loss)
@@ -752,7 +354,7 @@ class DQNAgent:
         arrays = {f"{prefix}online": self.online.params, f"{prefix}target": self.target.params}
         for key, v in self.optimizer_arrays().items():
             arrays[f"{prefix}opt.{key}"] = v
-        arrays.update(self.memory._arrays(f"{prefix}mem."))
+        arrays.update(self.memory.arrays(f"{prefix}mem."))
         return meta, arrays
 
     def _restore(self, meta, reader, prefix):
@@ -760,7 +362,7 @@ class DQNAgent:
         for name, arr in (("online", self.online.params), ("target", self.target.params),
                           *((f"opt.{key}", v) for key, v in self.optimizer_arrays().items())):
             arr[...] = reader.array(f"{prefix}{name}", arr.shape, arr.dtype)
-        self.memory._restore(meta, reader, f"{prefix}mem.")
+        self.memory.restore(meta, reader, f"{prefix}mem.")
         core.steps[k] = reader.meta_get(meta, "steps", int, lo=0)
         core.updates[k] = reader.meta_get(meta, "updates", int, lo=0)
         core.optimizer._t[k] = reader.meta_get(meta, "opt_t", int, lo=0)
@@ -792,9 +394,11 @@ class DQNAgent:
 
 
 # =======================================================================================
-# The team trainer (independent, parameter-shared and value-decomposed learners)
+# The team base class (independent, parameter-shared and value-decomposed learners)
 # =======================================================================================
-def _action_mask(infos, name):
+def action_mask_of(infos, name):
+    """``infos[name]["action_mask"]``: the actions available to agent ``name``, as a
+    PettingZoo-style environment reports them (``ValueError`` when it does not)."""
     try:
         return infos[name]["action_mask"]
     except (KeyError, TypeError, IndexError):
@@ -803,10 +407,11 @@ def _action_mask(infos, name):
 
 
 class TeamLearner(Learner):
-    """What every multi-agent deep learner here shares: construction on a :class:`_DQNCore`,
-    the live agents' inputs, the greedy arrays and the checkpoint layout; episodes,
-    statistics and checkpoints follow :class:`u2dmarkov.learn.learner.Learner`.  Subclasses:
-    :class:`MultiAgentDQN`, :class:`u2dmarkov.learn.coop.SharedDQN`, :class:`u2dmarkov.learn.coop.VDN`.
+    """What every multi-agent deep learner here shares: construction on a
+    :class:`~u2dmarkov.learn.qlearning.DQNCore`, the live agents' inputs, the greedy arrays
+    and the checkpoint layout; episodes, statistics and checkpoints follow
+    :class:`u2dmarkov.learn.learner.Learner`.  Subclasses: :class:`MultiAgentDQN`,
+    :class:`u2dmarkov.learn.coop.SharedDQN`, :class:`u2dmarkov.learn.coop.VDN`.
 
     A run is determined by ``seed`` (episode ``e`` resets the environment with a seed
     derived from ``(seed, e)``; the learners' generators come from
@@ -836,7 +441,7 @@ class TeamLearner(Learner):
         self._setup(agent_names, config, config.seed if seed is None else seed)
         self.obs_dim = as_int(obs_dim, "obs_dim", 1)
         self.n_actions = as_int(n_actions, "n_actions", 1)
-        self._build(_check_discount(discount))
+        self._build(as_discount(discount))
 
     @classmethod
     def from_env(cls, env, config=None, seed=None):
@@ -846,12 +451,13 @@ class TeamLearner(Learner):
         obs, _ = env.reset(seed=episode_seed(team_seed, 0))
         obs_dim = int(np.asarray(obs[next(iter(obs))]).size)
         return cls(list(env.possible_agents), obs_dim, N_ACTIONS, cfg, team_seed,
-                   discount=_env_discount(env))
+                   discount=env_discount(env))
 
     # ---- what a subclass provides ------------------------------------------------------
     @abstractmethod
     def _build(self, discount):
-        """Create the learners, among them ``self._core`` (a :class:`_DQNCore`)."""
+        """Create the learners, among them ``self._core`` (a
+        :class:`~u2dmarkov.learn.qlearning.DQNCore`)."""
 
     # ---- shared --------------------------------------------------------------------------
     @property
@@ -881,11 +487,10 @@ class TeamLearner(Learner):
             k = self._index.get(name)
             if k is not None:
                 x[k] = as_obs(obs[name], self.obs_dim, f"obs[{name!r}]")
-                masks[k] = as_mask(_action_mask(infos, name), self.n_actions,
+                masks[k] = as_mask(action_mask_of(infos, name), self.n_actions,
                                    f"infos[{name!r}]['action_mask']")
                 live[k] = True
         return x, masks, live
-
 
 
 # =======================================================================================
@@ -917,7 +522,7 @@ class MultiAgentDQN(TeamLearner):
 
     def _build(self, discount):
         children = np.random.SeedSequence(self.seed).spawn(len(self.agent_names))
-        self._core = _DQNCore(self.obs_dim, self.n_actions, self.config,
+        self._core = DQNCore(self.obs_dim, self.n_actions, self.config,
                               [np.random.default_rng(c) for c in children], discount,
                               labels=self.agent_names)
         self.agents = {name: DQNAgent._of(self._core, k)
@@ -942,7 +547,7 @@ class MultiAgentDQN(TeamLearner):
     def _learn(self, obs, infos, actions, rewards, next_obs, terms, next_infos):
         for name, action in actions.items():
             terminal = bool(terms[name])
-            mask = None if terminal else _action_mask(next_infos, name)
+            mask = None if terminal else action_mask_of(next_infos, name)
             k = self._index[name]
             self._core.memories[k].add(Transition(obs[name], action, float(rewards[name]),
                                                   next_obs[name], mask, terminal))
@@ -965,92 +570,6 @@ class MultiAgentDQN(TeamLearner):
             if not isinstance(agents_meta[k], dict):
                 reader.fail(f"agent state {k} is not a mapping")
             self.agents[name]._restore(agents_meta[k], reader, f"agent{k}.")
-
-
-def train_multi_agent(env, config=None, n_episodes=100, *, seed=None, max_cycles=None,
-                      callback: Callable | None = None, progress=False,
-                      checkpoint_path=None, checkpoint_every=None,
-                      resume_from=None, learner=None, on_checkpoint=None) -> TeamLearner:
-    """Train one DQN per agent of ``env`` with Algorithm 1 for ``n_episodes`` episodes (on
-    any PettingZoo-style environment; :func:`u2dmarkov.learn.training.train` trains on a
-    :class:`~u2dmarkov.game.env.LatticeEnv` for a budget of environment steps).
-
-    Every cycle each agent picks an epsilon-greedy available action on the joint state, the
-    environment steps once, and each agent stores its transition and makes one gradient
-    step, copying its target network every ``tau`` updates.  The loop is
-    :func:`u2dmarkov.learn.learner.fit`.
-
-    Parameters
-    ----------
-    env
-        PettingZoo-style parallel environment: ``possible_agents``, ``agents``,
-        ``reset(seed, options) -> (obs, infos)``, ``step(actions) -> (obs, rewards,
-        terminations, truncations, infos)``; ``infos[name]["action_mask"]`` is the mask
-        of available actions, ``obs[name]`` the joint-state vector, ``params.discount``
-        the discount ``rho``.
-    config : DQNConfig, optional
-    n_episodes : int
-        Total number of training episodes (counting those before a resume).
-    seed : int, optional
-        Overrides ``config.seed``.
-    max_cycles : int, optional
-        Extra truncation after this many cycles (``C`` of Algorithm 1); ``None``: the
-        environment ends the episode.
-    callback : callable, optional
-        ``callback(episode, stats)`` after every episode (``stats`` as returned by
-        :meth:`~u2dmarkov.learn.learner.Learner.run_episode`); returning :data:`STOP_TRAINING`
-        stops training, any other return value is ignored (a progress bar's ``update()``
-        returns True when it redraws: that must not stop training).
-    progress : bool
-        Print one line per episode to stderr.
-    checkpoint_path : path, optional
-        Where to save the training state (after every ``checkpoint_every`` episodes and at
-        the end).
-    checkpoint_every : int, optional
-    on_checkpoint : callable, optional
-        ``on_checkpoint(trainer)`` right after every save to ``checkpoint_path`` (periodic
-        and final), e.g. to write run metadata beside the checkpoint.
-    resume_from : path, optional
-        Continue from a state saved by a previous run (its config must equal ``config``
-        if one is given).
-    learner : type, optional
-        The :class:`TeamLearner` to train: :class:`MultiAgentDQN` (default, independent
-        learners), :class:`u2dmarkov.learn.coop.SharedDQN` or :class:`u2dmarkov.learn.coop.VDN`.
-
-    Returns
-    -------
-    TeamLearner
-        The trained learners; :meth:`~u2dmarkov.learn.learner.Learner.history` has the
-        per-episode statistics.
-
-    Raises
-    ------
-    DivergenceError
-        When the loss, a gradient or a weight becomes NaN or infinite.
-    """
-    learner = MultiAgentDQN if learner is None else learner
-    if not (isinstance(learner, type) and issubclass(learner, TeamLearner)):
-        raise TypeError(f"learner must be a TeamLearner subclass, got {learner!r}")
-    n_episodes = as_int(n_episodes, "n_episodes", 0)
-    if checkpoint_every is not None and checkpoint_path is None:
-        raise ValueError("checkpoint_every needs a checkpoint_path")
-    if resume_from is not None:
-        team = learner.load(resume_from, config)
-        if seed is not None and seed != team.seed:
-            raise ValueError(f"seed {seed} differs from the checkpoint's seed {team.seed}")
-    else:
-        team = learner.from_env(env, config, seed)
-
-    def report(episode, stats):
-        if progress:
-            total = sum(stats["undiscounted"].values())
-            print(f"episode {team.episode}/{n_episodes}: total return {total:.4f}, "
-                  f"cycles {stats['length']}, epsilon {team.epsilon:.3f}", file=sys.stderr)
-        return None if callback is None else callback(episode, stats)
-
-    return fit(team, env, episodes=n_episodes, max_cycles=max_cycles, callback=report,
-               checkpoint_path=checkpoint_path, checkpoint_every=checkpoint_every,
-               on_checkpoint=on_checkpoint)
 
 
 # =======================================================================================

@@ -5,19 +5,20 @@ Every learner -- the deep Q-learners of :mod:`u2dmarkov.learn.dqn` and :mod:`u2d
 :class:`~u2dmarkov.learn.coop.VDN`), REINFORCE (:class:`~u2dmarkov.learn.pg.PGLearner`) and tabular
 Q-learning (:class:`~u2dmarkov.learn.tabular.IQLLearner`) -- is a :class:`Learner`: an object
 holding its whole training state in arrays, trained episode by episode
-(:meth:`Learner.run_episode`) by the one training loop :func:`fit`, with a greedy
-:class:`~u2dmarkov.game.policies.Policy` (:meth:`Learner.policy`) and checkpoints from which a
-run resumes bit for bit (:meth:`Learner.save`, :meth:`Learner.load`).
-:func:`u2dmarkov.learn.training.train` is the entry point built on it.
+(:meth:`Learner.run_episode`), with a greedy :class:`~u2dmarkov.game.policies.Policy`
+(:meth:`Learner.policy`) and checkpoints from which a run resumes bit for bit
+(:meth:`Learner.save`, :meth:`Learner.load`).  :func:`u2dmarkov.learn.training.train` is the
+one entry point that trains them; :func:`u2dmarkov.learn.training.fit` is the loop it runs.
 
 Decisions (docs/model.md, "One learner protocol"):
 
-* **Budget in environment steps.**  :func:`fit` trains until the learner has made
-  ``budget`` environment steps (one ``env.step``, one cycle of the joint game), so learners
-  can be given equal budgets.  A budget that is not a multiple of the episode length ends
-  with the **last episode cut at the budget**: that episode is truncated (not terminated,
-  the learner bootstraps through it) after the remaining steps, and it counts as an
-  episode of the statistics (with its shorter return).  Exactly ``budget`` steps are made.
+* **Budget in environment steps.**  Training (:func:`u2dmarkov.learn.training.train`) runs
+  until the learner has made ``budget`` environment steps (one ``env.step``, one cycle of
+  the joint game), so learners can be given equal budgets.  A budget that is not a
+  multiple of the episode length ends with the **last episode cut at the budget**: that
+  episode is truncated (not terminated, the learner bootstraps through it) after the
+  remaining steps, and it counts as an episode of the statistics (with its shorter
+  return).  Exactly ``budget`` steps are made.
   A learner whose last episode was cut cannot be trained further (``ValueError``): the
   cut episode cannot be continued, so the longer run would not be the uninterrupted one.
 * **Episodes.**  Episode ``e`` resets the environment with ``seed = episode_seed(seed,
@@ -30,7 +31,7 @@ Decisions (docs/model.md, "One learner protocol"):
   from the first environment it runs on, keeps it in its checkpoints and refuses an
   environment with another one (``ValueError``).
 * **Greedy evaluation curve.**  With an ``evaluate`` function and ``eval_every`` steps,
-  :func:`fit` evaluates the greedy policy after every episode that reaches or crosses a
+  training evaluates the greedy policy after every episode that reaches or crosses a
   multiple of ``eval_every`` environment steps, and stores ``(env steps, per-UAV utility)``
   in the learner's history (hence in its checkpoints).  Greedy episodes draw nothing from
   the learner's generators and change none of its arrays, so evaluating does not change
@@ -39,40 +40,25 @@ Decisions (docs/model.md, "One learner protocol"):
   (:mod:`u2dmarkov.util.checkpoint`: never pickled, written atomically) holding the whole
   training state: the learner's arrays and generator states (each learner's ``_state``
   says which), the configuration, seed, discount, episode and step counts and the history,
-  evaluation curve included.  :func:`fit` writes one every ``checkpoint_every`` episodes
+  evaluation curve included.  Training writes one every ``checkpoint_every`` episodes
   and at the end; checkpoints fall on episode ends only.
 """
 from __future__ import annotations
 
 import dataclasses
-from abc import ABC, abstractmethod
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
-from ..util.checkpoint import CHECKPOINT_VERSION, atomic_savez, read_npz
-from .nn import CheckedReader
 from ..game.policies import Policy
+from ..util.checkpoint import CHECKPOINT_VERSION, Reader, atomic_savez, read_npz
 from ..util.checks import as_int, as_real
 
-__all__ = ["STOP_TRAINING", "TRAIN_BLAS_THREADS", "ConfigBase", "History", "Learner",
-           "GreedyPolicy", "fit", "blas_pinned", "episode_seed"]
-
-#: BLAS threads while a learner trains (:func:`fit`) and is evaluated by
-#: :func:`u2dmarkov.learn.training.train`: one.  The networks' products are small (batch 50, at
-#: most 500 wide), where a second thread costs more than it gains: on the shared 2-core
-#: machine a one-UAV DQN run of 600 steps took 1.3 s of CPU on one thread and 34 s on two.
-#: The DQN's float32 sums depend on the thread count, so one fixed count also makes every
-#: entry point (``u2dmarkov train``, the figures, a sweep worker) give the same run.
-TRAIN_BLAS_THREADS = 1
-
-#: Returned by a :func:`fit` callback to stop training (a unique object: no other return
-#: value, True included, stops it; a progress bar's ``update()`` returns True when it
-#: redraws, and that must never stop training).
-STOP_TRAINING = object()
-
+__all__ = ["ConfigBase", "History", "Learner", "GreedyPolicy", "CheckedReader",
+           "LearnerReader", "episode_seed", "env_discount", "as_discount"]
 
 def episode_seed(seed, episode) -> int:
     """Seed for ``env.reset`` in episode ``episode``: a pure function of (seed, episode)."""
@@ -179,8 +165,9 @@ _HISTORY = (("undiscounted", "history.undiscounted"), ("discounted", "history.di
             ("eval_steps", "history.eval_steps"), ("eval_utilities", "history.eval_utilities"))
 
 
-def _env_discount(env):
-    """``env.params.discount``, validated."""
+def env_discount(env):
+    """``env.params.discount``, validated: the discount ``rho`` a learner takes from the
+    environment it runs on (``ValueError`` for an environment without one)."""
     try:
         rho = env.params.discount
     except AttributeError:
@@ -189,7 +176,8 @@ def _env_discount(env):
     return as_real(rho, "env.params.discount", 0.0, 1.0)
 
 
-def _check_discount(discount, name="discount"):
+def as_discount(discount, name="discount"):
+    """``discount`` validated as ``rho`` in [0, 1], or ``None`` (not known yet)."""
     return None if discount is None else as_real(discount, name, 0.0, 1.0)
 
 
@@ -315,7 +303,7 @@ class Learner(ABC):
         return GreedyPolicy(self)
 
     def _bind_discount(self, env):
-        rho = _env_discount(env)
+        rho = env_discount(env)
         if self.discount is None:
             self._set_discount(rho)
         elif rho != self.discount:
@@ -451,9 +439,32 @@ def _extend(losses, new):
             losses[name].append(loss)
 
 
+# =======================================================================================
+# Checkpoint reading: finite arrays only
+# =======================================================================================
+class CheckedReader(Reader):
+    """A :class:`~u2dmarkov.util.checkpoint.Reader` that refuses non-finite float arrays.
+
+    A checkpoint written by a run that diverged would otherwise load and carry NaN weights
+    into every later run.  Every learner's checkpoints (:class:`LearnerReader`) and the
+    network files of :meth:`u2dmarkov.learn.networks.MLP.load` are read with it.
+    """
+
+    def array(self, key, shape, dtype, finite=True):
+        arr = super().array(key, shape, dtype)
+        if finite and arr.dtype.kind == "f":
+            bad = ~np.isfinite(arr)
+            if bad.any():
+                idx = tuple(int(i) for i in np.argwhere(bad)[0])
+                self.fail(f"array {key!r} holds {int(bad.sum())} non-finite value(s) "
+                          f"({arr[idx]!r} at index {idx}): the run that wrote it diverged; "
+                          f"resume from an earlier checkpoint with a smaller learning rate")
+        return arr
+
+
 class LearnerReader(CheckedReader):
-    """A :class:`~u2dmarkov.learn.nn.CheckedReader` that also reads a learner's saved
-    configuration and discount."""
+    """A :class:`CheckedReader` that also reads a learner's saved configuration and
+    discount."""
 
     def config(self, meta, expected, learner):
         """``(config, discount)`` of a checkpoint of ``learner`` (a :class:`Learner`
@@ -468,7 +479,7 @@ class LearnerReader(CheckedReader):
             self.fail(f"invalid config ({exc})")
         discount = meta.get("discount", legacy)
         try:
-            discount = _check_discount(discount, "discount")
+            discount = as_discount(discount, "discount")
         except (TypeError, ValueError) as exc:
             self.fail(str(exc))
         if expected is not None:
@@ -505,129 +516,3 @@ class GreedyPolicy(Policy):
 
     def state_arrays(self) -> dict:
         return self.learner.policy_arrays()
-
-
-# =======================================================================================
-# The training loop
-# =======================================================================================
-def fit(learner, env, *, budget=None, episodes=None, max_cycles=None, callback=None,
-        checkpoint_path=None, checkpoint_every=None, on_checkpoint=None, evaluate=None,
-        eval_every=None):
-    """Train ``learner`` on ``env``: the one training loop of every learner.
-
-    Parameters
-    ----------
-    learner : Learner
-    env
-        PettingZoo-style parallel environment (``possible_agents``, ``agents``,
-        ``reset``, ``step``, ``params.discount``) with the learner's agents.
-    budget : int, optional
-        Train until ``learner.env_steps == budget`` (counting the steps before a resume;
-        the last episode is cut at the budget, module docstring).
-    episodes : int, optional
-        Instead of ``budget``: train until ``learner.episode == episodes``.
-    max_cycles : int, optional
-        Also truncate every episode after this many cycles.
-    callback : callable, optional
-        ``callback(episode, stats)`` after every episode (``episode`` 0-based, ``stats``
-        of :meth:`Learner.run_episode`); returning :data:`STOP_TRAINING` stops training.
-    checkpoint_path : path, optional
-        Where :meth:`Learner.save` writes: every ``checkpoint_every`` episodes and at the
-        end.
-    checkpoint_every : int, optional
-    on_checkpoint : callable, optional
-        ``on_checkpoint(learner)`` right after every checkpoint written.
-    evaluate : callable, optional
-        ``evaluate(learner) -> per-UAV utilities`` of a greedy episode; with ``eval_every``
-        (environment steps) the evaluation curve of the module docstring.
-    eval_every : int, optional
-
-    Returns
-    -------
-    Learner
-        ``learner``, trained in place.
-
-    Raises
-    ------
-    ValueError
-        For bad arguments, agents that do not match, or more training of a learner whose
-        last episode was cut at a budget.
-    u2dmarkov.learn.nn.DivergenceError
-        When training diverges (a non-finite loss, gradient or weight).
-    """
-    if not isinstance(learner, Learner):
-        raise TypeError(f"learner must be a u2dmarkov.learn.learner.Learner, got "
-                        f"{type(learner).__name__}")
-    if (budget is None) == (episodes is None):
-        raise ValueError("give exactly one of budget (environment steps) and episodes")
-    if budget is not None:
-        budget = as_int(budget, "budget", 0)
-    if episodes is not None:
-        episodes = as_int(episodes, "episodes", 0)
-    if max_cycles is not None:
-        as_int(max_cycles, "max_cycles", 1)
-    if checkpoint_every is not None:
-        as_int(checkpoint_every, "checkpoint_every", 1)
-        if checkpoint_path is None:
-            raise ValueError("checkpoint_every needs a checkpoint_path")
-    if eval_every is not None:
-        as_int(eval_every, "eval_every", 1)
-        if not callable(evaluate):
-            raise ValueError("eval_every needs an evaluate function")
-    if set(env.possible_agents) != set(learner.agent_names):
-        raise ValueError(f"env agents {list(env.possible_agents)} do not match the learner's "
-                         f"{list(learner.agent_names)}")
-
-    def todo():
-        if budget is not None:
-            return budget - learner.env_steps
-        return episodes - learner.episode
-
-    if todo() > 0 and learner.cut:
-        raise ValueError(f"the learner's last episode was cut at a budget of "
-                         f"{learner.env_steps} environment steps; a cut episode cannot be "
-                         f"continued, so the learner cannot be trained further (resume from "
-                         f"a periodic checkpoint, or give a budget that is a multiple of "
-                         f"the episode length)")
-    with blas_pinned():
-        _fit_loop(learner, env, todo, budget, max_cycles, callback, checkpoint_path,
-                  checkpoint_every, on_checkpoint, evaluate, eval_every)
-    return learner
-
-
-def blas_pinned():
-    """A context in which BLAS runs on :data:`TRAIN_BLAS_THREADS` thread(s)
-    (threadpoolctl): every training loop and the final greedy evaluation of
-    :func:`u2dmarkov.learn.training.train` run in it."""
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(limits=TRAIN_BLAS_THREADS)
-
-
-def _fit_loop(learner, env, todo, budget, max_cycles, callback, checkpoint_path,
-              checkpoint_every, on_checkpoint, evaluate, eval_every):
-    while todo() > 0:
-        before = learner.env_steps
-        cap = max_cycles
-        if budget is not None:
-            cap = todo() if cap is None else min(cap, todo())
-        stats = learner.run_episode(env, train=True, max_cycles=cap)
-        if stats["length"] == 0:
-            raise ValueError("the environment ended an episode before its first step")
-        if budget is not None and not stats["ended"] and learner.env_steps == budget and \
-                (max_cycles is None or stats["length"] < max_cycles):
-            learner.cut = True
-        if eval_every is not None and before // eval_every < learner.env_steps // eval_every:
-            learner.record_evaluation(learner.env_steps, evaluate(learner))
-        stop = callback is not None and \
-            callback(learner.episode - 1, stats) is STOP_TRAINING
-        if checkpoint_every is not None and learner.episode % checkpoint_every == 0:
-            learner.save(checkpoint_path)
-            if on_checkpoint is not None:
-                on_checkpoint(learner)
-        if stop:
-            break
-    if checkpoint_path is not None:
-        learner.save(checkpoint_path)
-        if on_checkpoint is not None:
-            on_checkpoint(learner)

@@ -12,12 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..util.checkpoint import rng_from_state, rng_state
 from ..game.env import N_ACTIONS, as_lattice_env
-from .learner import ConfigBase, Learner, _check_discount, _env_discount
-from .nn import MLP, Adam, as_hidden, hidden_sizes
 from ..game.policies import masked_argmax_rows
+from ..util.checkpoint import rng_from_state, rng_state
 from ..util.checks import as_int, as_lr, as_masks, as_real, as_rng
+from .learner import ConfigBase, Learner, as_discount, env_discount
+from .networks import MLP, as_hidden, hidden_sizes
+from .optim import Adam
 
 __all__ = ["PGConfig", "PGLearner"]
 
@@ -36,8 +37,8 @@ class PGConfig(ConfigBase):
     algo = "pg"
 
     hidden: int | tuple = (64,)
-    """Hidden layers of the policy network: a preset of :data:`u2dmarkov.learn.nn.HIDDEN_PRESETS`
-    or a tuple of widths >= 1."""
+    """Hidden layers of the policy network: a preset of
+    :data:`u2dmarkov.learn.networks.HIDDEN_PRESETS` or a tuple of widths >= 1."""
     lr: float = 1e-2
     """Adam learning rate, in (0, 1]."""
     baseline_decay: float = 0.9
@@ -63,8 +64,8 @@ def _masked_softmax(logits, mask):
 
 class PGLearner(Learner):
     """REINFORCE with a baseline: per UAV a softmax policy over the 27 moves, masked to the
-    available ones, from a small MLP (ReLU, :class:`u2dmarkov.learn.nn.MLP`) on the joint
-    observation, trained with :class:`u2dmarkov.learn.nn.Adam`.
+    available ones, from a small MLP (ReLU, :class:`u2dmarkov.learn.networks.MLP`) on the joint
+    observation, trained with :class:`u2dmarkov.learn.optim.Adam`.
 
     After each episode (a cut one too), for every UAV, with ``G_t = sum_{s >= t} rho^(s-t)
     r_s``, the loss ``-(1/L) sum_t (G_t - b_t) log pi(a_t | s_t)`` over the episode's ``L``
@@ -94,9 +95,9 @@ class PGLearner(Learner):
     --------
     >>> from u2dmarkov import Params
     >>> from u2dmarkov.game.env import LatticeEnv
-    >>> from u2dmarkov.learn.learner import fit
+    >>> from u2dmarkov.learn.training import train
     >>> env = LatticeEnv.random(Params(n_uavs=1, cell_radius=40.0), seed=1, max_cycles=3)
-    >>> learner = fit(PGLearner.from_env(env, PGConfig(hidden=(8,)), seed=0), env, budget=12)
+    >>> learner = train(PGConfig(hidden=(8,)), env, budget=12, seed=0).learner
     >>> learner.history().discounted.shape
     (4, 1)
     """
@@ -110,7 +111,7 @@ class PGLearner(Learner):
         self._setup(agent_names, self._config(config), seed)
         self.obs_dim = as_int(obs_dim, "obs_dim", 1)
         self.horizon = as_int(horizon, "horizon", 1)
-        self._discount = _check_discount(discount)
+        self._discount = as_discount(discount)
         self.rng = np.random.default_rng(self.seed)
         sizes = (self.obs_dim, *self.config.hidden_sizes, N_ACTIONS)
         seeds = self.rng.integers(0, 2 ** 63, len(self.agent_names))
@@ -128,7 +129,7 @@ class PGLearner(Learner):
         """A learner for ``env``'s agents, observation size, horizon and discount."""
         as_lattice_env(env)
         return cls(env.possible_agents, env.observation_size, env.max_cycles, config, seed,
-                   discount=_env_discount(env))
+                   discount=env_discount(env))
 
     def _clear(self):
         self._xs, self._masks, self._acts, self._rews = [], {}, {}, {}

@@ -12,11 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..util.checkpoint import rng_from_state, rng_state
 from ..game.env import N_ACTIONS, as_lattice_env
-from .learner import ConfigBase, Learner, _check_discount, _env_discount
 from ..game.policies import masked_argmax_rows
+from ..util.checkpoint import rng_from_state, rng_state
 from ..util.checks import as_int, as_lr, as_masks, as_real
+from .learner import ConfigBase, Learner, as_discount, env_discount
 
 __all__ = ["IQLConfig", "IQLLearner"]
 
@@ -95,9 +95,9 @@ class IQLLearner(Learner):
     --------
     >>> from u2dmarkov import Params
     >>> from u2dmarkov.game.env import LatticeEnv
-    >>> from u2dmarkov.learn.learner import fit
+    >>> from u2dmarkov.learn.training import train
     >>> env = LatticeEnv.random(Params(n_uavs=1, cell_radius=40.0), seed=1, max_cycles=3)
-    >>> learner = fit(IQLLearner.from_env(env, seed=0), env, budget=15)
+    >>> learner = train(IQLConfig(), env, budget=15, seed=0).learner
     >>> learner.episode, learner.history().discounted.shape
     (5, (5, 1))
     """
@@ -112,7 +112,7 @@ class IQLLearner(Learner):
         if len(sizes) != len(self.agent_names):
             raise ValueError(f"n_points must have one entry per agent "
                              f"({len(self.agent_names)}), got {len(sizes)}")
-        self._discount = _check_discount(discount)
+        self._discount = as_discount(discount)
         self.q_tables = [np.full((n, N_ACTIONS), self.config.q_init) for n in sizes]
         self.rng = np.random.default_rng(self.seed)
         self._eps = self.config.epsilon_start
@@ -122,7 +122,7 @@ class IQLLearner(Learner):
         """A learner for ``env``'s agents, lattices and discount."""
         as_lattice_env(env)
         return cls(env.possible_agents, [lat.n_points for lat in env.lattices], config, seed,
-                   discount=_env_discount(env))
+                   discount=env_discount(env))
 
     @property
     def epsilon(self) -> float:

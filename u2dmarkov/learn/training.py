@@ -1,6 +1,11 @@
 """Training any learner on a :class:`~u2dmarkov.game.env.LatticeEnv` and evaluating it: the one
 entry point :func:`train`, which ``u2dmarkov train``, the sweep runner and the reproduction
-layer's learning experiments share.
+layer's learning experiments share, and :func:`fit`, the training loop it runs.
+
+Reading order: the learners and their configurations (:data:`ALGOS`, :func:`learner_config`),
+the result (:class:`TrainResult`), :func:`train` (resolve the configuration, start or resume
+the learner, run the loop, evaluate greedily), the loop :func:`fit`, then the exact reference
+(:func:`solve_exact`) and helpers.
 
 Learners (:data:`ALGOS`): ``dqn`` (independent deep Q-learners, Algorithm 1,
 :class:`~u2dmarkov.learn.dqn.MultiAgentDQN`), ``shared_dqn`` (one parameter-shared network,
@@ -36,18 +41,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .coop import SharedDQN, VDN
-from .dqn import DQNConfig, MultiAgentDQN
 from ..game.env import as_lattice_env
 from ..game.equilibrium import iterated_best_response
-from .learner import ConfigBase, History, Learner, blas_pinned, fit
 from ..game.optimum import solve_uav
-from .pg import PGLearner
 from ..game.policies import Evaluation, OpenLoopPolicy, Policy, evaluate
-from .tabular import IQLLearner
 from ..util.checks import as_choice, as_int, frozen
+from .coop import VDN, SharedDQN
+from .dqn import DQNConfig, MultiAgentDQN
+from .learner import ConfigBase, History, Learner
+from .pg import PGLearner
+from .tabular import IQLLearner
 
-__all__ = ["ALGOS", "COMMAND_ALGOS", "LEARNERS", "TrainResult", "train", "learner_config", "ExactResult",
+__all__ = ["ALGOS", "COMMAND_ALGOS", "LEARNERS", "TRAIN_BLAS_THREADS", "STOP_TRAINING",
+           "TrainResult", "train", "learner_config", "fit", "blas_pinned", "ExactResult",
            "solve_exact", "with_subchannels", "best_response_fraction"]
 
 #: The learners :func:`train` runs (and ``u2dmarkov train --algo`` besides ``vi``).
@@ -64,6 +70,19 @@ LEARNERS = {"dqn": MultiAgentDQN, "shared_dqn": SharedDQN, "vdn": VDN, "pg": PGL
 _DQN_EPSILON_FRACTION = (2, 5)
 #: IQL's default epsilon schedule: 4/5 of the budget (then greedy: ``epsilon_end = 0``).
 _IQL_EPSILON_FRACTION = (4, 5)
+
+#: BLAS threads while a learner trains (:func:`fit`) and is evaluated by :func:`train`:
+#: one.  The networks' products are small (batch 50, at most 500 wide), where a second
+#: thread costs more than it gains: on the shared 2-core machine a one-UAV DQN run of 600
+#: steps took 1.3 s of CPU on one thread and 34 s on two.  The DQN's float32 sums depend on
+#: the thread count, so one fixed count also makes every caller (``u2dmarkov train``, the
+#: figures, a sweep worker) give the same run.
+TRAIN_BLAS_THREADS = 1
+
+#: Returned by a :func:`fit` callback to stop training (a unique object: no other return
+#: value, True included, stops it; a progress bar's ``update()`` returns True when it
+#: redraws, and that must never stop training).
+STOP_TRAINING = object()
 
 
 def learner_config(algo, budget, *, hidden=None, lr=None, **changes) -> ConfigBase:
@@ -221,7 +240,7 @@ def train(algo_or_config, env, budget, seed, *, eval_every=None, on_episode=None
     ------
     TypeError, ValueError
         For bad arguments or a checkpoint that does not fit (``ValueError`` naming it).
-    u2dmarkov.learn.nn.DivergenceError
+    u2dmarkov.learn.optim.DivergenceError
         When training diverges.
 
     Examples
@@ -236,6 +255,25 @@ def train(algo_or_config, env, budget, seed, *, eval_every=None, on_episode=None
     as_lattice_env(env)
     budget = as_int(budget, "budget", 1)
     seed = as_int(seed, "seed", 0)
+    algo, config = _algo_and_config(algo_or_config, budget, seed, resume_from)
+    if eval_every is not None:
+        eval_every = as_int(eval_every, "eval_every", 1)
+    for name, fn in (("on_episode", on_episode), ("on_checkpoint", on_checkpoint)):
+        if fn is not None and not callable(fn):
+            raise TypeError(f"{name} must be callable, got {type(fn).__name__}")
+    learner = _start(LEARNERS[algo], env, config, seed, budget, resume_from)
+
+    t0 = time.perf_counter()
+    fit(learner, env, budget=budget, callback=_episode_callback(on_episode),
+        checkpoint_path=checkpoint_path, checkpoint_every=checkpoint_every,
+        on_checkpoint=on_checkpoint, evaluate=_greedy_utilities(env), eval_every=eval_every)
+    seconds = time.perf_counter() - t0
+    return _result(learner, env, algo, seed, budget, seconds)
+
+
+def _algo_and_config(algo_or_config, budget, seed, resume_from):
+    """``(algo, configuration)`` of a run; the configuration is ``None`` when a run named by
+    its algorithm resumes (the checkpoint's is used).  A DQN-family seed becomes ``seed``."""
     if isinstance(algo_or_config, str):
         algo = as_choice(algo_or_config, "algo", ALGOS)
         config = None if resume_from is not None else learner_config(algo, budget)
@@ -246,36 +284,44 @@ def train(algo_or_config, env, budget, seed, *, eval_every=None, on_episode=None
                         f"got {algo_or_config!r}")
     if isinstance(config, DQNConfig):
         config = config.replace(seed=seed)
-    if eval_every is not None:
-        eval_every = as_int(eval_every, "eval_every", 1)
-    for name, fn in (("on_episode", on_episode), ("on_checkpoint", on_checkpoint)):
-        if fn is not None and not callable(fn):
-            raise TypeError(f"{name} must be callable, got {type(fn).__name__}")
-    cls = LEARNERS[algo]
-    if resume_from is not None:
-        learner = cls.load(resume_from, config)
-        if learner.seed != seed:
-            raise ValueError(f"seed {seed} differs from the checkpoint's seed {learner.seed}")
-        if learner.env_steps > budget:
-            raise ValueError(f"budget {budget} is below the {learner.env_steps} environment "
-                             f"steps already in the checkpoint {resume_from!s} (the budget is "
-                             f"the total)")
-        learner._bind_discount(env)
-    else:
-        learner = cls.from_env(env, config, seed)
+    return algo, config
 
+
+def _start(cls, env, config, seed, budget, resume_from):
+    """The learner of a run: a new ``cls`` for ``env``, or the one saved at
+    ``resume_from`` (same seed, at most ``budget`` steps done, the same discount)."""
+    if resume_from is None:
+        return cls.from_env(env, config, seed)
+    learner = cls.load(resume_from, config)
+    if learner.seed != seed:
+        raise ValueError(f"seed {seed} differs from the checkpoint's seed {learner.seed}")
+    if learner.env_steps > budget:
+        raise ValueError(f"budget {budget} is below the {learner.env_steps} environment "
+                         f"steps already in the checkpoint {resume_from!s} (the budget is "
+                         f"the total)")
+    learner._bind_discount(env)
+    return learner
+
+
+def _episode_callback(on_episode):
+    """:func:`fit`'s callback calling ``on_episode(stats)``: it returns ``None``, so the
+    return value of ``on_episode`` never stops training."""
     def callback(episode, stats):
         if on_episode is not None:
-            on_episode(stats)              # its return value never stops training
+            on_episode(stats)
+    return callback
 
+
+def _greedy_utilities(env):
+    """:func:`fit`'s ``evaluate``: the per-UAV utilities of a greedy episode on ``env``."""
     def utilities(trained):
         return evaluate(env, trained.policy()).utilities
+    return utilities
 
-    t0 = time.perf_counter()
-    fit(learner, env, budget=budget, callback=callback, checkpoint_path=checkpoint_path,
-        checkpoint_every=checkpoint_every, on_checkpoint=on_checkpoint, evaluate=utilities,
-        eval_every=eval_every)
-    seconds = time.perf_counter() - t0
+
+def _result(learner, env, algo, seed, budget, seconds):
+    """The :class:`TrainResult` of a trained learner: its history, with the final greedy
+    evaluation as the last point of the evaluation curve."""
     policy = learner.policy()
     with blas_pinned():
         ev = evaluate(env, policy)
@@ -288,6 +334,150 @@ def train(algo_or_config, env, budget, seed, *, eval_every=None, on_episode=None
                        frozen(h.lengths, np.int64), frozen(h.mean_loss), frozen(steps, np.int64),
                        frozen(utils), algo, learner.config, seed, budget, learner.env_steps,
                        learner.episode, policy, ev, seconds, learner)
+
+
+# --------------------------------------------------------------------------- the loop
+def fit(learner, env, *, budget=None, episodes=None, max_cycles=None, callback=None,
+        checkpoint_path=None, checkpoint_every=None, on_checkpoint=None, evaluate=None,
+        eval_every=None):
+    """Train ``learner`` on ``env`` in place: the training loop of every learner, the one
+    :func:`train` runs.
+
+    :func:`train` is the entry point: it builds or resumes the learner on a
+    :class:`~u2dmarkov.game.env.LatticeEnv`, runs this loop for a budget and evaluates the
+    result.  Call the loop itself only to drive a learner you built
+    (``Learner.from_env``, ``Learner.load``) on another PettingZoo-style environment, or
+    for a number of episodes.
+
+    Parameters
+    ----------
+    learner : Learner
+    env
+        PettingZoo-style parallel environment (``possible_agents``, ``agents``,
+        ``reset``, ``step``, ``params.discount``) with the learner's agents.
+    budget : int, optional
+        Train until ``learner.env_steps == budget`` (counting the steps before a resume;
+        the last episode is cut at the budget, :mod:`u2dmarkov.learn.learner`).
+    episodes : int, optional
+        Instead of ``budget``: train until ``learner.episode == episodes``.
+    max_cycles : int, optional
+        Also truncate every episode after this many cycles.
+    callback : callable, optional
+        ``callback(episode, stats)`` after every episode (``episode`` 0-based, ``stats``
+        of :meth:`~u2dmarkov.learn.learner.Learner.run_episode`); returning
+        :data:`STOP_TRAINING` stops training.
+    checkpoint_path : path, optional
+        Where :meth:`~u2dmarkov.learn.learner.Learner.save` writes: every
+        ``checkpoint_every`` episodes and at the end.
+    checkpoint_every : int, optional
+    on_checkpoint : callable, optional
+        ``on_checkpoint(learner)`` right after every checkpoint written.
+    evaluate : callable, optional
+        ``evaluate(learner) -> per-UAV utilities`` of a greedy episode; with ``eval_every``
+        (environment steps) the evaluation curve of :mod:`u2dmarkov.learn.learner`.
+    eval_every : int, optional
+
+    Returns
+    -------
+    Learner
+        ``learner``, trained in place.
+
+    Raises
+    ------
+    ValueError
+        For bad arguments, agents that do not match, or more training of a learner whose
+        last episode was cut at a budget.
+    u2dmarkov.learn.optim.DivergenceError
+        When training diverges (a non-finite loss, gradient or weight).
+    """
+    budget, episodes = _fit_arguments(learner, env, budget, episodes, max_cycles,
+                                      checkpoint_path, checkpoint_every, evaluate, eval_every)
+    if _remaining(learner, budget, episodes) > 0 and learner.cut:
+        raise ValueError(f"the learner's last episode was cut at a budget of "
+                         f"{learner.env_steps} environment steps; a cut episode cannot be "
+                         f"continued, so the learner cannot be trained further (resume from "
+                         f"a periodic checkpoint, or give a budget that is a multiple of "
+                         f"the episode length)")
+    with blas_pinned():
+        _fit_loop(learner, env, budget, episodes, max_cycles, callback, checkpoint_path,
+                  checkpoint_every, on_checkpoint, evaluate, eval_every)
+    return learner
+
+
+def _fit_arguments(learner, env, budget, episodes, max_cycles, checkpoint_path,
+                   checkpoint_every, evaluate, eval_every):
+    """:func:`fit`'s arguments validated; returns ``(budget, episodes)`` (one is None)."""
+    if not isinstance(learner, Learner):
+        raise TypeError(f"learner must be a u2dmarkov.learn.learner.Learner, got "
+                        f"{type(learner).__name__}")
+    if (budget is None) == (episodes is None):
+        raise ValueError("give exactly one of budget (environment steps) and episodes")
+    if budget is not None:
+        budget = as_int(budget, "budget", 0)
+    if episodes is not None:
+        episodes = as_int(episodes, "episodes", 0)
+    if max_cycles is not None:
+        as_int(max_cycles, "max_cycles", 1)
+    if checkpoint_every is not None:
+        as_int(checkpoint_every, "checkpoint_every", 1)
+        if checkpoint_path is None:
+            raise ValueError("checkpoint_every needs a checkpoint_path")
+    if eval_every is not None:
+        as_int(eval_every, "eval_every", 1)
+        if not callable(evaluate):
+            raise ValueError("eval_every needs an evaluate function")
+    if set(env.possible_agents) != set(learner.agent_names):
+        raise ValueError(f"env agents {list(env.possible_agents)} do not match the learner's "
+                         f"{list(learner.agent_names)}")
+    return budget, episodes
+
+
+def _remaining(learner, budget, episodes):
+    """Environment steps (with a budget) or episodes still to train."""
+    if budget is not None:
+        return budget - learner.env_steps
+    return episodes - learner.episode
+
+
+def _fit_loop(learner, env, budget, episodes, max_cycles, callback, checkpoint_path,
+              checkpoint_every, on_checkpoint, evaluate, eval_every):
+    while _remaining(learner, budget, episodes) > 0:
+        before = learner.env_steps
+        cap = max_cycles                 # the last episode of a budget is cut at the budget
+        if budget is not None:
+            left = _remaining(learner, budget, episodes)
+            cap = left if cap is None else min(cap, left)
+        stats = learner.run_episode(env, train=True, max_cycles=cap)
+        if stats["length"] == 0:
+            raise ValueError("the environment ended an episode before its first step")
+        if budget is not None and not stats["ended"] and learner.env_steps == budget and \
+                (max_cycles is None or stats["length"] < max_cycles):
+            learner.cut = True
+        if eval_every is not None and before // eval_every < learner.env_steps // eval_every:
+            learner.record_evaluation(learner.env_steps, evaluate(learner))
+        stop = callback is not None and \
+            callback(learner.episode - 1, stats) is STOP_TRAINING
+        if checkpoint_every is not None and learner.episode % checkpoint_every == 0:
+            _save(learner, checkpoint_path, on_checkpoint)
+        if stop:
+            break
+    if checkpoint_path is not None:
+        _save(learner, checkpoint_path, on_checkpoint)
+
+
+def _save(learner, checkpoint_path, on_checkpoint):
+    learner.save(checkpoint_path)
+    if on_checkpoint is not None:
+        on_checkpoint(learner)
+
+
+def blas_pinned():
+    """A context in which BLAS runs on :data:`TRAIN_BLAS_THREADS` thread(s)
+    (threadpoolctl): the training loop :func:`fit` and :func:`train`'s final greedy
+    evaluation run in it."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=TRAIN_BLAS_THREADS)
 
 
 # --------------------------------------------------------------------------- exact reference
