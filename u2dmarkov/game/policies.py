@@ -9,8 +9,9 @@ are plain functions; a learner's greedy policy is a :class:`Policy` object, whos
 what it depends on, so it can be saved and restored (every learner's
 :meth:`~u2dmarkov.learn.learner.Learner.policy`).
 
-* **Greedy action** (:func:`masked_argmax`, the one home of this arithmetic): the largest
-  value among the available moves, ties to the lowest index.
+* **Greedy action** (:func:`masked_argmax`, the one home of this arithmetic; the learners
+  run its kernel :func:`masked_argmax_rows` on their validated arrays): the largest value
+  among the available moves, ties to the lowest index.
 
 * **Total utility** of an episode: the sum over UAVs of their discounted returns
   ``U = sum_i sum_{c=0}^{C-1} rho^c r_i^(c)`` over the ``C = env.max_cycles`` cycles of a
