@@ -197,9 +197,8 @@ def train(algo_or_config, env, budget, seed, *, eval_every=None, on_episode=None
           resume_from=None) -> TrainResult:
     """Train a learner on ``env`` for ``budget`` environment steps and evaluate it greedily.
 
-    The one way into training: it resolves the configuration, builds the learner (or
-    resumes it from ``resume_from``), runs the training loop :func:`fit` and evaluates the
-    greedy policy from the start positions.
+    The one way into training: it resolves the configuration, builds or resumes the
+    learner, runs the training loop :func:`fit` and evaluates the greedy policy.
 
     Parameters
     ----------
