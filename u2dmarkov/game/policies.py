@@ -9,8 +9,9 @@ are plain functions; a learner's greedy policy is a :class:`Policy` object, whos
 what it depends on, so it can be saved and restored (every learner's
 :meth:`~u2dmarkov.learn.learner.Learner.policy`).
 
-* **Greedy action** (:func:`masked_argmax`, the one home of this arithmetic): the largest
-  value among the available moves, ties to the lowest index.
+* **Greedy action** (:func:`masked_argmax`, the one home of this arithmetic; the learners
+  run its kernel :func:`masked_argmax_rows` on their validated arrays): the largest value
+  among the available moves, ties to the lowest index.
 
 * **Total utility** of an episode: the sum over UAVs of their discounted returns
   ``U = sum_i sum_{c=0}^{C-1} rho^c r_i^(c)`` over the ``C = env.max_cycles`` cycles of a
@@ -27,8 +28,8 @@ import numpy as np
 from ..markov.chain import utility
 from .env import ACTIONS, HOVER, as_lattice_env
 
-__all__ = ["masked_argmax", "Policy", "OpenLoopPolicy", "hover_policy", "to_target_policy",
-           "Evaluation", "evaluate"]
+__all__ = ["masked_argmax", "masked_argmax_rows", "Policy", "OpenLoopPolicy", "hover_policy",
+           "to_target_policy", "Evaluation", "evaluate"]
 
 #: Slack of "this move reduces the horizontal distance to the target" in
 #: :func:`to_target_policy` [m]: a move must gain more than rounding to count.
@@ -75,13 +76,21 @@ def masked_argmax(q, mask):
     if np.any(empty):
         rows = np.flatnonzero(np.atleast_1d(empty)).tolist()
         raise ValueError(f"mask has no available action in row(s) {rows[:10]}")
-    out = _masked_argmax(np.atleast_2d(qa), np.atleast_2d(ma))
+    out = masked_argmax_rows(np.atleast_2d(qa), np.atleast_2d(ma))
     return int(out[0]) if qa.ndim == 1 else out
 
 
-def _masked_argmax(q, mask):
-    """Kernel of :func:`masked_argmax` on 2-D arrays whose rows each have an available
-    action (``mask`` bool or 0/1)."""
+def masked_argmax_rows(q, mask):
+    """Kernel of :func:`masked_argmax` (validated inputs, no checks): the greedy action of
+    every row of the 2-D arrays ``q`` and ``mask`` (bool or 0/1), each row with an available
+    action; ties to the lowest index.  What the learners' greedy and epsilon-greedy actions
+    run on their own, already validated, arrays.
+
+    Examples
+    --------
+    >>> masked_argmax_rows(np.array([[3.0, 1.0, 2.0]]), np.array([[False, True, True]]))
+    array([2])
+    """
     best = np.where(mask, q, -np.inf).argmax(axis=1)
     ok = mask[np.arange(len(best)), best].astype(bool)
     if not ok.all():                               # every available value was -inf
