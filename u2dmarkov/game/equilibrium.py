@@ -29,12 +29,12 @@ import numpy as np
 from numba import njit
 
 from ..markov.chain import utility
-from ..model.marcum import JIT_OPTIONS
 from .env import N_ACTIONS, as_lattice_env
 from .optimum import (_backward, _focal_table, _move_arrays, _reachable, _rollout,
                       _team_state)
 from .policies import Evaluation
 from ..util.checks import as_int, as_real, frozen
+from ..util.jit import JIT_OPTIONS
 
 __all__ = ["RESPONSE_TOL", "DUAL_ITERATIONS", "Exploitability", "exploitability",
            "ResponseDynamics", "IBRResult", "iterated_best_response", "cooperative_ascent",

@@ -30,10 +30,10 @@ import numpy as np
 from numba import njit
 
 from ..markov.chain import (_clip_rounding, _focal_classes, _focal_kernel, _FocalBudgetError,
-                    _interp_one, utility)
+                            _interp_one, utility)
 from .env import N_ACTIONS, as_lattice_env
-from ..model.marcum import JIT_OPTIONS
 from ..util.checks import as_int, as_real, as_real_array
+from ..util.jit import JIT_OPTIONS
 
 __all__ = ["VI_TOL", "reward_table", "team_reward_table", "backward_induction",
            "UAVOptimum", "solve_uav"]

@@ -52,9 +52,9 @@ import scipy.sparse as sp
 from numba import njit
 
 from ..model.link import MODE_METHODS, _cycle_state
-from ..model.marcum import JIT_OPTIONS
 from ..util.checks import (as_choice, as_cycle_geometry, as_int, as_params, as_probability,
-                         as_real, as_real_array, frozen)
+                           as_real, as_real_array, frozen)
+from ..util.jit import JIT_OPTIONS
 
 __all__ = [
     "Absorption", "absorption", "allocate", "inner_transition_matrices", "state_labels",

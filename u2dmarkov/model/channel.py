@@ -18,10 +18,10 @@ import math
 import numpy as np
 from numba import njit
 
-from .marcum import JIT_OPTIONS
 from .params import H_MODEL_MAX, H_MODEL_MIN
 from ..util.checks import (as_nonneg, as_positive, as_positions, as_real_array, broadcast,
-                         kernel_input, scalar_out)
+                           kernel_input, scalar_out)
+from ..util.jit import JIT_OPTIONS
 
 __all__ = ["los_probability", "los_breakpoints", "pathloss_free_space", "pathloss_los",
            "pathloss_nlos", "pathloss_ground", "air_geometry"]

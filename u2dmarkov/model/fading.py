@@ -27,10 +27,11 @@ import math
 import numpy as np
 from numba import njit
 
-from .marcum import JIT_OPTIONS, _i0e, _marcum_pair
+from .marcum import _i0e, _marcum_pair
 from .params import FADING_CONVENTIONS
 from ..util.checks import (as_choice, as_nonneg, as_not_nan, as_positive, broadcast,
-                         kernel_input, scalar_out)
+                           kernel_input, scalar_out)
+from ..util.jit import JIT_OPTIONS
 
 __all__ = ["rice_sf", "rice_cdf", "rice_pdf",
            "rayleigh_sf", "rayleigh_cdf", "rayleigh_pdf",

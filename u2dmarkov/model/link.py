@@ -71,11 +71,12 @@ from numba import njit
 
 from .channel import _air_geometry, _los_probability, _pathlosses
 from .fading import _rayleigh_tails, _rice_pdf, _rice_tails
-from .marcum import JIT_OPTIONS, _i0e, _i1e
+from .marcum import _i0e, _i1e
 from .params import RICE_K_HEIGHT, Params
 from .sensing import _positions, _ssp
 from ..util.checks import (as_choice, as_cycle_geometry, as_ground_positions, as_params,
-                         as_uav_positions, broadcast, frozen, kernel_input, scalar_out)
+                           as_uav_positions, broadcast, frozen, kernel_input, scalar_out)
+from ..util.jit import JIT_OPTIONS
 
 __all__ = ["MODE_METHODS", "LinkState", "link_state", "CycleState", "cycle_state",
            "RiceTable", "rice_table", "RICE_TABLE_CACHE_SIZE", "TABLE_TOL"]

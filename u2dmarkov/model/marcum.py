@@ -41,14 +41,9 @@ import numpy as np
 from numba import njit
 
 from ..util.checks import as_nonneg, broadcast, kernel_input, scalar_out
+from ..util.jit import JIT_OPTIONS
 
-__all__ = ["marcum_q1", "marcum_q1_cdf", "JIT_OPTIONS"]
-
-#: Options of every compiled kernel of the library: cached on disk (the first call in a
-#: fresh checkout compiles, see the README), IEEE semantics for division (``inf``/``nan``
-#: instead of Python's ``ZeroDivisionError``; the kernels never produce them from valid
-#: input), no fast-math (results are reproducible to the last bit across batch sizes).
-JIT_OPTIONS = dict(cache=True, nogil=True, error_model="numpy")
+__all__ = ["marcum_q1", "marcum_q1_cdf"]
 
 _SQRT2 = math.sqrt(2.0)
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
