@@ -85,7 +85,8 @@ from ..markov.chain import _cycle_outcome, cycle, utility
 from ..model.link import MODE_METHODS, _O_MODE_C, _O_MODE_U, _O_OUT_C, _O_OUT_U, _link_arrays, link_state
 from ..model.sensing import _positions, _ssp
 from ..model.topology import LATTICE_MOVES, Topology, make_topology, random_topology
-from ..util.checks import as_choice, as_index_array, as_int, as_params, as_positions, frozen
+from ..model.params import as_params
+from ..util.checks import as_choice, as_index_array, as_int, as_positions, frozen
 
 __all__ = ["ACTIONS", "N_ACTIONS", "HOVER", "DEFAULT_MAX_CYCLES", "BOUNDARY_TOL",
            "ENV_MAX_TABLE_BYTES", "LATTICE_MAX_POINTS", "RENDER_MODES", "Lattice",

@@ -52,8 +52,8 @@ import scipy.sparse as sp
 from numba import njit
 
 from ..model.link import MODE_METHODS, _cycle_state
-from ..util.checks import (as_choice, as_cycle_geometry, as_int, as_params, as_probability,
-                           as_real, as_real_array, frozen)
+from ..model.params import as_cycle_geometry, as_params
+from ..util.checks import as_choice, as_int, as_probability, as_real, as_real_array, frozen
 from ..util.jit import JIT_OPTIONS
 
 __all__ = [

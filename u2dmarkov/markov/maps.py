@@ -62,12 +62,12 @@ from scipy.optimize import brentq
 
 from .chain import _clip_rounding, _focal_kernel
 from ..model.link import MODE_METHODS, _O_MODE_C, _O_MODE_U, _O_OUT_C, _O_OUT_U, _link_arrays
-from ..model.params import H_MODEL_MAX, H_MODEL_MIN, Params
+from ..model.params import H_MODEL_MAX, H_MODEL_MIN, Params, as_params
 from ..util.progress import progress
 from ..model.sensing import ssp_cycle
 from ..model.topology import uniform_disc
 from ..model.transmission import mode_probabilities
-from ..util.checks import as_choice, as_ground_positions, as_int, as_params, as_real
+from ..util.checks import as_choice, as_ground_positions, as_int, as_real
 
 __all__ = ["DOMINANCE_THRESHOLD", "STATES", "MIXED", "FIG9A_DEVICE", "FIG9A_TARGET",
            "classify", "other_uav_devices",

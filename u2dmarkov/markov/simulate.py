@@ -25,7 +25,8 @@ import numpy as np
 from .chain import _allocate, _check_inputs
 from ..model.link import _O_OUT_C, _O_OUT_U, _large_scale, _link_arrays
 from ..model.sensing import _positions, _ssp
-from ..util.checks import as_cycle_geometry, as_int, as_params, as_rng, frozen
+from ..model.params import as_cycle_geometry, as_params
+from ..util.checks import as_int, as_rng, frozen
 
 __all__ = ["ChainEstimate", "simulate_chain", "ProtocolEstimate", "simulate_protocol",
            "PROTOCOL_CHUNK"]

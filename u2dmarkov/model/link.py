@@ -72,10 +72,10 @@ from numba import njit
 from .channel import _air_geometry, _los_probability, _pathlosses
 from .fading import _rayleigh_tails, _rice_pdf, _rice_tails
 from .marcum import _i0e, _i1e
-from .params import RICE_K_HEIGHT, Params
+from .params import Params, RICE_K_HEIGHT, as_cycle_geometry, as_params, as_uav_positions
 from .sensing import _positions, _ssp
-from ..util.checks import (as_choice, as_cycle_geometry, as_ground_positions, as_params,
-                           as_uav_positions, broadcast, frozen, kernel_input, scalar_out)
+from ..util.checks import (as_choice, as_ground_positions, broadcast, frozen, kernel_input,
+                           scalar_out)
 from ..util.jit import JIT_OPTIONS
 
 __all__ = ["MODE_METHODS", "LinkState", "link_state", "CycleState", "cycle_state",

@@ -20,11 +20,15 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from ..util.checks import as_choice, as_int, as_real
+import numpy as np
+
+from ..util.checks import (as_choice, as_ground_positions, as_int, as_positions, as_real,
+                           broadcast, refuse)
 
 __all__ = ["Params", "H_MODEL_MIN", "H_MODEL_MAX", "dbm_to_mw", "FADING_CONVENTIONS",
            "RICE_K_MODELS", "POWER_DBM_RANGE", "NOISE_DBM_RANGE", "FC_GHZ_RANGE", "R_TH_MAX",
-           "RICE_K_DB_RANGE", "RICE_K_HEIGHT"]
+           "RICE_K_DB_RANGE", "RICE_K_HEIGHT", "DEFAULT", "as_params", "as_uav_positions",
+           "as_cycle_geometry"]
 
 #: UMi-AV model validity in UAV height [m]: ``22.5 < h <= 300`` (TR 36.777 Table B-1).
 H_MODEL_MIN = 22.5
@@ -195,8 +199,6 @@ class Params:
         ``10 ** (rice_k_db / 10)`` for the constant model, ``10 ** ((4.217 lg h + 5.787) / 10)``
         for the height model.
         """
-        import numpy as np
-
         h = np.asarray(h, dtype=float)
         if self.rice_k_model == "constant":
             k_db = np.full_like(h, self.rice_k_db)
@@ -225,3 +227,62 @@ class Params:
 
 #: The default parameters (Table III), shared: ``Params`` is immutable.
 DEFAULT = Params()
+
+
+# --------------------------------------------------------------------------- checks
+def as_params(params) -> Params:
+    """``params`` itself if it is a :class:`~u2dmarkov.Params`, ``Params()`` for ``None``.
+
+    Examples
+    --------
+    >>> as_params(None) is DEFAULT
+    True
+    >>> as_params({"n_uavs": 2})
+    Traceback (most recent call last):
+    ...
+    TypeError: params must be a u2dmarkov.Params, got dict
+    """
+    if params is None:
+        return DEFAULT
+    if not isinstance(params, Params):
+        raise TypeError(f"params must be a u2dmarkov.Params, got {type(params).__name__}")
+    return params
+
+
+def as_uav_positions(x, name="uav") -> np.ndarray:
+    """UAV positions ``(..., 3)`` with heights in the UMi-AV range (22.5, 300] m."""
+    arr = as_positions(x, name)
+    h = arr[..., 2]
+    bad = ~((h > H_MODEL_MIN) & (h <= H_MODEL_MAX))
+    if bad.any():
+        refuse(f"{name} heights", h, bad,
+               f"in the UMi-AV model's range ({H_MODEL_MIN}, {H_MODEL_MAX}] m")
+    return arr
+
+
+def as_cycle_geometry(start, end, devices, targets, params, batch=True):
+    """Validate and broadcast the four ``(..., N, 3)`` arrays of a cycle.
+
+    UAV heights must be in the model's range, devices and targets on the ground, the four
+    must broadcast, the UAV axis must have ``params.n_uavs`` entries; with ``batch=False``
+    no leading dimensions are allowed.  Returns the broadcast arrays.
+    """
+    start = as_uav_positions(start, "start")
+    end = as_uav_positions(end, "end")
+    devices = as_ground_positions(devices, "devices")
+    targets = as_ground_positions(targets, "targets")
+    shape = "(..., N, 3)" if batch else "(N, 3)"
+    try:
+        start, end, devices, targets = broadcast(start, end, devices, targets)
+    except ValueError as exc:
+        raise ValueError(f"start, end, devices and targets must broadcast to {shape}, got "
+                         f"{[np.shape(a) for a in (start, end, devices, targets)]}") from exc
+    if start.ndim < 2 or (not batch and start.ndim != 2):
+        raise ValueError(f"start, end, devices and targets must broadcast to {shape} with a "
+                         f"UAV axis{'' if batch else ' and no batch dimensions'}, "
+                         f"got shape {start.shape}")
+    n = start.shape[-2]
+    if n != params.n_uavs:
+        raise ValueError(f"the UAV axis has N={n} UAVs but params.n_uavs={params.n_uavs}; "
+                         "use params.replace(n_uavs=N)")
+    return start, end, devices, targets

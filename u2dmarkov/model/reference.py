@@ -21,8 +21,8 @@ import mpmath as mp
 import numpy as np
 from scipy import integrate, special, stats
 
-from ..util.checks import as_params
 from .channel import los_probability, pathloss_ground, pathloss_los, pathloss_nlos
+from .params import as_params
 
 __all__ = ["marcum_q1_mp", "link_parameters", "mode_probabilities_quad",
            "mode_probabilities_quad_direct",

@@ -14,8 +14,9 @@ import math
 import numpy as np
 from numba import njit
 
-from ..util.checks import (as_ground_positions, as_int, as_params, as_positions, broadcast,
-                           kernel_input, scalar_out)
+from .params import as_params
+from ..util.checks import (as_ground_positions, as_int, as_positions, broadcast, kernel_input,
+                           scalar_out)
 from ..util.jit import JIT_OPTIONS
 
 __all__ = ["ssp_frame", "cycle_positions", "ssp_cycle"]

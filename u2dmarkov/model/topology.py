@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..util.checks import as_ground_positions, as_int, as_params, as_positive, as_rng, frozen
+from .params import as_params
+from ..util.checks import as_ground_positions, as_int, as_positive, as_rng, frozen
 
 __all__ = ["Topology", "uniform_disc", "random_topology", "make_topology", "LATTICE_MOVES",
            "random_cycle"]

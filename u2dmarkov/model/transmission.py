@@ -37,8 +37,9 @@ from .fading import _rayleigh_tails
 from .link import (MODE_METHODS, _C_HBS, _C_POWER, _O_MODE_C, _O_MODE_U, _O_OUT_C, _O_OUT_U,
                    _O_PC_STP, _O_PU_STP, _air, _air_tails, _constants, _ground_xi, _link_arrays,
                    _rice_k)
-from ..util.checks import (as_choice, as_ground_positions, as_nonneg, as_params,
-                           as_receiver_positions, as_uav_positions, kernel_input, scalar_out)
+from .params import as_params, as_uav_positions
+from ..util.checks import (as_choice, as_ground_positions, as_nonneg, as_receiver_positions,
+                           kernel_input, scalar_out)
 from ..util.jit import JIT_OPTIONS
 
 __all__ = ["stp_air", "stp_ground", "stp_u2d", "stp_cellular", "stp_total",

@@ -1,7 +1,10 @@
-"""Validation at the public boundary: the one home of every argument check of the library.
+"""Validation at the public boundary: the value and array checks of the library.
 
-Public functions validate their arguments once, here, and hand plain float64 arrays (or
-Python ints and floats) to private kernels that do not check again.  The rules:
+Public functions validate their arguments once, with these checks, and hand plain float64
+arrays (or Python ints and floats) to kernels that do not check again.  The checks here
+know nothing of the model: those that need :class:`~u2dmarkov.Params` (``as_params``, the
+UAV height range, the geometry of a cycle) are :mod:`u2dmarkov.model.params`'s, built on
+these.  The rules:
 
 * a value of the wrong **type** raises ``TypeError``: ``bool`` where a number is expected
   (``True`` is not 1 here), complex numbers, strings, ``None`` and other objects;
@@ -30,22 +33,13 @@ import numbers
 
 import numpy as np
 
-__all__ = ["as_params", "as_real_array", "as_finite", "as_nonneg", "as_positive",
-           "as_probability", "as_not_nan", "as_positions", "as_uav_positions",
-           "as_ground_positions", "as_receiver_positions", "as_int", "as_real", "as_choice",
-           "as_rng", "as_index_array", "as_cycle_geometry", "scalar_out", "frozen",
-           "kernel_input", "broadcast", "LR_MAX", "as_lr", "as_mask", "as_masks", "as_obs"]
+__all__ = ["as_real_array", "as_finite", "as_nonneg", "as_positive", "as_probability",
+           "as_not_nan", "refuse", "as_positions", "as_ground_positions",
+           "as_receiver_positions", "as_int", "as_real", "as_choice", "as_rng",
+           "as_index_array", "scalar_out", "frozen", "kernel_input", "broadcast", "LR_MAX",
+           "as_lr", "as_mask", "as_masks", "as_obs"]
 
 _NUMERIC_KINDS = "iuf"
-
-
-def as_params(params):
-    """``params`` itself if it is a :class:`~u2dmarkov.Params`, ``Params()`` for ``None``."""
-    if params is None:
-        return _params.DEFAULT
-    if not isinstance(params, _params.Params):
-        raise TypeError(f"params must be a u2dmarkov.Params, got {type(params).__name__}")
-    return params
 
 
 # --------------------------------------------------------------------------- arrays
@@ -94,7 +88,9 @@ def _where(idx):
     return f" at index {idx}" if idx != () else ""
 
 
-def _refuse(name, arr, bad, allowed):
+def refuse(name, arr, bad, allowed):
+    """Raise the ``ValueError`` of a failed array check: ``"<name> must be <allowed>, got
+    <value> at index <i>"`` for the first ``True`` entry of ``bad``."""
     idx, val = _first_bad(arr, bad)
     raise ValueError(f"{name} must be {allowed}, got {val!r}{_where(idx)}")
 
@@ -104,7 +100,7 @@ def as_finite(x, name) -> np.ndarray:
     arr = as_real_array(x, name)
     bad = ~np.isfinite(arr)
     if bad.any():
-        _refuse(name, arr, bad, "finite")
+        refuse(name, arr, bad, "finite")
     return arr
 
 
@@ -113,7 +109,7 @@ def as_not_nan(x, name) -> np.ndarray:
     arr = as_real_array(x, name)
     bad = np.isnan(arr)
     if bad.any():
-        _refuse(name, arr, bad, "a number (not NaN)")
+        refuse(name, arr, bad, "a number (not NaN)")
     return arr
 
 
@@ -125,7 +121,7 @@ def as_nonneg(x, name, *, allow_inf=False) -> np.ndarray:
     ok = arr >= 0.0
     ok &= (arr < np.inf) if not allow_inf else ok
     if not ok.all():
-        _refuse(name, arr, ~ok, ">= 0 (finite or +inf)" if allow_inf else "finite and >= 0")
+        refuse(name, arr, ~ok, ">= 0 (finite or +inf)" if allow_inf else "finite and >= 0")
     return arr
 
 
@@ -134,7 +130,7 @@ def as_positive(x, name) -> np.ndarray:
     arr = as_real_array(x, name)
     ok = (arr > 0.0) & (arr < np.inf)
     if not ok.all():
-        _refuse(name, arr, ~ok, "finite and > 0")
+        refuse(name, arr, ~ok, "finite and > 0")
     return arr
 
 
@@ -143,7 +139,7 @@ def as_probability(x, name) -> np.ndarray:
     arr = as_real_array(x, name)
     ok = (arr >= 0.0) & (arr <= 1.0)
     if not ok.all():
-        _refuse(name, arr, ~ok, "probabilities in [0, 1]")
+        refuse(name, arr, ~ok, "probabilities in [0, 1]")
     return arr
 
 
@@ -158,19 +154,6 @@ def as_positions(x, name) -> np.ndarray:
     if bad.any():
         idx, val = _first_bad(arr, bad)
         raise ValueError(f"{name} must be finite, got {val!r} at index {idx}")
-    return arr
-
-
-def as_uav_positions(x, name="uav") -> np.ndarray:
-    """UAV positions ``(..., 3)`` with heights in the UMi-AV range (22.5, 300] m."""
-    arr = as_positions(x, name)
-    h = arr[..., 2]
-    lo, hi = _params.H_MODEL_MIN, _params.H_MODEL_MAX
-    bad = ~((h > lo) & (h <= hi))
-    if bad.any():
-        idx, val = _first_bad(h, bad)
-        raise ValueError(f"{name} heights must be in the UMi-AV model's range "
-                         f"({lo}, {hi}] m, got {val!r}{_where(idx)}")
     return arr
 
 
@@ -289,7 +272,7 @@ def as_index_array(x, name, size) -> np.ndarray:
     arr = arr.astype(np.int64, copy=False)
     bad = (arr < 0) | (arr >= size)
     if bad.any():
-        _refuse(name, arr, bad, f"indices in [0, {size})")
+        refuse(name, arr, bad, f"indices in [0, {size})")
     return arr
 
 
@@ -418,37 +401,3 @@ def frozen(x, dtype=float) -> np.ndarray:
     arr = np.array(x, dtype=dtype)
     arr.setflags(write=False)
     return arr
-
-
-# --------------------------------------------------------------------------- a cycle
-def as_cycle_geometry(start, end, devices, targets, params, batch=True):
-    """Validate and broadcast the four ``(..., N, 3)`` arrays of a cycle.
-
-    UAV heights must be in the model's range, devices and targets on the ground, the four
-    must broadcast, the UAV axis must have ``params.n_uavs`` entries; with ``batch=False``
-    no leading dimensions are allowed.  Returns the broadcast arrays.
-    """
-    start = as_uav_positions(start, "start")
-    end = as_uav_positions(end, "end")
-    devices = as_ground_positions(devices, "devices")
-    targets = as_ground_positions(targets, "targets")
-    shape = "(..., N, 3)" if batch else "(N, 3)"
-    try:
-        start, end, devices, targets = broadcast(start, end, devices, targets)
-    except ValueError as exc:
-        raise ValueError(f"start, end, devices and targets must broadcast to {shape}, got "
-                         f"{[np.shape(a) for a in (start, end, devices, targets)]}") from exc
-    if start.ndim < 2 or (not batch and start.ndim != 2):
-        raise ValueError(f"start, end, devices and targets must broadcast to {shape} with a "
-                         f"UAV axis{'' if batch else ' and no batch dimensions'}, "
-                         f"got shape {start.shape}")
-    n = start.shape[-2]
-    if n != params.n_uavs:
-        raise ValueError(f"the UAV axis has N={n} UAVs but params.n_uavs={params.n_uavs}; "
-                         "use params.replace(n_uavs=N)")
-    return start, end, devices, targets
-
-
-# at the end: params imports this module's validators, this module needs params' names
-# only at call time (either module may be imported first)
-from ..model import params as _params  # noqa: E402
