@@ -30,8 +30,8 @@ import time
 
 import numpy as np
 
-from u2dmarkov.markov.chain import (CHAIN_MAX_WORK, MATRIX_MAX_BYTES, MATRIX_MAX_UAVS, absorption,
-                             matrix_nbytes)
+from u2dmarkov.markov.inner import CHAIN_MAX_WORK, absorption
+from u2dmarkov.markov.matrix import MATRIX_MAX_BYTES, MATRIX_MAX_UAVS, matrix_nbytes
 from u2dmarkov.markov.simulate import simulate_chain
 from analysis.timing import fmt_time, median_time, per_call, pinned
 from analysis.v010 import ROOT, Worker, fmt_ratio, materialise, side_by_side
@@ -91,7 +91,7 @@ def large(repeats):
 
 _INPUTS = f"""
 import numpy as np
-from u2dmarkov.markov.chain import absorption
+from u2dmarkov.markov.inner import absorption
 def inputs(n, t, seed={SEED}):
     rng = np.random.default_rng(seed)
     p = rng.random((t, n))

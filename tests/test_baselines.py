@@ -9,13 +9,13 @@ import pytest
 from hypothesis import given, strategies as st
 
 import u2dmarkov as um
-from u2dmarkov.markov.chain import focal_absorption
+from u2dmarkov.markov.focal import focal_absorption
 from u2dmarkov.game.optimum import VI_TOL, solve_uav
 from u2dmarkov.game.policies import evaluate, hover_policy, to_target_policy
 from u2dmarkov.learn.training import train
 from u2dmarkov.game.env import HOVER, N_ACTIONS, LatticeEnv
 
-#: focal_absorption and chain.absorption sum the same products in a different order;
+#: focal_absorption and inner.absorption sum the same products in a different order;
 #: 1e-13 is ~500 ulps of a probability, far below any modelling difference.
 CHAIN_TOL = 1e-13
 #: Backward induction and brute force add the same C rewards in different orders.
@@ -68,7 +68,7 @@ def test_focal_absorption_equals_chain(case):
 # ----------------------------------------------------------------------------- exact optimum
 def _brute_force(env, uav, others_traj, horizon):
     """Best H-cycle discounted return of UAV ``uav`` over *all* move sequences, rewards from
-    chain.cycle directly (one batched call over the distinct (cycle, point, move) used)."""
+    cycle.cycle directly (one batched call over the distinct (cycle, point, move) used)."""
     lat = env.lattice(uav)
     seqs = np.array(list(itertools.product(range(N_ACTIONS), repeat=horizon)))
     k = np.full(len(seqs), lat.start_index)

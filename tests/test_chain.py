@@ -1,4 +1,5 @@
-"""Tests of the inner Markov chain (u2dmarkov.markov.chain) and its Monte Carlo (u2dmarkov.markov.simulate).
+"""Tests of the inner Markov chain (u2dmarkov.markov.inner, .matrix) and its Monte Carlo
+(u2dmarkov.markov.simulate).
 
 Exact algorithms agree to ``EXACT_TOL``; hand-derived closed forms follow the model of
 docs/model.md, "Inner chain" (allocation to the K best pending UAVs, ties to the lower
@@ -11,10 +12,11 @@ import scipy.sparse as sp
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from u2dmarkov.markov.chain import (
-    MATRIX_MAX_BYTES, MATRIX_MAX_UAVS, PROB_SUM_TOL, ROW_SUM_TOL, Absorption, absorption,
-    allocate, format_matrix, inner_transition_matrices, matrix_dataframe, matrix_nbytes,
-    state_labels)
+from u2dmarkov.markov.inner import Absorption, absorption, allocate
+from u2dmarkov.markov.inputs import PROB_SUM_TOL
+from u2dmarkov.markov.matrix import (MATRIX_MAX_BYTES, MATRIX_MAX_UAVS, ROW_SUM_TOL, format_matrix,
+                                     inner_transition_matrices, matrix_dataframe, matrix_nbytes,
+                                     state_labels)
 from u2dmarkov.markov.simulate import ChainEstimate, simulate_chain
 
 #: recursion vs matrix vs closed forms: both are exact, they differ by rounding only

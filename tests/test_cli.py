@@ -187,7 +187,7 @@ def _random_json(n_frames, n_uavs, seed):
     (["switching", "--samples", str(cli.MAX_SAMPLES + 1)], f"<= {cli.MAX_SAMPLES}"),
     (["chain", "--pu", _tiny_json(cli.MAX_FRAMES + 1, 1), "--pc",
       _tiny_json(cli.MAX_FRAMES + 1, 1)], f"at most {cli.MAX_FRAMES}"),
-    # a runaway chain: refused by the library's work budget (chain.CHAIN_MAX_WORK)
+    # a runaway chain: refused by the library's work budget (inner.CHAIN_MAX_WORK)
     (["chain", "--pu", _random_json(15, 20, 0), "--pc", _random_json(15, 20, 1)],
      "max_work"),
     (["chain", "--uav", "0,0,100", "--dev", "0,10", "--t-trans", "300"], "frames"),

@@ -1,4 +1,5 @@
-"""Tests of chain.cycle() (outer chain with the inner chain inside) and chain.utility().
+"""Tests of cycle() (outer chain with the inner chain inside) and utility()
+(u2dmarkov.markov.cycle).
 
 References used here are independent re-derivations: the composition of the documented
 parts by hand (eq. 9 positions written out, ssp_cycle, mode_probabilities, absorption),
@@ -13,10 +14,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-import u2dmarkov.markov.chain as chain
+import u2dmarkov.markov.cycle as outer
 import u2dmarkov.model.link as link
 from u2dmarkov import Params, absorption, cycle, mode_probabilities, ssp_cycle, utility
-from u2dmarkov.markov.chain import PROB_SUM_TOL, ROW_SUM_TOL
+from u2dmarkov.markov.inputs import PROB_SUM_TOL
+from u2dmarkov.markov.matrix import ROW_SUM_TOL
 from u2dmarkov.model.topology import random_cycle
 from u2dmarkov.model.transmission import outage_total
 
@@ -156,14 +158,17 @@ def test_rounding_level_negative_failed_is_clipped(monkeypatch):
     assert absorption(pu, pc, 1).failed[0] < 0.0
     # ... and cycle() returns it clipped to 0, the rest untouched
     p = Params(n_uavs=1, n_subchannels=1, t_trans=1)
-    real = chain._cycle_state
+    real = outer.build_cycle_state
 
     def fake(start, end, devices, targets, params, method):
         st = real(start, end, devices, targets, params, method)
-        return link.CycleState(st.positions, st.ssp, np.full(st.pu.shape, 0.5),
-                               np.full(st.pc.shape, pc[0, 0]), st.score)
+        s = st.link
+        return link.CycleState(st.positions, st.ssp,
+                               link.LinkState(s.p_u, s.p_c, s.outage_u, s.outage_c,
+                                              np.full(s.mode_u.shape, 0.5),
+                                              np.full(s.mode_c.shape, pc[0, 0]), s.method))
 
-    monkeypatch.setattr(chain, "_cycle_state", fake)
+    monkeypatch.setattr(outer, "build_cycle_state", fake)
     res = cycle(*geometry(p, 0), p)
     assert res.failed[0] == 0.0
     assert res.u2d[0] == 0.5 and res.cellular[0] == pc[0, 0]
@@ -172,13 +177,13 @@ def test_rounding_level_negative_failed_is_clipped(monkeypatch):
 def test_beyond_rounding_is_an_internal_error(monkeypatch):
     p = Params(n_uavs=2, n_subchannels=1)
     g = geometry(p, 0)
-    real = chain._absorb
+    real = outer._absorb
 
     def broken(*args, **kwargs):
         u2d, cell, fail = real(*args, **kwargs)
         return u2d, cell, fail - 1e-9
 
-    monkeypatch.setattr(chain, "_absorb", broken)
+    monkeypatch.setattr(outer, "_absorb", broken)
     with pytest.raises(FloatingPointError, match="failed"):
         cycle(*g, p)
 

@@ -10,7 +10,7 @@ from u2dmarkov.game.env import (ACTIONS, BOUNDARY_TOL, DEFAULT_MAX_CYCLES, HOVER
                            LatticeEnv)
 from u2dmarkov.model.topology import make_topology, random_topology
 
-#: The cache must reproduce chain.cycle: the same floating-point expressions are evaluated,
+#: The cache must reproduce cycle.cycle: the same floating-point expressions are evaluated,
 #: so agreement is expected to the last bits; 1e-12 leaves room for a different summation
 #: order inside a vectorised kernel and nothing else.
 REWARD_TOL = 1e-12
@@ -161,7 +161,7 @@ def test_action_order():
 # ----------------------------------------------------------------------------- rewards
 def test_rewards_equal_cycle_after_many_steps():
     """Random episodes revisit positions, so later steps are cache hits; every reward must
-    still be chain.cycle's at those positions."""
+    still be cycle.cycle's at those positions."""
     e = LatticeEnv.random(P_SMALL, seed=7, max_cycles=C_SMALL)
     top = e.topology
     rng = np.random.default_rng(5)

@@ -1,6 +1,6 @@
 """Tests of the exact multi-UAV references (u2dmarkov.game.equilibrium) and the focal-UAV chain
-behind them (chain.focal_success, optimum.reward_table / team_reward_table): against the
-full chain (chain.absorption, chain.cycle) and, on lattices small enough, against brute
+behind them (focal_success, optimum.reward_table / team_reward_table): against the
+full chain (absorption, cycle) and, on lattices small enough, against brute
 force over every joint trajectory."""
 import itertools
 
@@ -10,8 +10,9 @@ import scipy.optimize
 from hypothesis import given, strategies as st
 
 import u2dmarkov as um
-from u2dmarkov.markov import chain
-from u2dmarkov.markov.chain import absorption, focal_success
+from u2dmarkov.markov import focal
+from u2dmarkov.markov.focal import focal_success
+from u2dmarkov.markov.inner import absorption, allocate
 from u2dmarkov.game.env import HOVER, N_ACTIONS, LatticeEnv
 from u2dmarkov.game.equilibrium import (RESPONSE_TOL, CooperativeBound, Exploitability,
                                    ResponseDynamics, _dual_table, _dual_usage,
@@ -21,7 +22,7 @@ from u2dmarkov.game.optimum import (backward_induction, reward_table, solve_uav,
                                team_reward_table)
 from u2dmarkov.game.policies import Evaluation, evaluate, hover_policy, to_target_policy
 
-#: focal_success and chain.absorption sum the same products in a different order (and the
+#: focal_success and inner.absorption sum the same products in a different order (and the
 #: interpolation adds at most 2^T_t terms); 1e-13 is ~500 ulps of a probability.
 CHAIN_TOL = 1e-13
 #: Brute force and backward induction add the same C rewards in different orders, the
@@ -54,7 +55,7 @@ def _sequences(lat, n_cycles):
 
 
 def _joint_rewards(env, pos_start, pos_end):
-    """``chain.cycle`` rewards ``(M, N)`` of M joint moves ``(M, N, 3)`` (the independent
+    """``cycle.cycle`` rewards ``(M, N)`` of M joint moves ``(M, N, 3)`` (the independent
     reference: no env cache, no focal kernel)."""
     top = env.topology
     return um.cycle(pos_start, pos_end, top.devices, top.targets, env.params).reward
@@ -221,7 +222,7 @@ def test_focal_success_bad_input():
 
 
 def test_focal_success_budget(monkeypatch):
-    monkeypatch.setattr(chain, "FOCAL_MAX_EVALS", 1)
+    monkeypatch.setattr(focal, "FOCAL_MAX_EVALS", 1)
     with pytest.raises(ValueError, match="FOCAL_MAX_EVALS"):
         focal_success([[0.1, 0.2]], [[0.1, 0.2]], [[0.2, 0.3]] * 2, [[0.2, 0.3]] * 2, 1, 0)
 
@@ -248,7 +249,7 @@ def _random_moves(env, rng):
 
 @pytest.mark.parametrize("seed", range(4))
 def test_reward_tables_equal_cycle_at_random_moves(small_env, seed):
-    """Own and team reward tables against chain.cycle, for random moves of the focal UAV
+    """Own and team reward tables against cycle.cycle, for random moves of the focal UAV
     with the others' random moves fixed."""
     env, rng = small_env, np.random.default_rng(seed)
     s0, s1 = _random_moves(env, rng)
@@ -274,12 +275,12 @@ def test_reward_tables_equal_cycle_at_random_moves(small_env, seed):
 
 
 def test_reward_table_falls_back_beyond_the_budget(small_env, monkeypatch):
-    """Over the focal chain's budget the own table comes from chain.focal_absorption (the
+    """Over the focal chain's budget the own table comes from focal.focal_absorption (the
     same values); the team table refuses."""
     env = small_env
     s0, s1 = _random_moves(env, np.random.default_rng(11))
     fast = reward_table(env, 1, s0, s1)
-    monkeypatch.setattr(chain, "FOCAL_MAX_EVALS", 1)
+    monkeypatch.setattr(focal, "FOCAL_MAX_EVALS", 1)
     slow = reward_table(env, 1, s0, s1)
     np.testing.assert_allclose(slow, fast, rtol=0, atol=CHAIN_TOL)
     with pytest.raises(ValueError, match="FOCAL_MAX_EVALS"):
@@ -481,7 +482,7 @@ def _served_probabilities(pu, pc, k):
     for t in range(t_t):
         new = {}
         for pend, q in dist.items():
-            served = chain.allocate(pf[t], np.array(pend), k)
+            served = allocate(pf[t], np.array(pend), k)
             y[t] += q * served
             ids = np.flatnonzero(served)
             for outcome in itertools.product((False, True), repeat=len(ids)):

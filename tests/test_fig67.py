@@ -17,7 +17,7 @@ from analysis import fig7_learning as F7
 from analysis import learning_sweep as LS
 from analysis import registry
 from u2dmarkov.runs import sweep as S
-from u2dmarkov.markov.chain import cycle
+from u2dmarkov.markov.cycle import cycle
 from u2dmarkov.game.env import LatticeEnv
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,7 +62,7 @@ def test_fig6_quick_runs_every_algo_and_the_summary_is_recomputable(quick):
 
 
 def test_fig6_hover_rows_against_the_chain(quick):
-    """Hovering repeats one cycle: U = sum_i r_i (1 - rho^C) / (1 - rho), r from chain.cycle."""
+    """Hovering repeats one cycle: U = sum_i r_i (1 - rho^C) / (1 - rho), r from cycle.cycle."""
     out, _, _ = quick
     runs = pd.read_csv(out / "runs" / "fig6" / S.RUNS)
     q = F6.QUICK_SPEC

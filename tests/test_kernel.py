@@ -15,8 +15,8 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import u2dmarkov as um
-from u2dmarkov.markov import chain
-from u2dmarkov.model import link, topology
+from u2dmarkov.markov import inputs
+from u2dmarkov.model import kernel, topology
 from u2dmarkov.model.params import (FC_GHZ_RANGE, H_MODEL_MAX, H_MODEL_MIN, NOISE_DBM_RANGE,
                               POWER_DBM_RANGE, R_TH_MAX, RICE_K_DB_RANGE)
 from u2dmarkov.model.reference import mode_probabilities_quad_direct
@@ -287,16 +287,16 @@ def test_whole_validated_domain(p, pts, method):
 # ----------------------------------------------------------------------- tables and cache
 @pytest.mark.parametrize("k_db", np.linspace(RICE_K_DB_RANGE[0], RICE_K_DB_RANGE[1], 10))
 def test_rice_tables_meet_their_tolerance_over_the_whole_k_range(k_db):
-    t = link.rice_table(10 ** (k_db / 10))
-    assert t.error_tails <= link.TABLE_TOL and t.error_pdf <= link.TABLE_TOL
+    t = kernel.rice_table(10 ** (k_db / 10))
+    assert t.error_tails <= kernel.TABLE_TOL and t.error_pdf <= kernel.TABLE_TOL
     assert not t.values.flags.writeable
 
 
 def test_table_cache_is_bounded():
-    for i in range(link.RICE_TABLE_CACHE_SIZE + 5):
-        link.rice_table(1.0 + i)
-    info = link.rice_table.cache_info()
-    assert info.currsize <= info.maxsize == link.RICE_TABLE_CACHE_SIZE
+    for i in range(kernel.RICE_TABLE_CACHE_SIZE + 5):
+        kernel.rice_table(1.0 + i)
+    info = kernel.rice_table.cache_info()
+    assert info.currsize <= info.maxsize == kernel.RICE_TABLE_CACHE_SIZE
 
 
 # ----------------------------------------------------------------------- results frozen
@@ -335,4 +335,4 @@ def test_kernel_internal_error_check_is_not_reached_by_valid_input():
     p = um.Params(n_uavs=3, n_subchannels=1, p_bs_dbm=80.0, p_uav_dbm=-60.0)
     res = um.cycle(*topology.random_cycle(p, 5, wander=6), p)
     assert np.all(np.isfinite(res.reward))
-    assert math.isfinite(float(chain.PROB_SUM_TOL))
+    assert math.isfinite(float(inputs.PROB_SUM_TOL))

@@ -13,7 +13,7 @@ import u2dmarkov as um
 from analysis import fig8_trajectory, prop34_trajectories
 from analysis import learning_common as L
 from analysis import stats
-from u2dmarkov.markov.chain import cycle
+from u2dmarkov.markov.cycle import cycle
 from u2dmarkov.game.env import LatticeEnv
 from u2dmarkov.game.optimum import solve_uav
 

@@ -10,7 +10,7 @@ import pytest
 from u2dmarkov import Params
 from u2dmarkov.cli import main as cli
 from u2dmarkov.game.policies import evaluate, masked_argmax
-from u2dmarkov.markov.chain import utility
+from u2dmarkov.markov.cycle import utility
 from u2dmarkov.learn.dqn import MultiAgentDQN
 from u2dmarkov.game.env import LatticeEnv
 from u2dmarkov.learn.training import ALGOS, LEARNERS

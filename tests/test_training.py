@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from u2dmarkov import Params
-from u2dmarkov.markov.chain import utility
+from u2dmarkov.markov.cycle import utility
 from u2dmarkov.learn.coop import SharedDQNConfig, VDNConfig
 from u2dmarkov.learn.dqn import DQNConfig, MultiAgentDQN
 from u2dmarkov.game.env import LatticeEnv
@@ -27,7 +27,7 @@ from u2dmarkov.learn.training import (ALGOS, LEARNERS, TrainResult, learner_conf
 #: The tiny case: 2 UAVs on a 60 m cell (lattices of ~60 points), 5-cycle episodes.
 P_TINY = Params(n_uavs=2, cell_radius=60.0)
 C = 5
-#: Recomputed returns use other float operations (a dot product, chain.utility), so they
+#: Recomputed returns use other float operations (a dot product, cycle.utility), so they
 #: agree to rounding: 1e-12 relative.
 REL = 1e-12
 
@@ -234,7 +234,7 @@ class Recording(LatticeEnv):
 @pytest.mark.parametrize("algo", ALGOS)
 def test_returns_are_named_and_recomputed(algo):
     """``discounted`` is sum_c rho^c r of the rewards the environment paid in each training
-    episode (recomputed by chain.utility), ``undiscounted`` their sum."""
+    episode (recomputed by cycle.utility), ``undiscounted`` their sum."""
     env = tiny_env(Recording)
     budget = 2 * C + 3
     res = train(small_config(algo, budget), env, budget, seed=6)

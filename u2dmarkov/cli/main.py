@@ -20,7 +20,7 @@ folder it can create and write (:func:`u2dmarkov.util.files.prepare_output_dir`,
 removes temporary files left by killed runs), ``--name`` a plain file stem, devices and
 targets inside the cell, sizes within :data:`MAX_MAP_GRID`, :data:`MAX_SWITCH_GRID`,
 :data:`MAX_SAMPLES` and :data:`MAX_FRAMES` (the chain's work is bounded by the library:
-:data:`u2dmarkov.markov.chain.CHAIN_MAX_WORK`).  Exit statuses: 0 done,
+:data:`u2dmarkov.markov.inner.CHAIN_MAX_WORK`).  Exit statuses: 0 done,
 1 the computation failed (training diverged), 2 bad input -- one line ``u2dmarkov: error:
 ...`` on stderr, no traceback (``--debug`` shows it) --, 130 interrupted.  Every file is
 written atomically (:mod:`u2dmarkov.util.files`).
@@ -62,7 +62,7 @@ MAX_SWITCH_GRID = 201
 MAX_SAMPLES = 201
 #: ``chain``: at most 256 frames T_t given on the command line (the table printed has two
 #: columns per frame; a longer chain is a job for ``u2dmarkov.absorption`` from Python).  The
-#: chain's work is bounded by the library itself (``chain.CHAIN_MAX_WORK``: a runaway is
+#: chain's work is bounded by the library itself (``inner.CHAIN_MAX_WORK``: a runaway is
 #: refused in well under a second, with the limit and the alternatives in the message).
 MAX_FRAMES = 256
 
@@ -255,7 +255,8 @@ def _chain(args):
     import numpy as np
     import pandas as pd
 
-    from ..markov.chain import absorption, format_matrix, inner_transition_matrices, state_labels
+    from ..markov.inner import absorption
+    from ..markov.matrix import format_matrix, inner_transition_matrices, state_labels
 
     if geometry:
         from ..model.transmission import mode_probabilities

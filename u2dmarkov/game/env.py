@@ -6,8 +6,9 @@ move per UAV out of the 27 moves ``{-Delta, 0, Delta}^3``; a move is *available*
 destination lies in the cell disc (``hypot(x, y) <= cell_radius``) and in the altitude band
 ``[h_min, h_max]``, both up to ``BOUNDARY_TOL``.  The state is all UAVs' positions at the start
 of a cycle; the reward of UAV ``i`` for a joint move is
-``u2dmarkov.markov.chain.cycle(start, end, devices, targets, params).reward[i]``, an expected value,
-so the dynamics are deterministic.  (The learning code imports the chain, never the reverse.)
+``u2dmarkov.markov.cycle.cycle(start, end, devices, targets, params).reward[i]``, an
+expected value, so the dynamics are deterministic.  (The learning code imports the chain,
+never the reverse.)
 
 API: PettingZoo's parallel API (``pettingzoo.ParallelEnv``, checked by
 ``pettingzoo.test.parallel_api_test``), with gymnasium spaces but without importing
@@ -55,14 +56,15 @@ Decisions (where the paper is silent):
   sensing probability ``p_ss`` depend only on its own ``(start, move)`` (its device and
   target are fixed), so they are kept in dense per-UAV tables indexed by
   ``(lattice index, action)`` and filled lazily, all misses of a step in one call of the
-  per-cycle kernel (:mod:`u2dmarkov.model.link`), or eagerly with :meth:`LatticeEnv.precompute`.
+  per-cycle builder (:func:`u2dmarkov.model.link.build_cycle_state`), or eagerly with
+  :meth:`LatticeEnv.precompute`.
   A fill evaluates each distinct position once: frame ``t`` of the move ``a`` from the
   lattice offset ``k`` is the point ``origin + (T_c k + t a) Delta / T_c``, so the integer
   vector ``T_c k + t a`` names it (the last frame of every move into a point is that
   point: 142 727 of the 285 454 evaluations of a precompute at the paper's sizes are
   shared).  Only the inner chain runs per joint step (the same code as
-  :func:`u2dmarkov.markov.chain.cycle`, clip included), and its result is memoised on the joint
-  ``(indices, actions)`` too.  The tables do not depend on ``K`` or ``rho``.
+  :func:`u2dmarkov.markov.cycle.cycle`, clip included), and its result is memoised on the
+  joint ``(indices, actions)`` too.  The tables do not depend on ``K`` or ``rho``.
 * **Memory.**  The tables cost ``n_points * 27 * (3 T_t + 1) * 8`` bytes per UAV (9.5 MB
   at the paper's sizes); an env whose tables would exceed :data:`ENV_MAX_TABLE_BYTES`
   is refused at construction with a ``ValueError`` (fewer UAVs, a coarser ``delta`` or a
@@ -81,9 +83,8 @@ from dataclasses import dataclass
 import numpy as np
 from gymnasium import spaces
 
-from ..markov.chain import _cycle_outcome, cycle, utility
-from ..model.link import MODE_METHODS, _O_MODE_C, _O_MODE_U, _O_OUT_C, _O_OUT_U, _link_arrays, link_state
-from ..model.sensing import _positions, _ssp
+from ..markov.cycle import cycle, cycle_outcome, utility
+from ..model.link import MODE_METHODS, build_cycle_state, link_state
 from ..model.topology import LATTICE_MOVES, Topology, make_topology, random_topology
 from ..model.params import as_params
 from ..util.checks import as_choice, as_index_array, as_int, as_positions, frozen
@@ -560,17 +561,12 @@ class LatticeEnv:
         act = np.concatenate([ac for _, _, ac in groups])
         end = self._all_next[g, act]
         starts, ends = self._all_points[g], self._all_points[end]
-        devices = self.topology.devices[uav]
-        ssp = _ssp(starts, ends, self.topology.targets[uav], p.t_sense, p.t_cycle,
-                   p.sensing_factor * p.frame_s)
-        pos = _positions(starts, ends, p.t_sense + 1, p.t_cycle, p.t_cycle)   # (T_t, M, 3)
-        first, inverse = _distinct_positions(uav, end, self._all_offsets[g], act,
-                                             int(self._base[-1]), p)
-        out = _link_arrays(pos.reshape(-1, 3)[first],
-                           np.broadcast_to(devices, pos.shape).reshape(-1, 3)[first],
-                           p, self.method)[inverse].reshape(pos.shape[:2] + (-1,))
-        pu, pc = out[..., _O_MODE_U].T, out[..., _O_MODE_C].T     # (M, T_t)
-        score = -(out[..., _O_OUT_U] * out[..., _O_OUT_C]).T
+        distinct = _distinct_positions(uav, end, self._all_offsets[g], act,
+                                       int(self._base[-1]), p)
+        state = build_cycle_state(starts, ends, self.topology.devices[uav],
+                                  self.topology.targets[uav], p, self.method, distinct=distinct)
+        ssp = state.ssp
+        pu, pc, score = state.pu.T, state.pc.T, state.score.T     # (M, T_t)
         for (i, ix, ac), lo, hi in zip(groups, cut[:-1], cut[1:]):
             tab = self._tables[i]
             tab.pu[ix, ac] = pu[lo:hi]
@@ -602,7 +598,7 @@ class LatticeEnv:
             pc[:, i] = t.pc[k, a]
             score[:, i] = t.score[k, a]
             ssp[i] = t.ssp[k, a]
-        reward = _cycle_outcome(ssp, pu, pc, score, self.params.n_subchannels)[3]
+        reward = cycle_outcome(ssp, pu, pc, score, self.params.n_subchannels)[3]
         reward.setflags(write=False)
         if len(self._joint) >= _JOINT_MEMO_MAX:
             self._joint.clear()
@@ -840,7 +836,7 @@ class LatticeEnv:
     def cycle_reward(self, start_positions, end_positions) -> np.ndarray:
         """Rewards ``(N,)`` of the joint move between lattice points (cached).
 
-        Equals ``chain.cycle(start, end, devices, targets, params).reward``.
+        Equals ``cycle.cycle(start, end, devices, targets, params).reward``.
 
         Parameters
         ----------
@@ -852,7 +848,7 @@ class LatticeEnv:
         return self._rewards(i0, self.actions_between(i0, i1)).copy()
 
     def cycle_result(self, start_positions, end_positions):
-        """The full :class:`u2dmarkov.markov.chain.CycleResult` of a cycle (not cached): per-UAV
+        """The full :class:`u2dmarkov.markov.cycle.CycleResult` of a cycle (not cached): per-UAV
         ``ssp``, ``u2d``, ``cellular``, ``reward``, per-frame ``pu``, ``pc``..."""
         return cycle(start_positions, end_positions, self.topology.devices,
                      self.topology.targets, self.params, method=self.method)
@@ -880,7 +876,7 @@ class LatticeEnv:
 
     def total_utility(self, trajectory) -> float:
         """Total utility of a joint trajectory ``(C + 1, N, 3)``: the sum over UAVs of the
-        discounted returns ``sum_c rho^c r_i^(c)`` (:func:`u2dmarkov.markov.chain.utility`).
+        discounted returns ``sum_c rho^c r_i^(c)`` (:func:`u2dmarkov.markov.cycle.utility`).
 
         .. math:: U = \\sum_{i=1}^N \\sum_{c=0}^{C-1} \\rho^c r_i^{(c)}
         """

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from ..markov.chain import utility
+from ..markov.cycle import utility
 from .env import N_ACTIONS, as_lattice_env
 from .optimum import (_backward, _focal_table, _move_arrays, _reachable, _rollout,
                       _team_state)

@@ -4,7 +4,7 @@ one UAV; docs/decisions.md, docs/references.md).
 * **Reward tables.**  With the others' moves of a cycle fixed, :func:`reward_table` gives
   UAV ``i``'s own reward for every lattice point and move, :func:`team_reward_table` the sum
   of *all* UAVs' rewards (its moves change the others' service through the allocation
-  ranking).  Both come from :func:`u2dmarkov.markov.chain.focal_success` on the env's cached
+  ranking).  Both come from :func:`u2dmarkov.markov.focal.focal_success` on the env's cached
   per-move tables (nothing is gathered or copied): the chain depends on the focal UAV only
   through its rank class and its success probability per frame, so a table costs a few
   dozen inner-chain runs and one compiled pass over the UAV's moves.
@@ -29,8 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..markov.chain import (_clip_rounding, _focal_classes, _focal_kernel, _FocalBudgetError,
-                            _interp_one, utility)
+from ..markov.cycle import clip_rounding, utility
+from ..markov.focal import (FocalBudgetError, focal_absorption_kernel, focal_classes,
+                            focal_interp_one)
 from .env import N_ACTIONS, as_lattice_env
 from ..util.checks import as_int, as_real, as_real_array
 from ..util.jit import JIT_OPTIONS
@@ -92,7 +93,7 @@ def _move_arrays(env, i):
 @njit(**JIT_OPTIONS)
 def _table_pass(fu, fc, rows, codes, slot, val_f, val_g, ssp, beta):
     """``(rows.size, 27)`` table of ``ssp f + beta g`` of the moves from the points ``rows``
-    (:func:`u2dmarkov.markov.chain._interp_one`), ``-inf`` where the code is ``-1``
+    (:func:`u2dmarkov.markov.focal.focal_interp_one`), ``-inf`` where the code is ``-1``
     (unavailable)."""
     out = np.empty((rows.size, N_ACTIONS))
     w = np.empty(val_f.shape[1])
@@ -103,7 +104,7 @@ def _table_pass(fu, fc, rows, codes, slot, val_f, val_g, ssp, beta):
                 out[r, a] = -np.inf
                 continue
             q = rows[r] * N_ACTIONS + a
-            f, g = _interp_one(fu, fc, q, slot[codes[o]], val_f, val_g, w)
+            f, g = focal_interp_one(fu, fc, q, slot[codes[o]], val_f, val_g, w)
             out[r, a] = ssp[q] * f + beta * g
     return out
 
@@ -117,17 +118,17 @@ def _focal_table(env, i, team, beta, rows=None):
     rows = np.arange(env.lattice(i).n_points, dtype=np.int64) if rows is None else rows
     k = env.params.n_subchannels
     try:
-        classes = _focal_classes(sc, rows, N_ACTIONS, nxt, team.pu, team.pc, team.score, k, i,
-                                 team.ssp)
-    except _FocalBudgetError:
+        classes = focal_classes(sc, rows, N_ACTIONS, nxt, team.pu, team.pc, team.score, k, i,
+                                team.ssp)
+    except FocalBudgetError:
         if beta != 0.0:
             raise
         # long transmission parts: the focal UAV's own success by the pending-set pass
         sel = (rows[:, None] * N_ACTIONS + np.arange(N_ACTIONS)).reshape(-1)
         ok = nxt[sel] >= 0
-        u2d, cell = _focal_kernel(pu[sel[ok]], pc[sel[ok]], team.pu, team.pc, sc[sel[ok]],
-                                  team.score, k, i)
-        _clip_rounding(env.params.t_trans, u2d, cell)
+        u2d, cell = focal_absorption_kernel(pu[sel[ok]], pc[sel[ok]], team.pu, team.pc,
+                                            sc[sel[ok]], team.score, k, i)
+        clip_rounding(env.params.t_trans, u2d, cell)
         out = np.full(sel.size, -np.inf)
         out[ok] = ssp[sel[ok]] * (u2d + cell)
         return out.reshape(-1, N_ACTIONS)
@@ -159,7 +160,7 @@ def reward_table(env, uav, others_start, others_end):
     ndarray, shape (n_points, 27)
         ``R[p, a] = p_ss (p^u_ts + p^c_ts)`` of UAV ``uav`` moving by action ``a`` from point
         ``p``, ``-inf`` where the move is unavailable; the focal UAV's inner chain is
-        :func:`u2dmarkov.markov.chain.focal_success` (equal to ``chain.cycle``'s reward to
+        :func:`u2dmarkov.markov.focal.focal_success` (equal to ``cycle()``'s reward to
         rounding).  Fills the env's move tables of UAV ``uav`` (the first call per UAV
         costs ``~n_points * 27 * T_t`` mode-probability evaluations); the others' ``PU, PC``
         come from the cache once.
@@ -191,13 +192,13 @@ def team_reward_table(env, uav, others_start, others_end):
     -------
     ndarray, shape (n_points, 27)
         ``R[p, a] = sum_j p_ss,j (p^u_ts,j + p^c_ts,j)`` with UAV ``uav`` moving by ``a`` from
-        ``p`` (:func:`u2dmarkov.markov.chain.focal_success` with the others' ``p_ss`` as weights),
+        ``p`` (:func:`u2dmarkov.markov.focal.focal_success` with the others' ``p_ss`` as weights),
         ``-inf`` where unavailable.
 
     Raises
     ------
     ValueError
-        Beyond the focal chain's budget (:data:`u2dmarkov.markov.chain.FOCAL_MAX_EVALS`: long
+        Beyond the focal chain's budget (:data:`u2dmarkov.markov.focal.FOCAL_MAX_EVALS`: long
         transmission parts).
 
     Examples

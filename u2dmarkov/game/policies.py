@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..markov.chain import utility
+from ..markov.cycle import utility
 from .env import ACTIONS, HOVER, as_lattice_env
 
 __all__ = ["masked_argmax", "Policy", "OpenLoopPolicy", "hover_policy", "to_target_policy",

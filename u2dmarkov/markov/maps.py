@@ -29,13 +29,14 @@ Set-up of both panels (decided where the paper is silent):
 * Dominant state: the state whose probability reaches :data:`DOMINANCE_THRESHOLD`
   (0.6); where none does the point is "mixed" (grey), the paper's "grey area".
 
-The computation is the library's per-cycle kernel and its one focal-UAV chain: the link
-state of every grid point (:func:`u2dmarkov.model.link.link_state`: ``PU``, ``PC`` and the
-outage that ranks eq. 8) and :func:`u2dmarkov.markov.chain.focal_absorption` with the mapped UAV
-as the focal one and every frame the same (hovering is its special case), vectorised over
-the grid (v0.1.0's ``hover_states`` / ``served_coefficients`` are gone: hovering is the
-focal kernel's special case).  The test suite checks it against
-:func:`u2dmarkov.markov.chain.cycle` point by point.
+The computation is the library's one link-state builder and its one focal-UAV chain: the
+link state of every grid point (:func:`u2dmarkov.model.link.build_link_state`: ``PU``,
+``PC`` and the score that ranks eq. 8) and
+:func:`u2dmarkov.markov.focal.focal_absorption` with the mapped UAV as the focal one and
+every frame the same (hovering is its special case), vectorised over the grid (v0.1.0's
+``hover_states`` / ``served_coefficients`` are gone: hovering is the focal kernel's
+special case).  The test suite checks it against
+:func:`u2dmarkov.markov.cycle.cycle` point by point.
 
 **Switching points.** For a device at horizontal distance ``L_BD`` from the BS, a single UAV
 (no competition) flies at ``altitude`` along the horizontal segment from above the device
@@ -52,7 +53,6 @@ the BS are left out.
 from __future__ import annotations
 
 import math
-
 import time
 from dataclasses import dataclass
 
@@ -60,14 +60,15 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import brentq
 
-from .chain import _clip_rounding, _focal_kernel
-from ..model.link import MODE_METHODS, _O_MODE_C, _O_MODE_U, _O_OUT_C, _O_OUT_U, _link_arrays
+from .cycle import clip_rounding
+from .focal import focal_absorption_kernel
+from ..model.link import MODE_METHODS, build_link_state
 from ..model.params import H_MODEL_MAX, H_MODEL_MIN, Params, as_params
-from ..util.progress import progress
 from ..model.sensing import ssp_cycle
 from ..model.topology import uniform_disc
 from ..model.transmission import mode_probabilities
 from ..util.checks import as_choice, as_ground_positions, as_int, as_real
+from ..util.progress import progress
 
 __all__ = ["DOMINANCE_THRESHOLD", "STATES", "MIXED", "FIG9A_DEVICE", "FIG9A_TARGET",
            "classify", "other_uav_devices",
@@ -94,15 +95,15 @@ def _hover_states(mode, mode_others, params):
 
     ``mode``: ``(PU, PC, score)`` of the mapped UAV at ``G`` points; ``mode_others``: the
     same of the ``N - 1`` others.  Every frame repeats (hovering), so the frames of
-    :func:`u2dmarkov.markov.chain.focal_absorption` are tiles of one.
+    :func:`u2dmarkov.markov.focal.focal_absorption` are tiles of one.
     """
     t_t = params.t_trans
     pu, pc, score = (np.repeat(a[:, None], t_t, axis=1) for a in mode)
     team = [np.tile(np.concatenate([[0.0], a])[None], (t_t, 1)) for a in mode_others]
-    u2d, cell = _focal_kernel(pu, pc, team[0], team[1], score, team[2],
-                              params.n_subchannels, 0)
+    u2d, cell = focal_absorption_kernel(pu, pc, team[0], team[1], score, team[2],
+                                        params.n_subchannels, 0)
     fail = 1.0 - u2d - cell
-    _clip_rounding(t_t, u2d, cell, fail)
+    clip_rounding(t_t, u2d, cell, fail)
     return u2d, cell, fail
 
 
@@ -151,16 +152,16 @@ def _map_args(params, method, altitude, grid, threshold):
 
 def _modes(uav, device, params, method, show=False):
     """``(PU, PC, score)`` over ``(G, 3)`` points, the score the ranking ``-(1 - P_ts)`` of
-    eq. (8): one pass of the link kernel per chunk, with a progress bar."""
+    eq. (8): one :func:`~u2dmarkov.model.link.build_link_state` per chunk, with a progress
+    bar."""
     g = uav.shape[0]
     pu, pc, score = np.empty(g), np.empty(g), np.empty(g)
     dev = np.broadcast_to(device, uav.shape)
     starts = range(0, g, _CHUNK)
     for i in progress(starts, "mode probabilities", total=len(starts), enable=show):
         sl = slice(i, i + _CHUNK)
-        out = _link_arrays(uav[sl], dev[sl], params, method)
-        pu[sl], pc[sl] = out[:, _O_MODE_U], out[:, _O_MODE_C]
-        score[sl] = -(out[:, _O_OUT_U] * out[:, _O_OUT_C])
+        s = build_link_state(uav[sl], dev[sl], params, method)
+        pu[sl], pc[sl], score[sl] = s.mode_u, s.mode_c, s.score
     return pu, pc, score
 
 

@@ -1,17 +1,45 @@
-"""Monte Carlo checks of the sense-and-send protocol.
+r"""Monte Carlo checks of the sense-and-send protocol.
 
 * :func:`simulate_chain` simulates the transmission part frame by frame from the
   per-frame ``PU`` / ``PC`` alone -- the protocol the inner chain describes (docs/model.md,
   "Subchannel allocation", "Inner chain") -- without using any of the chain's
-  algebra, so it is an independent check of :func:`u2dmarkov.markov.chain.absorption`.
+  algebra, so it is an independent check of :func:`u2dmarkov.markov.inner.absorption`.
 * :func:`simulate_protocol` plays a whole cycle with random channels: per-frame sensing
   draws, LoS states and fading of every link, instantaneous rates, the BS's allocation
   and the protocol's mode rule.  It uses neither the mode-selection integrals nor the
-  chain, so it is the independent check of :func:`u2dmarkov.markov.chain.cycle`, and the place
-  to change the protocol.  Its *analytic* inputs -- the BS's ranking score and the
+  chain, so it is the independent check of :func:`u2dmarkov.markov.cycle.cycle`, and the
+  place to change the protocol.  Its *analytic* inputs -- the BS's ranking score and the
   large-scale link parameters (LoS probabilities, mean SNRs, Rice factor) -- come from
-  the per-cycle kernel (:mod:`u2dmarkov.model.link`); its fading, LoS states and rates are drawn
-  here.
+  the model's one per-cycle builder (:func:`u2dmarkov.model.link.build_cycle_state`,
+  :func:`u2dmarkov.model.link.build_large_scale`); its fading, LoS states and rates are
+  drawn here.
+
+**The protocol played.**  Per run, each UAV flies from ``start`` to ``end`` over
+``T_c = T_s + T_t`` frames at the positions of eq. (9) and
+
+* senses in frames ``1 .. T_s``: frame ``t`` succeeds with probability
+  :math:`e^{-\lambda t_f l(t)}` (eq. 1), independently; the cycle's sensing succeeds iff
+  all ``T_s`` frames do (so its probability is eq. 10);
+* in frames ``T_s+1 .. T_c`` the BS serves the ``min(K, #pending)`` pending UAVs with the
+  highest analytic ``P_ts`` at that frame's positions (eq. 8; ranked by the lowest outage
+  :func:`~u2dmarkov.model.transmission.outage_total`, which orders UAVs whose ``P_ts``
+  rounds to 1 correctly; ties to the lower index).  For every served UAV the LoS state of
+  its UAV-device and UAV-BS links and the fading of those two links and of the BS-device
+  link are drawn (an unserved UAV's channel is never looked at by the protocol, so it is
+  not drawn: same distribution, ``K/N`` of the work), giving
+
+  .. math::
+      R^u = \log_2(1 + \gamma_a(x_d, x)), \qquad
+      R^c = \tfrac12 \min\bigl(\log_2(1 + \gamma_a(x_0, x)),\ \log_2(1 + \gamma_g)\bigr);
+
+  a served UAV delivers in U2D mode if ``R^u >= R_th`` and not (``R^c >= R_th`` and
+  ``R^c > R^u``), in cellular mode if ``R^c >= R_th`` and not (``R^u >= R_th`` and
+  ``R^u >= R^c``), and otherwise stays pending.  Delivered UAVs leave.
+
+The transmission part runs whatever the sensing outcome (as in the chain); ``reward``
+counts runs with both.  Channels are drawn afresh every frame and independently across
+links, UAVs and runs; fading follows ``params.fading`` (LoS Rice with factor
+``params.rice_k_linear(h)``, NLoS and ground link Rayleigh).
 
 All randomness comes from the ``rng`` passed in (a ``numpy.random.Generator``, or a seed /
 ``SeedSequence`` it is built from).
@@ -22,10 +50,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .chain import _allocate, _check_inputs
-from ..model.link import _O_OUT_C, _O_OUT_U, _large_scale, _link_arrays
-from ..model.sensing import _positions, _ssp
+from .inner import _allocate
+from .inputs import _check_inputs
+from ..model.link import build_cycle_state, build_large_scale
 from ..model.params import as_cycle_geometry, as_params
+from ..model.sensing import cycle_positions, ssp_frame
 from ..util.checks import as_int, as_rng, frozen
 
 __all__ = ["ChainEstimate", "simulate_chain", "ProtocolEstimate", "simulate_protocol",
@@ -66,14 +95,14 @@ def simulate_chain(PU, PC, n_subchannels, n_runs, rng):
     """Simulate the transmission part ``n_runs`` times; per-UAV end-state frequencies.
 
     Each frame: the pending UAVs are ranked by ``PU + PC`` and the best
-    ``min(K, #pending)`` served (ties to the lower index, :func:`u2dmarkov.markov.chain.allocate`);
+    ``min(K, #pending)`` served (ties to the lower index, :func:`u2dmarkov.markov.inner.allocate`);
     a served UAV draws one uniform ``u`` and succeeds in U2D mode if ``u < PU``, in
     cellular mode if ``PU <= u < PU + PC``; successful UAVs leave.  Vectorised over runs.
 
     Parameters
     ----------
     PU, PC : array_like, shape (T_t, N)
-        As for :func:`u2dmarkov.markov.chain.absorption` (same validation).
+        As for :func:`u2dmarkov.markov.inner.absorption` (same validation).
     n_subchannels : int
         ``K >= 1``.
     n_runs : int
@@ -244,34 +273,10 @@ def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=P
 
     Independent of the analytic chain (it never calls
     :func:`~u2dmarkov.model.transmission.mode_probabilities` or
-    :func:`~u2dmarkov.markov.chain.absorption`): it plays the protocol with random channels.
-    Per run, each UAV flies from ``start`` to ``end`` over ``T_c = T_s + T_t`` frames at
-    the positions of eq. (9) and
-
-    * senses in frames ``1 .. T_s``: frame ``t`` succeeds with probability
-      :math:`e^{-\lambda t_f l(t)}` (eq. 1), independently; the cycle's sensing succeeds
-      iff all ``T_s`` frames do (so its probability is eq. 10);
-    * in frames ``T_s+1 .. T_c`` the BS serves the ``min(K, #pending)`` pending UAVs with
-      the highest analytic ``P_ts`` at that frame's positions (eq. 8; ranked by the
-      lowest outage :func:`~u2dmarkov.model.transmission.outage_total`, which orders UAVs whose
-      ``P_ts`` rounds to 1 correctly; ties to the lower index).  For every
-      served UAV the LoS state of its UAV-device and UAV-BS links and the fading of those
-      two links and of the BS-device link are drawn (an unserved UAV's channel is never
-      looked at by the protocol, so it is not drawn: same distribution, ``K/N`` of the
-      work), giving
-
-      .. math::
-          R^u = \log_2(1 + \gamma_a(x_d, x)), \qquad
-          R^c = \tfrac12 \min\bigl(\log_2(1 + \gamma_a(x_0, x)),\ \log_2(1 + \gamma_g)\bigr);
-
-      a served UAV delivers in U2D mode if ``R^u >= R_th`` and not (``R^c >= R_th`` and
-      ``R^c > R^u``), in cellular mode if ``R^c >= R_th`` and not (``R^u >= R_th`` and
-      ``R^u >= R^c``), and otherwise stays pending.  Delivered UAVs leave.
-
-    The transmission part runs whatever the sensing outcome (as in the chain); ``reward``
-    counts runs with both.  Channels are drawn afresh every frame and independently
-    across links, UAVs and runs; fading follows ``params.fading`` (LoS Rice with factor
-    ``params.rice_k_linear(h)``, NLoS and ground link Rayleigh).
+    :func:`~u2dmarkov.markov.inner.absorption`): it plays the protocol with random channels,
+    as the module docstring describes ("The protocol played"): sensing draws per frame,
+    then per transmission frame the BS's allocation by the analytic ``P_ts``, random LoS
+    states and fading of the served UAVs' links, and the protocol's mode rule.
 
     Parameters
     ----------
@@ -302,7 +307,7 @@ def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=P
     -----
     Over its device (the start of an episode) a UAV's ``P_ts`` is 1 to ~1e-12 and
     rounds to 1.0, so ranking by ``P_ts`` itself would leave eq. 8 to rounding; both this
-    simulation and :func:`~u2dmarkov.markov.chain.cycle` rank by the outage ``1 - P_ts``
+    simulation and :func:`~u2dmarkov.markov.cycle.cycle` rank by the outage ``1 - P_ts``
     computed from the fading CDFs, so they serve the same UAVs.
 
     References
@@ -328,22 +333,34 @@ def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=P
     rng = as_rng(rng)
     start, end, devices, targets = as_cycle_geometry(start, end, devices, targets, p,
                                                      batch=False)
-    n = start.shape[0]
-
-    pos = _positions(start, end, 1, p.t_cycle, p.t_cycle)            # (T_c, N, 3)
-    ssp_frames = _ssp(pos[:p.t_sense], pos[:p.t_sense], targets, 1, 1,   # eq. (1) per frame
-                      p.sensing_factor * p.frame_s)
-    tx = pos[p.t_sense:]                                            # (T_t, N, 3)
-    out = _link_arrays(tx, devices[None], p, None)                  # the kernel's STPs
-    score = -(out[..., _O_OUT_U] * out[..., _O_OUT_C])              # the BS's ranking (eq. 8)
-    ls = np.moveaxis(_large_scale(tx, devices[None], p), -1, 0)     # (8, T_t, N)
-    d = _link_rows(ls[0], ls[1], ls[2], ls[6])                      # (5, T_t, N) each
-    b = _link_rows(ls[3], ls[4], ls[5], ls[6])
-    links = (np.moveaxis(d, 0, 1), np.moveaxis(b, 0, 1), ls[7][0])  # (T_t, 5, N), (N,)
-
-    table = np.zeros((3, 2, n), dtype=np.int64)
+    ssp_frames, score, links = _protocol_inputs(start, end, devices, targets, p)
+    table = np.zeros((3, 2, start.shape[0]), dtype=np.int64)
     for first in range(0, n_runs, chunk):
         table += _protocol_runs(links, score, ssp_frames, p, min(chunk, n_runs - first), rng)
+    return _protocol_estimate(table, n_runs)
+
+
+def _protocol_inputs(start, end, devices, targets, p):
+    """The analytic inputs of the protocol for validated ``(N, 3)`` arrays:
+    ``(ssp_frames, score, links)``.
+
+    ``ssp_frames`` ``(T_s, N)``: each sensing frame's success probability (eq. 1 at the
+    eq. 9 positions); ``score`` ``(T_t, N)``: the BS's ranking score at the transmission
+    frames (the model's link state, STPs only); ``links``: the large-scale rows
+    ``(device_link, bs_link, xi_g)`` of :func:`_protocol_runs` at those frames.
+    """
+    sensing = cycle_positions(start, end, p.t_cycle)[:p.t_sense]      # frames 1 .. T_s
+    ssp_frames = ssp_frame(sensing, targets, p)                        # eq. (1) per frame
+    state = build_cycle_state(start, end, devices, targets, p, None)   # frames T_s+1 .. T_c
+    ls = build_large_scale(state.positions, devices[None], p)          # (T_t, N) each
+    d = _link_rows(ls.p_los_u, ls.xi_los_u, ls.xi_nlos_u, ls.rice_k)   # (5, T_t, N) each
+    b = _link_rows(ls.p_los_b, ls.xi_los_b, ls.xi_nlos_b, ls.rice_k)
+    links = (np.moveaxis(d, 0, 1), np.moveaxis(b, 0, 1), ls.xi_g[0])   # (T_t, 5, N), (N,)
+    return ssp_frames, state.score, links
+
+
+def _protocol_estimate(table, n_runs):
+    """:class:`ProtocolEstimate` from the counts ``(3, 2, N)`` of :func:`_protocol_runs`."""
     counts = np.stack([table[:, 1].sum(axis=0),                     # ssp
                        table[1].sum(axis=0), table[2].sum(axis=0),  # u2d, cellular
                        table[0].sum(axis=0),                        # failed

@@ -21,8 +21,8 @@ Mode selection (Proposition 1).  Allocated a subchannel, a UAV uses the mode tha
   *unconditional* ``P(R^u >= R^c)`` as if that event were independent of both rates
   exceeding ``R_th`` (docs/errata.md, erratum 1).
 
-Everything here is one pass of the compiled link kernel (:mod:`u2dmarkov.model.link`, where the
-integration rule is described); the printed rate densities ``f_R(y)`` of Proposition 1 are
+Everything here is one pass of the compiled link kernel (:mod:`u2dmarkov.model.kernel`, where
+the integration rule is described); the printed rate densities ``f_R(y)`` of Proposition 1 are
 exactly the change of variables to the fading amplitude the kernel integrates in
 (``f_R(y) dy = f_r(r) dr``; checked in the tests).
 """
@@ -34,9 +34,9 @@ import numpy as np
 from numba import njit
 
 from .fading import _rayleigh_tails
-from .link import (MODE_METHODS, _C_HBS, _C_POWER, _O_MODE_C, _O_MODE_U, _O_OUT_C, _O_OUT_U,
-                   _O_PC_STP, _O_PU_STP, _air, _air_tails, _constants, _ground_xi, _link_arrays,
-                   _rice_k)
+from .kernel import (MODE_METHODS, _C_HBS, _C_POWER, _air, _air_tails, _constants, _ground_xi,
+                     _rice_k)
+from .link import build_link_state
 from .params import as_params, as_uav_positions
 from ..util.checks import (as_choice, as_ground_positions, as_nonneg, as_receiver_positions,
                            kernel_input, scalar_out)
@@ -84,10 +84,10 @@ def _at_threshold(kind, uav, rx, beta, p):
 
 
 def _stps(uav, device, params, method=None):
-    """Validated kernel output ``(..., 7)`` of the UAV/device pairs."""
+    """The :class:`~u2dmarkov.model.link.LinkState` of the validated UAV/device pairs."""
     p = as_params(params)
-    return _link_arrays(as_uav_positions(uav, "uav"), as_ground_positions(device, "device"),
-                        p, method)
+    return build_link_state(as_uav_positions(uav, "uav"),
+                            as_ground_positions(device, "device"), p, method)
 
 
 _NO_UAV = np.zeros(3)   # placeholder UAV row of the ground link (which has no UAV)
@@ -159,7 +159,7 @@ def stp_u2d(uav, device, params=None):
     >>> round(float(stp_u2d([-350, -150, 100], [-350, -150, 0])), 6)
     1.0
     """
-    return scalar_out(_stps(uav, device, params)[..., _O_PU_STP])
+    return scalar_out(_stps(uav, device, params).p_u)
 
 
 def stp_cellular(uav, device, params=None):
@@ -170,7 +170,7 @@ def stp_cellular(uav, device, params=None):
     >>> 0.0 <= float(stp_cellular([-150, -100, 100], [-350, -150, 0])) <= 1.0
     True
     """
-    return scalar_out(_stps(uav, device, params)[..., _O_PC_STP])
+    return scalar_out(_stps(uav, device, params).p_c)
 
 
 def stp_total(uav, device, params=None):
@@ -183,8 +183,7 @@ def stp_total(uav, device, params=None):
     >>> bool(pt >= pu)
     True
     """
-    out = _stps(uav, device, params)
-    return scalar_out(1.0 - out[..., _O_OUT_U] * out[..., _O_OUT_C])
+    return scalar_out(_stps(uav, device, params).p_ts)
 
 
 def outage_u2d(uav, device, params=None):
@@ -196,7 +195,7 @@ def outage_u2d(uav, device, params=None):
     >>> bool(0.0 < o < 1e-12), float(stp_u2d([-350, -150, 100], [-350, -150, 0]))
     (True, 1.0)
     """
-    return scalar_out(_stps(uav, device, params)[..., _O_OUT_U])
+    return scalar_out(_stps(uav, device, params).outage_u)
 
 
 def outage_cellular(uav, device, params=None):
@@ -207,7 +206,7 @@ def outage_cellular(uav, device, params=None):
     >>> bool(outage_cellular([0, 0, 60], [-350, -150, 0]) < 1e-3)
     True
     """
-    return scalar_out(_stps(uav, device, params)[..., _O_OUT_C])
+    return scalar_out(_stps(uav, device, params).outage_c)
 
 
 def outage_total(uav, device, params=None):
@@ -222,8 +221,7 @@ def outage_total(uav, device, params=None):
     >>> bool(o[0] < o[1])      # right above the device beats 10 m off, though P_ts == 1.0
     True
     """
-    out = _stps(uav, device, params)
-    return scalar_out(out[..., _O_OUT_U] * out[..., _O_OUT_C])
+    return scalar_out(_stps(uav, device, params).outage_total)
 
 
 def rate_sf_u2d(uav, device, y, params=None):
@@ -303,5 +301,5 @@ def mode_probabilities(uav, device, params=None, method="exact"):
     (0.9117, 0.0843)
     """
     method = as_choice(method, "method", MODE_METHODS)
-    out = _stps(uav, device, params, method)
-    return scalar_out(out[..., _O_MODE_U]), scalar_out(out[..., _O_MODE_C])
+    s = _stps(uav, device, params, method)
+    return scalar_out(s.mode_u), scalar_out(s.mode_c)
