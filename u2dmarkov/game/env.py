@@ -85,8 +85,8 @@ from gymnasium import spaces
 
 from ..markov.cycle import cycle, cycle_outcome, utility
 from ..model.link import MODE_METHODS, build_cycle_state, link_state
-from ..model.topology import LATTICE_MOVES, Topology, make_topology, random_topology
 from ..model.params import as_params
+from ..model.topology import LATTICE_MOVES, Topology, make_topology, random_topology
 from ..util.checks import as_choice, as_index_array, as_int, as_positions, frozen
 
 __all__ = ["ACTIONS", "N_ACTIONS", "HOVER", "DEFAULT_MAX_CYCLES", "BOUNDARY_TOL",
