@@ -25,7 +25,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..markov.chain import utility
+from ..markov.cycle import utility
 from .env import ACTIONS, HOVER, as_lattice_env
 
 __all__ = ["masked_argmax", "masked_argmax_rows", "Policy", "OpenLoopPolicy", "hover_policy",
