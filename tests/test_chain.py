@@ -59,6 +59,31 @@ def random_chain(rng, t, n, scale=1.0):
     return w * a, w * (1.0 - a)
 
 
+@st.composite
+def boundary_chains(draw, max_n=6, max_t=3):
+    """Chains at the edge of the domain: many UAVs with ``PU + PC = 1`` to rounding, where
+    ``failed = 1 - u2d - cellular`` fell a few ulps below 0 (179 of 300 random calls)."""
+    n, t = draw(st.integers(1, max_n)), draw(st.integers(1, max_t))
+    k = draw(st.integers(1, max_n + 1))
+    pu = np.array(draw(st.lists(st.floats(0.0, 1.0), min_size=n * t, max_size=n * t)))
+    full = np.array(draw(st.lists(st.booleans(), min_size=n * t, max_size=n * t)))
+    frac = np.array(draw(st.lists(st.floats(0.0, 1.0), min_size=n * t, max_size=n * t)))
+    pc = (1.0 - pu) * np.where(full, 1.0, frac)
+    return pu.reshape(t, n), pc.reshape(t, n), k
+
+
+@settings(deadline=None)
+@given(boundary_chains())
+def test_absorption_probabilities_are_exactly_in_the_unit_interval(case):
+    pu, pc, k = case
+    for algorithm in ("recursion", "matrix"):
+        r = absorption(pu, pc, k, algorithm=algorithm)
+        for name in ("u2d", "cellular", "failed"):
+            x = getattr(r, name)
+            assert np.all((x >= 0.0) & (x <= 1.0)), (algorithm, name, x)
+        np.testing.assert_allclose(r.u2d + r.cellular + r.failed, 1.0, rtol=0, atol=EXACT_TOL)
+
+
 # ----------------------------------------------------------------- recursion == matrix
 @settings(deadline=None)
 @given(chains())

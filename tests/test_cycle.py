@@ -15,6 +15,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import u2dmarkov.markov.cycle as outer
+import u2dmarkov.markov.inner as inner
 import u2dmarkov.model.link as link
 from u2dmarkov import Params, absorption, cycle, mode_probabilities, ssp_cycle, utility
 from u2dmarkov.markov.inputs import PROB_SUM_TOL
@@ -153,10 +154,11 @@ def test_matrix_equals_recursion(n, k, t):
 
 # --------------------------------------------------------------------------- rounding clip
 def test_rounding_level_negative_failed_is_clipped(monkeypatch):
-    # PU + PC = 1 + 2^-52 (within PROB_SUM_TOL): absorption itself returns failed < 0 ...
+    # PU + PC = 1 + 2^-52 (within PROB_SUM_TOL): 1 - u2d - cellular < 0, which absorption
+    # returns clipped to 0 ...
     pu, pc = np.array([[0.5]]), np.array([[0.5 + 2.0 ** -52]])
-    assert absorption(pu, pc, 1).failed[0] < 0.0
-    # ... and cycle() returns it clipped to 0, the rest untouched
+    assert 1.0 - pu[0, 0] - pc[0, 0] < 0.0 and absorption(pu, pc, 1).failed[0] == 0.0
+    # ... and so does cycle(), the rest untouched
     p = Params(n_uavs=1, n_subchannels=1, t_trans=1)
     real = outer.build_cycle_state
 
@@ -177,13 +179,13 @@ def test_rounding_level_negative_failed_is_clipped(monkeypatch):
 def test_beyond_rounding_is_an_internal_error(monkeypatch):
     p = Params(n_uavs=2, n_subchannels=1)
     g = geometry(p, 0)
-    real = outer._absorb
+    real = inner._recursion_kernel
 
     def broken(*args, **kwargs):
         u2d, cell, fail = real(*args, **kwargs)
         return u2d, cell, fail - 1e-9
 
-    monkeypatch.setattr(outer, "_absorb", broken)
+    monkeypatch.setattr(inner, "_recursion_kernel", broken)
     with pytest.raises(FloatingPointError, match="failed"):
         cycle(*g, p)
 
@@ -192,6 +194,16 @@ def test_beyond_rounding_is_an_internal_error(monkeypatch):
 P2 = Params(n_uavs=2, n_subchannels=1)
 UAV2 = np.array([[0.0, 0.0, 100.0], [100.0, 0.0, 100.0]])
 GND2 = np.array([[0.0, 50.0, 0.0], [100.0, 50.0, 0.0]])
+
+
+def test_reward_never_exceeds_one():
+    """``u2d + cellular`` can round an ulp above 1 although each is at most 1; the reward
+    ``p_ss (u2d + cellular)`` is clipped at 1 (it reached 1.0000000000000002)."""
+    over = np.nextafter(np.nextafter(0.5, 1.0), 1.0)             # 0.5 + 2 ulp
+    assert 0.5 + over > 1.0
+    assert outer.reward(1.0, 0.5, over) == 1.0
+    assert outer.reward(np.array([0.25]), np.array([0.5]), np.array([over]))[0] == 0.25
+    assert outer.reward(0.8, 0.25, 0.5) == 0.8 * 0.75            # below 1: the plain product
 
 
 def test_rejects_shape_mismatch():

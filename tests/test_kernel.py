@@ -117,6 +117,24 @@ def test_work_budget_refuses_what_would_run_away():
         um.absorption(pu, pc, 2)
 
 
+@pytest.mark.parametrize("shape, k", [((2, 49), 24), ((2, 64), 32), ((3, 40), 20)])
+def test_work_budget_is_checked_before_the_branches_are_built(shape, k):
+    """Many UAVs served at once: the 2^K outcomes of the first frame alone exceed the
+    budget.  The refusal comes before they are built: under 4 MiB of Python allocations
+    (it took 1.5 GB and 5-7 s for (2, 49), K = 24, and (2, 64), K = 32 never ended)."""
+    import tracemalloc
+
+    p = np.full(shape, 0.01)
+    tracemalloc.start()
+    try:
+        with pytest.raises(ValueError, match="max_work"):
+            um.absorption(p, p, k)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 4 * 2 ** 20
+
+
 def test_work_budget_is_exact_work_not_a_guess():
     """A small budget refuses a chain that a larger one computes, and the result then
     equals the explicit matrices."""

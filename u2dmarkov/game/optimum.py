@@ -29,7 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..markov.cycle import clip_rounding, utility
+from ..markov.cycle import reward, utility
+from ..markov.inner import clip_rounding
 from ..markov.focal import (FocalBudgetError, focal_absorption_kernel, focal_classes,
                             focal_interp_one)
 from .env import N_ACTIONS, as_lattice_env
@@ -130,7 +131,7 @@ def _focal_table(env, i, team, beta, rows=None):
                                             sc[sel[ok]], team.score, k, i)
         clip_rounding(env.params.t_trans, u2d, cell)
         out = np.full(sel.size, -np.inf)
-        out[ok] = ssp[sel[ok]] * (u2d + cell)
+        out[ok] = reward(ssp[sel[ok]], u2d, cell)
         return out.reshape(-1, N_ACTIONS)
     return _table_pass(pu, pc, rows, *classes, ssp, float(beta))
 

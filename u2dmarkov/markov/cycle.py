@@ -6,7 +6,7 @@ Sections III-IV, eqs. 8-14; Section V-B, reward).
 per-frame mode probabilities and ranking score) with the inner chain
 (:mod:`u2dmarkov.markov.inner`) and the reward; :func:`cycle_outcome` is the one place
 that turns a cycle's link state into rewards (``cycle()`` and the environment's tables),
-:func:`clip_rounding` the one rounding clip of the chain's results.  :func:`utility` is
+the chain's results clipped by :func:`u2dmarkov.markov.inner.clip_rounding`.  :func:`utility` is
 the discounted sum of rewards over cycles.
 """
 from __future__ import annotations
@@ -16,13 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .inner import ALGORITHMS, _absorb
-from .inputs import PROB_SUM_TOL
-from .matrix import ROW_SUM_TOL
 from ..model.link import MODE_METHODS, build_cycle_state
 from ..model.params import as_cycle_geometry, as_params
 from ..util.checks import as_choice, as_real, as_real_array
 
-__all__ = ["CycleResult", "cycle", "utility", "cycle_outcome", "clip_rounding"]
+__all__ = ["CycleResult", "cycle", "utility", "cycle_outcome", "reward"]
 
 
 @dataclass(frozen=True)
@@ -192,31 +190,16 @@ def cycle_outcome(ssp, pu, pc, score, k, algorithm="recursion"):
     batch = pu.shape[:-2]
     n = pu.shape[-1]
     u2d, cell, fail = (np.empty(batch + (n,)) for _ in range(3))
-    for idx in np.ndindex(*batch):
+    for idx in np.ndindex(*batch):      # each result clipped to [0, 1] (clip_rounding)
         u2d[idx], cell[idx], fail[idx] = _absorb(pu[idx], pc[idx], k, algorithm, score[idx])
-    clip_rounding(pu.shape[-2], u2d, cell, fail)
-    return u2d, cell, fail, ssp * (u2d + cell)
+    return u2d, cell, fail, reward(ssp, u2d, cell)
 
 
-def clip_rounding(t_trans, *arrays, names=("u2d", "cellular", "failed")):
-    """Clip rounding-level excursions out of [0, 1] in place; anything larger is a bug.
+def reward(ssp, u2d, cellular):
+    r"""The reward of a cycle, :math:`r_i = p_{ss,i} (p^u_{ts,i} + p^c_{ts,i})` (Section V-B).
 
-    Validated inputs, no checks: ``t_trans`` the frames of the transmission part,
-    ``arrays`` the chain's results (named by ``names`` in the error message).
-
-    The chain accepts ``PU + PC`` up to ``1 + PROB_SUM_TOL`` (``P_ts`` saturates at 1 by
-    rounding upstream), so ``failed = 1 - u2d - cellular`` may come out a few ulps below
-    0 (``PROB_SUM_TOL``'s note).  Clipped are only such excursions, bounded by the
-    accepted per-frame excess over ``T_t`` frames plus the chain's own rounding
-    (``ROW_SUM_TOL``); anything larger raises (an internal error, never for valid input).
+    Validated inputs, no checks (arrays that broadcast).  The one place this product is
+    formed (the cycle, the environment's tables, the maps, the exact optimum); the sum is
+    clipped at 1, which it can exceed by an ulp although each term is at most 1.
     """
-    slack = ROW_SUM_TOL + t_trans * PROB_SUM_TOL
-    for name, arr in zip(names, arrays):
-        if arr.size == 0:
-            continue
-        lo, hi = arr.min(), arr.max()
-        if not (lo >= -slack and hi <= 1.0 + slack):
-            raise FloatingPointError(f"internal error: the inner chain's {name} left [0, 1] "
-                                     f"beyond rounding (min {lo!r}, max {hi!r})")
-        if lo < 0.0 or hi > 1.0:
-            np.clip(arr, 0.0, 1.0, out=arr)
+    return ssp * np.minimum(u2d + cellular, 1.0)

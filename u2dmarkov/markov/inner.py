@@ -40,11 +40,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .inputs import _SMALL, _check_inputs, _check_max_work, _check_scores
-from .matrix import MATRIX_MAX_UAVS, _matrix_kernel
+from .inputs import PROB_SUM_TOL, _SMALL, _check_inputs, _check_max_work, _check_scores
+from .matrix import MATRIX_MAX_UAVS, ROW_SUM_TOL, _matrix_kernel
 from ..util.checks import as_choice, as_int, as_real_array, frozen
 
-__all__ = ["Absorption", "absorption", "allocate", "ALGORITHMS", "CHAIN_MAX_WORK"]
+__all__ = ["Absorption", "absorption", "allocate", "ALGORITHMS", "CHAIN_MAX_WORK",
+           "clip_rounding"]
 
 #: ... and with at most this many UAVs it skips the restriction to candidates.
 _COMPACT_ABOVE = 16
@@ -292,6 +293,9 @@ def _forward(ranks, pu_l, pc_l, sc_l, k, m, max_work, n):
                 cell[a] += q * pc_t[a]
             if t == last:
                 continue
+            work += 1 << len(served)             # counted before the 2^|served| branches
+            if work > max_work:                  # are built: a runaway costs no memory
+                _refuse_work(max_work, "recursion", n, k, t_t)
             probs, gone = [q], [0]
             for a in served:
                 s = sc_t[a]
@@ -299,9 +303,6 @@ def _forward(ranks, pu_l, pc_l, sc_l, k, m, max_work, n):
                 bit = 1 << a
                 probs = [x * f for x in probs] + [x * s for x in probs]
                 gone = gone + [g | bit for g in gone]
-            work += len(probs)
-            if work > max_work:
-                _refuse_work(max_work, "recursion", n, k, t_t)
             for x, g in zip(probs, gone):
                 if x != 0.0:
                     child = mask & ~g
@@ -312,10 +313,39 @@ def _forward(ranks, pu_l, pc_l, sc_l, k, m, max_work, n):
 
 # --------------------------------------------------------------------------- public
 def _absorb(pu, pc, k, algorithm, rank_score, max_work=CHAIN_MAX_WORK):
-    """``(u2d, cellular, failed)`` of validated inputs with the chosen algorithm."""
+    """``(u2d, cellular, failed)`` of validated inputs with the chosen algorithm, each in
+    [0, 1] (:func:`clip_rounding`)."""
     if algorithm == "matrix":
-        return _matrix_kernel(pu, pc, k, rank_score)
-    return _recursion_kernel(pu, pc, k, rank_score, max_work)
+        out = _matrix_kernel(pu, pc, k, rank_score)
+    else:
+        out = _recursion_kernel(pu, pc, k, rank_score, max_work)
+    clip_rounding(pu.shape[0], *out)
+    return out
+
+
+def clip_rounding(t_trans, *arrays, names=("u2d", "cellular", "failed")):
+    """Clip rounding-level excursions out of [0, 1] in place; anything larger is a bug.
+
+    Validated inputs, no checks: ``t_trans`` the frames of the transmission part,
+    ``arrays`` the chain's results (named by ``names`` in the error message).
+
+    The chain accepts ``PU + PC`` up to ``1 + PROB_SUM_TOL`` (``P_ts`` saturates at 1 by
+    rounding upstream), so ``failed = 1 - u2d - cellular`` may come out a few ulps below
+    0 (``PROB_SUM_TOL``'s note).  Clipped are only such excursions, bounded by the
+    accepted per-frame excess over ``T_t`` frames plus the chain's own rounding
+    (``ROW_SUM_TOL``); anything larger raises (an internal error, never for valid input).
+    """
+    slack = ROW_SUM_TOL + t_trans * PROB_SUM_TOL
+    for name, arr in zip(names, arrays):
+        if arr.size == 0:
+            continue
+        lo, hi = arr.min(), arr.max()
+        if not (lo >= -slack and hi <= 1.0 + slack):
+            raise FloatingPointError(f"internal error: the inner chain's {name} left [0, 1] "
+                                     f"beyond rounding (min {lo!r}, max {hi!r})")
+        if lo < 0.0 or hi > 1.0:
+            np.clip(arr, 0.0, 1.0, out=arr)
+
 
 
 def absorption(PU, PC, n_subchannels, algorithm="recursion", scores=None, *,

@@ -60,7 +60,8 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import brentq
 
-from .cycle import clip_rounding
+from .cycle import reward
+from .inner import clip_rounding
 from .focal import focal_absorption_kernel
 from ..model.link import MODE_METHODS, build_link_state
 from ..model.params import H_MODEL_MAX, H_MODEL_MIN, Params, as_params
@@ -240,7 +241,7 @@ def plane_map(device=FIG9A_DEVICE, target=FIG9A_TARGET, altitude=100.0, params=N
     cols = _states_frame(_modes(uav, device, p, method, show), mode_o, p, threshold)
     ssp = ssp_cycle(uav, uav, target, p)
     df = pd.DataFrame(dict(x=uav[:, 0], y=uav[:, 1], **cols, ssp=ssp,
-             valid=ssp * (cols["u2d"] + cols["cellular"])))
+             valid=reward(ssp, cols["u2d"], cols["cellular"])))
     return PlaneMap(df, (ax, ax), other_dev, p, threshold, time.perf_counter() - t0,
                     dict(device=device, target=target, altitude=altitude, seed=seed,
            method=method))
@@ -278,7 +279,7 @@ def line_map(altitude=100.0, params=None, grid=201, seed=0, threshold=DOMINANCE_
     cols = _states_frame(_modes(uav, device, p, method, show), mode_o, p, threshold)
     ssp = ssp_cycle(uav, uav, uav * np.array([1.0, 1.0, 0.0]), p)
     df = pd.DataFrame(dict(l_bd=bd, l_bt=bt, **cols, ssp=ssp,
-             valid=ssp * (cols["u2d"] + cols["cellular"])))
+             valid=reward(ssp, cols["u2d"], cols["cellular"])))
     return PlaneMap(df, (ax, ax), other_dev, p, threshold, time.perf_counter() - t0,
                     dict(altitude=altitude, seed=seed, method=method, ray_deg=ray_deg))
 
