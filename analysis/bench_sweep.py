@@ -27,7 +27,8 @@ SPEC = {"algos": ["dqn"], "topology_seeds": [0], "max_cycles": 30, "hidden": 3,
 
 
 def one_pass(runs, workers, episodes, exploitability):
-    from u2dmarkov.runs.sweep import read_runs, run_sweep
+    from u2dmarkov.runs.execute import run_sweep
+    from u2dmarkov.runs.folder import read_runs
 
     spec = {**SPEC, "seeds": runs, "episodes": episodes, "exploitability": exploitability}
     with tempfile.TemporaryDirectory() as out:

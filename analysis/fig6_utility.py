@@ -31,7 +31,8 @@ import numpy as np
 import pandas as pd
 
 from u2dmarkov import Params
-from u2dmarkov.runs import sweep as S
+from u2dmarkov.runs.folder import RUNS
+from u2dmarkov.runs.spec import DETERMINISTIC_ALGOS, REFERENCES, SweepSpec, load_spec
 
 from . import learning_common as L
 from . import learning_sweep as LS
@@ -47,7 +48,6 @@ NAME = "fig6_utility"
 SPEC = LS.SPECS_DIR / "fig6.toml"
 LEARNERS = ("dqn", "shared_dqn", "vdn", "pg", "iql")
 BASELINES = ("hover", "to-target")
-REFERENCES = S.REFERENCES
 #: Quick mode: every algo on a tiny set-up (~25 s of CPU).
 QUICK_SPEC = {"algos": list(LEARNERS + BASELINES + REFERENCES), "seeds": 2,
               "topology_seeds": [0, 1], "budget": 100, "max_cycles": L.QUICK_CYCLES,
@@ -59,15 +59,15 @@ FULL_WORKERS = max(1, min(2, os.cpu_count() or 1))
 K = "n_subchannels"
 
 
-def sweep_spec(quick=False) -> S.SweepSpec:
+def sweep_spec(quick=False) -> SweepSpec:
     """Fig. 6's sweep: :data:`QUICK_SPEC` or the committed :data:`SPEC`."""
-    return S.SweepSpec.from_dict(QUICK_SPEC, "fig6 quick spec") if quick else S.load_spec(SPEC)
+    return SweepSpec.from_dict(QUICK_SPEC, "fig6 quick spec") if quick else load_spec(SPEC)
 
 
 def main(out_dir=None, quick=False, seed=0, workers=None):
     """Run or resume the Fig. 6 sweep into ``<out_dir>/runs/fig6``, then summarise it
     (:func:`from_stored`).  ``seed`` is not used: the spec fixes the seeds (a sweep's run
-    seeds are derived from each run's identity, :func:`u2dmarkov.runs.sweep.run_seed`)."""
+    seeds are derived from each run's identity, :func:`u2dmarkov.runs.spec.run_seed`)."""
     folder = LS.runs_dir(out_dir, "fig6")
     LS.run(sweep_spec(quick), folder, workers or (1 if quick else FULL_WORKERS),
            progress=not quick)
@@ -83,11 +83,11 @@ def from_stored(out_dir=None, quick=False):
     name = NAME + ("_quick" if quick else "")
     table = summary(df)
     _plot(table, df, sweep_spec(quick), out_dir, name, quick)
-    return verdicts(df, name + ".png"), [f"runs/fig6/{S.RUNS}"]
+    return verdicts(df, name + ".png"), [f"runs/fig6/{RUNS}"]
 
 
 def _exact(algo):
-    return algo in S.DETERMINISTIC_ALGOS
+    return algo in DETERMINISTIC_ALGOS
 
 
 def summary(df) -> pd.DataFrame:

@@ -35,7 +35,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from u2dmarkov.runs import sweep as S
+from u2dmarkov.runs.folder import RUNS
+from u2dmarkov.runs.spec import SweepSpec, load_spec
 
 from . import fig6_utility as F6
 from . import learning_common as L
@@ -65,9 +66,9 @@ def sweep_specs(quick=False):
     """The learning-rate and depth sweeps: (``QUICK_LR``, ``QUICK_DEPTH``) or the committed
     (``LR_SPEC``, ``DEPTH_SPEC``)."""
     if quick:
-        return (S.SweepSpec.from_dict(QUICK_LR, "fig7 quick lr spec"),
-                S.SweepSpec.from_dict(QUICK_DEPTH, "fig7 quick depth spec"))
-    return S.load_spec(LR_SPEC), S.load_spec(DEPTH_SPEC)
+        return (SweepSpec.from_dict(QUICK_LR, "fig7 quick lr spec"),
+                SweepSpec.from_dict(QUICK_DEPTH, "fig7 quick depth spec"))
+    return load_spec(LR_SPEC), load_spec(DEPTH_SPEC)
 
 
 def _base_z(quick):
@@ -119,7 +120,7 @@ def from_stored(out_dir=None, quick=False):
     """The curve table, the figure and the verdicts from the stored runs; returns
     ``(verdicts, [runs tables])``.  ``FileNotFoundError`` if Fig. 6's folder has no rows."""
     rows = _rows(out_dir, quick)
-    used = sorted({f"runs/{f}/{S.RUNS}" for f in rows.folder})
+    used = sorted({f"runs/{f}/{RUNS}" for f in rows.folder})
     name = NAME + ("_quick" if quick else "")
     table = curves(rows, out_dir)
     _plot(table, rows, out_dir, name, quick)

@@ -4,7 +4,7 @@ comparisons of :mod:`analysis.stats` on a runs table.
 
 A figure's sweep folder is ``<out_dir>/runs/<name>`` (``figures/runs/fig6`` for the full
 run, ``figures/quick/runs/fig6`` in quick mode): the same code runs both, only the spec
-differs.  :func:`run` resumes a folder (:func:`u2dmarkov.runs.sweep.run_sweep`), so a long run
+differs.  :func:`run` resumes a folder (:func:`u2dmarkov.runs.execute.run_sweep`), so a long run
 can span sessions; :func:`read` gives its rows (``FileNotFoundError`` if it has none).
 """
 from __future__ import annotations
@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from u2dmarkov.runs import sweep as S
+from u2dmarkov.runs import execute
+from u2dmarkov.runs.folder import CURVE, RUNS, RUNS_DIR, read_runs
 
 from . import stats
 from .common import out_dir_or_default
@@ -36,17 +37,17 @@ def run(spec, folder, workers=1, progress=False):
     """Run or resume ``spec`` into ``folder`` on ``workers`` local processes (1: here)."""
     if workers > 1:
         with cf.ProcessPoolExecutor(workers) as ex:
-            return S.run_sweep(spec, folder, ex, progress=progress)
-    return S.run_sweep(spec, folder, progress=progress)
+            return execute.run_sweep(spec, folder, ex, progress=progress)
+    return execute.run_sweep(spec, folder, progress=progress)
 
 
 def read(folder) -> pd.DataFrame:
     """The finished rows of a sweep folder (status ``ok``); ``FileNotFoundError`` if the
     folder has no ``runs.csv``."""
-    path = Path(folder) / S.RUNS
+    path = Path(folder) / RUNS
     if not path.is_file():
-        raise FileNotFoundError(f"no sweep rows in {str(folder)!r} ({S.RUNS} missing)")
-    df = S.read_runs(folder)
+        raise FileNotFoundError(f"no sweep rows in {str(folder)!r} ({RUNS} missing)")
+    df = read_runs(folder)
     return df[df.status == "ok"].reset_index(drop=True)
 
 
@@ -55,7 +56,7 @@ def read_curves(folder, rows) -> pd.DataFrame:
     row's ``key``, ``algo`` and ``topology_seed``; rows without a curve file are skipped."""
     parts = []
     for r in rows.itertuples(index=False):
-        path = Path(folder) / S.RUNS_DIR / r.key / S.CURVE
+        path = Path(folder) / RUNS_DIR / r.key / CURVE
         if path.is_file():
             c = pd.read_csv(path)
             c.insert(0, "key", r.key)

@@ -21,7 +21,7 @@ its own utility, and without competitors its optimum is exactly computable.
   ``U_opt`` is what Proposition 3 costs where it fails.
 * The **DQN** (the runs of the sweep spec: ``analysis/specs/prop34.toml``, 30
   configurations x 3 learner seeds, Z = 3, 1 500 environment steps): each run trained by
-  :func:`u2dmarkov.runs.sweep.train_run` with the run's ``run_seed`` (what ``u2dmarkov sweep``
+  :func:`u2dmarkov.runs.execute.train_run` with the run's ``run_seed`` (what ``u2dmarkov sweep``
   runs, so every DQN row is the sweep's row; ``u2dmarkov train --seed RUN_SEED
   --topology-seed c`` repeats it) and its greedy trajectory tested.  The sweep's
   ``runs.csv`` does not hold trajectories, so the analysis trains the runs itself, one
@@ -60,7 +60,8 @@ import pandas as pd
 from u2dmarkov import Params
 from u2dmarkov.game.env import LatticeEnv
 from u2dmarkov.game.optimum import backward_induction, reward_table, solve_uav
-from u2dmarkov.runs.sweep import SweepSpec, load_spec, train_run
+from u2dmarkov.runs.execute import train_run
+from u2dmarkov.runs.spec import SweepSpec, load_spec
 
 from . import learning_common as L
 from . import stats
@@ -191,7 +192,7 @@ def _path_table(config, policy, seed, tr):
 
 def _dqn_run(env, run, spec, cache):
     """The greedy trajectory ``(C + 1, 3)`` and utility of one DQN run of the spec: the
-    sweep's run (:func:`u2dmarkov.runs.sweep.train_run`, the run's seed, BLAS on one thread as
+    sweep's run (:func:`u2dmarkov.runs.execute.train_run`, the run's seed, BLAS on one thread as
     in a sweep worker), from the cache file when an earlier run stored it
     (:func:`analysis.learning_common.cached_evaluation`)."""
     from threadpoolctl import threadpool_limits

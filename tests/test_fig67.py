@@ -16,7 +16,7 @@ from analysis import fig6_utility as F6
 from analysis import fig7_learning as F7
 from analysis import learning_sweep as LS
 from analysis import registry
-from u2dmarkov.runs import sweep as S
+from u2dmarkov.runs import execute as E, folder as F, spec as SP
 from u2dmarkov.markov.chain import cycle
 from u2dmarkov.game.env import LatticeEnv
 
@@ -37,8 +37,8 @@ def _key(v):
 
 def test_fig6_quick_runs_every_algo_and_the_summary_is_recomputable(quick):
     out, _, _ = quick
-    runs = pd.read_csv(out / "runs" / "fig6" / S.RUNS)
-    spec = S.SweepSpec.from_dict(F6.QUICK_SPEC)
+    runs = pd.read_csv(out / "runs" / "fig6" / F.RUNS)
+    spec = SP.SweepSpec.from_dict(F6.QUICK_SPEC)
     assert set(runs.algo) == set(F6.QUICK_SPEC["algos"]) and len(runs) == spec.n_runs
     table = pd.read_csv(out / "fig6_utility_quick.csv")
     assert list(table.columns) == ["quantity", "algo", "K", "mean", "ci_low", "ci_high",
@@ -50,7 +50,7 @@ def test_fig6_quick_runs_every_algo_and_the_summary_is_recomputable(quick):
         by = g.groupby("topology_seed")[r.quantity]
         assert r.mean == pytest.approx(by.mean().mean(), rel=REL)
         assert (r.n_runs, r.n_topologies) == (len(g), by.ngroups)
-        if r.algo in S.DETERMINISTIC_ALGOS:
+        if r.algo in SP.DETERMINISTIC_ALGOS:
             assert r.ci_low == r.ci_high == pytest.approx(r.mean, rel=REL)
         else:
             v = (by.var(ddof=1) / by.count()).to_numpy() / by.ngroups ** 2
@@ -64,7 +64,7 @@ def test_fig6_quick_runs_every_algo_and_the_summary_is_recomputable(quick):
 def test_fig6_hover_rows_against_the_chain(quick):
     """Hovering repeats one cycle: U = sum_i r_i (1 - rho^C) / (1 - rho), r from chain.cycle."""
     out, _, _ = quick
-    runs = pd.read_csv(out / "runs" / "fig6" / S.RUNS)
+    runs = pd.read_csv(out / "runs" / "fig6" / F.RUNS)
     q = F6.QUICK_SPEC
     for r in runs[runs.algo == "hover"].itertuples():
         p = um.Params(**q["params"], n_subchannels=int(r.n_subchannels))
@@ -77,7 +77,7 @@ def test_fig6_hover_rows_against_the_chain(quick):
 
 def test_fig6_references_bracket_every_joint_policy(quick):
     out, _, _ = quick
-    runs = pd.read_csv(out / "runs" / "fig6" / S.RUNS)
+    runs = pd.read_csv(out / "runs" / "fig6" / F.RUNS)
     for (t, k), g in runs.groupby(["topology_seed", "n_subchannels"]):
         tot = g.set_index("key").total_utility
         bound = g[g.algo == "coop-bound"].total_utility.item()
@@ -154,7 +154,7 @@ def test_the_report_recomputes_the_learning_verdicts_without_training(quick, mon
 
     def no_training(*a, **k):
         raise AssertionError("trained")
-    monkeypatch.setattr(S, "run_sweep", no_training)
+    monkeypatch.setattr(E, "run_sweep", no_training)
     registry.run_all([], out, quick=True, log=lambda m: None)
     report = json.loads((out / "report.json").read_text())
     got = [(v["claim"], v["verdict"], v["numbers"]) for v in report
@@ -164,7 +164,7 @@ def test_the_report_recomputes_the_learning_verdicts_without_training(quick, mon
 
 
 def _committed(name):
-    return (ROOT / "figures" / "runs" / name / S.RUNS).is_file()
+    return (ROOT / "figures" / "runs" / name / F.RUNS).is_file()
 
 
 @pytest.mark.skipif(not _committed("fig6"), reason="no committed figures/runs/fig6")

@@ -1,5 +1,6 @@
-"""Tests of the sweep runner (u2dmarkov.runs.sweep, ``u2dmarkov sweep``): the spec, run seeds,
-resuming, atomic rows under kill -9 and concurrency, exploitability, and a dask cluster."""
+"""Tests of the sweep runner (u2dmarkov.runs: spec, execute, folder; ``u2dmarkov sweep``): the
+spec, run seeds, resuming, atomic rows under kill -9 and concurrency, exploitability, and a
+dask cluster."""
 import concurrent.futures as cf
 import csv
 import itertools
@@ -16,7 +17,7 @@ import numpy as np
 import pytest
 
 import u2dmarkov as um
-from u2dmarkov.runs import sweep as S
+from u2dmarkov.runs import execute as E, folder as F, spec as SP
 from u2dmarkov.game.env import HOVER, LatticeEnv
 from u2dmarkov.game.equilibrium import exploitability
 
@@ -50,7 +51,7 @@ def _toml(spec):
 
 def _rows(folder):
     """runs.csv as {key: row without the time columns}."""
-    with open(Path(folder) / S.RUNS, newline="") as fh:
+    with open(Path(folder) / F.RUNS, newline="") as fh:
         rows = list(csv.DictReader(fh))
     return {r["key"]: {k: v for k, v in r.items() if k not in TIME_COLUMNS} for r in rows}
 
@@ -64,14 +65,14 @@ def _cli(*args, **kw):
 def reference(tmp_path_factory):
     """The TINY sweep run here, serially: the reference every other way must equal."""
     out = tmp_path_factory.mktemp("reference")
-    report = S.run_sweep(TINY, out)
+    report = E.run_sweep(TINY, out)
     assert (report.total, report.skipped, report.done) == (16, 0, 16)
     return out
 
 
 # ----------------------------------------------------------------------------- the spec
 def test_spec_runs_keys_and_columns():
-    spec = S.SweepSpec.from_dict(TINY)
+    spec = SP.SweepSpec.from_dict(TINY)
     runs = spec.runs()
     assert len(runs) == spec.n_runs == 16             # (3 learners x 2 seeds + 2 fixed) x 2 K
     assert len({r.key for r in runs}) == 16
@@ -82,8 +83,8 @@ def test_spec_runs_keys_and_columns():
                               "n_subchannels", "episodes", "budget", "status",
                               "total_utility", "utility_uav_0", "utility_uav_1",
                               "exploitability", "train_seconds", "seconds", "cpu_seconds"]
-    assert S.SweepSpec.from_dict(spec.to_dict()) == spec
-    budget = S.SweepSpec.from_dict({**{k: v for k, v in TINY.items() if k != "episodes"},
+    assert SP.SweepSpec.from_dict(spec.to_dict()) == spec
+    budget = SP.SweepSpec.from_dict({**{k: v for k, v in TINY.items() if k != "episodes"},
                                     "budget": 40})
     assert budget.episodes == 10 and budget.budget == 40 and budget.runs() == runs
     task = [r for r in runs if r.algo == "iql"][0].task(spec)
@@ -94,7 +95,7 @@ def test_spec_runs_keys_and_columns():
 @pytest.mark.parametrize("change, key", [
     ({"sedes": 3}, "sedes is not a spec key"),
     ({"algos": None}, "algos must be a non-empty list"),
-    ({"algos": ["dqn", "ppo"]}, r"algos has unknown algo\(s\) \['ppo'\]"),
+    ({"algos": ["dqn", "ppo"]}, r"algos has unknown value\(s\) \['ppo'\]"),
     ({"algos": ["dqn", "dqn"]}, "algos has repeated values"),
     ({"seeds": [0, 0]}, "seeds has repeated values"),
     ({"seeds": 0}, "seeds must be a count >= 1"),
@@ -103,8 +104,8 @@ def test_spec_runs_keys_and_columns():
     ({"episodes": 0}, "episodes must be an integer >= 1"),
     ({"episodes": 2.5}, "episodes must be an integer >= 1"),
     ({"max_cycles": 0}, "max_cycles must be an integer >= 1"),
-    ({"hidden": 2}, r"hidden must be a hidden-layer preset, one of \[0, 1, 3, 5\]"),
-    ({"lr": 0.0}, r"lr must be a learning rate in \(0, 1\]"),
+    ({"hidden": 2}, r"hidden must be a hidden-layer preset, one of \(0, 1, 3, 5\)"),
+    ({"lr": 0.0}, r"lr must be in \(0, 1\]"),
     ({"exploitability": "yes"}, "exploitability must be true or false"),
     ({"eval_every": 0}, "eval_every must be an integer >= 1"),
     ({"params": {"n_uav": 2}}, r"params: unknown Params field\(s\) \['n_uav'\]"),
@@ -115,7 +116,7 @@ def test_spec_runs_keys_and_columns():
     ({"cross": {"n_uavs": [2]}}, "cross.n_uavs is also given as a fixed value"),
     ({"cross": {"hidden": [1]}}, "cross.hidden is also given as a fixed value"),
     ({"cross": {"fading": ["a b"]}}, "cross.fading value 'a b' must be letters"),
-    ({"cross": {"lr": [2.0]}}, r"cross.lr must be a learning rate in \(0, 1\]"),
+    ({"cross": {"lr": [2.0]}}, r"cross.lr must be in \(0, 1\], got 2.0 \(a learning rate"),
     ({"cross": {"h_start": [100.0, 200.0]}},
      "cross h_start=200.0: Params.h_start must be in"),
 ])
@@ -124,21 +125,21 @@ def test_spec_errors_name_the_key(change, key):
     if change.get("algos", 0) is None:
         bad["algos"] = []
     with pytest.raises(ValueError, match=f"^spec: {key}"):
-        S.SweepSpec.from_dict(bad)
+        SP.SweepSpec.from_dict(bad)
 
 
 def test_spec_missing_keys_and_size_bound():
     for key in ("algos", "seeds", "topology_seeds"):
         with pytest.raises(ValueError, match=f"spec: {key} is missing"):
-            S.SweepSpec.from_dict({k: v for k, v in TINY.items() if k != key})
+            SP.SweepSpec.from_dict({k: v for k, v in TINY.items() if k != key})
     with pytest.raises(ValueError, match="budget must be a whole number of episodes"):
-        S.SweepSpec.from_dict({**{k: v for k, v in TINY.items() if k != "episodes"},
+        SP.SweepSpec.from_dict({**{k: v for k, v in TINY.items() if k != "episodes"},
                                "budget": 42})
     with pytest.raises(ValueError, match="expands to 200,000 runs, over MAX_RUNS"):
-        S.SweepSpec.from_dict({**TINY, "algos": ["dqn"], "seeds": 1000,
+        SP.SweepSpec.from_dict({**TINY, "algos": ["dqn"], "seeds": 1000,
                                "topology_seeds": 100})
     with pytest.raises(TypeError, match="spec must be a SweepSpec, a dict or a path"):
-        S.run_sweep(["dqn"], "unused")
+        E.run_sweep(["dqn"], "unused")
 
 
 def test_cli_bad_spec_is_one_line_and_exit_2(tmp_path):
@@ -160,14 +161,14 @@ def test_cli_bad_spec_is_one_line_and_exit_2(tmp_path):
 
 # ----------------------------------------------------------------------------- seeds
 def test_run_seed_is_a_pure_function_of_the_identity():
-    a = S.Run("dqn", 3, 1, (("n_subchannels", 2),))
-    b = S.Run("dqn", 3, 1, (("n_subchannels", 2),))
-    assert a.run_seed == b.run_seed == S.run_seed(a.identity)
-    others = [S.Run("dqn", 4, 1, (("n_subchannels", 2),)), S.Run("pg", 3, 1, (("n_subchannels", 2),)),
-              S.Run("dqn", 3, 0, (("n_subchannels", 2),)), S.Run("dqn", 3, 1, (("n_subchannels", 3),))]
+    a = SP.Run("dqn", 3, 1, (("n_subchannels", 2),))
+    b = SP.Run("dqn", 3, 1, (("n_subchannels", 2),))
+    assert a.run_seed == b.run_seed == SP.run_seed(a.identity)
+    others = [SP.Run("dqn", 4, 1, (("n_subchannels", 2),)), SP.Run("pg", 3, 1, (("n_subchannels", 2),)),
+              SP.Run("dqn", 3, 0, (("n_subchannels", 2),)), SP.Run("dqn", 3, 1, (("n_subchannels", 3),))]
     seeds = {r.run_seed for r in others} | {a.run_seed}
     assert len(seeds) == 5 and all(0 <= s < 2 ** 32 for s in seeds)
-    assert S.Run("hover", None, 1).run_seed is None
+    assert SP.Run("hover", None, 1).run_seed is None
 
 
 def test_sub_sweep_on_a_process_pool_gives_the_same_rows(reference, tmp_path):
@@ -176,7 +177,7 @@ def test_sub_sweep_on_a_process_pool_gives_the_same_rows(reference, tmp_path):
     sub = {**TINY, "algos": ["to-target", "pg", "dqn"], "seeds": [1],
            "cross": {"n_subchannels": [2]}}
     with cf.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
-        report = S.run_sweep(sub, tmp_path, ex)
+        report = E.run_sweep(sub, tmp_path, ex)
     assert report.done == 3
     got, ref = _rows(tmp_path), _rows(reference)
     assert set(got) == {"to-target-t0-n_subchannels=2", "pg-t0-s1-n_subchannels=2",
@@ -189,7 +190,7 @@ def test_a_thread_pool_gives_the_same_rows(reference, tmp_path):
     """Tasks in threads of one process (as on a dask worker with several threads): each
     thread has its own cached envs, and the rows equal the serial ones."""
     with cf.ThreadPoolExecutor(2) as ex:
-        assert S.run_sweep(TINY, tmp_path, ex).done == 16
+        assert E.run_sweep(TINY, tmp_path, ex).done == 16
     assert _rows(tmp_path) == _rows(reference)
 
 
@@ -201,7 +202,7 @@ def test_a_row_is_reproduced_by_u2dmarkov_train_with_its_run_seed(reference, alg
     spec's settings as options), on a fresh env without precomputed tables."""
     from u2dmarkov.cli.main import main
 
-    row = S.read_runs(reference)
+    row = F.read_runs(reference)
     row = row[(row.algo == algo) & (row.n_subchannels == 2)].iloc[1]
     argv = ["train", "--algo", algo, "--seed", str(int(row.run_seed)), "--topology-seed", "0",
             "--episodes", "10", "--max-cycles", "4", "--n-uavs", "2", "--cell-radius", "100",
@@ -220,11 +221,11 @@ def test_every_learner_of_the_protocol_runs_in_a_sweep(tmp_path):
     the spec's budget: each row's total is training.train's on that budget."""
     from u2dmarkov.learn.training import ALGOS, learner_config, train
 
-    assert set(ALGOS) <= set(S.SWEEP_ALGOS)
+    assert set(ALGOS) <= set(SP.SWEEP_ALGOS)
     spec = {**TINY, "algos": ["shared_dqn", "vdn"], "seeds": 1, "episodes": 3,
             "exploitability": False, "cross": {}}
-    assert S.run_sweep(spec, tmp_path).done == 2
-    rows = S.read_runs(tmp_path)
+    assert E.run_sweep(spec, tmp_path).done == 2
+    rows = F.read_runs(tmp_path)
     env = LatticeEnv.random(um.Params(n_uavs=2, cell_radius=100.0), seed=0, max_cycles=4)
     for _, row in rows.iterrows():
         assert row.budget == 12
@@ -234,7 +235,7 @@ def test_every_learner_of_the_protocol_runs_in_a_sweep(tmp_path):
 
 # ----------------------------------------------------------------------------- outputs
 def test_rows_and_curves(reference):
-    rows = S.read_runs(reference)
+    rows = F.read_runs(reference)
     assert len(rows) == 16 and set(rows.status) == {"ok"}
     assert np.allclose(rows.total_utility, rows.utility_uav_0 + rows.utility_uav_1,
                        rtol=0, atol=1e-12)
@@ -253,7 +254,7 @@ def test_rows_and_curves(reference):
     assert hover.total_utility == ev.total_utility
     assert hover.exploitability == pytest.approx(exploitability(env, ev).exploitability, abs=0)
     for key in learners.key:
-        curve = np.genfromtxt(reference / S.RUNS_DIR / key / S.CURVE, delimiter=",",
+        curve = np.genfromtxt(reference / F.RUNS_DIR / key / F.CURVE, delimiter=",",
                               names=True)
         assert curve["episode"].tolist() == list(range(1, 11))
         assert curve["env_steps"].tolist() == [4 * e for e in range(1, 11)]
@@ -262,17 +263,17 @@ def test_rows_and_curves(reference):
         assert greedy.tolist() == [e % 5 == 0 for e in range(1, 11)]
         # the last greedy point is the row's
         assert curve["greedy_total"][-1] == rows.set_index("key").total_utility[key]
-    assert not (reference / S.RUNS_DIR / "hover-t0-n_subchannels=1").exists()
-    meta = json.loads((reference / S.SPEC_FILE).read_text())
-    assert meta["fixed"] == S.SweepSpec.from_dict(TINY).fixed()
+    assert not (reference / F.RUNS_DIR / "hover-t0-n_subchannels=1").exists()
+    meta = json.loads((reference / F.SPEC_FILE).read_text())
+    assert meta["fixed"] == SP.SweepSpec.from_dict(TINY).fixed()
 
 
 def test_rerun_skips_finished_runs_and_a_grown_spec_runs_only_the_new(reference, tmp_path):
-    S.run_sweep({**TINY, "seeds": [0]}, tmp_path)
+    E.run_sweep({**TINY, "seeds": [0]}, tmp_path)
     assert len(_rows(tmp_path)) == 10
-    report = S.run_sweep(TINY, tmp_path)                  # one more seed: the rest only
+    report = E.run_sweep(TINY, tmp_path)                  # one more seed: the rest only
     assert (report.total, report.skipped, report.done) == (16, 10, 6)
-    again = S.run_sweep(TINY, tmp_path)
+    again = E.run_sweep(TINY, tmp_path)
     assert (again.skipped, again.done) == (16, 0)
     assert _rows(tmp_path) == _rows(reference)
 
@@ -284,10 +285,10 @@ def test_grown_algos_add_the_cooperative_references_and_keep_the_finished_rows(
     from u2dmarkov.game.equilibrium import cooperative_ascent, cooperative_upper_bound
     from u2dmarkov.game.policies import evaluate, to_target_policy
 
-    S.run_sweep(TINY, tmp_path)
+    E.run_sweep(TINY, tmp_path)
     before = _rows(tmp_path)
     grown = {**TINY, "algos": TINY["algos"] + ["coop-ascent", "coop-bound"]}
-    report = S.run_sweep(grown, tmp_path)
+    report = E.run_sweep(grown, tmp_path)
     assert (report.total, report.skipped, report.done) == (20, 16, 4)
     rows = _rows(tmp_path)
     assert {k: rows[k] for k in before} == before == _rows(reference)
@@ -316,22 +317,22 @@ def test_grown_algos_add_the_cooperative_references_and_keep_the_finished_rows(
 
 
 def test_an_incomparable_spec_is_refused(reference, tmp_path):
-    S.run_sweep({**TINY, "algos": ["hover"]}, tmp_path)
-    before = (tmp_path / S.RUNS).read_bytes()
+    E.run_sweep({**TINY, "algos": ["hover"]}, tmp_path)
+    before = (tmp_path / F.RUNS).read_bytes()
     for change, what in (({"episodes": 20}, "episodes: folder 10, spec 20"),
                          ({"params": {"n_uavs": 2, "cell_radius": 90.0}}, "params: folder"),
                          ({"exploitability": False}, "exploitability"),
                          ({"cross": {"n_subchannels": [1], "r_th": [1.0]}}, "cross_keys")):
         with pytest.raises(ValueError, match=f"not comparable with this spec.*{what}"):
-            S.run_sweep({**TINY, **change}, tmp_path)
-    assert (tmp_path / S.RUNS).read_bytes() == before
-    (tmp_path / S.SPEC_FILE).write_text("{}")
+            E.run_sweep({**TINY, **change}, tmp_path)
+    assert (tmp_path / F.RUNS).read_bytes() == before
+    (tmp_path / F.SPEC_FILE).write_text("{}")
     with pytest.raises(ValueError, match="is not a sweep's spec.json"):
-        S.run_sweep(TINY, tmp_path)
+        E.run_sweep(TINY, tmp_path)
 
 
 def test_a_diverged_run_is_a_row_and_a_failed_run_stops_the_sweep(tmp_path, monkeypatch):
-    real = S.train_run
+    real = E.train_run
 
     def flaky(env, algo, *a, **kw):
         if algo == "pg":
@@ -340,14 +341,14 @@ def test_a_diverged_run_is_a_row_and_a_failed_run_stops_the_sweep(tmp_path, monk
             raise KeyError("a bug")
         return real(env, algo, *a, **kw)
 
-    monkeypatch.setattr(S, "train_run", flaky)
+    monkeypatch.setattr(E, "train_run", flaky)
     spec = {**TINY, "algos": ["dqn", "pg", "iql"], "seeds": [0],
             "cross": {"n_subchannels": [1]}}
-    with pytest.raises(S.SweepRunError, match="run iql-t0-s0-n_subchannels=1 failed: "
+    with pytest.raises(E.SweepRunError, match="run iql-t0-s0-n_subchannels=1 failed: "
                                               "KeyError") as info:
-        S.run_sweep(spec, tmp_path)
+        E.run_sweep(spec, tmp_path)
     assert info.value.key == "iql-t0-s0-n_subchannels=1"
-    rows = S.read_runs(tmp_path).set_index("key")
+    rows = F.read_runs(tmp_path).set_index("key")
     assert rows.status.to_dict() == {"dqn-t0-s0-n_subchannels=1": "ok",
                                      "pg-t0-s0-n_subchannels=1": "diverged"}
     assert rows.loc["pg-t0-s0-n_subchannels=1"][
@@ -358,32 +359,32 @@ def test_each_run_pins_blas_to_one_thread(tmp_path, monkeypatch):
     from threadpoolctl import threadpool_info
 
     seen = []
-    real = S.train_run
+    real = E.train_run
 
     def spy(*a, **kw):
         seen.append({i["internal_api"]: i["num_threads"] for i in threadpool_info()})
         return real(*a, **kw)
 
-    monkeypatch.setattr(S, "train_run", spy)
-    S.run_sweep({**TINY, "algos": ["hover"], "cross": {"n_subchannels": [1]}}, tmp_path)
+    monkeypatch.setattr(E, "train_run", spy)
+    E.run_sweep({**TINY, "algos": ["hover"], "cross": {"n_subchannels": [1]}}, tmp_path)
     assert seen and all(set(s.values()) == {1} for s in seen)
 
 
 def test_worker_env_is_filled_once_per_topology_and_shared_across_k():
-    S._worker_envs().clear()
-    spec = S.SweepSpec.from_dict(TINY)
+    E._worker_envs().clear()
+    spec = SP.SweepSpec.from_dict(TINY)
     tasks = [r.task(spec) for r in spec.runs()]
-    e1 = S._worker_env(tasks[0])                        # K = 1
-    e2 = S._worker_env([t for t in tasks if t["params"]["n_subchannels"] == 2][0])
+    e1 = E._worker_env(tasks[0])                        # K = 1
+    e2 = E._worker_env([t for t in tasks if t["params"]["n_subchannels"] == 2][0])
     assert e1 is not e2 and e1._tables is e2._tables    # one set of tables for both K
     assert e1.params.n_subchannels == 1 and e2.params.n_subchannels == 2
     assert all(t.known[lat.mask].all() for t, lat in zip(e1._tables, e1.lattices))
-    assert S._worker_env(tasks[0]) is e1
-    for t in range(1, 1 + S.WORKER_CACHE_TOPOLOGIES):  # older topologies are dropped
-        S._worker_env({**tasks[0], "topology_seed": t})
-    assert len(S._worker_envs()) == S.WORKER_CACHE_TOPOLOGIES
-    assert S._worker_env(tasks[0]) is not e1
-    S._worker_envs().clear()
+    assert E._worker_env(tasks[0]) is e1
+    for t in range(1, 1 + E.WORKER_CACHE_TOPOLOGIES):  # older topologies are dropped
+        E._worker_env({**tasks[0], "topology_seed": t})
+    assert len(E._worker_envs()) == E.WORKER_CACHE_TOPOLOGIES
+    assert E._worker_env(tasks[0]) is not e1
+    E._worker_envs().clear()
 
 
 # ----------------------------------------------------------------------------- exploitability
@@ -458,20 +459,20 @@ def _wait_rows(path, n, proc, limit=240):
 def test_kill_9_and_ctrl_c_leave_whole_rows_and_a_rerun_completes_the_sweep(tmp_path):
     spec = _spec_file(tmp_path, MANY)
     ref = tmp_path / "ref"
-    assert S.run_sweep(spec, ref).done == 80
+    assert E.run_sweep(spec, ref).done == 80
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "u2dmarkov", "sweep", str(spec), "--out",
                              str(out), "--workers", "2", "--quiet"], stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     try:
-        _wait_rows(out / S.RUNS, 5, proc)
+        _wait_rows(out / F.RUNS, 5, proc)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)            # the sweep and its workers, outright
         proc.wait(timeout=60)
-    text = (out / S.RUNS).read_text()
+    text = (out / F.RUNS).read_text()
     lines = text.splitlines()
     assert text.endswith("\n") and 5 <= len(lines) - 1 < 80
-    header = S.SweepSpec.from_dict(MANY).columns()
+    header = SP.SweepSpec.from_dict(MANY).columns()
     assert all(len(r) == len(header) for r in csv.reader(lines))   # no partial row
     partial = _rows(out)
     assert all(partial[k] == _rows(ref)[k] for k in partial)
@@ -480,7 +481,7 @@ def test_kill_9_and_ctrl_c_leave_whole_rows_and_a_rerun_completes_the_sweep(tmp_
                              str(out), "--workers", "2", "--quiet"], stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     try:
-        _wait_rows(out / S.RUNS, len(partial) + 3, proc)
+        _wait_rows(out / F.RUNS, len(partial) + 3, proc)
     finally:
         os.killpg(proc.pid, signal.SIGINT)
         _, err = proc.communicate(timeout=120)
@@ -504,7 +505,7 @@ def test_two_sweeps_into_one_folder_lose_and_duplicate_no_row(tmp_path):
     for p in procs:
         _, err = p.communicate(timeout=600)
         assert p.returncode == 0, err
-    with open(out / S.RUNS, newline="") as fh:
+    with open(out / F.RUNS, newline="") as fh:
         keys = [r["key"] for r in csv.DictReader(fh)]
     assert len(keys) == len(set(keys)) == 80
 
@@ -530,8 +531,8 @@ def test_cli_local_and_dask_cluster_give_the_same_rows(reference, tmp_path):
     assert _rows(tmp_path / "dask") == ref
     for key in ref:
         if not key.startswith(("hover", "to-target")):
-            assert ((tmp_path / "dask" / S.RUNS_DIR / key / S.CURVE).read_bytes()
-                    == (reference / S.RUNS_DIR / key / S.CURVE).read_bytes())
+            assert ((tmp_path / "dask" / F.RUNS_DIR / key / F.CURVE).read_bytes()
+                    == (reference / F.RUNS_DIR / key / F.CURVE).read_bytes())
 
 
 def test_cli_unreachable_scheduler_is_one_line(tmp_path, monkeypatch, capsys):
@@ -551,8 +552,8 @@ def test_env_is_stepped_identically_in_a_sweep_worker(tmp_path):
     """A hover row equals the env's own evaluation: the sweep adds nothing to the rewards."""
     spec = {**TINY, "algos": ["hover"], "cross": {"n_subchannels": [2]},
             "exploitability": False}
-    S.run_sweep(spec, tmp_path)
-    row = S.read_runs(tmp_path).iloc[0]
+    E.run_sweep(spec, tmp_path)
+    row = F.read_runs(tmp_path).iloc[0]
     env = LatticeEnv.random(um.Params(n_uavs=2, cell_radius=100.0), seed=0, max_cycles=4)
     obs, infos = env.reset()
     total = 0.0
@@ -573,7 +574,7 @@ def test_data_dictionary_lists_the_sweep_columns():
                 if line.startswith("| `") or line.startswith("| one column")]
 
     cols = documented("runs.csv")
-    spec = S.SweepSpec.from_dict(TINY)
+    spec = SP.SweepSpec.from_dict(TINY)
     expect = [c for c in spec.columns() if c not in spec.cross]
     expect = [c for c in expect if not c.startswith("utility_uav_")]
     got = [c for c in cols if not c.startswith("one column") and c != "utility_uav_<i>"]
@@ -589,14 +590,14 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_examples_validate_and_the_guide_shows_the_fig6_example():
     import tomllib
 
-    big = S.load_spec(ROOT / "examples" / "sweep.toml")
+    big = SP.load_spec(ROOT / "examples" / "sweep.toml")
     assert big.n_runs == 255 and big.budget == 4500 and big.episodes == 150
     assert big.cross == {"n_subchannels": (1, 2, 3, 4, 5)} and big.params == {"n_uavs": 10}
     guide = (ROOT / "docs" / "sweeps.md").read_text()
     block = guide.split("```toml")[1].split("```")[0]
-    assert S.SweepSpec.from_dict(tomllib.loads(block)) == big
+    assert SP.SweepSpec.from_dict(tomllib.loads(block)) == big
     assert "255" in guide and f"{big.n_runs} runs" in (ROOT / "examples" / "sweep.toml").read_text()
-    quick = S.load_spec(ROOT / "examples" / "sweep_quick.toml")
+    quick = SP.load_spec(ROOT / "examples" / "sweep_quick.toml")
     assert quick.n_runs == 32
 
 
@@ -613,7 +614,7 @@ def test_the_guides_first_command_runs_as_written(tmp_path):
     r = _cli(*cmd[1:], cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "sweep: 32 runs in the spec, 0 already in" in r.stdout and "sweep:" in r.stderr
-    rows = S.read_runs(tmp_path / "sweeps" / "quick")
+    rows = F.read_runs(tmp_path / "sweeps" / "quick")
     assert len(rows) == 32 and set(rows.status) == {"ok"} and rows.exploitability.notna().all()
     r = _cli(*cmd[1:], cwd=tmp_path)
     assert "32 already in" in r.stdout and "0 run now" in r.stdout

@@ -4,7 +4,7 @@
 
     u2dmarkov sweep SPEC.toml --out DIR [--workers N | --scheduler tcp://HOST:PORT] [--quiet]
 
-* ``SPEC.toml`` (or ``.json``): the spec of :mod:`u2dmarkov.runs.sweep` (algos, seeds,
+* ``SPEC.toml`` (or ``.json``): the spec of :mod:`u2dmarkov.runs.spec` (algos, seeds,
   topology_seeds, budget or episodes, max_cycles, ``[cross]``, ``[params]``...), validated
   before any work: a bad key is one line naming it, exit status 2.
 * ``--out DIR``: the sweep folder (``runs.csv``, ``runs/<key>/curve.csv``, ``spec.json``),
@@ -80,7 +80,9 @@ def run(args):
     import concurrent.futures as cf
     import multiprocessing
 
-    from ..runs.sweep import RUNS, SPEC_FILE, SweepRunError, load_spec, run_sweep
+    from ..runs.execute import SweepRunError, run_sweep
+    from ..runs.folder import RUNS, SPEC_FILE
+    from ..runs.spec import load_spec
 
     spec = load_spec(args.spec)
     workers = None

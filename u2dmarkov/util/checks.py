@@ -25,6 +25,7 @@ TypeError: n_runs must be an integer >= 1, got True of type bool
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import numbers
 
@@ -34,7 +35,9 @@ __all__ = ["as_params", "as_real_array", "as_finite", "as_nonneg", "as_positive"
            "as_probability", "as_not_nan", "as_positions", "as_uav_positions",
            "as_ground_positions", "as_receiver_positions", "as_int", "as_real", "as_choice",
            "as_rng", "as_index_array", "as_cycle_geometry", "scalar_out", "frozen",
-           "kernel_input", "broadcast", "LR_MAX", "as_lr", "as_mask", "as_masks", "as_obs"]
+           "kernel_input", "broadcast", "LR_MAX", "as_lr", "as_mask", "as_masks", "as_obs",
+           "as_bool", "file_values", "as_table", "as_distinct", "as_choices",
+           "as_seed_list", "as_file_stem", "as_in_cell"]
 
 _NUMERIC_KINDS = "iuf"
 
@@ -201,14 +204,26 @@ def as_receiver_positions(x, name, h_bs) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- scalars
-def as_int(value, name, lo=None, hi=None) -> int:
-    """A Python ``int`` in ``[lo, hi]``; ``TypeError`` for non-integers (``bool`` too)."""
+def as_int(value, name, lo=None, hi=None, *, why=None) -> int:
+    """A Python ``int`` in ``[lo, hi]``; ``TypeError`` for non-integers (``bool`` too).
+
+    ``why`` says why the upper limit ``hi`` is there; the message of a value above it
+    gives the reason.
+
+    Examples
+    --------
+    >>> as_int(1002, "--grid", 3, 1001, why="786 000 points in the cell, ~30 s")
+    Traceback (most recent call last):
+    ...
+    ValueError: --grid must be an integer in [3, 1001] (786 000 points in the cell, ~30 s), got 1002
+    """
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name} must be an integer{_range_text(lo, hi)}, got {value!r} "
                         f"of type {type(value).__name__}")
     v = int(value)
     if (lo is not None and v < lo) or (hi is not None and v > hi):
-        raise ValueError(f"{name} must be an integer{_range_text(lo, hi)}, got {v!r}")
+        hint = f" ({why})" if why and hi is not None and v > hi else ""
+        raise ValueError(f"{name} must be an integer{_range_text(lo, hi)}{hint}, got {v!r}")
     return v
 
 
@@ -250,11 +265,35 @@ def _interval_text(lo, hi, lo_open, hi_open):
     return f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
 
 
-def as_choice(value, name, choices):
-    """``value`` if it is one of ``choices`` (compared as given), else ``ValueError``."""
-    if not isinstance(value, str) or value not in choices:
-        raise ValueError(f"{name} must be one of {tuple(choices)}, got {value!r}")
+def as_choice(value, name, choices, *, what=None):
+    """``value`` if it is one of ``choices``, else ``ValueError``.
+
+    The choices are strings, or integers (then ``True`` and ``1.0`` match none of them);
+    ``what`` names the kind of value in the message.
+
+    Examples
+    --------
+    >>> as_choice(2, "hidden", (0, 1, 3, 5), what="a hidden-layer preset")
+    Traceback (most recent call last):
+    ...
+    ValueError: hidden must be a hidden-layer preset, one of (0, 1, 3, 5), got 2
+    """
+    choices = tuple(choices)
+    kind = str if all(isinstance(c, str) for c in choices) else numbers.Integral
+    if (not isinstance(value, kind) or isinstance(value, (bool, np.bool_))
+            or value not in choices):
+        raise ValueError(f"{name} must be {what + ', ' if what else ''}one of {choices}, "
+                         f"got {value!r}")
     return value
+
+
+def as_bool(value, name) -> bool:
+    """``value`` if it is a ``bool``; ``TypeError`` for anything else (``0`` and ``1``
+    too)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be true or false (a bool), got {value!r} of type "
+                        f"{type(value).__name__}")
+    return bool(value)
 
 
 def as_rng(rng, name="rng", *, none_ok=False) -> np.random.Generator:
@@ -291,6 +330,128 @@ def as_index_array(x, name, size) -> np.ndarray:
     if bad.any():
         _refuse(name, arr, bad, f"indices in [0, {size})")
     return arr
+
+
+# --------------------------------------------------------------------------- settings
+# Values that people write: command-line options, scenario and spec files, metadata.  The
+# name given says where the value came from ("--grid", "spec 'sweep.toml': budget").
+@contextlib.contextmanager
+def file_values():
+    """Checks of values read from a file: their ``TypeError`` becomes a ``ValueError``.
+
+    A file can hold any JSON or TOML value, so a value of the wrong type there is bad
+    input like any other; the functions that read files promise one ``ValueError``
+    naming the file and the key (the message stays the check's own).
+
+    Examples
+    --------
+    >>> with file_values():
+    ...     as_int(2.5, "spec: episodes", 1)
+    Traceback (most recent call last):
+    ...
+    ValueError: spec: episodes must be an integer >= 1, got 2.5 of type float
+    """
+    try:
+        yield
+    except TypeError as exc:
+        raise ValueError(str(exc)) from None
+
+
+def as_table(value, name, what="a table (dict)") -> dict:
+    """``value`` if it is a ``dict`` (a JSON object, a TOML table), else ``TypeError``;
+    ``what`` says what the table holds."""
+    if not isinstance(value, dict):
+        raise TypeError(f"{name} must be {what}, got {type(value).__name__}")
+    return value
+
+
+def as_distinct(values, name):
+    """``values`` unless two of them are equal (and of the same type: ``1`` and ``1.0``
+    differ), else ``ValueError``."""
+    if len({repr(v) for v in values}) != len(values):
+        raise ValueError(f"{name} has repeated values: {values!r}")
+    return values
+
+
+def as_choices(values, name, choices) -> tuple:
+    """A non-empty list (as JSON and TOML give it) of distinct strings of ``choices``, as a
+    tuple.
+
+    Examples
+    --------
+    >>> as_choices(["dqn", "ppo"], "algos", ("dqn", "pg"))
+    Traceback (most recent call last):
+    ...
+    ValueError: algos has unknown value(s) ['ppo']; allowed: dqn, pg
+    """
+    allowed = ", ".join(choices)
+    if not isinstance(values, list) or not all(isinstance(v, str) for v in values):
+        raise TypeError(f"{name} must be a non-empty list of names from {allowed}, got "
+                        f"{values!r}")
+    if not values:
+        raise ValueError(f"{name} must be a non-empty list of names from {allowed}, got []")
+    bad = [v for v in values if v not in choices]
+    if bad:
+        raise ValueError(f"{name} has unknown value(s) {bad}; allowed: {allowed}")
+    return tuple(as_distinct(values, name))
+
+
+def as_seed_list(value, name) -> tuple:
+    """Seeds: a count ``n >= 1`` (the seeds ``0 .. n-1``) or a non-empty list of distinct
+    integers ``>= 0``, as a tuple.
+
+    Examples
+    --------
+    >>> as_seed_list(3, "seeds"), as_seed_list([4, 1], "seeds")
+    ((0, 1, 2), (4, 1))
+    """
+    allowed = "a count >= 1 or a non-empty list of integers >= 0"
+    if isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)):
+        if value < 1:
+            raise ValueError(f"{name} must be {allowed}, got {value}")
+        return tuple(range(int(value)))
+    if not isinstance(value, list) or not all(
+            isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_))
+            for v in value):
+        raise TypeError(f"{name} must be {allowed}, got {value!r}")
+    if not value or min(value) < 0:
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
+    return tuple(int(v) for v in as_distinct(value, name))
+
+
+def as_file_stem(value, name) -> str:
+    """An output file stem: non-empty, no path separator, not ``.``/``..``, printable and
+    not starting with ``-``, so that the files it names stay in their folder.
+
+    Examples
+    --------
+    >>> as_file_stem("fig_a", "--name")
+    'fig_a'
+    >>> as_file_stem("../up", "--name")
+    Traceback (most recent call last):
+    ...
+    ValueError: --name must be a file stem without path separators (not '', '.', '..', nor starting with '-'), got '../up'
+    """
+    allowed = ("a file stem without path separators (not '', '.', '..', nor starting with "
+               "'-')")
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be {allowed}, got {value!r} of type "
+                        f"{type(value).__name__}")
+    if (not value or value in (".", "..") or "/" in value or "\\" in value or "\0" in value
+            or not value.isprintable() or value.startswith("-")):
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
+    return value
+
+
+def as_in_cell(position, name, cell_radius):
+    """``position`` (x, y, ...) [m] if it lies in the cell disc of radius ``cell_radius``
+    around the BS, else ``ValueError``."""
+    x, y = float(position[0]), float(position[1])
+    r = math.hypot(x, y)
+    if not r <= cell_radius:
+        raise ValueError(f"{name} ({x:g}, {y:g}) is outside the cell: {r:.1f} m from the BS, "
+                         f"cell radius {cell_radius:g} m")
+    return position
 
 
 # --------------------------------------------------------------------------- learning
