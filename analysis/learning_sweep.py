@@ -4,8 +4,8 @@ comparisons of :mod:`analysis.stats` on a runs table.
 
 A figure's sweep folder is ``<out_dir>/runs/<name>`` (``figures/runs/fig6`` for the full
 run, ``figures/quick/runs/fig6`` in quick mode): the same code runs both, only the spec
-differs.  :func:`run` resumes a folder (:func:`u2dmarkov.runs.execute.run_sweep`), so a long run
-can span sessions; :func:`read` gives its rows (``FileNotFoundError`` if it has none).
+differs.  :func:`run` resumes a folder (:func:`u2dmarkov.runs.execute.run_sweep`), so a long
+run can span sessions; :func:`read` gives its rows (``FileNotFoundError`` if it has none).
 """
 from __future__ import annotations
 

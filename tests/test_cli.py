@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from u2dmarkov.cli import main as cli
+from u2dmarkov.cli import chain as chain_cli, main as cli, maps as maps_cli
 from u2dmarkov.util.files import TABLE_DIGITS
 
 SUBCOMMANDS = list(cli.COMMANDS)
@@ -182,11 +182,15 @@ def _random_json(n_frames, n_uavs, seed):
     (["map", "--device", "nan,0"], "X,Y"),                       # not a finite point
     ([], "give a command"),                                      # no command
     # sizes beyond the stated limits
-    (["map", "--grid", str(cli.MAX_MAP_GRID + 1)], f"<= {cli.MAX_MAP_GRID}"),
-    (["switching", "--grid", str(cli.MAX_SWITCH_GRID + 1)], f"<= {cli.MAX_SWITCH_GRID}"),
-    (["switching", "--samples", str(cli.MAX_SAMPLES + 1)], f"<= {cli.MAX_SAMPLES}"),
-    (["chain", "--pu", _tiny_json(cli.MAX_FRAMES + 1, 1), "--pc",
-      _tiny_json(cli.MAX_FRAMES + 1, 1)], f"at most {cli.MAX_FRAMES}"),
+    # (the limit, and why it is there)
+    (["map", "--grid", str(maps_cli.MAX_MAP_GRID + 1)],
+     f"--grid must be an integer in [3, {maps_cli.MAX_MAP_GRID}] (786 000 points"),
+    (["switching", "--grid", str(maps_cli.MAX_SWITCH_GRID + 1)],
+     f"in [2, {maps_cli.MAX_SWITCH_GRID}] (31 000 devices"),
+    (["switching", "--samples", str(maps_cli.MAX_SAMPLES + 1)],
+     f"in [3, {maps_cli.MAX_SAMPLES}] (the scan only brackets"),
+    (["chain", "--pu", _tiny_json(chain_cli.MAX_FRAMES + 1, 1), "--pc",
+      _tiny_json(chain_cli.MAX_FRAMES + 1, 1)], f"at most {chain_cli.MAX_FRAMES}"),
     # a runaway chain: refused by the library's work budget (chain.CHAIN_MAX_WORK)
     (["chain", "--pu", _random_json(15, 20, 0), "--pc", _random_json(15, 20, 1)],
      "max_work"),
@@ -216,8 +220,8 @@ def test_bad_arguments_one_line_exit_2(argv, fragment, tmp_path, capsys):
     ('{"grid": 5, "params": {"not_a_field": 1}}', ".json", "unknown Params field"),
     ('{"grid": 5,', ".json", "not valid JSON"),
     ('grid = = 5', ".toml", "not valid TOML"),
-    ('{"grid": "many"}', ".json", "grid must be int"),
-    ('{"name": "../up"}', ".json", "--name"),
+    ('{"grid": "many"}', ".json", ": grid must be an integer in [3, 1001], got 'many'"),
+    ('{"name": "../up"}', ".json", ": name must be a file stem"),
     ('grid: 5', ".yaml", "must end in .json or .toml"),
     (b'{"grid": 5, "name": "caf\xe9"}', ".json", "is not UTF-8"),
     (b'\xff\xfegrid = 5', ".toml", "is not UTF-8"),
@@ -230,7 +234,7 @@ def test_bad_scenario_files(tmp_path, capsys, content, suffix, needle):
         sc.write_text(content)
     code, _, err = run(["map", "--scenario", str(sc), "--out", str(tmp_path)], capsys)
     assert_one_line_usage_error(code, err, needle)
-    if "UTF-8" in needle:
+    if "UTF-8" in needle or needle.startswith(":"):
         assert str(sc) in err                                    # names the file
 
 

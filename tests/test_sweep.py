@@ -85,7 +85,7 @@ def test_spec_runs_keys_and_columns():
                               "exploitability", "train_seconds", "seconds", "cpu_seconds"]
     assert SP.SweepSpec.from_dict(spec.to_dict()) == spec
     budget = SP.SweepSpec.from_dict({**{k: v for k, v in TINY.items() if k != "episodes"},
-                                    "budget": 40})
+                                     "budget": 40})
     assert budget.episodes == 10 and budget.budget == 40 and budget.runs() == runs
     task = [r for r in runs if r.algo == "iql"][0].task(spec)
     assert task["hidden"] is None and task["params"] == {"n_uavs": 2, "cell_radius": 100.0,
@@ -134,10 +134,10 @@ def test_spec_missing_keys_and_size_bound():
             SP.SweepSpec.from_dict({k: v for k, v in TINY.items() if k != key})
     with pytest.raises(ValueError, match="budget must be a whole number of episodes"):
         SP.SweepSpec.from_dict({**{k: v for k, v in TINY.items() if k != "episodes"},
-                               "budget": 42})
+                                "budget": 42})
     with pytest.raises(ValueError, match="expands to 200,000 runs, over MAX_RUNS"):
         SP.SweepSpec.from_dict({**TINY, "algos": ["dqn"], "seeds": 1000,
-                               "topology_seeds": 100})
+                                "topology_seeds": 100})
     with pytest.raises(TypeError, match="spec must be a SweepSpec, a dict or a path"):
         E.run_sweep(["dqn"], "unused")
 
@@ -151,7 +151,7 @@ def test_cli_bad_spec_is_one_line_and_exit_2(tmp_path):
         f"u2dmarkov: error: spec {str(spec)!r}: seeds has repeated values: [1, 1]"]
     assert not (tmp_path / "o").exists()              # refused before any work
     spec.write_text(_toml(TINY))
-    for args, msg in ((["--workers", 0], "--workers must be an integer >= 1"),
+    for args, msg in ((["--workers", 0], "--workers must be an integer in [1, 256], got 0"),
                       (["--scheduler", "localhost"], "--scheduler must look like tcp://"),
                       (["--workers", 1, "--scheduler", "tcp://127.0.0.1:1"],
                        "not allowed with argument")):

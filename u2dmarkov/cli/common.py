@@ -1,5 +1,9 @@
 """What the subcommands of ``u2dmarkov`` share: the parser, options, scenario merging,
-validation of the command-line values, output folders and the exit statuses.
+output folders and the exit statuses.
+
+Values are checked with :mod:`u2dmarkov.util.checks`, named by where they came from
+(:meth:`Settings.name`: ``--grid``, or ``scenario file 'FILE': grid``); the ``TypeError``
+or ``ValueError`` of a check is the command's one-line error (exit status 2).
 
 Light by design: importing it (and building a parser) imports neither matplotlib nor the
 learning stack; each subcommand imports what it needs when it runs.
@@ -20,8 +24,7 @@ from ..model.scenario import load_scenario, params_from
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED", "UsageError", "Parser",
            "lazy_choice", "point", "point_value", "add_params_options", "add_common",
-           "settings", "check_type", "check_int", "check_in_cell", "check_name",
-           "output_dir", "explicit_params"]
+           "Settings", "settings", "output_dir", "explicit_params"]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -88,18 +91,19 @@ def point(text):
     return tuple(vals + [0.0] * (3 - len(vals)))
 
 
-def point_value(value, key):
-    """A scenario value (list of 2-3 numbers or an ``"X,Y"`` string) -> a 3-tuple [m]."""
+def point_value(value, name):
+    """A scenario value (list of 2-3 numbers or an ``"X,Y"`` string) -> a 3-tuple [m];
+    ``name`` names it in the message."""
     if isinstance(value, str):
         try:
             return point(value)
         except argparse.ArgumentTypeError as exc:
-            raise ValueError(f"{key}: {exc}") from None
+            raise ValueError(f"{name}: {exc}") from None
     if (isinstance(value, (list, tuple)) and len(value) in (2, 3)
             and all(isinstance(v, (int, float)) and not isinstance(v, bool)
                     and math.isfinite(v) for v in value)):
         return tuple(float(v) for v in value) + (0.0,) * (3 - len(value))
-    raise ValueError(f"{key} must be [x, y] or [x, y, z] in metres, got {value!r}")
+    raise ValueError(f"{name} must be [x, y] or [x, y, z] in metres, got {value!r}")
 
 
 _FIELD_TYPES = {"int": int, "float": float, "str": str}
@@ -135,89 +139,57 @@ def explicit_params(args) -> dict:
             if getattr(args, "param_" + f.name, None) is not None}
 
 
+class Settings(dict):
+    """A command's settings (:func:`settings`), each knowing where it came from.
+
+    :meth:`name` is what a check calls the value in its message: the option (``--grid``)
+    for a value of the command line or a default, ``scenario file 'FILE': grid`` for a
+    value of the scenario file.
+    """
+
+    def __init__(self, values=(), sources=None):
+        super().__init__(values)
+        self.sources = dict(sources or {})
+
+    def name(self, key, option=None) -> str:
+        """Where ``self[key]`` came from, as a check names it: its ``option`` (default
+        ``--key``) or its scenario file and key."""
+        return self.sources.get(key) or option or "--" + key.replace("_", "-")
+
+
 def settings(args, defaults, points=(), point_lists=()):
     """Defaults, overlaid by the scenario file, overlaid by explicit options.
 
     ``points`` names settings that are one position, ``point_lists`` settings that are a
     list of positions (each converted by :func:`point_value`).  Returns
-    ``(settings, params)``.
+    ``(settings, params)``, the settings a :class:`Settings`.
     """
-    got = dict(defaults)
+    got = Settings(defaults)
     fields = {}
     if args.scenario:
         data = load_scenario(args.scenario, defaults.keys())
         fields.update(data.pop("params", {}))
         got.update(data)
+        got.sources.update({key: f"scenario file {str(args.scenario)!r}: {key}"
+                            for key in data})
     for key in defaults:
         val = getattr(args, key, None)
         if val is not None:
             got[key] = val
+            got.sources.pop(key, None)
     for key in points:
         if got.get(key) is not None:
-            got[key] = point_value(got[key], key)
+            got[key] = point_value(got[key], got.name(key))
     for key in point_lists:
         val = got.get(key)
         if val is None:
             continue
         if not isinstance(val, (list, tuple)) or not val:
-            raise ValueError(f"{key} must be a list of [x, y] positions in metres, got {val!r}")
-        got[key] = [point_value(v, key) for v in val]
+            raise ValueError(f"{got.name(key)} must be a list of [x, y] positions in metres, "
+                             f"got {val!r}")
+        got[key] = [point_value(v, got.name(key)) for v in val]
     fields.update(explicit_params(args))
     return got, params_from(fields)
-
-
-def check_type(settings, key, kind):
-    """``settings[key]`` if it is of ``kind`` (int, float -- ints accepted --, str, bool),
-    else ``ValueError`` naming the key (scenario files can hold any JSON value)."""
-    val = settings[key]
-    if kind is float:
-        ok = isinstance(val, (int, float)) and not isinstance(val, bool)
-    elif kind is bool:
-        ok = isinstance(val, bool)
-    else:
-        ok = isinstance(val, kind) and not isinstance(val, bool)
-    if not ok:
-        raise ValueError(f"{key} must be {kind.__name__}, got {val!r}")
-    return float(val) if kind is float else val
-
-
-def check_int(settings, key, lo, hi=None, why=""):
-    """An integer setting in ``[lo, hi]``; the message names the option, the value, the
-    range and (for ``hi``) why the limit is there."""
-    v = check_type(settings, key, int)
-    opt = "--" + key.replace("_", "-")
-    if v < lo:
-        raise ValueError(f"{opt} must be an integer >= {lo}, got {v}")
-    if hi is not None and v > hi:
-        raise ValueError(f"{opt} must be <= {hi}{' (' + why + ')' if why else ''}, got {v}")
-    return v
-
-
-def check_in_cell(position, params, what):
-    """``ValueError`` unless ``position`` lies in the cell disc (radius ``cell_radius``
-    around the BS); returns it."""
-    x, y = float(position[0]), float(position[1])
-    r = math.hypot(x, y)
-    if not r <= params.cell_radius:
-        raise ValueError(f"{what} ({x:g}, {y:g}) is outside the cell: {r:.1f} m from the BS, "
-                         f"cell radius {params.cell_radius:g} m")
-    return position
-
-
-def check_name(name, option="--name"):
-    """An output file stem: non-empty, no path separator, not ``.``/``..``, printable, so
-    that the files stay inside ``--out``.
-
-    Examples
-    --------
-    >>> check_name("fig_a")
-    'fig_a'
-    """
-    if not isinstance(name, str) or not name or name in (".", "..") or "/" in name \
-            or "\\" in name or "\0" in name or not name.isprintable() or name.startswith("-"):
-        raise ValueError(f"{option} must be a file stem without path separators (not '', '.', "
-                         f"'..', nor starting with '-'), got {name!r}")
-    return name
 
 
 def output_dir(path, names=(), option="--out"):

@@ -18,286 +18,56 @@ Every :class:`~u2dmarkov.Params` field is an option (``--r-th 1.5``, ``--fading 
 Before any work every command checks its input and its output paths: ``--out`` must be a
 folder it can create and write (:func:`u2dmarkov.util.files.prepare_output_dir`, which also
 removes temporary files left by killed runs), ``--name`` a plain file stem, devices and
-targets inside the cell, sizes within :data:`MAX_MAP_GRID`, :data:`MAX_SWITCH_GRID`,
-:data:`MAX_SAMPLES` and :data:`MAX_FRAMES` (the chain's work is bounded by the library:
-:data:`u2dmarkov.markov.chain.CHAIN_MAX_WORK`).  Exit statuses: 0 done,
-1 the computation failed (training diverged), 2 bad input -- one line ``u2dmarkov: error:
-...`` on stderr, no traceback (``--debug`` shows it) --, 130 interrupted.  Every file is
-written atomically (:mod:`u2dmarkov.util.files`).
+targets inside the cell, sizes within :data:`u2dmarkov.cli.maps.MAX_MAP_GRID`,
+:data:`~u2dmarkov.cli.maps.MAX_SWITCH_GRID`, :data:`~u2dmarkov.cli.maps.MAX_SAMPLES` and
+:data:`u2dmarkov.cli.chain.MAX_FRAMES` (the chain's work is bounded by the library:
+:data:`u2dmarkov.markov.chain.CHAIN_MAX_WORK`).  Values are checked by
+:mod:`u2dmarkov.util.checks`, each named by the option or the scenario file's key it came
+from.  Exit statuses: 0 done, 1 the computation failed (training diverged), 2 bad input --
+one line ``u2dmarkov: error: ...`` on stderr, no traceback (``--debug`` shows it) --, 130
+interrupted.  Every file is written atomically (:mod:`u2dmarkov.util.files`).
 
-Adding a subcommand is one entry in :data:`COMMANDS`: ``name -> Command(help,
-add_arguments, run)``, where ``add_arguments(parser)`` adds its options and ``run(args)``
-returns the exit status; either may be a ``"module:function"`` string.  Building the
-parser must stay light (no matplotlib, no learning stack): a subcommand imports its
-computation inside ``run``, and the shared option helpers live in :mod:`u2dmarkov.cli.common`.
+Each subcommand is a module of this package: :mod:`u2dmarkov.cli.maps` (``map``,
+``switching``), :mod:`u2dmarkov.cli.chain`, :mod:`u2dmarkov.cli.train`,
+:mod:`u2dmarkov.cli.sweep`.  Adding one is one entry in :data:`COMMANDS`: ``name ->
+Command(help, add_arguments, run)``, where ``add_arguments(parser)`` adds its options and
+``run(args)`` returns the exit status.  Building the parser must stay light (no
+matplotlib, no learning stack): a command module imports only :mod:`u2dmarkov.cli.common`
+and light checks at its top, and its computation inside ``run``.
 """
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
-import time
-from typing import Callable, NamedTuple, Union
+from typing import Callable, NamedTuple
 
-from .common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, Parser, UsageError, add_common, check_in_cell, check_int, check_name,
-                      check_type, output_dir, point, point_value, settings)
+from . import chain, maps, sweep, train
+from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, Parser, UsageError
 
-__all__ = ["Command", "COMMANDS", "UsageError", "build_parser", "main", "MAX_MAP_GRID",
-           "MAX_SWITCH_GRID", "MAX_SAMPLES", "MAX_FRAMES"]
-
-#: Illustrative per-frame probabilities of ``chain --matrix`` without ``--pu/--pc``: the
-#: paper's example size N = 3, K = 1, T_t = 2 (the paper prints no numbers).
-EXAMPLE_PU = [[0.3, 0.5, 0.1], [0.6, 0.2, 0.4]]
-EXAMPLE_PC = [[0.2, 0.3, 0.1], [0.1, 0.2, 0.3]]
-#: ``--matrix`` prints 3^N rows a frame: keep it readable.
-MATRIX_PRINT_MAX_UAVS = 4
-#: ``map --grid`` at most 1001 points per axis: 786 000 points in the disc, ~30 s and
-#: ~0.5 GB here (201 takes 1.1 s); a figure cannot show more.
-MAX_MAP_GRID = 1001
-#: ``switching --grid`` at most 201 (31 000 devices, one root search each: ~2 min here with
-#: the default samples) and ``--samples`` at most 201 scan points per line (the scan only
-#: brackets the roots, which brentq then refines to ROOT_XTOL).
-MAX_SWITCH_GRID = 201
-MAX_SAMPLES = 201
-#: ``chain``: at most 256 frames T_t given on the command line (the table printed has two
-#: columns per frame; a longer chain is a job for ``u2dmarkov.absorption`` from Python).  The
-#: chain's work is bounded by the library itself (``chain.CHAIN_MAX_WORK``: a runaway is
-#: refused in well under a second, with the limit and the alternatives in the message).
-MAX_FRAMES = 256
+__all__ = ["Command", "COMMANDS", "UsageError", "build_parser", "main"]
 
 
 class Command(NamedTuple):
     """A subcommand: one-line help, ``add_arguments(parser)``, ``run(args) -> int``."""
 
     help: str
-    add_arguments: Union[Callable, str]
-    run: Union[Callable, str]
+    add_arguments: Callable
+    run: Callable
 
 
-def _resolve(ref):
-    if callable(ref):
-        return ref
-    import importlib
-
-    mod, _, attr = ref.partition(":")
-    return getattr(importlib.import_module(mod), attr)
-
-
-# --------------------------------------------------------------------------- map
-_MAP_DEFAULTS = dict(device=(-350.0, -150.0, 0.0), target=(50.0, -200.0, 0.0),
-                     altitude=100.0, grid=201, seed=0, threshold=0.6, method="exact",
-                     name="map")
-#: The table of ``map`` (a 201 x 201 grid by default): gzip CSV at 10 significant digits
-#: (u2dmarkov.util.files.save_table); ``switching`` writes plain CSV (one row per device).
-TABLE, SWITCH_TABLE = ".csv.gz", ".csv"
-
-
-def _map_args(p):
-    p.add_argument("--device", type=point, help="the UAV's device X,Y [m] (default -350,-150)")
-    p.add_argument("--target", type=point, help="its sensing target X,Y [m] (default 50,-200)")
-    p.add_argument("--altitude", type=float, help="UAV altitude [m] (default 100)")
-    p.add_argument("--grid", type=int,
-                   help=f"points per axis, 3..{MAX_MAP_GRID} (default 201)")
-    p.add_argument("--seed", type=int, help="seed of the other UAVs' devices (default 0)")
-    p.add_argument("--threshold", type=float,
-                   help="dominance threshold in (0.5, 1]; below it 'mixed' (default 0.6)")
-    p.add_argument("--method", choices=("exact", "paper"), help="Proposition 1 form")
-    p.add_argument("--name", help="output file stem inside --out (default: map)")
-    add_common(p)
-
-
-def _map(args):
-    s, params = settings(args, _MAP_DEFAULTS, points=("device", "target"))
-    name = check_name(check_type(s, "name", str))
-    grid = check_int(s, "grid", 3, MAX_MAP_GRID, "786 000 points in the cell, ~30 s")
-    check_in_cell(s["device"], params, "--device")
-    check_in_cell(s["target"], params, "--target")
-    out = output_dir(args.out, (name + ".png", name + TABLE))
-
-    from ..markov.maps import STATES, plane_map
-    from ..results.plotting import plot_plane_map
-
-    m = plane_map(s["device"], s["target"], check_type(s, "altitude", float), params,
-                  grid, check_type(s, "seed", int), check_type(s, "threshold", float),
-                  s["method"], show=not args.quiet)
-    path = plot_plane_map(m, out, name, table=TABLE)
-    counts = [float((m.df.state == k).mean()) for k in range(len(STATES) + 1)]
-    print(f"{grid}x{grid} map, {len(m.df)} points in the cell, {m.seconds:.2f} s")
-    for label, f in zip(STATES + ("mixed",), counts):
-        print(f"  {label:9s} dominates {100 * f:5.1f} % of the cell")
-    print(f"wrote {path} and {out / (name + TABLE)}")
-    return 0
-
-
-# --------------------------------------------------------------------------- switching
-_SWITCH_DEFAULTS = dict(device=None, altitude=100.0, grid=41, samples=41, method="exact",
-                        name="switching")
-
-
-def _switching_args(p):
-    p.add_argument("--device", type=point,
-                   help="one device X,Y [m]: print its switching point instead of a map")
-    p.add_argument("--altitude", type=float, help="UAV altitude [m] (default 100)")
-    p.add_argument("--grid", type=int,
-                   help=f"device grid points per axis, 2..{MAX_SWITCH_GRID} (default 41)")
-    p.add_argument("--samples", type=int,
-                   help=f"scan points on each device-BS line before brentq, "
-                        f"3..{MAX_SAMPLES} (default 41)")
-    p.add_argument("--method", choices=("exact", "paper"), help="Proposition 1 form")
-    p.add_argument("--name", help="output file stem inside --out (default: switching)")
-    add_common(p)
-
-
-def _switching(args):
-    s, params = settings(args, _SWITCH_DEFAULTS, points=("device",))
-    alt = check_type(s, "altitude", float)
-    samples = check_int(s, "samples", 3, MAX_SAMPLES, "the scan only brackets the roots")
-    if s["device"] is not None:
-        check_in_cell(s["device"], params, "--device")
-        from ..markov.maps import switching_point
-
-        l2d, frac, n = switching_point(s["device"], alt, params, samples, s["method"])
-        if n == 0:
-            print(f"device {s['device'][:2]}: PU - PC does not change sign on the "
-                  "device-BS line (no switching point)")
-        else:
-            print(f"device {s['device'][:2]}: switching point at L_2D = {l2d:.2f} m from the "
-                  f"device = {frac:.4f} of L_BD ({n} sign change(s) on the scan)")
-        return 0
-    grid = check_int(s, "grid", 2, MAX_SWITCH_GRID, "31 000 devices, ~2 min")
-    name = check_name(check_type(s, "name", str))
-    out = output_dir(args.out, (name + ".png", name + SWITCH_TABLE))
-
-    from ..markov import maps as sm
-    from ..results.plotting import plot_switching
-
-    t0 = time.perf_counter()
-    df = sm.switching_table(sm.device_grid(grid, params.cell_radius), alt, params, samples,
-                            s["method"], show=not args.quiet)
-    path = plot_switching(df, params, alt, samples, out, name, table=SWITCH_TABLE)
-    nums = sm.switching_summary(df)
-    print(f"{len(df)} devices in {time.perf_counter() - t0:.1f} s: "
-          f"{100 * nums['frac_with_switch']:.1f} % have a switching point (sign change of "
-          "PU - PC along the device-BS line)")
-    print("  " + ", ".join(f"{k} = {x:.4g}" for k, x in nums.items()))
-    print(f"wrote {path} and {out / (name + SWITCH_TABLE)}")
-    return 0
-
-
-# --------------------------------------------------------------------------- chain
-_CHAIN_DEFAULTS = dict(pu=None, pc=None, uavs=None, devices=None, algorithm="recursion")
-
-
-def _json_matrix(text):
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise argparse.ArgumentTypeError(f"expected a JSON array like [[0.3,0.5],[0.6,0.2]] "
-                                         f"(frames x UAVs), got {text!r} ({exc.msg})")
-
-
-def _chain_args(p):
-    p.add_argument("--pu", type=_json_matrix, help="PU per frame and UAV, JSON (T_t x N)")
-    p.add_argument("--pc", type=_json_matrix, help="PC per frame and UAV, JSON (T_t x N)")
-    p.add_argument("--uav", dest="uavs", type=point, action="append",
-                   help="a hovering UAV X,Y,Z [m] (repeat; with --dev per UAV)")
-    p.add_argument("--dev", dest="devices", type=point, action="append",
-                   help="that UAV's device X,Y [m] (repeat, same order as --uav)")
-    p.add_argument("--algorithm", choices=("recursion", "matrix"),
-                   help="inner-chain algorithm (default recursion)")
-    p.add_argument("--matrix", action="store_true",
-                   help="print the explicit transition matrices with state labels "
-                        f"(N <= {MATRIX_PRINT_MAX_UAVS}; without --pu/--pc: the paper's "
-                        "example size N=3, K=1, T_t=2 with illustrative values)")
-    add_common(p, out=False)
-
-
-def _check_chain_size(t_t):
-    if t_t > MAX_FRAMES:
-        raise ValueError(f"the inner chain has {t_t} frames; at most {MAX_FRAMES} on the "
-                         "command line (use u2dmarkov.absorption from Python)")
-
-
-def _shape(matrix, key):
-    if not (isinstance(matrix, list) and matrix and all(isinstance(r, list) for r in matrix)):
-        raise ValueError(f"--{key} must be a JSON array of frames, each an array of UAVs "
-                         f"(T_t x N), got {json.dumps(matrix)[:60]}")
-    return len(matrix), len(matrix[0])
-
-
-def _chain(args):
-    s, params = settings(args, _CHAIN_DEFAULTS)
-    geometry = s["uavs"] is not None or s["devices"] is not None
-    given = s["pu"] is not None or s["pc"] is not None
-    if geometry and given:
-        raise ValueError("give either --pu/--pc or --uav/--dev, not both")
-    k = params.n_subchannels
-    if geometry:
-        uavs = [point_value(u, "uav") for u in (s["uavs"] or [])]
-        devs = [check_in_cell(point_value(d, "dev"), params, "--dev")
-                for d in (s["devices"] or [])]
-        if len(uavs) != len(devs) or not uavs:
-            raise ValueError(f"give one --dev per --uav, got {len(uavs)} --uav and "
-                             f"{len(devs)} --dev")
-        _check_chain_size(params.t_trans)
-    elif given:
-        if s["pu"] is None or s["pc"] is None:
-            raise ValueError("give both --pu and --pc")
-        _check_chain_size(_shape(s["pu"], "pu")[0])
-        _shape(s["pc"], "pc")
-        pu, pc = s["pu"], s["pc"]
-    elif args.matrix:
-        pu, pc, k = EXAMPLE_PU, EXAMPLE_PC, (k if args.param_n_subchannels else 1)
-    else:
-        raise ValueError("give --pu and --pc, or --uav/--dev pairs, or --matrix")
-
-    import numpy as np
-    import pandas as pd
-
-    from ..markov.chain import absorption, format_matrix, inner_transition_matrices, state_labels
-
-    if geometry:
-        from ..model.transmission import mode_probabilities
-
-        pu, pc = mode_probabilities(np.array(uavs), np.array(devs), params)
-        pu = np.tile(np.atleast_1d(pu), (params.t_trans, 1))
-        pc = np.tile(np.atleast_1d(pc), (params.t_trans, 1))
-    res = absorption(pu, pc, k, algorithm=s["algorithm"])
-    pu, pc = np.asarray(pu, dtype=float), np.asarray(pc, dtype=float)
-    t_t, n = pu.shape
-    if args.matrix and n > MATRIX_PRINT_MAX_UAVS:
-        raise ValueError(f"--matrix prints 3^N rows a frame; N must be <= "
-                         f"{MATRIX_PRINT_MAX_UAVS}, got {n}")
-    table = {"UAV": np.arange(n)}
-    for t in range(t_t):
-        table[f"PU(t={t + 1})"] = pu[t]
-        table[f"PC(t={t + 1})"] = pc[t]
-    table.update({"p^u_ts": res.u2d, "p^c_ts": res.cellular, "p_tf": res.failed})
-    print(f"inner chain: N = {n} UAVs, K = {k} subchannels, T_t = {t_t} frames "
-          f"({res.algorithm}); allocation by PU + PC, ties to the lower index")
-    print(pd.DataFrame(table).to_string(index=False, float_format=lambda x: f"{x:.6f}"))
-    if args.matrix:
-        labels = state_labels(n)
-        for t, mat in enumerate(inner_transition_matrices(pu, pc, k)):
-            print(f"\nframe {t + 1} (T_s + {t + 1}): row state -> next state: probability")
-            print(format_matrix(mat, labels))
-    return 0
-
-
-# --------------------------------------------------------------------------- table
 #: Subcommands: name -> Command(help, add_arguments, run).  One entry adds one.
 COMMANDS = {
     "map": Command("Fig. 9(a)-style transmission-state map of one UAV over the cell",
-                   _map_args, _map),
+                   maps.add_map_arguments, maps.run_map),
     "switching": Command("switching points of PU - PC along device-BS lines",
-                         _switching_args, _switching),
+                         maps.add_switching_arguments, maps.run_switching),
     "chain": Command("inner-chain absorption for given PU/PC or a geometry; --matrix",
-                     _chain_args, _chain),
+                     chain.add_arguments, chain.run),
     "train": Command("train a learner (dqn/pg/iql/vi); checkpoint, curve, utility",
-                     "u2dmarkov.cli.train:add_arguments", "u2dmarkov.cli.train:run"),
+                     train.add_arguments, train.run),
     "sweep": Command("run every run of a sweep spec (local processes or dask); resumable",
-                     "u2dmarkov.cli.sweep:add_arguments", "u2dmarkov.cli.sweep:run"),
+                     sweep.add_arguments, sweep.run),
 }
 
 
@@ -321,7 +91,7 @@ def build_parser():
         p = sub.add_parser(name, help=cmd.help, description=cmd.help)
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                        help="show tracebacks instead of one-line errors")
-        _resolve(cmd.add_arguments)(p)
+        cmd.add_arguments(p)
         p.set_defaults(_run=cmd.run)
     return parser
 
@@ -377,7 +147,7 @@ def main(argv=None):
         if args.command is None:
             raise UsageError("u2dmarkov: error: give a command: " + ", ".join(COMMANDS)
                              + " (see u2dmarkov --help)")
-        code = _resolve(args._run)(args)
+        code = args._run(args)
         sys.stdout.flush()          # a closed pipe shows here, not at interpreter exit
         return code
     except BrokenPipeError:

@@ -25,7 +25,8 @@ import re
 import sys
 import time
 
-from .common import EXIT_FAILED, EXIT_OK, check_int, output_dir
+from ..util.checks import as_int
+from .common import EXIT_FAILED, EXIT_OK, output_dir
 
 __all__ = ["add_arguments", "run", "MAX_WORKERS", "SCHEDULER_TIMEOUT_S"]
 
@@ -87,9 +88,8 @@ def run(args):
     spec = load_spec(args.spec)
     workers = None
     if args.scheduler is None:
-        workers = check_int({"workers": args.workers if args.workers is not None
-                             else _default_workers()}, "workers", 1, MAX_WORKERS,
-                            "a process per core is the point")
+        workers = as_int(_default_workers() if args.workers is None else args.workers,
+                         "--workers", 1, MAX_WORKERS, why="a process per core is the point")
     out = output_dir(args.out, (RUNS, SPEC_FILE))
     client = None
     if args.scheduler is not None:

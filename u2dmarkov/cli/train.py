@@ -65,14 +65,17 @@ Decisions:
 """
 from __future__ import annotations
 
+import contextlib
 import json
-import math
-import sys
 import time
 from pathlib import Path
 
-from .common import (add_common, check_in_cell, check_int, check_type, explicit_params,
-                      lazy_choice, output_dir, point, settings)
+# LR_MAX, the largest --lr, is the learning layer's bound (an Adam step moves each weight by
+# about lr, and the paper's weights start below 0.45, so a step of 1 already replaces a
+# network by noise; IQL's alpha is a convex weight, at most 1 by definition)
+from ..util.checks import (LR_MAX, as_choice, as_in_cell, as_int, as_lr, as_real,
+                           file_values)
+from .common import add_common, explicit_params, lazy_choice, output_dir, point, settings
 
 __all__ = ["add_arguments", "run", "BR_MAX_UAVS", "CHECKPOINT", "METADATA", "RETURNS",
            "CURVE", "LR_MAX", "METADATA_VERSION", "read_metadata"]
@@ -82,11 +85,6 @@ __all__ = ["add_arguments", "run", "BR_MAX_UAVS", "CHECKPOINT", "METADATA", "RET
 BR_MAX_UAVS = 3
 CHECKPOINT, METADATA, RETURNS, CURVE = ("checkpoint.npz", "checkpoint.json", "returns.csv",
                                         "training_curve")
-#: The largest ``--lr``: the learning layer's bound (:data:`u2dmarkov.util.checks.LR_MAX`: an
-#: Adam step moves each weight by about ``lr``, and the paper's weights start below 0.45, so a
-#: step of 1 already replaces a network by noise; IQL's ``alpha`` is a convex weight, at most
-#: 1 by definition).
-from ..util.checks import LR_MAX  # noqa: E402
 _FORMAT = "u2dmarkov.train"
 #: Version of the ``checkpoint.json`` layout (2: ``checkpoint_episode``, planned episodes,
 #: devices/targets, resolved hidden/lr; 3: ``run.budget`` in environment steps and every
@@ -143,15 +141,42 @@ def _fail(path, message):
     raise ValueError(f"--resume: {path}: {message}")
 
 
-def _is_int(v, lo=0):
-    return isinstance(v, int) and not isinstance(v, bool) and v >= lo
+def _as_points(value, name):
+    """Devices or targets as ``checkpoint.json`` stores them: null or a non-empty list of
+    ``[x, y, z]`` (finite, metres)."""
+    if value is None:
+        return None
+    allowed = f"{name} must be null or a non-empty list of [x, y, z]"
+    if not isinstance(value, list) or not value:
+        raise ValueError(f"{allowed}, got {value!r}")
+    for i, p in enumerate(value):
+        if not isinstance(p, list) or len(p) != 3:
+            raise ValueError(f"{allowed}, got {p!r} at index {i}")
+        for c in p:
+            as_real(c, f"{name}[{i}]")
+    return value
 
 
-def _points_field(v):
-    return v is None or (isinstance(v, list) and v and all(
-        isinstance(p, list) and len(p) == 3 and all(
-            isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
-            for c in p) for p in v))
+def _check_run(run, where):
+    """The fields of a ``checkpoint.json``'s ``run``, each named ``<where>: run.<key>``."""
+    from ..learn.training import COMMAND_ALGOS
+
+    def optional(check):
+        return lambda v, name: None if v is None else check(v, name)
+
+    checks = {"algo": lambda v, name: as_choice(v, name, COMMAND_ALGOS),
+              "episodes": lambda v, name: as_int(v, name, 1),
+              "budget": optional(lambda v, name: as_int(v, name, 1)),
+              "seed": lambda v, name: as_int(v, name, 0),
+              "topology_seed": lambda v, name: as_int(v, name, 0),
+              "max_cycles": lambda v, name: as_int(v, name, 1),
+              "hidden": optional(lambda v, name: as_int(v, name, 0)),
+              "lr": optional(as_lr),
+              "devices": _as_points, "targets": _as_points}
+    for key, check in checks.items():
+        if key not in run:
+            raise ValueError(f"{where}: run.{key} is missing")
+        check(run[key], f"{where}: run.{key}")
 
 
 def read_metadata(path):
@@ -159,7 +184,6 @@ def read_metadata(path):
     naming the file and the field.  Returns ``(meta, params)``; a version 2 file gets its
     ``run.budget`` (``episodes * max_cycles``)."""
     from ..model.params import Params
-    from ..learn.training import COMMAND_ALGOS
 
     path = Path(path)
     try:
@@ -174,28 +198,14 @@ def read_metadata(path):
     run = meta.get("run")
     if not isinstance(run, dict):
         _fail(path, "field 'run' must be an object")
-    if meta["version"] == 2 and _is_int(run.get("episodes"), 1) and \
-            _is_int(run.get("max_cycles"), 1):
-        run["budget"] = run["episodes"] * run["max_cycles"]
-    checks = {
-        "algo": (lambda v: v in COMMAND_ALGOS, f"one of {COMMAND_ALGOS}"),
-        "episodes": (lambda v: _is_int(v, 1), "an integer >= 1"),
-        "budget": (lambda v: v is None or _is_int(v, 1), "null or an integer >= 1"),
-        "seed": (_is_int, "an integer >= 0"),
-        "topology_seed": (_is_int, "an integer >= 0"),
-        "max_cycles": (lambda v: _is_int(v, 1), "an integer >= 1"),
-        "hidden": (lambda v: v is None or _is_int(v), "null or an integer >= 0"),
-        "lr": (lambda v: v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)
-                                       and 0 < v <= LR_MAX), f"null or a number in (0, {LR_MAX:g}]"),
-        "devices": (_points_field, "null or a list of [x, y, z]"),
-        "targets": (_points_field, "null or a list of [x, y, z]"),
-    }
-    for key, (ok, allowed) in checks.items():
-        if key not in run or not ok(run[key]):
-            _fail(path, f"field 'run.{key}' = {run.get(key, '<missing>')!r} is not {allowed}")
-    if not _is_int(meta.get("checkpoint_episode")):
-        _fail(path, f"field 'checkpoint_episode' = {meta.get('checkpoint_episode')!r} is not "
-                    "an integer >= 0")
+    if meta["version"] == 2:         # no budget yet: episodes x C, if both are counts
+        with contextlib.suppress(TypeError, ValueError):
+            run["budget"] = as_int(run.get("episodes"), "", 1) * as_int(run.get("max_cycles"),
+                                                                        "", 1)
+    where = f"--resume: {path}"
+    with file_values():
+        _check_run(run, where)
+        as_int(meta.get("checkpoint_episode"), f"{where}: checkpoint_episode", 0)
     if not isinstance(meta.get("params"), dict):
         _fail(path, "field 'params' must be an object of Params fields")
     try:
@@ -249,18 +259,20 @@ def _checkpoint_progress(path):
     except Exception as exc:  # noqa: BLE001 -- any defect of the file is one message
         raise ValueError(f"--resume {path}: checkpoint is corrupt or truncated ({exc})") \
             from None
-    if not (_is_int(episode) and _is_int(steps)):
-        raise ValueError(f"--resume {path}: checkpoint has no valid episode and step counts")
+    with file_values():
+        as_int(episode, f"--resume {path}: the checkpoint's episode count", 0)
+        as_int(steps, f"--resume {path}: the checkpoint's environment steps", 0)
     return episode, steps
 
 
 # --------------------------------------------------------------------------- checks
 def _check(s, params):
-    from ..learn.training import ALGOS
+    """The run's settings, checked and completed (budget, topology seed, hidden preset)."""
+    from ..learn.training import ALGOS, COMMAND_ALGOS
 
     if s["algo"] is None:
         raise ValueError("give --algo (dqn, shared_dqn, vdn, pg, iql or vi)")
-    algo = s["algo"]
+    algo = as_choice(s["algo"], s.name("algo"), COMMAND_ALGOS)
     if s["episodes"] is not None and s["budget"] is not None:
         raise ValueError("give --episodes or --budget, not both")
     if algo == "vi":
@@ -271,112 +283,162 @@ def _check(s, params):
     if s["episodes"] is None and s["budget"] is None:
         raise ValueError("give --episodes E (the total number of training episodes)"
                          + (" or --budget STEPS (environment steps)" if algo != "vi" else ""))
-    check_int(s, "seed", 0)
-    check_int(s, "max_cycles", 1)
+    as_int(s["seed"], s.name("seed"), 0)
+    as_int(s["max_cycles"], s.name("max_cycles"), 1)
     if s["episodes"] is not None:
-        check_int(s, "episodes", 1)
+        as_int(s["episodes"], s.name("episodes"), 1)
         if algo in ALGOS:
             s["budget"] = s["episodes"] * s["max_cycles"]
     else:
-        check_int(s, "budget", 1)
+        as_int(s["budget"], s.name("budget"), 1)
     if s["topology_seed"] is None:
         s["topology_seed"] = s["seed"]
-    check_int(s, "topology_seed", 0)
+    as_int(s["topology_seed"], s.name("topology_seed"), 0)
     if s["lr"] is not None:
         if algo == "vi":
             raise ValueError("--lr does not apply to --algo vi (an exact solver)")
-        lr = check_type(s, "lr", float)
-        if not (math.isfinite(lr) and 0 < lr <= LR_MAX):
-            raise ValueError(f"--lr must be in (0, {LR_MAX:g}], got {lr:g}")
-        s["lr"] = lr
+        s["lr"] = as_lr(s["lr"], s.name("lr"))
     if s["hidden"] is not None and algo not in _HIDDEN_DEFAULT:
         raise ValueError(f"--hidden does not apply to --algo {algo} (tabular)")
     if s["checkpoint_every"] is not None:
-        check_int(s, "checkpoint_every", 1)
+        as_int(s["checkpoint_every"], s.name("checkpoint_every"), 1)
     s["hidden"] = _HIDDEN_DEFAULT.get(algo) if s["hidden"] is None else s["hidden"]
-    devs, tgts = s["devices"], s["targets"]
-    if devs is not None or tgts is not None:
-        devs, tgts = devs or [], tgts or []
-        if len(devs) != len(tgts):
-            raise ValueError(f"give one --target per --device, got {len(devs)} --device and "
-                             f"{len(tgts)} --target")
-        if len(devs) != params.n_uavs:
-            raise ValueError(f"{len(devs)} --device/--target pairs for n_uavs = "
-                             f"{params.n_uavs}; give --n-uavs {len(devs)}")
-        for d in devs:
-            check_in_cell(d, params, "--device")
-        for t in tgts:
-            check_in_cell(t, params, "--target")
-        s["devices"] = [list(map(float, d)) for d in devs]
-        s["targets"] = [list(map(float, t)) for t in tgts]
+    _check_positions(s, params)
     return s
+
+
+def _check_positions(s, params):
+    """``--device``/``--target`` pairs: one per UAV, in the cell; stored as lists."""
+    devs, tgts = s["devices"], s["targets"]
+    if devs is None and tgts is None:
+        return
+    devs, tgts = devs or [], tgts or []
+    if len(devs) != len(tgts):
+        raise ValueError(f"give one --target per --device, got {len(devs)} --device and "
+                         f"{len(tgts)} --target")
+    if len(devs) != params.n_uavs:
+        raise ValueError(f"{len(devs)} --device/--target pairs for n_uavs = "
+                         f"{params.n_uavs}; give --n-uavs {len(devs)}")
+    for d in devs:
+        as_in_cell(d, s.name("devices", "--device"), params.cell_radius)
+    for t in tgts:
+        as_in_cell(t, s.name("targets", "--target"), params.cell_radius)
+    s["devices"] = [list(map(float, d)) for d in devs]
+    s["targets"] = [list(map(float, t)) for t in tgts]
 
 
 # --------------------------------------------------------------------------- run
 def run(args):
     """Run ``u2dmarkov train`` (module docstring); returns the exit status."""
+    s, params, start = _run_settings(args)
+    out = _prepare_out(args)
+    env = _make_env(s, params)
+    config = _config(s, resumed=args.resume is not None)
+    metadata = _Metadata(s, params, _planned(s))
+    res, seconds = _train(s, env, config, out, args, start, metadata)
+    result, n_points = _write_outputs(out, s, params, env, res, seconds, metadata)
+    _report(s, params, env, result, n_points, out)
+    return 0
+
+
+def _run_settings(args):
+    """The run's checked settings and Params, and the episode its checkpoint resumes from
+    (0 for a new run)."""
     s, params = settings(args, _DEFAULTS, point_lists=("devices", "targets"))
     if args.resume is not None:
         s, params = _resume_settings(args, s)
     s = _check(s, params)
-    algo = s["algo"]
-    start = 0
-    if args.resume is not None:
-        if algo == "vi":
-            raise ValueError("--resume does not apply to --algo vi (an exact solver has "
-                             "nothing to resume)")
-        start, steps = _checkpoint_progress(args.resume)
-        if s["budget"] < steps:
-            given = f"--budget {s['budget']}" if s["episodes"] is None else \
-                f"--episodes {s['episodes']} ({s['budget']} environment steps)"
-            raise ValueError(f"{given} is below the {start} episodes ({steps} environment "
-                             f"steps) already in the checkpoint (it is the total)")
+    if args.resume is None:
+        return s, params, 0
+    if s["algo"] == "vi":
+        raise ValueError("--resume does not apply to --algo vi (an exact solver has "
+                         "nothing to resume)")
+    start, steps = _checkpoint_progress(args.resume)
+    if s["budget"] < steps:
+        given = f"--budget {s['budget']}" if s["episodes"] is None else \
+            f"--episodes {s['episodes']} ({s['budget']} environment steps)"
+        raise ValueError(f"{given} is below the {start} episodes ({steps} environment "
+                         f"steps) already in the checkpoint (it is the total)")
+    return s, params, start
+
+
+def _prepare_out(args):
+    """``--out``, checked; a new run into it first removes the old run's metadata."""
     out = output_dir(args.out, (CHECKPOINT, METADATA, RETURNS, CURVE + ".png"))
     resumes_here = (args.resume is not None
                     and Path(args.resume).resolve() == (out / CHECKPOINT).resolve())
     if not resumes_here:
         (out / METADATA).unlink(missing_ok=True)   # never pair old metadata with a new run
+    return out
 
-    import numpy as np
-    import pandas as pd
 
-    from ..learn import training as L
-    from ..util.checkpoint import atomic_savez
+def _make_env(s, params):
     from ..game.env import LatticeEnv
-    from ..util.files import atomic_write_text, save_csv
-    from ..game.policies import evaluate
-    from ..util.progress import progress
 
     if s["devices"] is not None:
-        env = LatticeEnv.from_positions(s["devices"], s["targets"], params,
-                                        max_cycles=s["max_cycles"])
-    else:
-        env = LatticeEnv.random(params, seed=s["topology_seed"], max_cycles=s["max_cycles"])
-    c_len = s["max_cycles"]
-    planned = s.get("planned")
-    if planned is None:
-        planned = {"episodes": s["episodes"] or -(-s["budget"] // c_len),
-                   "budget": s["budget"] if algo != "vi" else None}
-    config = None
-    if algo != "vi" and args.resume is None:
-        # the figures' own configuration: hidden/lr only, the rest from the budget
-        config = L.learner_config(algo, s["budget"], hidden=s["hidden"], lr=s["lr"])
-        if s["lr"] is None:
-            s["lr"] = config.alpha if algo == "iql" else config.lr
+        return LatticeEnv.from_positions(s["devices"], s["targets"], params,
+                                         max_cycles=s["max_cycles"])
+    return LatticeEnv.random(params, seed=s["topology_seed"], max_cycles=s["max_cycles"])
 
-    def metadata(checkpoint_episode, config_dict, result=None):
+
+def _config(s, resumed):
+    """The figures' own configuration of a new learner's run (``hidden``/``lr`` only, the
+    rest from the budget), with ``s["lr"]`` set to its rate if not given; None for ``vi``
+    and for a resumed run (its checkpoint holds its configuration)."""
+    from ..learn import training as L
+
+    if s["algo"] == "vi" or resumed:
+        return None
+    config = L.learner_config(s["algo"], s["budget"], hidden=s["hidden"], lr=s["lr"])
+    if s["lr"] is None:
+        s["lr"] = config.alpha if s["algo"] == "iql" else config.lr
+    return config
+
+
+def _planned(s):
+    """The plan that fixes a learner's schedule: the resumed checkpoint's, or this run's."""
+    if s.get("planned") is not None:
+        return s["planned"]
+    return {"episodes": s["episodes"] or -(-s["budget"] // s["max_cycles"]),
+            "budget": s["budget"] if s["algo"] != "vi" else None}
+
+
+class _Metadata:
+    """The run's ``checkpoint.json``: the plan, the settings (read when called, so the
+    rate a configuration resolved counts), Params, the learner's config and progress."""
+
+    def __init__(self, s, params, planned):
+        self.s, self.params, self.planned = s, params, planned
+
+    def __call__(self, checkpoint_episode, config_dict, result=None) -> dict:
         return {"format": _FORMAT, "version": METADATA_VERSION,
-                "run": {"episodes": planned["episodes"], "budget": planned["budget"],
-                        **{k: s[k] for k in _RUN_KEYS}},
-                "params": params.to_dict(), "config": config_dict,
+                "run": {"episodes": self.planned["episodes"],
+                        "budget": self.planned["budget"],
+                        **{k: self.s[k] for k in _RUN_KEYS}},
+                "params": self.params.to_dict(), "config": config_dict,
                 "checkpoint": CHECKPOINT, "checkpoint_episode": checkpoint_episode,
                 "result": result}
 
-    def on_checkpoint(learner):       # after every checkpoint: its metadata, atomically
-        atomic_write_text(out / METADATA, json.dumps(
-            metadata(learner.episode, learner.config.to_dict()), indent=1))
+    @staticmethod
+    def write(out, meta):
+        """``out/checkpoint.json``, atomically."""
+        from ..util.files import atomic_write_text
 
-    total = None if algo == "vi" else -(-s["budget"] // c_len)
+        atomic_write_text(out / METADATA, json.dumps(meta, indent=1))
+
+    def on_checkpoint(self, out):
+        """The callback that writes the metadata of every checkpoint of a learner."""
+        return lambda learner: self.write(out, self(learner.episode,
+                                                    learner.config.to_dict()))
+
+
+def _train(s, env, config, out, args, start, metadata):
+    """Train the learner (or solve, ``vi``) with a progress bar: ``(result, seconds)``."""
+    from ..learn import training as L
+    from ..util.progress import progress
+
+    algo = s["algo"]
+    total = None if algo == "vi" else -(-s["budget"] // s["max_cycles"])
     bar = progress(range(0), f"train {algo}", total=total, enable=not args.quiet)
     bar.update(start)
     t0 = time.perf_counter()
@@ -388,18 +450,39 @@ def run(args):
             res = L.train(algo if config is None else config, env, s["budget"], s["seed"],
                           on_episode=lambda stats: bar.update(1),
                           checkpoint_path=out / CHECKPOINT,
-                          checkpoint_every=s["checkpoint_every"], on_checkpoint=on_checkpoint,
-                          resume_from=args.resume)
+                          checkpoint_every=s["checkpoint_every"],
+                          on_checkpoint=metadata.on_checkpoint(out), resume_from=args.resume)
     finally:
         bar.close()
-    seconds = time.perf_counter() - t0
-    evaluation = evaluate(env, res.policy) if algo == "vi" else res.evaluation
+    return res, time.perf_counter() - t0
+
+
+def _best_responses(env, evaluation):
+    """The best-response fractions of the first :data:`BR_MAX_UAVS` UAVs, by agent."""
+    from ..learn import training as L
+
     fractions = {}
     for i in range(min(env.n_uavs, BR_MAX_UAVS)):
         u, opt, frac = L.best_response_fraction(env, evaluation, i)
         fractions[env.possible_agents[i]] = {"utility": u, "best_response": opt,
                                              "fraction": frac}
-    if algo == "vi":
+    return fractions
+
+
+def _write_outputs(out, s, params, env, res, seconds, metadata):
+    """The final ``checkpoint.json`` (and ``vi``'s ``checkpoint.npz``), ``returns.csv`` and
+    the curve's figure: ``(result, number of episodes or rounds of the curve)``."""
+    import numpy as np
+    import pandas as pd
+
+    from ..game.policies import evaluate
+    from ..util.checkpoint import atomic_savez
+    from ..util.files import save_csv
+
+    vi = s["algo"] == "vi"
+    evaluation = evaluate(env, res.policy) if vi else res.evaluation
+    fractions = _best_responses(env, evaluation)
+    if vi:
         done, steps, curve, per_agent, config_dict = (s["episodes"], None, res.curve,
                                                       res.per_agent, None)
     else:
@@ -411,25 +494,29 @@ def run(args):
               "utilities": evaluation.utilities.tolist(), "best_response": fractions,
               "seconds": seconds}
     meta = metadata(done, config_dict, result)
-    if algo == "vi":
+    if vi:
         atomic_savez(out / CHECKPOINT, meta, {k: np.asarray(v) for k, v in res.arrays.items()})
-    atomic_write_text(out / METADATA, json.dumps(meta, indent=1))
+    metadata.write(out, meta)
     table = pd.DataFrame(per_agent, columns=env.possible_agents)
     table.insert(0, "total", curve)
     table.insert(0, "episode", np.arange(1, len(table) + 1))
     save_csv(table, out / RETURNS)
     _plot(table, evaluation.total_utility, params, s, out)
-    what = f"{len(curve)} rounds" if algo == "vi" else \
-        f"{len(curve)} episodes ({steps} environment steps)"
-    print(f"{algo}: {what} in {seconds:.1f} s; final greedy total utility "
-          f"{evaluation.total_utility:.6f} "
-          f"(N = {env.n_uavs}, K = {params.n_subchannels}, C = {c_len})")
-    for name, f in fractions.items():
+    return result, len(curve)
+
+
+def _report(s, params, env, result, n_points, out):
+    """The lines printed at the end of a run."""
+    what = f"{n_points} rounds" if s["algo"] == "vi" else \
+        f"{n_points} episodes ({result['env_steps']} environment steps)"
+    print(f"{s['algo']}: {what} in {result['seconds']:.1f} s; final greedy total utility "
+          f"{result['total_utility']:.6f} "
+          f"(N = {env.n_uavs}, K = {params.n_subchannels}, C = {s['max_cycles']})")
+    for name, f in result["best_response"].items():
         print(f"  {name}: utility {f['utility']:.6f} = {100 * f['fraction']:.2f} % of its exact "
               f"best response {f['best_response']:.6f} (others following the learned policy)")
     print(f"wrote {out / CHECKPOINT}, {out / METADATA}, {out / RETURNS}, "
           f"{out / (CURVE + '.png')}")
-    return 0
 
 
 def _plot(table, final, params, s, out):
@@ -437,8 +524,3 @@ def _plot(table, final, params, s, out):
 
     plot_training_curve(table, final, params, s["algo"], s["seed"], s["max_cycles"], out, CURVE,
                         unit="round" if s["algo"] == "vi" else "episode")
-
-
-if __name__ == "__main__":  # pragma: no cover
-    from .main import main
-    sys.exit(main(["train", *sys.argv[1:]]))
