@@ -103,6 +103,9 @@ _HIDDEN_DEFAULT = {"dqn": 3, "shared_dqn": 3, "vdn": 3, "pg": None}
 
 def add_arguments(p):
     """The options of ``u2dmarkov train`` (imports nothing of the learning stack)."""
+    # --algo and --hidden take their choices from the learning layer (learn.training,
+    # learn.nn: numba and the learners), imported only when the option is given; a copy
+    # of the names here would give them a second home
     p.add_argument("--algo", type=lazy_choice("u2dmarkov.learn.training:COMMAND_ALGOS"),
                    metavar="ALGO",
                    help="learner: dqn, shared_dqn, vdn, pg, iql, or vi (the exact reference); "
