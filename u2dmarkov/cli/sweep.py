@@ -4,7 +4,7 @@
 
     u2dmarkov sweep SPEC.toml --out DIR [--workers N | --scheduler tcp://HOST:PORT] [--quiet]
 
-* ``SPEC.toml`` (or ``.json``): the spec of :mod:`u2dmarkov.runs.sweep` (algos, seeds,
+* ``SPEC.toml`` (or ``.json``): the spec of :mod:`u2dmarkov.runs.spec` (algos, seeds,
   topology_seeds, budget or episodes, max_cycles, ``[cross]``, ``[params]``...), validated
   before any work: a bad key is one line naming it, exit status 2.
 * ``--out DIR``: the sweep folder (``runs.csv``, ``runs/<key>/curve.csv``, ``spec.json``),
@@ -25,7 +25,8 @@ import re
 import sys
 import time
 
-from .common import EXIT_FAILED, EXIT_OK, check_int, output_dir
+from ..util.checks import as_int
+from .common import EXIT_FAILED, EXIT_OK, output_dir
 
 __all__ = ["add_arguments", "run", "MAX_WORKERS", "SCHEDULER_TIMEOUT_S"]
 
@@ -80,14 +81,15 @@ def run(args):
     import concurrent.futures as cf
     import multiprocessing
 
-    from ..runs.sweep import RUNS, SPEC_FILE, SweepRunError, load_spec, run_sweep
+    from ..runs.execute import SweepRunError, run_sweep
+    from ..runs.folder import RUNS, SPEC_FILE
+    from ..runs.spec import load_spec
 
     spec = load_spec(args.spec)
     workers = None
     if args.scheduler is None:
-        workers = check_int({"workers": args.workers if args.workers is not None
-                             else _default_workers()}, "workers", 1, MAX_WORKERS,
-                            "a process per core is the point")
+        workers = as_int(_default_workers() if args.workers is None else args.workers,
+                         "--workers", 1, MAX_WORKERS, why="a process per core is the point")
     out = output_dir(args.out, (RUNS, SPEC_FILE))
     client = None
     if args.scheduler is not None:
