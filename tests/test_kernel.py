@@ -182,7 +182,8 @@ DEV = [-350.0, -150.0, 0.0]
 
 
 @pytest.mark.parametrize("bad", [[1 + 2j, 0, 100], [True, False, True], ["0", "0", "100"],
-                                 np.array([0, 0, 100], dtype=object)[:0]])
+                                 np.array([0, 0, 100], dtype=object)[:0],
+                                 [1.0, True, 100.0], (0.0, 0.0, np.True_)])
 def test_complex_str_and_bool_positions_are_type_errors(bad):
     """v0.1.0 took ``True`` as 1 m, and complex and str failed later or were ValueErrors."""
     with pytest.raises(TypeError, match="uav must be"):
@@ -191,6 +192,27 @@ def test_complex_str_and_bool_positions_are_type_errors(bad):
         um.stp_u2d(UAV, bad)
     with pytest.raises(TypeError, match="start must be"):
         um.cycle([bad], [UAV], [DEV], [DEV], um.Params(n_uavs=1))
+
+
+def test_a_bool_nested_in_lists_is_a_type_error_wherever_it_is():
+    """NumPy turns ``[1.0, True]`` into ``[1.0, 1.0]``: a bool among the numbers of a
+    list was taken as 1 (``mode_probabilities([1.0, True, 100.0], ...)``)."""
+    with pytest.raises(TypeError, match=r"uav must be .*a bool \(True\)"):
+        um.mode_probabilities([[0.0, 0.0, 100.0], [0.0, 10.0, True]], DEV)
+    with pytest.raises(TypeError, match="PU"):
+        um.absorption([[0.1, True]], [[0.1, 0.2]], 1)
+    with pytest.raises(TypeError, match="a bool"):
+        um.marcum_q1([1.0, 2.0], [[0.5, False]])
+
+
+def test_nesting_deeper_than_an_array_can_be_is_one_value_error():
+    """5 000 levels of lists ended in a RecursionError; beyond NumPy's 64 dimensions it is
+    refused by name."""
+    x = 1.0
+    for _ in range(5000):
+        x = [x]
+    with pytest.raises(ValueError, match="a is nested more than 64 levels deep"):
+        um.marcum_q1(x, 1.0)
 
 
 def test_wrong_types_elsewhere():

@@ -31,6 +31,7 @@ from __future__ import annotations
 import contextlib
 import math
 import numbers
+import reprlib
 
 import numpy as np
 
@@ -58,6 +59,8 @@ def as_real_array(x, name) -> np.ndarray:
     if isinstance(x, (bool, np.bool_)) or isinstance(x, (str, bytes)):
         raise TypeError(f"{name} must be a real number or an array of real numbers, got "
                         f"{x!r} of type {type(x).__name__}")
+    if isinstance(x, (list, tuple)):
+        _check_nested(x, name)
     try:
         arr = np.asarray(x)
     except (TypeError, ValueError) as exc:   # ragged nesting and the like
@@ -75,6 +78,27 @@ def as_real_array(x, name) -> np.ndarray:
     if kind == "O" and arr.size == 0:
         what = "an empty object array"
     raise TypeError(f"{name} must be array-like of real numbers, got {what} values: {x!r}")
+
+
+#: Deepest nesting of lists accepted as an array: NumPy's own limit on dimensions.
+MAX_NESTING = 64
+
+
+def _check_nested(x, name):
+    """``TypeError`` for a ``bool`` anywhere in nested lists/tuples (NumPy would turn
+    ``[1.0, True]`` into ``[1.0, 1.0]`` in silence), ``ValueError`` for nesting deeper than
+    :data:`MAX_NESTING` (which would otherwise end in a ``RecursionError``).  Iterative."""
+    stack = [(x, 1)]
+    while stack:
+        v, depth = stack.pop()
+        if isinstance(v, (list, tuple)):
+            if depth > MAX_NESTING:
+                raise ValueError(f"{name} is nested more than {MAX_NESTING} levels deep; an "
+                                 f"array has at most {MAX_NESTING} dimensions")
+            stack.extend((e, depth + 1) for e in v)
+        elif isinstance(v, (bool, np.bool_)):
+            raise TypeError(f"{name} must be array-like of real numbers, got a bool ({v!r}) "
+                            f"among its entries: {reprlib.repr(x)}")
 
 
 def _first_bad(arr, bad):
@@ -298,7 +322,10 @@ def as_rng(rng, name="rng", *, none_ok=False) -> np.random.Generator:
 
 
 def as_index_array(x, name, size) -> np.ndarray:
-    """An int64 array of indices in ``[0, size)``; ``TypeError`` unless integers."""
+    """An int64 array of indices in ``[0, size)``; ``TypeError`` unless integers (a
+    ``bool`` inside a list too)."""
+    if isinstance(x, (list, tuple)):
+        _check_nested(x, name)
     arr = np.asarray(x)
     if arr.dtype.kind not in "iu":
         if arr.dtype.kind == "O" and arr.size and all(
