@@ -13,7 +13,8 @@ from u2dmarkov.markov.focal import focal_absorption
 from u2dmarkov.game.optimum import VI_TOL, solve_uav
 from u2dmarkov.game.policies import evaluate, hover_policy, to_target_policy
 from u2dmarkov.learn.training import train
-from u2dmarkov.game.env import HOVER, N_ACTIONS, LatticeEnv
+from u2dmarkov.game.env import LatticeEnv
+from u2dmarkov.game.lattice import HOVER, N_ACTIONS
 
 #: focal_absorption and inner.absorption sum the same products in a different order;
 #: 1e-13 is ~500 ulps of a probability, far below any modelling difference.

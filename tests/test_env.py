@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import u2dmarkov as um
-from u2dmarkov.game.env import (ACTIONS, BOUNDARY_TOL, DEFAULT_MAX_CYCLES, HOVER, N_ACTIONS,
-                           LatticeEnv)
+from u2dmarkov.game.env import DEFAULT_MAX_CYCLES, LatticeEnv
+from u2dmarkov.game.lattice import ACTIONS, BOUNDARY_TOL, HOVER, N_ACTIONS
 from u2dmarkov.model.topology import make_topology, random_topology
 
 #: The cache must reproduce cycle.cycle: the same floating-point expressions are evaluated,
@@ -291,7 +291,7 @@ def test_refuses_a_lattice_too_fine_to_build():
 def test_each_distinct_position_is_evaluated_once(t_sense, t_trans):
     """The fill's matching of positions against an exact rational key: every entry maps
     to a representative at its own position, and representatives are distinct points."""
-    from u2dmarkov.game.env import _distinct_positions
+    from u2dmarkov.game.tables import _distinct_positions
     from u2dmarkov.model.sensing import _positions
 
     p = um.Params(n_uavs=2, cell_radius=80.0, t_sense=t_sense, t_trans=t_trans)
@@ -307,9 +307,10 @@ def test_each_distinct_position_is_evaluated_once(t_sense, t_trans):
     ends = np.array([e.lattices[u].points[e.lattices[u].next_index[j, a]]
                      for u, j, a in zip(uav, idx, act)])
     pos = _positions(starts, ends, t_sense + 1, p.t_cycle, p.t_cycle).reshape(-1, 3)
-    g = e._base[uav] + idx
-    first, inverse = _distinct_positions(uav, e._all_next[g, act], e._all_offsets[g], act,
-                                         int(e._base[-1]), p)
+    tabs = e._tables
+    g = tabs.base[uav] + idx
+    first, inverse = _distinct_positions(uav, tabs.next[g, act], tabs.offsets[g], act,
+                                         int(tabs.base[-1]), p)
     who = np.tile(uav, t_trans)
     np.testing.assert_allclose(pos[first][inverse], pos, rtol=0, atol=BOUNDARY_TOL)
     np.testing.assert_array_equal(who[first][inverse], who)

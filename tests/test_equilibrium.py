@@ -13,7 +13,8 @@ import u2dmarkov as um
 from u2dmarkov.markov import focal
 from u2dmarkov.markov.focal import focal_success
 from u2dmarkov.markov.inner import absorption, allocate
-from u2dmarkov.game.env import HOVER, N_ACTIONS, LatticeEnv
+from u2dmarkov.game.env import LatticeEnv
+from u2dmarkov.game.lattice import HOVER, N_ACTIONS
 from u2dmarkov.game.equilibrium import (RESPONSE_TOL, CooperativeBound, Exploitability,
                                    ResponseDynamics, _dual_table, _dual_usage,
                                    cooperative_ascent, cooperative_upper_bound,

@@ -17,7 +17,8 @@ import pytest
 
 import u2dmarkov as um
 from u2dmarkov.runs import sweep as S
-from u2dmarkov.game.env import HOVER, LatticeEnv
+from u2dmarkov.game.env import LatticeEnv
+from u2dmarkov.game.lattice import HOVER
 from u2dmarkov.game.equilibrium import exploitability
 
 #: A sweep small enough for CI (N = 2, 100 m cell, C = 4 cycles, 10 episodes): 16 runs

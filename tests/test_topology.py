@@ -25,7 +25,7 @@ def test_random_cycle_bounds_and_determinism(wander):
 
 
 def test_lattice_moves_are_the_27_unit_moves_in_action_order():
-    from u2dmarkov.game.env import ACTIONS
+    from u2dmarkov.game.lattice import ACTIONS
     np.testing.assert_array_equal(LATTICE_MOVES, ACTIONS)
 
 

@@ -1,10 +1,10 @@
 """The multi-UAV lattice MDP (paper Section V) as a PettingZoo parallel environment.
 
 Each UAV ``i`` moves on its own lattice of pitch ``Delta = params.delta`` centred at its
-start ``x_i^(1)`` (above its device at ``params.h_start``).  A cycle's joint action is one
-move per UAV out of the 27 moves ``{-Delta, 0, Delta}^3``; a move is *available* iff its
-destination lies in the cell disc (``hypot(x, y) <= cell_radius``) and in the altitude band
-``[h_min, h_max]``, both up to ``BOUNDARY_TOL``.  The state is all UAVs' positions at the start
+start ``x_i^(1)`` (above its device at ``params.h_start``): :mod:`u2dmarkov.game.lattice`
+(the action order, the availability rule, :class:`~u2dmarkov.game.lattice.Lattice`).  A
+cycle's joint action is one available move per UAV out of the 27 moves
+``{-Delta, 0, Delta}^3``.  The state is all UAVs' positions at the start
 of a cycle; the reward of UAV ``i`` for a joint move is
 ``u2dmarkov.markov.cycle.cycle(start, end, devices, targets, params).reward[i]``, an
 expected value, so the dynamics are deterministic.  (The learning code imports the chain,
@@ -32,7 +32,8 @@ Decisions (where the paper is silent):
 
 * **Action order.**  Action ``a`` in ``0..26`` is the move ``ACTIONS[a] * Delta`` with
   ``ACTIONS = list(itertools.product((-1, 0, 1), repeat=3))`` over ``(dx, dy, dz)``, i.e.
-  ``a = 9 (dx + 1) + 3 (dy + 1) + (dz + 1)``; ``HOVER = 13`` is the zero move.
+  ``a = 9 (dx + 1) + 3 (dy + 1) + (dz + 1)``; ``HOVER = 13`` is the zero move
+  (:mod:`u2dmarkov.game.lattice`).
 * **Episode.**  An episode is ``max_cycles = C`` cycles from the start positions, then every
   agent is *truncated* (never terminated: the problem has an infinite horizon, truncation is
   a time limit and learners should bootstrap through it).  Default ``C = 30``, the horizon of
@@ -55,16 +56,13 @@ Decisions (where the paper is silent):
 * **Caching.**  A UAV's mode probabilities ``PU, PC`` at the transmission frames and its
   sensing probability ``p_ss`` depend only on its own ``(start, move)`` (its device and
   target are fixed), so they are kept in dense per-UAV tables indexed by
-  ``(lattice index, action)`` and filled lazily, all misses of a step in one call of the
-  per-cycle builder (:func:`u2dmarkov.model.link.build_cycle_state`), or eagerly with
-  :meth:`LatticeEnv.precompute`.
-  A fill evaluates each distinct position once: frame ``t`` of the move ``a`` from the
-  lattice offset ``k`` is the point ``origin + (T_c k + t a) Delta / T_c``, so the integer
-  vector ``T_c k + t a`` names it (the last frame of every move into a point is that
-  point: 142 727 of the 285 454 evaluations of a precompute at the paper's sizes are
-  shared).  Only the inner chain runs per joint step (the same code as
-  :func:`u2dmarkov.markov.cycle.cycle`, clip included), and its result is memoised on the
-  joint ``(indices, actions)`` too.  The tables do not depend on ``K`` or ``rho``.
+  ``(lattice index, action)`` (:mod:`u2dmarkov.game.tables`) and filled lazily, all misses
+  of a step in one call of the per-cycle builder
+  (:func:`u2dmarkov.model.link.build_cycle_state`, each distinct position once), or
+  eagerly with :meth:`LatticeEnv.precompute`.  Only the inner chain runs per joint step
+  (the same code as :func:`u2dmarkov.markov.cycle.cycle`, clip included), and its result
+  is memoised on the joint ``(indices, actions)`` too.  The tables do not depend on ``K``
+  or ``rho``.
 * **Memory.**  The tables cost ``n_points * 27 * (3 T_t + 1) * 8`` bytes per UAV (9.5 MB
   at the paper's sizes); an env whose tables would exceed :data:`ENV_MAX_TABLE_BYTES`
   is refused at construction with a ``ValueError`` (fewer UAVs, a coarser ``delta`` or a
@@ -84,37 +82,22 @@ import numpy as np
 from gymnasium import spaces
 
 from ..markov.cycle import cycle, cycle_outcome, utility
-from ..model.link import MODE_METHODS, build_cycle_state, link_state
+from ..model.link import MODE_METHODS, link_state
 from ..model.params import as_params
-from ..model.topology import LATTICE_MOVES, Topology, make_topology, random_topology
+from ..model.topology import Topology, make_topology, random_topology
 from ..util.checks import as_choice, as_index_array, as_int, as_positions, frozen
+from .lattice import ACTIONS, N_ACTIONS, Lattice, action_of, availability_mask
+from .tables import MoveTable, MoveTables
 
-__all__ = ["ACTIONS", "N_ACTIONS", "HOVER", "DEFAULT_MAX_CYCLES", "BOUNDARY_TOL",
-           "ENV_MAX_TABLE_BYTES", "LATTICE_MAX_POINTS", "RENDER_MODES", "Lattice",
-           "LinkProbabilities", "LatticeEnv", "agent_name"]
+__all__ = ["DEFAULT_MAX_CYCLES", "ENV_MAX_TABLE_BYTES", "RENDER_MODES", "LinkProbabilities",
+           "LatticeEnv", "agent_name", "as_lattice_env"]
 
-#: The 27 unit moves ``(dx, dy, dz)``, in action order (see the module docstring): the
-#: package's one move table, :data:`u2dmarkov.model.topology.LATTICE_MOVES`.
-ACTIONS = LATTICE_MOVES
-#: Number of actions.
-N_ACTIONS = 27
-#: Index of the zero move (hover).
-HOVER = 13
 #: Default episode length ``C`` [cycles] (the paper's Fig. 8 shows 30 cycles).
 DEFAULT_MAX_CYCLES = 30
-#: Slack [m] of the disc and altitude constraints.  Lattice coordinates are
-#: ``start + k Delta`` in floating point, so a point exactly on the boundary (e.g. a height
-#: of ``h_start + 2 Delta = h_max``) may land an ulp outside; 1e-9 m admits that rounding
-#: and no real lattice point (they are >= Delta apart).
-BOUNDARY_TOL = 1e-9
 #: Entries of the joint-step memo before it is cleared (bounds memory to ~100 MB at N = 10).
 _JOINT_MEMO_MAX = 1 << 18
-#: Moves per fill call (bounds the temporaries; the kernel's cost per point is flat).
-_FILL_CHUNK = 200_000
 #: Budget of the per-move tables of all UAVs together [bytes]; a larger env is refused.
 ENV_MAX_TABLE_BYTES = 2 ** 31
-#: Largest lattice box (points before the disc/band cut) a UAV's lattice may span.
-LATTICE_MAX_POINTS = 50_000_000
 #: ``render_mode`` values: ``None`` (``render()`` returns None) or ``"ansi"`` (a text frame).
 RENDER_MODES = ("ansi",)
 
@@ -130,113 +113,6 @@ def agent_name(i: int) -> str:
     return f"uav_{int(i)}"
 
 
-# --------------------------------------------------------------------------- lattice
-@dataclass(frozen=True)
-class Lattice:
-    """One UAV's lattice: the points inside the disc and the altitude band, and its moves.
-
-    Attributes
-    ----------
-    origin : ndarray, shape (3,)
-        The UAV's start position, lattice offset ``(0, 0, 0)`` [m].
-    delta : float
-        Pitch [m].
-    offsets : ndarray of int, shape (n, 3)
-        Integer offsets ``k`` of the points, ``point = origin + k * delta``; sorted
-        lexicographically.
-    points : ndarray, shape (n, 3)
-        Coordinates [m].
-    next_index : ndarray of int, shape (n, 27)
-        Index of the point reached by each action, ``-1`` where unavailable.
-    start_index : int
-        Index of ``origin``.
-    """
-
-    origin: np.ndarray
-    delta: float
-    offsets: np.ndarray
-    points: np.ndarray
-    next_index: np.ndarray
-    start_index: int
-    _grid: np.ndarray   # dense offset -> index map (-1 outside), shifted by _lo
-    _lo: np.ndarray
-
-    @property
-    def n_points(self) -> int:
-        """Number of lattice points."""
-        return int(self.points.shape[0])
-
-    @property
-    def mask(self) -> np.ndarray:
-        """Available actions per point, bool ``(n, 27)``."""
-        return self.next_index >= 0
-
-    @classmethod
-    def build(cls, origin, params) -> "Lattice":
-        """The lattice of a UAV starting at ``origin`` [m] under ``params``.
-
-        Examples
-        --------
-        >>> from u2dmarkov import Params
-        >>> lat = Lattice.build([0.0, 0.0, 100.0], Params(cell_radius=40.0))
-        >>> lat.n_points, int(lat.mask[lat.start_index].sum())   # 3 x 3 x 5 points, all 27
-        (45, 27)
-        """
-        p = as_params(params)
-        origin = as_positions(origin, "origin").reshape(3)
-        d = float(p.delta)
-        r = float(p.cell_radius)
-        nxy = int(np.ceil((r + abs(origin[0]) + abs(origin[1])) / d)) + 1
-        kz_lo = int(np.floor((p.h_min - origin[2]) / d)) - 1
-        kz_hi = int(np.ceil((p.h_max - origin[2]) / d)) + 1
-        box = (2 * nxy + 1) ** 2 * (kz_hi - kz_lo + 1)
-        if box > LATTICE_MAX_POINTS:
-            raise ValueError(f"the lattice of pitch delta = {d} m over a cell of radius {r} m "
-                             f"would span {box:,} candidate points, over LATTICE_MAX_POINTS = "
-                             f"{LATTICE_MAX_POINTS:,}; use a coarser delta or a smaller cell")
-        kx = np.arange(-nxy, nxy + 1)
-        kz = np.arange(kz_lo, kz_hi + 1)
-        off = np.stack(np.meshgrid(kx, kx, kz, indexing="ij"), axis=-1).reshape(-1, 3)
-        pts = origin + off * d
-        inside = _inside(pts, p)
-        off, pts = off[inside], pts[inside]
-        lo = off.min(axis=0) - 1
-        shape = tuple(off.max(axis=0) - lo + 2)
-        grid = np.full(shape, -1, dtype=np.int64)
-        grid[tuple((off - lo).T)] = np.arange(off.shape[0])
-        nb = off[:, None, :] + ACTIONS[None, :, :] - lo          # (n, 27, 3), in the grid
-        nxt = grid[nb[..., 0], nb[..., 1], nb[..., 2]]
-        start = grid[tuple(-lo)]
-        if start < 0:
-            raise ValueError(f"the start {origin.tolist()} is outside the cell disc of radius "
-                             f"{r} m or the altitude band [{p.h_min}, {p.h_max}] m")
-        for a in (origin, off, pts, nxt, grid, lo):
-            a.setflags(write=False)
-        return cls(origin, d, off, pts, nxt, int(start), grid, lo)
-
-    def index_of(self, positions) -> np.ndarray:
-        """Lattice indices of ``positions`` ``(..., 3)`` [m]; ``-1`` for points off the lattice.
-
-        A position is on the lattice if it is within ``1e-6 * delta`` of a lattice point.
-        """
-        x = np.asarray(positions, dtype=float)
-        k = (x - self.origin) / self.delta
-        kr = np.rint(k)
-        on = np.all(np.abs(k - kr) <= 1e-6, axis=-1)
-        g = kr.astype(np.int64) - self._lo
-        ok = on & np.all((g >= 0) & (g < np.array(self._grid.shape)), axis=-1)
-        g = np.where(ok[..., None], g, 0)
-        idx = self._grid[g[..., 0], g[..., 1], g[..., 2]]
-        return np.where(ok, idx, -1)
-
-
-def _inside(pts, p):
-    """The availability rule: in the disc and in the altitude band, up to ``BOUNDARY_TOL``."""
-    h = pts[..., 2]
-    return ((np.hypot(pts[..., 0], pts[..., 1]) <= p.cell_radius + BOUNDARY_TOL)
-            & (h >= p.h_min - BOUNDARY_TOL) & (h <= p.h_max + BOUNDARY_TOL))
-
-
 @dataclass(frozen=True)
 class LinkProbabilities:
     """STPs of a UAV at positions: ``p_u = P^u``, ``p_c = P^c``, ``p_ts = P_ts`` (eq. 4 and
@@ -248,33 +124,6 @@ class LinkProbabilities:
     p_ts: np.ndarray
     mode_u: np.ndarray
     mode_c: np.ndarray
-
-
-class _MoveTable:
-    """Dense cache of one UAV's ``PU, PC`` (transmission frames) and ``p_ss`` per move."""
-
-    @staticmethod
-    def nbytes(n_points, t_trans):
-        """Bytes of one UAV's tables: three ``(n, 27, T_t)`` and one ``(n, 27)`` float64
-        arrays and the ``(n, 27)`` bool mask."""
-        return n_points * N_ACTIONS * (8 * (3 * t_trans + 1) + 1)
-
-    def __init__(self, n_points, t_trans):
-        # separate arrays (2.7 MB each at the paper's sizes): NumPy asks for transparent
-        # huge pages from 4 MB on, and then the first write into each 2 MB of a table
-        # zeroes all of it -- measured 1.6x slower cold env steps than with small pages
-        self.pu = np.zeros((n_points, N_ACTIONS, t_trans))
-        self.pc = np.zeros((n_points, N_ACTIONS, t_trans))
-        self.score = np.zeros((n_points, N_ACTIONS, t_trans))  # eq.-8 rank: -(1 - P_ts)
-        self.ssp = np.zeros((n_points, N_ACTIONS))
-        self.known = np.zeros((n_points, N_ACTIONS), dtype=bool)
-
-
-def _frozen_mask(lat):
-    """A lattice's availability mask as read-only ``int8`` 0/1 ``(n, 27)``."""
-    m = (lat.next_index >= 0).astype(np.int8)
-    m.setflags(write=False)
-    return m
 
 
 # --------------------------------------------------------------------------- the env
@@ -321,6 +170,7 @@ class LatticeEnv:
     Examples
     --------
     >>> from u2dmarkov import Params
+    >>> from u2dmarkov.game.lattice import HOVER
     >>> env = LatticeEnv.random(Params(n_uavs=2, n_subchannels=1), seed=0, max_cycles=3)
     >>> obs, infos = env.reset(seed=42)
     >>> obs["uav_0"].shape, obs["uav_0"].dtype, infos["uav_1"]["action_mask"].shape
@@ -404,7 +254,7 @@ class LatticeEnv:
         lattices, nbytes = [], 0
         for i, s in enumerate(topology.starts):       # stop building as soon as over budget
             lattices.append(Lattice.build(s, p))
-            nbytes += _MoveTable.nbytes(lattices[-1].n_points, p.t_trans)
+            nbytes += MoveTable.nbytes(lattices[-1].n_points, p.t_trans)
             if nbytes > ENV_MAX_TABLE_BYTES:
                 raise ValueError(
                     f"the per-move tables of N = {p.n_uavs} UAVs would need more than "
@@ -414,14 +264,10 @@ class LatticeEnv:
         self.topology = topology
         self.lattices = lattices
         # the masks of infos, int8 0/1 (PettingZoo's convention), read-only rows
-        self._masks = [_frozen_mask(lat) for lat in lattices]
-        self._tables = [_MoveTable(lat.n_points, p.t_trans) for lat in self.lattices]
-        # all lattices in one index space (UAV i's points from _base[i]), for the fill
-        self._base = np.cumsum([0] + [lat.n_points for lat in lattices])
-        self._all_points = np.concatenate([lat.points for lat in lattices])
-        self._all_offsets = np.concatenate([lat.offsets for lat in lattices])
-        self._all_next = np.concatenate([np.where(lat.next_index >= 0, lat.next_index + b, -1)
-                                         for lat, b in zip(lattices, self._base)])
+        self._masks = [availability_mask(lat) for lat in lattices]
+        # the per-move tables of every UAV (K-independent: learn.training.with_subchannels
+        # shares them between envs of one topology)
+        self._tables = MoveTables(lattices, topology, p, self.method)
         self._joint = {}
         self.cache_stats = {"move_hits": 0, "move_misses": 0, "joint_hits": 0,
                             "joint_misses": 0}
@@ -475,7 +321,7 @@ class LatticeEnv:
             Successful-sensing probability of the cycle (eq. 10).
         """
         i, idx, act = self._moves(uav, indices, actions)
-        self._fill([(i, idx.ravel(), act.ravel())])
+        self._tables.fill([(i, idx.ravel(), act.ravel())], self.cache_stats)
         t = self._tables[i]
         return t.pu[idx, act], t.pc[idx, act], t.ssp[idx, act]
 
@@ -505,7 +351,7 @@ class LatticeEnv:
         ``P_ts`` itself rounds to 1.  Same arguments as :meth:`move_probabilities`.
         """
         i, idx, act = self._moves(uav, indices, actions)
-        self._fill([(i, idx.ravel(), act.ravel())])
+        self._tables.fill([(i, idx.ravel(), act.ravel())], self.cache_stats)
         return self._tables[i].score[idx, act]
 
     def precompute(self, uav=None) -> int:
@@ -520,60 +366,7 @@ class LatticeEnv:
             todo = lat.mask & ~self._tables[i].known
             idx, act = np.nonzero(todo)
             req.append((i, idx, act))
-        return self._fill(req, count_stats=False, distinct=True)
-
-    def _fill(self, requests, count_stats=True, distinct=False):
-        """Compute the unknown entries among ``requests = [(uav, indices, actions), ...]``
-        in chunks of at most ``_FILL_CHUNK`` moves (``distinct``: no request repeats an
-        entry); return how many were computed."""
-        todo, size, computed = [], 0, 0
-        for i, idx, act in requests:
-            tab = self._tables[i]
-            miss = ~tab.known[idx, act]
-            n_miss = int(np.count_nonzero(miss))
-            if count_stats:
-                self.cache_stats["move_misses"] += n_miss
-                self.cache_stats["move_hits"] += int(miss.size) - n_miss
-            if n_miss == 0:
-                continue
-            ix, ac = idx[miss], act[miss]
-            if n_miss > 1 and not distinct:     # a request may repeat an entry: once each
-                key = np.unique(ix * N_ACTIONS + ac)
-                ix, ac = key // N_ACTIONS, key % N_ACTIONS
-            computed += ix.size
-            for lo in range(0, ix.size, _FILL_CHUNK):
-                todo.append((i, ix[lo:lo + _FILL_CHUNK], ac[lo:lo + _FILL_CHUNK]))
-                size += todo[-1][1].size
-                if size >= _FILL_CHUNK:
-                    self._fill_block(todo)
-                    todo, size = [], 0
-        if todo:
-            self._fill_block(todo)
-        return computed
-
-    def _fill_block(self, groups):
-        """Fill the table entries of ``groups = [(uav, indices, actions), ...]`` (distinct
-        moves, each UAV's contiguous)."""
-        p = self.params
-        cut = np.cumsum([0] + [ix.size for _, ix, _ in groups])
-        uav = np.repeat([i for i, _, _ in groups], np.diff(cut))
-        g = self._base[uav] + np.concatenate([ix for _, ix, _ in groups])   # global points
-        act = np.concatenate([ac for _, _, ac in groups])
-        end = self._all_next[g, act]
-        starts, ends = self._all_points[g], self._all_points[end]
-        distinct = _distinct_positions(uav, end, self._all_offsets[g], act,
-                                       int(self._base[-1]), p)
-        state = build_cycle_state(starts, ends, self.topology.devices[uav],
-                                  self.topology.targets[uav], p, self.method, distinct=distinct)
-        ssp = state.ssp
-        pu, pc, score = state.pu.T, state.pc.T, state.score.T     # (M, T_t)
-        for (i, ix, ac), lo, hi in zip(groups, cut[:-1], cut[1:]):
-            tab = self._tables[i]
-            tab.pu[ix, ac] = pu[lo:hi]
-            tab.pc[ix, ac] = pc[lo:hi]
-            tab.score[ix, ac] = score[lo:hi]
-            tab.ssp[ix, ac] = ssp[lo:hi]
-            tab.known[ix, ac] = True
+        return self._tables.fill(req, distinct=True)
 
     def _rewards(self, idx, act):
         """Rewards ``(N,)`` of the joint move ``act`` from lattice indices ``idx``."""
@@ -588,7 +381,8 @@ class LatticeEnv:
         unknown = [i for i in range(n) if not tabs[i].known[idx[i], act[i]]]
         self.cache_stats["move_hits"] += n - len(unknown)
         if unknown:
-            self._fill([(i, idx[i:i + 1], act[i:i + 1]) for i in unknown])
+            self._tables.fill([(i, idx[i:i + 1], act[i:i + 1]) for i in unknown],
+                              self.cache_stats)
         t_t = self.params.t_trans
         pu, pc, score, ssp = np.empty((t_t, n)), np.empty((t_t, n)), np.empty((t_t, n)), \
             np.empty(n)
@@ -830,7 +624,7 @@ class LatticeEnv:
             if np.abs(k).max() > 1:
                 raise ValueError(f"{name}[{i}] is not one lattice move from the start "
                                  f"(offset {k.tolist()} x delta)")
-            act[i] = int(9 * (k[0] + 1) + 3 * (k[1] + 1) + (k[2] + 1))
+            act[i] = action_of(k)
         return act
 
     def cycle_reward(self, start_positions, end_positions) -> np.ndarray:
@@ -883,62 +677,3 @@ class LatticeEnv:
         r = self.trajectory_rewards(trajectory)
         return float(np.sum(utility(r.T, self.params.discount)))
 
-
-def _distinct_positions(uav, end, off, act, n_all, p):
-    """Distinct transmission-frame positions of a batch of moves.
-
-    Frame ``t`` of the move ``a`` (unit steps) from the lattice offset ``k`` is the point
-    ``origin + (T_c k + t a) Delta / T_c``: the integers ``(uav, T_c k + t a)`` name it.
-    The last frame is the end lattice point, shared by every move into it, and every frame
-    of a hover (``a = 0``) is that point too; those are matched through the lattice index.
-    Points of the other frames are matched by their integer names (a sort) only where they
-    can coincide: across two or more such frames, or at ``t = T_c / 2`` (within one frame
-    ``T_c (k - k') = t (a' - a)`` needs ``t (a' - a) = 0 mod T_c`` with ``|a' - a| <= 2``).
-    At the paper's sizes (``T_t = 2``) nothing but the end points is matched.
-
-    ``uav``, ``end`` (the end point in the index space of all ``n_all`` lattice points),
-    ``off`` (the start's lattice offset) and ``act`` per move.  Returns ``(first,
-    inverse)`` over the ``(T_t, M)`` frame-major flattening: the index of one
-    representative per distinct point and, per entry, its representative's position in
-    ``first``.
-    """
-    m = uav.size
-    t_c = p.t_cycle
-    if 16 * m < n_all:                           # few moves: sort them
-        _, slot, end_inverse = np.unique(end, return_index=True, return_inverse=True)
-        n_end = slot.size
-    else:                                        # many: through an array over the points
-        where = np.full(n_all, -1, dtype=np.int64)
-        where[end] = np.arange(m)                # any occurrence represents the point
-        reps = np.flatnonzero(where >= 0)
-        rank = np.empty(n_all, dtype=np.int64)
-        rank[reps] = np.arange(reps.size)
-        slot, end_inverse, n_end = where[reps], rank[end], reps.size
-    first = [(p.t_trans - 1) * m + slot]         # representatives: the end points first
-    inverse = np.empty((p.t_trans, m), dtype=np.int64)
-    inverse[-1] = end_inverse
-    frames = np.arange(p.t_sense + 1, t_c)                      # the other frames
-    if frames.size == 0:
-        return first[0], inverse.reshape(-1)
-    hover = act == HOVER
-    moving = np.flatnonzero(~hover)
-    inverse[:-1, hover] = end_inverse[hover]
-    if frames.size == 1 and 2 * frames[0] != t_c:               # unique to its move
-        first.append(moving)
-        inverse[0, moving] = n_end + np.arange(moving.size)
-        return np.concatenate(first), inverse.reshape(-1)
-    key = (t_c * off[None, moving] + frames[:, None, None] * ACTIONS[act[moving]][None])
-    span = int(np.abs(key).max(initial=0)) + 1
-    base = 2 * span + 1
-    who = np.broadcast_to(uav[moving][None, :, None], key.shape[:2] + (1,))
-    if (int(uav.max(initial=0)) + 1) * base ** 3 < 2 ** 62:      # one int64 name
-        code = ((who[..., 0] * base + (key[..., 0] + span)) * base
-                + (key[..., 1] + span)) * base + (key[..., 2] + span)
-        _, f, inv = np.unique(code.reshape(-1), return_index=True, return_inverse=True)
-    else:                                                         # rows of integers
-        _, f, inv = np.unique(np.concatenate([who, key], axis=-1).reshape(-1, 4), axis=0,
-                              return_index=True, return_inverse=True)
-    rows, cols = np.divmod(f, moving.size)
-    first.append(rows * m + moving[cols])
-    inverse[:-1, moving] = n_end + inv.reshape(frames.size, moving.size)
-    return np.concatenate(first), inverse.reshape(-1)

@@ -29,7 +29,8 @@ import numpy as np
 from numba import njit
 
 from ..markov.cycle import utility
-from .env import N_ACTIONS, as_lattice_env
+from .env import as_lattice_env
+from .lattice import N_ACTIONS
 from .optimum import (_backward, _focal_table, _move_arrays, _reachable, _rollout,
                       _team_state)
 from .policies import Evaluation
@@ -613,8 +614,7 @@ def cooperative_upper_bound(env, *, horizon=None, lower=None,
     c_len = env.max_cycles if horizon is None else as_int(horizon, "horizon", 1)
     iterations = as_int(iterations, "iterations", 0)
     p = env.params
-    rho, k, t_t = p.discount, p.n_subchannels, p.t_trans
-    weights = rho ** np.arange(c_len)
+    weights = p.discount ** np.arange(c_len)
     env.precompute()
     if lower is None:
         hover = np.repeat(env.topology.starts[None], c_len + 1, axis=0)
@@ -622,7 +622,18 @@ def cooperative_upper_bound(env, *, horizon=None, lower=None,
     lower = as_real(lower, "lower")
     moves = [(pu, pc, ssp, nxt, _reachable(env.lattice(j), c_len)) for j, (pu, pc, _, ssp, nxt)
              in enumerate(_move_arrays(env, j) for j in range(env.n_uavs))]
-    service = k * t_t * float(weights.sum())
+    service = p.n_subchannels * p.t_trans * float(weights.sum())
+    return _dual_descent(env, moves, weights, lower, service, iterations)
+
+
+def _dual_descent(env, moves, weights, lower, service, iterations):
+    """:func:`cooperative_upper_bound`'s multiplier search: ``D(0)`` (the alone bound), the
+    service bound, then up to ``iterations`` projected subgradient steps (Polyak's step
+    towards ``lower``; after 3 steps without progress, back to the best ``mu`` with half
+    the step), keeping the smallest bound."""
+    p = env.params
+    rho, k, t_t = p.discount, p.n_subchannels, p.t_trans
+    c_len = weights.size
     mu = np.zeros((c_len, t_t))
     value, usage = _dual_value(env, moves, mu, rho, weights)
     alone = value

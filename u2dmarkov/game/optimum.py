@@ -32,7 +32,8 @@ from numba import njit
 from ..markov.cycle import clip_rounding, utility
 from ..markov.focal import (FocalBudgetError, focal_absorption_kernel, focal_classes,
                             focal_interp_one)
-from .env import N_ACTIONS, as_lattice_env
+from .env import as_lattice_env
+from .lattice import N_ACTIONS
 from ..util.checks import as_int, as_real, as_real_array
 from ..util.jit import JIT_OPTIONS
 
@@ -168,7 +169,8 @@ def reward_table(env, uav, others_start, others_end):
     Examples
     --------
     >>> from u2dmarkov import Params
-    >>> from u2dmarkov.game.env import LatticeEnv, HOVER
+    >>> from u2dmarkov.game.env import LatticeEnv
+    >>> from u2dmarkov.game.lattice import HOVER
     >>> env = LatticeEnv.random(Params(n_uavs=2, n_subchannels=1, cell_radius=60.0), seed=1)
     >>> idx = [lat.start_index for lat in env.lattices]
     >>> tab = reward_table(env, 0, idx, idx)
@@ -204,7 +206,8 @@ def team_reward_table(env, uav, others_start, others_end):
     Examples
     --------
     >>> from u2dmarkov import Params
-    >>> from u2dmarkov.game.env import LatticeEnv, HOVER
+    >>> from u2dmarkov.game.env import LatticeEnv
+    >>> from u2dmarkov.game.lattice import HOVER
     >>> env = LatticeEnv.random(Params(n_uavs=2, n_subchannels=1, cell_radius=60.0), seed=1)
     >>> idx = [lat.start_index for lat in env.lattices]
     >>> tab = team_reward_table(env, 0, idx, idx)
@@ -474,43 +477,16 @@ def solve_uav(env, uav, others="hover", *, horizon=None, tol=VI_TOL, max_iter=10
     as_lattice_env(env)
     i = env._uav(uav)
     rho = env.params.discount
-    if horizon is None:
-        if rho >= 1.0:
-            raise ValueError("the infinite-horizon problem needs params.discount < 1; "
-                             "pass horizon=H for a finite horizon")
-        tol = as_real(tol, "tol", 0.0, math.inf)
-        if tol <= 0.0:
-            raise ValueError(f"tol must be > 0, got {tol!r}")
-        max_iter = as_int(max_iter, "max_iter", 1)
-    else:
-        horizon = as_int(horizon, "horizon", 1)
+    horizon, tol, max_iter = _solver_settings(rho, horizon, tol, max_iter)
     oth = _others_trajectory(env, i, others)
     n_given = len(oth) - 1
     lat = env.lattice(i)
     nxt = lat.next_index
-    cache = {} if table_cache is None else table_cache
-
-    def table(c):
-        c0, c1 = (c, c + 1) if c < n_given else (n_given, n_given)
-        key = (i, oth[c0].tobytes(), oth[c1].tobytes())
-        if key not in cache:
-            cache[key] = _focal_table(env, i, _team_state(env, oth[c0], oth[c1]), 0.0)
-        return cache[key]
-
+    table = _others_tables(env, i, oth, {} if table_cache is None else table_cache)
     iterations, residual = 0, 0.0
     if horizon is None:
         tail = table(n_given)
-        v = np.zeros(lat.n_points)
-        while True:
-            vn, arg = _sweep(tail, nxt, v, rho)
-            residual = float(np.max(np.abs(vn - v)))
-            v = vn
-            iterations += 1
-            if residual < tol * (1.0 - rho):
-                break
-            if iterations >= max_iter:
-                raise ValueError(f"value iteration did not reach tol = {tol} in max_iter = "
-                                 f"{max_iter} sweeps (last change {residual:.3g})")
+        v, iterations, residual = _value_iteration(tail, nxt, rho, tol, max_iter)
         tail_policy = _sweep(tail, nxt, v, rho)[1]
         v, head = _backward(n_given, table, nxt, rho, v)
         policy = np.concatenate([head, tail_policy[None]])
@@ -521,9 +497,67 @@ def solve_uav(env, uav, others="hover", *, horizon=None, tol=VI_TOL, max_iter=10
     path, acts = _rollout(policy, nxt, lat.start_index, n_cycles)
     rews = np.array([table(c)[path[c], acts[c]] for c in range(n_cycles)])
     traj = lat.points[path]
-    team = np.stack([np.stack([env.lattice(j).points[oth[min(c, n_given), j]]
-                               for j in range(env.n_uavs)]) for c in range(n_cycles + 1)])
-    team[:, i] = traj
+    team = _team_trajectory(env, i, oth, traj)
     v.setflags(write=False)
     return UAVOptimum(i, horizon, v, policy, traj, team, acts, rews,
                       float(utility(rews, rho)), iterations, residual)
+
+
+def _solver_settings(rho, horizon, tol, max_iter):
+    """:func:`solve_uav`'s validated ``(horizon, tol, max_iter)``: ``horizon=None`` (the
+    infinite horizon) needs ``rho < 1``, ``tol > 0`` and ``max_iter >= 1``; a finite
+    ``horizon`` an integer >= 1 (``tol`` and ``max_iter`` then unused)."""
+    if horizon is None:
+        if rho >= 1.0:
+            raise ValueError("the infinite-horizon problem needs params.discount < 1; "
+                             "pass horizon=H for a finite horizon")
+        tol = as_real(tol, "tol", 0.0, math.inf)
+        if tol <= 0.0:
+            raise ValueError(f"tol must be > 0, got {tol!r}")
+        max_iter = as_int(max_iter, "max_iter", 1)
+    else:
+        horizon = as_int(horizon, "horizon", 1)
+    return horizon, tol, max_iter
+
+
+def _others_tables(env, i, oth, cache):
+    """``table(c)``: UAV ``i``'s reward table ``(n_points, 27)`` in cycle ``c`` with the others
+    moving along ``oth`` (lattice indices ``(L + 1, N)``; from cycle ``L`` on they hover at
+    its end), memoised in ``cache`` on the others' move."""
+    n_given = len(oth) - 1
+
+    def table(c):
+        c0, c1 = (c, c + 1) if c < n_given else (n_given, n_given)
+        key = (i, oth[c0].tobytes(), oth[c1].tobytes())
+        if key not in cache:
+            cache[key] = _focal_table(env, i, _team_state(env, oth[c0], oth[c1]), 0.0)
+        return cache[key]
+    return table
+
+
+def _value_iteration(table, nxt, rho, tol, max_iter):
+    """``(values, sweeps, last change)`` of the stationary problem of one reward ``table``:
+    ``V <- max_a R[., a] + rho V[next(., a)]`` from ``V = 0`` until the change is below
+    ``tol (1 - rho)`` (``ValueError`` after ``max_iter`` sweeps)."""
+    v = np.zeros(nxt.shape[0])
+    iterations = 0
+    while True:
+        vn = _sweep(table, nxt, v, rho)[0]
+        residual = float(np.max(np.abs(vn - v)))
+        v = vn
+        iterations += 1
+        if residual < tol * (1.0 - rho):
+            return v, iterations, residual
+        if iterations >= max_iter:
+            raise ValueError(f"value iteration did not reach tol = {tol} in max_iter = "
+                             f"{max_iter} sweeps (last change {residual:.3g})")
+
+
+def _team_trajectory(env, i, oth, traj):
+    """The joint trajectory ``(C + 1, N, 3)`` [m]: UAV ``i`` along ``traj``, the others along
+    ``oth`` (lattice indices; after its end they hover there)."""
+    n_given = len(oth) - 1
+    team = np.stack([np.stack([env.lattice(j).points[oth[min(c, n_given), j]]
+                               for j in range(env.n_uavs)]) for c in range(len(traj))])
+    team[:, i] = traj
+    return team

@@ -26,7 +26,8 @@ from typing import Callable
 import numpy as np
 
 from ..markov.cycle import utility
-from .env import ACTIONS, HOVER, as_lattice_env
+from .env import as_lattice_env
+from .lattice import ACTIONS, HOVER
 
 __all__ = ["masked_argmax", "masked_argmax_rows", "Policy", "OpenLoopPolicy", "hover_policy",
            "to_target_policy", "Evaluation", "evaluate"]

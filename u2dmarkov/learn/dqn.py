@@ -70,7 +70,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..game.env import N_ACTIONS
+from ..game.lattice import N_ACTIONS
 from ..util.checkpoint import CHECKPOINT_VERSION, atomic_savez, read_npz, rng_from_state, rng_state
 from ..util.checks import as_choice, as_int, as_lr, as_mask, as_obs, as_real, as_rng
 from .learner import ConfigBase, Learner, LearnerReader, as_discount, env_discount, episode_seed

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..game.env import N_ACTIONS, as_lattice_env
+from ..game.env import as_lattice_env
+from ..game.lattice import N_ACTIONS
 from ..game.policies import masked_argmax_rows
 from ..util.checkpoint import rng_from_state, rng_state
 from ..util.checks import as_int, as_lr, as_masks, as_real, as_rng

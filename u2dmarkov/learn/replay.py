@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..game.env import N_ACTIONS
+from ..game.lattice import N_ACTIONS
 from ..util.checks import as_int, as_mask, as_obs, as_real, as_rng
 
 __all__ = ["Transition", "RingBuffer", "ReplayMemory"]

@@ -12,7 +12,7 @@ validated arrays, no checks):
   :class:`CycleState`.
 
 :func:`u2dmarkov.markov.cycle.cycle` and the environment's table fill
-(:mod:`u2dmarkov.game.env`, which evaluates each distinct lattice position once) call
+(:mod:`u2dmarkov.game.tables`, which evaluates each distinct lattice position once) call
 :func:`build_cycle_state`; the protocol Monte Carlo (:mod:`u2dmarkov.markov.simulate`)
 calls it for the ranking score (``method=None``: the STPs only) and
 :func:`build_large_scale` for the parameters its own fading draws need; the Fig. 9 maps

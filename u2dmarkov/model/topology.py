@@ -17,7 +17,7 @@ __all__ = ["Topology", "uniform_disc", "random_topology", "make_topology", "LATT
            "random_cycle"]
 
 #: The 27 unit lattice moves ``(dx, dy, dz)`` in ``itertools.product((-1, 0, 1), repeat=3)``
-#: order: the one move table of the package (:data:`u2dmarkov.game.env.ACTIONS` is this array;
+#: order: the one move table of the package (:data:`u2dmarkov.game.lattice.ACTIONS` is this array;
 #: action ``a`` moves by ``LATTICE_MOVES[a] * Delta``, hover is action 13).  Read-only int64.
 LATTICE_MOVES = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1)
                           for c in (-1, 0, 1)], dtype=np.int64)
