@@ -491,7 +491,7 @@ def test_the_pettingzoo_page_runs_as_written(capsys):
 
     page = (Path(__file__).resolve().parents[1] / "docs" / "pettingzoo.md").read_text()
     blocks = page.split("```python")[1:]
-    assert len(blocks) == 1
+    assert len(blocks) >= 1                  # the first: PettingZoo's; then the rl extra's
     exec(compile(blocks[0].split("```")[0], "docs/pettingzoo.md", "exec"), {})
     out = capsys.readouterr().out.splitlines()
     assert out[0] == "Passed Parallel API test"

@@ -390,12 +390,31 @@ def python_blocks() -> list[tuple[str, int, str]]:
     return out
 
 
+#: Packages of optional extras (the ``rl`` extra: docs/pettingzoo.md) that a page's example
+#: may import; without them the example is skipped, naming the package.
+OPTIONAL_PACKAGES = ("torch", "supersuit", "stable_baselines3", "sb3_contrib", "torchrl")
+
+
+def optional_imports(code) -> list:
+    """The packages of :data:`OPTIONAL_PACKAGES` that ``code`` imports."""
+    names = set()
+    for node in ast.walk(ast.parse(code)):
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            names.add(node.module.split(".")[0])
+    return sorted(names & set(OPTIONAL_PACKAGES))
+
+
 @pytest.mark.parametrize("page, line, code", python_blocks(),
                          ids=[f"{p}:{n}" for p, n, _ in python_blocks()])
 def test_python_examples_on_the_pages_run(page, line, code, capsys):
     """Every example a page shows runs against the current API: erratum 3's example still
     passed ``DQNConfig(discount=...)`` after the discount had moved to ``Params``.  (The
-    numbers they print are checked where that is cheap and machine-independent: QUOTED.)"""
+    numbers they print are checked where that is cheap and machine-independent: QUOTED.)
+    An example of an optional extra is skipped where that extra is not installed."""
+    for name in optional_imports(code):
+        pytest.importorskip(name, reason=f"docs/{page}:{line} needs {name} (the rl extra)")
     exec(compile(code, f"docs/{page}:{line}", "exec"), {"__name__": "__docs__"})
     assert capsys.readouterr().out, f"docs/{page}:{line} prints nothing"
 

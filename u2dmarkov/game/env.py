@@ -10,23 +10,26 @@ of a cycle; the reward of UAV ``i`` for a joint move is
 expected value, so the dynamics are deterministic.  (The learning code imports the chain,
 never the reverse.)
 
-API: PettingZoo's parallel API (``pettingzoo.ParallelEnv``, checked by
-``pettingzoo.test.parallel_api_test``), with gymnasium spaces but without importing
-PettingZoo (it is not a dependency; :class:`LatticeEnv` is duck-typed)::
+API: PettingZoo's parallel API: :class:`LatticeEnv` is a ``pettingzoo.ParallelEnv``
+(checked by ``pettingzoo.test.parallel_api_test``) with gymnasium spaces, and
+:func:`parallel_env` its factory, as PettingZoo's own environments have::
 
-    env = LatticeEnv.random(Params(), seed=0)           # or LatticeEnv(make_topology(...))
+    env = parallel_env(Params(), seed=0)     # = LatticeEnv.random(Params(), seed=0)
     obs, infos = env.reset()
     while env.agents:
         actions = {a: policy(obs[a], infos[a]["action_mask"]) for a in env.agents}
         obs, rewards, terminations, truncations, infos = env.step(actions)
 
-``observation_space(agent)`` is ``Box(-1, 1, (3 N,), float32)``, ``action_space(agent)``
-``Discrete(27)`` (one object per agent, the same at every call, so seeding a space sticks),
-``state()``/``state_space`` the same joint vector as every observation, ``unwrapped`` the env
-itself, ``render()`` a text frame (``render_mode="ansi"``) or nothing, ``close()`` a no-op.
-``infos[agent]`` holds ``"action_mask"`` (``int8`` 0/1, the convention that
-``Discrete.sample(mask=...)`` takes), ``"position"`` [m], ``"index"`` (the lattice index)
-and ``"cycle"``.
+``observation_space(agent)`` is a ``Box(-1, 1, (D,), float32)`` (``D = 3 N``, or
+``4 N + 4`` with ``observation="local"``), ``action_space(agent)`` ``Discrete(27)`` (one
+object per agent, the same at every call, so seeding a space sticks), ``state()``/
+``state_space`` the joint vector ``(3 N,)``, ``unwrapped`` the env itself, ``render()`` a
+text frame (``render_mode="ansi"``) or nothing, ``close()`` a no-op.  ``infos[agent]``
+holds ``"action_mask"`` (``int8`` 0/1, the convention that ``Discrete.sample(mask=...)``
+takes), ``"position"`` [m], ``"index"`` (the lattice index), ``"cycle"`` and
+``"invalid_action"`` (whether the agent's move of the step was unavailable and replaced by
+hover; always False after ``reset`` and with ``invalid_action="raise"``).  Tools for outside learners (Stable-Baselines3
+through SuperSuit, MaskablePPO): :mod:`u2dmarkov.game.wrappers`.
 
 Decisions (where the paper is silent):
 
@@ -39,10 +42,18 @@ Decisions (where the paper is silent):
   a time limit and learners should bootstrap through it).  Default ``C = 30``, the horizon of
   the paper's Fig. 8; with ``rho = 0.9`` the cycles after the 30th weigh
   ``rho^30 = 4 %`` of an infinite-horizon utility, and 30 cycles of 25 m cross the cell radius.
-* **Observation.**  The same float32 vector of length ``3 N`` for every agent: for each UAV
-  in agent order, ``(x / R, y / R, (z - h_mid) / h_half)`` with ``R = cell_radius``,
-  ``h_mid = (h_min + h_max) / 2``, ``h_half = (h_max - h_min) / 2``, so every entry is in
-  ``[-1, 1]``.
+* **Observation** (:mod:`u2dmarkov.game.observations`).  ``observation="joint"`` (the
+  paper's, the default): the same float32 vector of length ``3 N`` for every agent: for
+  each UAV in agent order, ``(x / R, y / R, (z - h_mid) / h_half)`` with
+  ``R = cell_radius``, ``h_mid = (h_min + h_max) / 2``, ``h_half = (h_max - h_min) / 2``,
+  so every entry is in ``[-1, 1]``.  ``observation="local"``: agent ``i``'s own vector of
+  length ``4 N + 4``: its own position, its device and target ``(x / R, y / R)``, a one-hot
+  of ``i`` and the others' positions, for a parameter-shared policy that must tell the UAVs
+  apart.  ``state()`` is the joint vector in both cases.
+* **Unavailable moves.**  ``invalid_action="raise"`` (the default): a move outside the
+  mask is a ``ValueError``.  ``invalid_action="hover"``: it becomes hover (always
+  available) and ``infos[agent]["invalid_action"]`` is True for that step, so a learner
+  without masks (plain PPO) can train; its reward is the hover's.
 * **Seeds and options.**  The topology is fixed at construction; ``reset(seed=...)`` never
   changes it (``options={"topology": t}`` replaces it explicitly).  Nothing in the env is
   random, so the seed is validated and recorded only.  Other ``options`` keys are ignored,
@@ -52,7 +63,8 @@ Decisions (where the paper is silent):
   action that is not an integer -- ``numpy`` integers are integers, ``bool`` and ``1.0`` are
   not --, ``options`` not a dict, a topology that is not a :class:`Topology`);
   ``ValueError`` for a wrong value (unknown or missing agents, an action outside ``0..26``
-  or outside the mask, stepping before ``reset`` or after the end).
+  or, with ``invalid_action="raise"``, outside the mask, stepping before ``reset`` or after
+  the end, an unknown ``invalid_action`` or ``observation``).
 * **Caching.**  A UAV's mode probabilities ``PU, PC`` at the transmission frames and its
   sensing probability ``p_ss`` depend only on its own ``(start, move)`` (its device and
   target are fixed), so they are kept in dense per-UAV tables indexed by
@@ -80,17 +92,19 @@ from dataclasses import dataclass
 
 import numpy as np
 from gymnasium import spaces
+from pettingzoo import ParallelEnv
 
 from ..markov.cycle import cycle, cycle_outcome, utility
 from ..model.link import MODE_METHODS, link_state
 from ..model.params import as_params
 from ..model.topology import Topology, make_topology, random_topology
 from ..util.checks import as_choice, as_index_array, as_int, as_positions, frozen
-from .lattice import ACTIONS, N_ACTIONS, Lattice, action_of, availability_mask
+from .lattice import ACTIONS, HOVER, N_ACTIONS, Lattice, action_of, availability_mask
+from .observations import OBSERVATIONS, Observer, observation_size
 from .tables import MoveTable, MoveTables
 
-__all__ = ["DEFAULT_MAX_CYCLES", "ENV_MAX_TABLE_BYTES", "RENDER_MODES", "LinkProbabilities",
-           "LatticeEnv", "agent_name", "as_lattice_env"]
+__all__ = ["DEFAULT_MAX_CYCLES", "ENV_MAX_TABLE_BYTES", "RENDER_MODES", "INVALID_ACTIONS",
+           "LinkProbabilities", "LatticeEnv", "parallel_env", "agent_name", "as_lattice_env"]
 
 #: Default episode length ``C`` [cycles] (the paper's Fig. 8 shows 30 cycles).
 DEFAULT_MAX_CYCLES = 30
@@ -100,6 +114,8 @@ _JOINT_MEMO_MAX = 1 << 18
 ENV_MAX_TABLE_BYTES = 2 ** 31
 #: ``render_mode`` values: ``None`` (``render()`` returns None) or ``"ansi"`` (a text frame).
 RENDER_MODES = ("ansi",)
+#: ``invalid_action`` values: an unavailable move raises ``ValueError`` or becomes hover.
+INVALID_ACTIONS = ("raise", "hover")
 
 
 def agent_name(i: int) -> str:
@@ -134,7 +150,7 @@ def as_lattice_env(env, name="env"):
     return env
 
 
-class LatticeEnv:
+class LatticeEnv(ParallelEnv):
     """Multi-UAV lattice MDP of Section V, a PettingZoo parallel environment.
 
     Parameters
@@ -152,6 +168,13 @@ class LatticeEnv:
         Mode-selection method passed to the chain (Proposition 1).
     render_mode : {None, "ansi"}
         What :meth:`render` returns: nothing, or a text frame.
+    invalid_action : {"raise", "hover"}
+        An unavailable move raises ``ValueError`` (the default), or becomes hover with
+        ``infos[agent]["invalid_action"] = True``.
+    observation : {"joint", "local"}
+        What each agent observes: the joint vector ``(3 N,)`` (the paper's, the default)
+        or its own local vector ``(4 N + 4,)``: own position, own device and target, a
+        one-hot id and the others' positions (module docstring, "Observation").
 
     Attributes
     ----------
@@ -164,8 +187,14 @@ class LatticeEnv:
     max_cycles : int
         Episode length ``C`` [cycles]; may be changed between episodes (validated), as
         ``parallel_api_test`` does.
+    observation_kind, invalid_action : str
+        The ``observation`` and ``invalid_action`` options.
+    observation_spaces, action_spaces : dict
+        ``agent -> Box(-1, 1, (D,), float32)`` and ``agent -> Discrete(27)``: the objects
+        :meth:`observation_space` and :meth:`action_space` return.
     state_space : gymnasium.spaces.Box
-        The space of :meth:`state`, equal to every observation space.
+        ``Box(-1, 1, (3 N,), float32)``, the space of :meth:`state` (with the joint
+        observation, equal to every observation space).
 
     Examples
     --------
@@ -181,19 +210,26 @@ class LatticeEnv:
     ({'uav_0': True, 'uav_1': True}, [])
     >>> env.action_space("uav_0"), env.observation_space("uav_0").shape
     (Discrete(27), (6,))
+    >>> local = LatticeEnv.random(Params(n_uavs=2), seed=0, observation="local",
+    ...                           invalid_action="hover")
+    >>> obs, _ = local.reset()
+    >>> obs["uav_1"].shape, obs["uav_1"][7:9].tolist()      # 4 N + 4 entries; one-hot id
+    ((12,), [0.0, 1.0])
     """
 
     metadata = {"name": "u2dmarkov_lattice_v0", "render_modes": list(RENDER_MODES),
                 "is_parallelizable": True}
 
     def __init__(self, topology, params=None, *, max_cycles=DEFAULT_MAX_CYCLES, method="exact",
-                 render_mode=None):
+                 render_mode=None, invalid_action="raise", observation="joint"):
         self.params = as_params(params)
         self.max_cycles = max_cycles
         self.method = as_choice(method, "method", MODE_METHODS)
         if render_mode is not None:
             render_mode = as_choice(render_mode, "render_mode", RENDER_MODES)
         self.render_mode = render_mode
+        self.invalid_action = as_choice(invalid_action, "invalid_action", INVALID_ACTIONS)
+        self.observation_kind = as_choice(observation, "observation", OBSERVATIONS)
         n = self.params.n_uavs
         self.possible_agents = [agent_name(i) for i in range(n)]
         self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
@@ -202,10 +238,11 @@ class LatticeEnv:
         self.seed = None
         # one space object per agent, built once: PettingZoo requires the same object at
         # every call (a seeded space keeps its generator)
-        box = dict(low=-1.0, high=1.0, shape=(3 * n,), dtype=np.float32)
-        self._observation_spaces = {a: spaces.Box(**box) for a in self.possible_agents}
-        self._action_spaces = {a: spaces.Discrete(N_ACTIONS) for a in self.possible_agents}
-        self.state_space = spaces.Box(**box)
+        box = dict(low=-1.0, high=1.0, dtype=np.float32)
+        self.observation_spaces = {a: spaces.Box(shape=(self.observation_size,), **box)
+                                   for a in self.possible_agents}
+        self.action_spaces = {a: spaces.Discrete(N_ACTIONS) for a in self.possible_agents}
+        self.state_space = spaces.Box(shape=(3 * n,), **box)
         self._set_topology(topology)
         self._idx = None
         self._done = False
@@ -219,10 +256,21 @@ class LatticeEnv:
     def max_cycles(self, value):
         self._max_cycles = as_int(value, "max_cycles", 1)
 
+    @property
+    def build_kwargs(self) -> dict:
+        """The keyword options this env was built with (``max_cycles``, ``method``,
+        ``render_mode``, ``invalid_action``, ``observation``): ``LatticeEnv(topology,
+        params, **env.build_kwargs)`` builds its like."""
+        return {"max_cycles": self.max_cycles, "method": self.method,
+                "render_mode": self.render_mode, "invalid_action": self.invalid_action,
+                "observation": self.observation_kind}
+
     @classmethod
     def random(cls, params=None, seed=0, **kwargs) -> "LatticeEnv":
         """An env on a seeded random topology (:func:`u2dmarkov.model.topology.random_topology`
-        with ``np.random.default_rng(seed)``: devices and targets uniform in the disc).
+        with ``np.random.default_rng(seed)``: devices and targets uniform in the disc);
+        ``kwargs`` are the constructor's options (``max_cycles``, ``invalid_action``,
+        ``observation`` ...).
 
         Examples
         --------
@@ -238,7 +286,8 @@ class LatticeEnv:
 
     @classmethod
     def from_positions(cls, devices, targets, params=None, **kwargs) -> "LatticeEnv":
-        """An env on given devices and targets ``(N, 3)`` [m] (:func:`make_topology`)."""
+        """An env on given devices and targets ``(N, 3)`` [m] (:func:`make_topology`);
+        ``kwargs`` as for :meth:`random`."""
         p = as_params(params)
         return cls(make_topology(devices, targets, p), p, **kwargs)
 
@@ -271,8 +320,7 @@ class LatticeEnv:
         self._joint = {}
         self.cache_stats = {"move_hits": 0, "move_misses": 0, "joint_hits": 0,
                             "joint_misses": 0}
-        self._obs_scale = np.array([p.cell_radius, p.cell_radius, 0.5 * (p.h_max - p.h_min)])
-        self._obs_shift = np.array([0.0, 0.0, 0.5 * (p.h_max + p.h_min)])
+        self._observer = Observer(self.observation_kind, p, topology)
 
     @property
     def n_uavs(self) -> int:
@@ -281,8 +329,8 @@ class LatticeEnv:
 
     @property
     def observation_size(self) -> int:
-        """Length ``3 N`` of every observation vector."""
-        return 3 * self.n_uavs
+        """Length of every observation vector: ``3 N`` (joint) or ``4 N + 4`` (local)."""
+        return observation_size(self.observation_kind, self.n_uavs)
 
     def lattice(self, uav) -> Lattice:
         """The :class:`Lattice` of UAV ``uav`` (an index or an agent name)."""
@@ -401,37 +449,23 @@ class LatticeEnv:
 
     # ---- PettingZoo parallel API -------------------------------------------------------
     def observation_space(self, agent) -> spaces.Box:
-        """``Box(-1, 1, (3 N,), float32)``: the same object for an agent at every call."""
-        return self._observation_spaces[self._agent_key(agent)]
+        """``Box(-1, 1, (D,), float32)``, ``D`` = :attr:`observation_size`: the same object
+        for an agent at every call."""
+        return self.observation_spaces[self._agent_key(agent)]
 
     def action_space(self, agent) -> spaces.Discrete:
         """``Discrete(27)`` (action order in the module docstring): the same object for an
         agent at every call."""
-        return self._action_spaces[self._agent_key(agent)]
+        return self.action_spaces[self._agent_key(agent)]
 
     def _agent_key(self, agent):
         if agent not in self._agent_index:
             raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
         return agent
 
-    @property
-    def unwrapped(self) -> "LatticeEnv":
-        """The env itself (it wraps nothing)."""
-        return self
-
-    @property
-    def num_agents(self) -> int:
-        """Number of live agents."""
-        return len(self.agents)
-
-    @property
-    def max_num_agents(self) -> int:
-        """Number of possible agents ``N``."""
-        return len(self.possible_agents)
-
     def state(self) -> np.ndarray:
         """The global state: the normalised joint position, float32 ``(3 N,)`` in
-        :attr:`state_space` (what every agent observes)."""
+        :attr:`state_space` (what every agent observes with ``observation="joint"``)."""
         return self.observation(self.positions())
 
     def render(self):
@@ -472,10 +506,12 @@ class LatticeEnv:
         Returns
         -------
         obs : dict
-            ``agent -> float32 (3N,)``, the same normalised joint position for every agent.
+            ``agent -> float32 (D,)``: the same normalised joint position for every agent, or
+            each agent's local vector (module docstring, "Observation").
         infos : dict
             ``agent -> {"action_mask": int8 (27,) of 0/1, "position": (3,) [m], "index":
-            int, "cycle": int}``.
+            int, "cycle": int, "invalid_action": False}`` (the keys of every step's infos,
+            as TorchRL's wrapper requires).
         """
         if seed is not None:
             seed = as_int(seed, "seed", 0)
@@ -492,24 +528,35 @@ class LatticeEnv:
         return self._observe()
 
     def _observe(self):
-        obs = self.observation(self.positions())
+        names = self.possible_agents
+        obs = dict(zip(names, self._observer.per_agent(self.positions())))
         infos = {}
-        for i, a in enumerate(self.possible_agents):
+        for i, a in enumerate(names):
             k = int(self._idx[i])
             infos[a] = {"action_mask": self._masks[i][k],
                         "position": self.lattices[i].points[k].copy(), "index": k,
-                        "cycle": self.cycle_index}
-        return {a: obs for a in self.possible_agents}, infos
+                        "cycle": self.cycle_index, "invalid_action": False}
+        return obs, infos
 
     def observation(self, positions) -> np.ndarray:
-        """The normalised observation of joint ``positions`` ``(N, 3)`` [m]: float32 ``(3N,)``
+        """The normalised joint observation of ``positions`` ``(N, 3)`` [m]: float32 ``(3N,)``
         of ``(x / R, y / R, (z - h_mid) / h_half)`` per UAV (module docstring)."""
-        x = np.asarray(positions, dtype=float)
-        if x.shape != (self.n_uavs, 3):
-            raise ValueError(f"positions must have shape ({self.n_uavs}, 3), got {x.shape}")
-        out = ((x - self._obs_shift) / self._obs_scale).astype(np.float32).ravel()
-        out.setflags(write=False)
-        return out
+        return self._observer.joint(positions)
+
+    def local_observations(self, positions) -> np.ndarray:
+        """Every agent's local observation at joint ``positions`` ``(N, 3)`` [m]: float32
+        ``(N, 4 N + 4)``, row ``i`` agent ``i``'s (own position, device, target, one-hot id,
+        the others' positions; module docstring, "Observation"), read-only.
+
+        Examples
+        --------
+        >>> from u2dmarkov import Params
+        >>> env = LatticeEnv.from_positions([[0, 0, 0], [50, 0, 0]], [[100, 0, 0], [0, 50, 0]],
+        ...                                 Params(n_uavs=2, cell_radius=200.0))
+        >>> env.local_observations(env.topology.starts)[1].tolist()
+        [0.25, 0.0, 0.0, 0.25, 0.0, 0.0, 0.25, 0.0, 1.0, 0.0, 0.0, 0.0]
+        """
+        return self._observer.local(positions)
 
     def positions(self) -> np.ndarray:
         """Current positions ``(N, 3)`` [m] (the start positions before the first reset)."""
@@ -524,6 +571,8 @@ class LatticeEnv:
         return np.stack([lat.next_index[k] >= 0 for lat, k in zip(self.lattices, idx)])
 
     def _check_actions(self, actions):
+        """Validated actions ``(N,)`` and, per UAV, whether its move was unavailable and
+        replaced by hover (``invalid_action="hover"``; else such a move raises)."""
         if self._idx is None:
             raise ValueError("step() called before reset(); call reset() first")
         if self._done:
@@ -541,6 +590,7 @@ class LatticeEnv:
             raise ValueError(f"missing action(s) for agent(s) {missing}; every live agent "
                              f"must act")
         act = np.empty(self.n_uavs, dtype=np.int64)
+        invalid = np.zeros(self.n_uavs, dtype=bool)
         for a, v in actions.items():
             i = self._agent_index[a]
             if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
@@ -549,16 +599,19 @@ class LatticeEnv:
             if not 0 <= v < N_ACTIONS:
                 raise ValueError(f"action of agent {a!r} must be in [0, {N_ACTIONS}), got {v}")
             k = int(self._idx[i])
-            if self.lattices[i].next_index[k, v] < 0:
+            if self.lattices[i].next_index[k, v] < 0 and self.invalid_action == "hover":
+                invalid[i], v = True, HOVER
+            elif self.lattices[i].next_index[k, v] < 0:
                 dest = (self.lattices[i].points[k] + ACTIONS[v] * self.params.delta).tolist()
                 avail = np.flatnonzero(self.lattices[i].next_index[k] >= 0).tolist()
                 raise ValueError(f"action {int(v)} (move {ACTIONS[v].tolist()} x delta) of "
                                  f"agent {a!r} is not available: its destination {dest} is "
                                  f"outside the cell disc (radius {self.params.cell_radius} m) "
                                  f"or the altitude band [{self.params.h_min}, "
-                                 f"{self.params.h_max}] m; available actions: {avail}")
+                                 f"{self.params.h_max}] m; available actions: {avail} "
+                                 f"(invalid_action='hover' makes such a move a hover)")
             act[i] = v
-        return act
+        return act, invalid
 
     def step(self, actions):
         """Apply one joint move (one cycle).
@@ -567,7 +620,8 @@ class LatticeEnv:
         ----------
         actions : dict
             ``agent -> int`` in ``0..26`` (action order in the module docstring), one per
-            live agent, each available (``infos[agent]["action_mask"]``).
+            live agent, each available (``infos[agent]["action_mask"]``) unless
+            ``invalid_action="hover"``, where an unavailable move becomes hover.
 
         Returns
         -------
@@ -575,7 +629,8 @@ class LatticeEnv:
             Keyed by agent.  ``rewards[a]`` is a float in [0, 1] (the chain's reward of that
             UAV for the cycle); ``terminations`` are always False; ``truncations`` become
             True for all agents after ``max_cycles`` cycles, after which :attr:`agents` is
-            empty.  ``infos`` as in :meth:`reset` (masks of the new state, also at the end).
+            empty.  ``infos`` as in :meth:`reset` (masks of the new state, also at the end)
+            and ``"invalid_action"``: True where the agent's move was replaced by hover.
 
         Raises
         ------
@@ -583,9 +638,9 @@ class LatticeEnv:
             ``actions`` not a dict, or an action that is not an integer.
         ValueError
             Before ``reset``, after the end of the episode, for unknown or missing agents,
-            out-of-range actions, or actions outside the mask.
+            out-of-range actions, or (``invalid_action="raise"``) actions outside the mask.
         """
-        act = self._check_actions(actions)
+        act, invalid = self._check_actions(actions)
         reward = self._rewards(self._idx, act)
         self._idx = np.array([lat.next_index[k, a] for lat, k, a in
                               zip(self.lattices, self._idx, act)], dtype=np.int64)
@@ -593,6 +648,8 @@ class LatticeEnv:
         done = self.cycle_index >= self.max_cycles
         obs, infos = self._observe()
         names = self.possible_agents
+        for i, a in enumerate(names):
+            infos[a]["invalid_action"] = bool(invalid[i])
         rewards = {a: float(reward[i]) for i, a in enumerate(names)}
         terminations = {a: False for a in names}
         truncations = {a: done for a in names}
@@ -677,3 +734,20 @@ class LatticeEnv:
         r = self.trajectory_rewards(trajectory)
         return float(np.sum(utility(r.T, self.params.discount)))
 
+
+def parallel_env(params=None, *, seed=0, topology=None, **kwargs) -> LatticeEnv:
+    """A :class:`LatticeEnv`, the way PettingZoo's own environments are made
+    (``parallel_env(**kwargs)``): on ``topology`` if given, else on the random topology of
+    ``seed`` (:meth:`LatticeEnv.random`).  ``kwargs`` are the env's options
+    (``max_cycles``, ``method``, ``render_mode``, ``invalid_action``, ``observation``).
+
+    Examples
+    --------
+    >>> from u2dmarkov import Params
+    >>> env = parallel_env(Params(n_uavs=2), seed=3, observation="local")
+    >>> env.possible_agents, env.observation_space("uav_0").shape
+    (['uav_0', 'uav_1'], (12,))
+    """
+    if topology is None:
+        return LatticeEnv.random(params, seed, **kwargs)
+    return LatticeEnv(topology, params, **kwargs)

@@ -537,8 +537,7 @@ def with_subchannels(env, k, cls=None):
     computed once per topology for all ``K``.  The joint memo is not shared (it depends on K).
     """
     cls = cls or type(env)
-    new = cls(env.topology, env.params.replace(n_subchannels=int(k)),
-              max_cycles=env.max_cycles, method=env.method)
+    new = cls(env.topology, env.params.replace(n_subchannels=int(k)), **env.build_kwargs)
     new._tables = env._tables          # noqa: SLF001 -- same lattices, K-independent tables
     return new
 

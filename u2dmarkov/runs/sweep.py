@@ -10,6 +10,8 @@ A **spec** (a TOML or JSON file, or the same table as a dict) names what to cros
     exploitability = true           # optional (default false): ~N exact solves per run
     eval_every = 10                 # optional: greedy evaluation every 10 episodes (curves)
     hidden = 3                      # optional: DQN/PG hidden preset Z; lr = 1e-3 likewise
+    invalid_action = "raise"        # optional, the env's options (LatticeEnv): "raise" or
+    observation = "joint"           #   "hover"; "joint" (the paper's) or "local"
     [cross]                         # optional: lists crossed with everything above
     n_subchannels = [1, 2, 3, 4, 5] # any Params field, or hidden / lr
     [params]                        # fixed Params fields (the rest: Table III)
@@ -112,7 +114,8 @@ __all__ = ["SPEC_KEYS", "CROSS_LEARNER_KEYS", "FIXED_POLICIES", "REFERENCES",
 
 #: The keys a spec may hold.
 SPEC_KEYS = ("algos", "seeds", "topology_seeds", "budget", "episodes", "max_cycles",
-             "hidden", "lr", "exploitability", "eval_every", "cross", "params")
+             "hidden", "lr", "exploitability", "eval_every", "invalid_action", "observation",
+             "cross", "params")
 #: Learner settings that ``[cross]`` may hold besides the Params fields.
 CROSS_LEARNER_KEYS = ("hidden", "lr")
 #: Fixed policies (no training; :mod:`u2dmarkov.game.policies`).
@@ -187,6 +190,20 @@ def _check_lr(v, where, key):
     return float(v)
 
 
+def _env_options(data, where):
+    """The spec's env options ``{"invalid_action", "observation"}``, validated (defaults: the
+    first allowed value, the env's own default)."""
+    from ..game.env import INVALID_ACTIONS
+    from ..game.observations import OBSERVATIONS
+
+    out = {}
+    for key, allowed in (("invalid_action", INVALID_ACTIONS), ("observation", OBSERVATIONS)):
+        value = out[key] = data.get(key, allowed[0])
+        if value not in allowed:
+            _fail(where, key, f"must be one of {', '.join(allowed)}, got {value!r}")
+    return out
+
+
 def _value_text(v):
     return repr(v) if isinstance(v, float) else str(v)
 
@@ -209,6 +226,9 @@ class SweepSpec:
     hidden, lr : int, float or None
     exploitability : bool
     eval_every : int or None
+    invalid_action, observation : str
+        The env's options (:class:`u2dmarkov.game.env.LatticeEnv`), default "raise" and
+        "joint".
     """
 
     algos: tuple
@@ -222,6 +242,8 @@ class SweepSpec:
     lr: float | None = None
     exploitability: bool = False
     eval_every: int | None = None
+    invalid_action: str = "raise"
+    observation: str = "joint"
 
     @property
     def budget(self) -> int:
@@ -243,7 +265,7 @@ class SweepSpec:
         ...                      "episodes": 5, "sedes": 3})
         Traceback (most recent call last):
         ...
-        ValueError: spec: sedes is not a spec key; allowed: algos, seeds, topology_seeds, budget, episodes, max_cycles, hidden, lr, exploitability, eval_every, cross, params
+        ValueError: spec: sedes is not a spec key; allowed: algos, seeds, topology_seeds, budget, episodes, max_cycles, hidden, lr, exploitability, eval_every, invalid_action, observation, cross, params
         """
         from ..game.env import DEFAULT_MAX_CYCLES
         from ..model.scenario import params_from
@@ -299,6 +321,7 @@ class SweepSpec:
         eval_every = data.get("eval_every")
         if eval_every is not None and (not _is_int(eval_every) or eval_every < 1):
             _fail(where, "eval_every", f"must be an integer >= 1, got {eval_every!r}")
+        env_options = _env_options(data, where)
         params = data.get("params", {})
         if not isinstance(params, dict):
             _fail(where, "params", "must be a table of Params fields")
@@ -331,7 +354,7 @@ class SweepSpec:
                     _check_lr(v, where, key)
             out[name] = tuple(float(v) if name == "lr" else v for v in values)
         spec = cls(tuple(algos), seeds, tops, int(episodes), int(max_cycles), dict(params),
-                   out, hidden, lr, expl, eval_every)
+                   out, hidden, lr, expl, eval_every, **env_options)
         spec._check_combinations(where)
         return spec
 
@@ -380,7 +403,14 @@ class SweepSpec:
                 "episodes": self.episodes, "max_cycles": self.max_cycles,
                 "hidden": self.hidden, "lr": self.lr, "exploitability": self.exploitability,
                 "eval_every": self.eval_every, "cross_keys": list(self.cross),
-                "uav_columns": self.max_uavs}
+                "uav_columns": self.max_uavs, **self.env_options()}
+
+    def env_options(self) -> dict:
+        """The env options that differ from the defaults (so a spec without them keeps the
+        ``spec.json`` it had): ``invalid_action``, ``observation``."""
+        return {k: getattr(self, k) for k, default in (("invalid_action", "raise"),
+                                                       ("observation", "joint"))
+                if getattr(self, k) != default}
 
     @property
     def max_uavs(self) -> int:
@@ -396,7 +426,7 @@ class SweepSpec:
         for k in ("hidden", "lr", "eval_every"):
             if getattr(self, k) is not None:
                 d[k] = getattr(self, k)
-        return d
+        return {**d, **self.env_options()}
 
     def columns(self) -> list:
         """The columns of ``runs.csv`` (docs/data.md)."""
@@ -477,7 +507,8 @@ class Run:
                 "episodes": spec.episodes,
                 "hidden": hidden if self.algo in _HIDDEN_ALGOS else None,
                 "lr": lr if self.algo in _LR_ALGOS else None,
-                "exploitability": spec.exploitability, "eval_every": spec.eval_every}
+                "exploitability": spec.exploitability, "eval_every": spec.eval_every,
+                "env_options": spec.env_options()}
 
 
 # --------------------------------------------------------------------------- the run
@@ -565,12 +596,13 @@ def _worker_env(task):
 
     cache = _worker_envs()
     params = Params.from_dict(task["params"])
+    options = task.get("env_options", {})
     base_key = json.dumps([task["topology_seed"], task["max_cycles"],
-                           params.replace(n_subchannels=1).to_dict()], sort_keys=True)
+                           params.replace(n_subchannels=1).to_dict(), options], sort_keys=True)
     entry = cache.get(base_key)
     if entry is None:
         base = LatticeEnv.random(params, seed=task["topology_seed"],
-                                 max_cycles=task["max_cycles"])
+                                 max_cycles=task["max_cycles"], **options)
         base.precompute()
         entry = {"base": base, "by_k": {}}
         cache[base_key] = entry
