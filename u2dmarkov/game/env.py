@@ -1,47 +1,59 @@
 """The multi-UAV lattice MDP (paper Section V) as a PettingZoo parallel environment.
 
 Each UAV ``i`` moves on its own lattice of pitch ``Delta = params.delta`` centred at its
-start ``x_i^(1)`` (above its device at ``params.h_start``).  A cycle's joint action is one
-move per UAV out of the 27 moves ``{-Delta, 0, Delta}^3``; a move is *available* iff its
-destination lies in the cell disc (``hypot(x, y) <= cell_radius``) and in the altitude band
-``[h_min, h_max]``, both up to ``BOUNDARY_TOL``.  The state is all UAVs' positions at the start
+start ``x_i^(1)`` (above its device at ``params.h_start``): :mod:`u2dmarkov.game.lattice`
+(the action order, the availability rule, :class:`~u2dmarkov.game.lattice.Lattice`).  A
+cycle's joint action is one available move per UAV out of the 27 moves
+``{-Delta, 0, Delta}^3``.  The state is all UAVs' positions at the start
 of a cycle; the reward of UAV ``i`` for a joint move is
 ``u2dmarkov.markov.cycle.cycle(start, end, devices, targets, params).reward[i]``, an
 expected value, so the dynamics are deterministic.  (The learning code imports the chain,
 never the reverse.)
 
-API: PettingZoo's parallel API (``pettingzoo.ParallelEnv``, checked by
-``pettingzoo.test.parallel_api_test``), with gymnasium spaces but without importing
-PettingZoo (it is not a dependency; :class:`LatticeEnv` is duck-typed)::
+API: PettingZoo's parallel API: :class:`LatticeEnv` is a ``pettingzoo.ParallelEnv``
+(checked by ``pettingzoo.test.parallel_api_test``) with gymnasium spaces, and
+:func:`parallel_env` its factory, as PettingZoo's own environments have::
 
-    env = LatticeEnv.random(Params(), seed=0)           # or LatticeEnv(make_topology(...))
+    env = parallel_env(Params(), seed=0)     # = LatticeEnv.random(Params(), seed=0)
     obs, infos = env.reset()
     while env.agents:
         actions = {a: policy(obs[a], infos[a]["action_mask"]) for a in env.agents}
         obs, rewards, terminations, truncations, infos = env.step(actions)
 
-``observation_space(agent)`` is ``Box(-1, 1, (3 N,), float32)``, ``action_space(agent)``
-``Discrete(27)`` (one object per agent, the same at every call, so seeding a space sticks),
-``state()``/``state_space`` the same joint vector as every observation, ``unwrapped`` the env
-itself, ``render()`` a text frame (``render_mode="ansi"``) or nothing, ``close()`` a no-op.
-``infos[agent]`` holds ``"action_mask"`` (``int8`` 0/1, the convention that
-``Discrete.sample(mask=...)`` takes), ``"position"`` [m], ``"index"`` (the lattice index)
-and ``"cycle"``.
+``observation_space(agent)`` is a ``Box(-1, 1, (D,), float32)`` (``D = 3 N``, or
+``4 N + 4`` with ``observation="local"``), ``action_space(agent)`` ``Discrete(27)`` (one
+object per agent, the same at every call, so seeding a space sticks), ``state()``/
+``state_space`` the joint vector ``(3 N,)``, ``unwrapped`` the env itself, ``render()`` a
+text frame (``render_mode="ansi"``) or nothing, ``close()`` a no-op.  ``infos[agent]``
+holds ``"action_mask"`` (``int8`` 0/1, the convention that ``Discrete.sample(mask=...)``
+takes), ``"position"`` [m], ``"index"`` (the lattice index), ``"cycle"`` and
+``"invalid_action"`` (whether the agent's move of the step was unavailable and replaced by
+hover; always False after ``reset`` and with ``invalid_action="raise"``).  Tools for outside learners (Stable-Baselines3
+through SuperSuit, MaskablePPO): :mod:`u2dmarkov.game.wrappers`.
 
 Decisions (where the paper is silent):
 
 * **Action order.**  Action ``a`` in ``0..26`` is the move ``ACTIONS[a] * Delta`` with
   ``ACTIONS = list(itertools.product((-1, 0, 1), repeat=3))`` over ``(dx, dy, dz)``, i.e.
-  ``a = 9 (dx + 1) + 3 (dy + 1) + (dz + 1)``; ``HOVER = 13`` is the zero move.
+  ``a = 9 (dx + 1) + 3 (dy + 1) + (dz + 1)``; ``HOVER = 13`` is the zero move
+  (:mod:`u2dmarkov.game.lattice`).
 * **Episode.**  An episode is ``max_cycles = C`` cycles from the start positions, then every
   agent is *truncated* (never terminated: the problem has an infinite horizon, truncation is
   a time limit and learners should bootstrap through it).  Default ``C = 30``, the horizon of
   the paper's Fig. 8; with ``rho = 0.9`` the cycles after the 30th weigh
   ``rho^30 = 4 %`` of an infinite-horizon utility, and 30 cycles of 25 m cross the cell radius.
-* **Observation.**  The same float32 vector of length ``3 N`` for every agent: for each UAV
-  in agent order, ``(x / R, y / R, (z - h_mid) / h_half)`` with ``R = cell_radius``,
-  ``h_mid = (h_min + h_max) / 2``, ``h_half = (h_max - h_min) / 2``, so every entry is in
-  ``[-1, 1]``.
+* **Observation** (:mod:`u2dmarkov.game.observations`).  ``observation="joint"`` (the
+  paper's, the default): the same float32 vector of length ``3 N`` for every agent: for
+  each UAV in agent order, ``(x / R, y / R, (z - h_mid) / h_half)`` with
+  ``R = cell_radius``, ``h_mid = (h_min + h_max) / 2``, ``h_half = (h_max - h_min) / 2``,
+  so every entry is in ``[-1, 1]``.  ``observation="local"``: agent ``i``'s own vector of
+  length ``4 N + 4``: its own position, its device and target ``(x / R, y / R)``, a one-hot
+  of ``i`` and the others' positions, for a parameter-shared policy that must tell the UAVs
+  apart.  ``state()`` is the joint vector in both cases.
+* **Unavailable moves.**  ``invalid_action="raise"`` (the default): a move outside the
+  mask is a ``ValueError``.  ``invalid_action="hover"``: it becomes hover (always
+  available) and ``infos[agent]["invalid_action"]`` is True for that step, so a learner
+  without masks (plain PPO) can train; its reward is the hover's.
 * **Seeds and options.**  The topology is fixed at construction; ``reset(seed=...)`` never
   changes it (``options={"topology": t}`` replaces it explicitly).  Nothing in the env is
   random, so the seed is validated and recorded only.  Other ``options`` keys are ignored,
@@ -51,20 +63,18 @@ Decisions (where the paper is silent):
   action that is not an integer -- ``numpy`` integers are integers, ``bool`` and ``1.0`` are
   not --, ``options`` not a dict, a topology that is not a :class:`Topology`);
   ``ValueError`` for a wrong value (unknown or missing agents, an action outside ``0..26``
-  or outside the mask, stepping before ``reset`` or after the end).
+  or, with ``invalid_action="raise"``, outside the mask, stepping before ``reset`` or after
+  the end, an unknown ``invalid_action`` or ``observation``).
 * **Caching.**  A UAV's mode probabilities ``PU, PC`` at the transmission frames and its
   sensing probability ``p_ss`` depend only on its own ``(start, move)`` (its device and
   target are fixed), so they are kept in dense per-UAV tables indexed by
-  ``(lattice index, action)`` and filled lazily, all misses of a step in one call of the
-  per-cycle builder (:func:`u2dmarkov.model.link.build_cycle_state`), or eagerly with
-  :meth:`LatticeEnv.precompute`.
-  A fill evaluates each distinct position once: frame ``t`` of the move ``a`` from the
-  lattice offset ``k`` is the point ``origin + (T_c k + t a) Delta / T_c``, so the integer
-  vector ``T_c k + t a`` names it (the last frame of every move into a point is that
-  point: 142 727 of the 285 454 evaluations of a precompute at the paper's sizes are
-  shared).  Only the inner chain runs per joint step (the same code as
-  :func:`u2dmarkov.markov.cycle.cycle`, clip included), and its result is memoised on the
-  joint ``(indices, actions)`` too.  The tables do not depend on ``K`` or ``rho``.
+  ``(lattice index, action)`` (:mod:`u2dmarkov.game.tables`) and filled lazily, all misses
+  of a step in one call of the per-cycle builder
+  (:func:`u2dmarkov.model.link.build_cycle_state`, each distinct position once), or
+  eagerly with :meth:`LatticeEnv.precompute`.  Only the inner chain runs per joint step
+  (the same code as :func:`u2dmarkov.markov.cycle.cycle`, clip included), and its result
+  is memoised on the joint ``(indices, actions)`` too.  The tables do not depend on ``K``
+  or ``rho``.
 * **Memory.**  The tables cost ``n_points * 27 * (3 T_t + 1) * 8`` bytes per UAV (9.5 MB
   at the paper's sizes); an env whose tables would exceed :data:`ENV_MAX_TABLE_BYTES`
   is refused at construction with a ``ValueError`` (fewer UAVs, a coarser ``delta`` or a
@@ -82,41 +92,30 @@ from dataclasses import dataclass
 
 import numpy as np
 from gymnasium import spaces
+from pettingzoo import ParallelEnv
 
 from ..markov.cycle import cycle, cycle_outcome, utility
-from ..model.link import MODE_METHODS, build_cycle_state, link_state
+from ..model.link import MODE_METHODS, link_state
 from ..model.params import as_params
-from ..model.topology import LATTICE_MOVES, Topology, make_topology, random_topology
+from ..model.topology import Topology, make_topology, random_topology
 from ..util.checks import as_choice, as_index_array, as_int, as_positions, frozen
+from .lattice import ACTIONS, HOVER, N_ACTIONS, Lattice, action_of, availability_mask
+from .observations import OBSERVATIONS, Observer, observation_size
+from .tables import MoveTable, MoveTables
 
-__all__ = ["ACTIONS", "N_ACTIONS", "HOVER", "DEFAULT_MAX_CYCLES", "BOUNDARY_TOL",
-           "ENV_MAX_TABLE_BYTES", "LATTICE_MAX_POINTS", "RENDER_MODES", "Lattice",
-           "LinkProbabilities", "LatticeEnv", "agent_name"]
+__all__ = ["DEFAULT_MAX_CYCLES", "ENV_MAX_TABLE_BYTES", "RENDER_MODES", "INVALID_ACTIONS",
+           "LinkProbabilities", "LatticeEnv", "parallel_env", "agent_name", "as_lattice_env"]
 
-#: The 27 unit moves ``(dx, dy, dz)``, in action order (see the module docstring): the
-#: package's one move table, :data:`u2dmarkov.model.topology.LATTICE_MOVES`.
-ACTIONS = LATTICE_MOVES
-#: Number of actions.
-N_ACTIONS = 27
-#: Index of the zero move (hover).
-HOVER = 13
 #: Default episode length ``C`` [cycles] (the paper's Fig. 8 shows 30 cycles).
 DEFAULT_MAX_CYCLES = 30
-#: Slack [m] of the disc and altitude constraints.  Lattice coordinates are
-#: ``start + k Delta`` in floating point, so a point exactly on the boundary (e.g. a height
-#: of ``h_start + 2 Delta = h_max``) may land an ulp outside; 1e-9 m admits that rounding
-#: and no real lattice point (they are >= Delta apart).
-BOUNDARY_TOL = 1e-9
 #: Entries of the joint-step memo before it is cleared (bounds memory to ~100 MB at N = 10).
 _JOINT_MEMO_MAX = 1 << 18
-#: Moves per fill call (bounds the temporaries; the kernel's cost per point is flat).
-_FILL_CHUNK = 200_000
 #: Budget of the per-move tables of all UAVs together [bytes]; a larger env is refused.
 ENV_MAX_TABLE_BYTES = 2 ** 31
-#: Largest lattice box (points before the disc/band cut) a UAV's lattice may span.
-LATTICE_MAX_POINTS = 50_000_000
 #: ``render_mode`` values: ``None`` (``render()`` returns None) or ``"ansi"`` (a text frame).
 RENDER_MODES = ("ansi",)
+#: ``invalid_action`` values: an unavailable move raises ``ValueError`` or becomes hover.
+INVALID_ACTIONS = ("raise", "hover")
 
 
 def agent_name(i: int) -> str:
@@ -128,113 +127,6 @@ def agent_name(i: int) -> str:
     'uav_3'
     """
     return f"uav_{int(i)}"
-
-
-# --------------------------------------------------------------------------- lattice
-@dataclass(frozen=True)
-class Lattice:
-    """One UAV's lattice: the points inside the disc and the altitude band, and its moves.
-
-    Attributes
-    ----------
-    origin : ndarray, shape (3,)
-        The UAV's start position, lattice offset ``(0, 0, 0)`` [m].
-    delta : float
-        Pitch [m].
-    offsets : ndarray of int, shape (n, 3)
-        Integer offsets ``k`` of the points, ``point = origin + k * delta``; sorted
-        lexicographically.
-    points : ndarray, shape (n, 3)
-        Coordinates [m].
-    next_index : ndarray of int, shape (n, 27)
-        Index of the point reached by each action, ``-1`` where unavailable.
-    start_index : int
-        Index of ``origin``.
-    """
-
-    origin: np.ndarray
-    delta: float
-    offsets: np.ndarray
-    points: np.ndarray
-    next_index: np.ndarray
-    start_index: int
-    _grid: np.ndarray   # dense offset -> index map (-1 outside), shifted by _lo
-    _lo: np.ndarray
-
-    @property
-    def n_points(self) -> int:
-        """Number of lattice points."""
-        return int(self.points.shape[0])
-
-    @property
-    def mask(self) -> np.ndarray:
-        """Available actions per point, bool ``(n, 27)``."""
-        return self.next_index >= 0
-
-    @classmethod
-    def build(cls, origin, params) -> "Lattice":
-        """The lattice of a UAV starting at ``origin`` [m] under ``params``.
-
-        Examples
-        --------
-        >>> from u2dmarkov import Params
-        >>> lat = Lattice.build([0.0, 0.0, 100.0], Params(cell_radius=40.0))
-        >>> lat.n_points, int(lat.mask[lat.start_index].sum())   # 3 x 3 x 5 points, all 27
-        (45, 27)
-        """
-        p = as_params(params)
-        origin = as_positions(origin, "origin").reshape(3)
-        d = float(p.delta)
-        r = float(p.cell_radius)
-        nxy = int(np.ceil((r + abs(origin[0]) + abs(origin[1])) / d)) + 1
-        kz_lo = int(np.floor((p.h_min - origin[2]) / d)) - 1
-        kz_hi = int(np.ceil((p.h_max - origin[2]) / d)) + 1
-        box = (2 * nxy + 1) ** 2 * (kz_hi - kz_lo + 1)
-        if box > LATTICE_MAX_POINTS:
-            raise ValueError(f"the lattice of pitch delta = {d} m over a cell of radius {r} m "
-                             f"would span {box:,} candidate points, over LATTICE_MAX_POINTS = "
-                             f"{LATTICE_MAX_POINTS:,}; use a coarser delta or a smaller cell")
-        kx = np.arange(-nxy, nxy + 1)
-        kz = np.arange(kz_lo, kz_hi + 1)
-        off = np.stack(np.meshgrid(kx, kx, kz, indexing="ij"), axis=-1).reshape(-1, 3)
-        pts = origin + off * d
-        inside = _inside(pts, p)
-        off, pts = off[inside], pts[inside]
-        lo = off.min(axis=0) - 1
-        shape = tuple(off.max(axis=0) - lo + 2)
-        grid = np.full(shape, -1, dtype=np.int64)
-        grid[tuple((off - lo).T)] = np.arange(off.shape[0])
-        nb = off[:, None, :] + ACTIONS[None, :, :] - lo          # (n, 27, 3), in the grid
-        nxt = grid[nb[..., 0], nb[..., 1], nb[..., 2]]
-        start = grid[tuple(-lo)]
-        if start < 0:
-            raise ValueError(f"the start {origin.tolist()} is outside the cell disc of radius "
-                             f"{r} m or the altitude band [{p.h_min}, {p.h_max}] m")
-        for a in (origin, off, pts, nxt, grid, lo):
-            a.setflags(write=False)
-        return cls(origin, d, off, pts, nxt, int(start), grid, lo)
-
-    def index_of(self, positions) -> np.ndarray:
-        """Lattice indices of ``positions`` ``(..., 3)`` [m]; ``-1`` for points off the lattice.
-
-        A position is on the lattice if it is within ``1e-6 * delta`` of a lattice point.
-        """
-        x = np.asarray(positions, dtype=float)
-        k = (x - self.origin) / self.delta
-        kr = np.rint(k)
-        on = np.all(np.abs(k - kr) <= 1e-6, axis=-1)
-        g = kr.astype(np.int64) - self._lo
-        ok = on & np.all((g >= 0) & (g < np.array(self._grid.shape)), axis=-1)
-        g = np.where(ok[..., None], g, 0)
-        idx = self._grid[g[..., 0], g[..., 1], g[..., 2]]
-        return np.where(ok, idx, -1)
-
-
-def _inside(pts, p):
-    """The availability rule: in the disc and in the altitude band, up to ``BOUNDARY_TOL``."""
-    h = pts[..., 2]
-    return ((np.hypot(pts[..., 0], pts[..., 1]) <= p.cell_radius + BOUNDARY_TOL)
-            & (h >= p.h_min - BOUNDARY_TOL) & (h <= p.h_max + BOUNDARY_TOL))
 
 
 @dataclass(frozen=True)
@@ -250,33 +142,6 @@ class LinkProbabilities:
     mode_c: np.ndarray
 
 
-class _MoveTable:
-    """Dense cache of one UAV's ``PU, PC`` (transmission frames) and ``p_ss`` per move."""
-
-    @staticmethod
-    def nbytes(n_points, t_trans):
-        """Bytes of one UAV's tables: three ``(n, 27, T_t)`` and one ``(n, 27)`` float64
-        arrays and the ``(n, 27)`` bool mask."""
-        return n_points * N_ACTIONS * (8 * (3 * t_trans + 1) + 1)
-
-    def __init__(self, n_points, t_trans):
-        # separate arrays (2.7 MB each at the paper's sizes): NumPy asks for transparent
-        # huge pages from 4 MB on, and then the first write into each 2 MB of a table
-        # zeroes all of it -- measured 1.6x slower cold env steps than with small pages
-        self.pu = np.zeros((n_points, N_ACTIONS, t_trans))
-        self.pc = np.zeros((n_points, N_ACTIONS, t_trans))
-        self.score = np.zeros((n_points, N_ACTIONS, t_trans))  # eq.-8 rank: -(1 - P_ts)
-        self.ssp = np.zeros((n_points, N_ACTIONS))
-        self.known = np.zeros((n_points, N_ACTIONS), dtype=bool)
-
-
-def _frozen_mask(lat):
-    """A lattice's availability mask as read-only ``int8`` 0/1 ``(n, 27)``."""
-    m = (lat.next_index >= 0).astype(np.int8)
-    m.setflags(write=False)
-    return m
-
-
 # --------------------------------------------------------------------------- the env
 def as_lattice_env(env, name="env"):
     """``env`` if it is a :class:`LatticeEnv` (or a subclass), else ``TypeError``."""
@@ -285,7 +150,7 @@ def as_lattice_env(env, name="env"):
     return env
 
 
-class LatticeEnv:
+class LatticeEnv(ParallelEnv):
     """Multi-UAV lattice MDP of Section V, a PettingZoo parallel environment.
 
     Parameters
@@ -303,6 +168,13 @@ class LatticeEnv:
         Mode-selection method passed to the chain (Proposition 1).
     render_mode : {None, "ansi"}
         What :meth:`render` returns: nothing, or a text frame.
+    invalid_action : {"raise", "hover"}
+        An unavailable move raises ``ValueError`` (the default), or becomes hover with
+        ``infos[agent]["invalid_action"] = True``.
+    observation : {"joint", "local"}
+        What each agent observes: the joint vector ``(3 N,)`` (the paper's, the default)
+        or its own local vector ``(4 N + 4,)``: own position, own device and target, a
+        one-hot id and the others' positions (module docstring, "Observation").
 
     Attributes
     ----------
@@ -315,12 +187,19 @@ class LatticeEnv:
     max_cycles : int
         Episode length ``C`` [cycles]; may be changed between episodes (validated), as
         ``parallel_api_test`` does.
+    observation_kind, invalid_action : str
+        The ``observation`` and ``invalid_action`` options.
+    observation_spaces, action_spaces : dict
+        ``agent -> Box(-1, 1, (D,), float32)`` and ``agent -> Discrete(27)``: the objects
+        :meth:`observation_space` and :meth:`action_space` return.
     state_space : gymnasium.spaces.Box
-        The space of :meth:`state`, equal to every observation space.
+        ``Box(-1, 1, (3 N,), float32)``, the space of :meth:`state` (with the joint
+        observation, equal to every observation space).
 
     Examples
     --------
     >>> from u2dmarkov import Params
+    >>> from u2dmarkov.game.lattice import HOVER
     >>> env = LatticeEnv.random(Params(n_uavs=2, n_subchannels=1), seed=0, max_cycles=3)
     >>> obs, infos = env.reset(seed=42)
     >>> obs["uav_0"].shape, obs["uav_0"].dtype, infos["uav_1"]["action_mask"].shape
@@ -331,19 +210,26 @@ class LatticeEnv:
     ({'uav_0': True, 'uav_1': True}, [])
     >>> env.action_space("uav_0"), env.observation_space("uav_0").shape
     (Discrete(27), (6,))
+    >>> local = LatticeEnv.random(Params(n_uavs=2), seed=0, observation="local",
+    ...                           invalid_action="hover")
+    >>> obs, _ = local.reset()
+    >>> obs["uav_1"].shape, obs["uav_1"][7:9].tolist()      # 4 N + 4 entries; one-hot id
+    ((12,), [0.0, 1.0])
     """
 
     metadata = {"name": "u2dmarkov_lattice_v0", "render_modes": list(RENDER_MODES),
                 "is_parallelizable": True}
 
     def __init__(self, topology, params=None, *, max_cycles=DEFAULT_MAX_CYCLES, method="exact",
-                 render_mode=None):
+                 render_mode=None, invalid_action="raise", observation="joint"):
         self.params = as_params(params)
         self.max_cycles = max_cycles
         self.method = as_choice(method, "method", MODE_METHODS)
         if render_mode is not None:
             render_mode = as_choice(render_mode, "render_mode", RENDER_MODES)
         self.render_mode = render_mode
+        self.invalid_action = as_choice(invalid_action, "invalid_action", INVALID_ACTIONS)
+        self.observation_kind = as_choice(observation, "observation", OBSERVATIONS)
         n = self.params.n_uavs
         self.possible_agents = [agent_name(i) for i in range(n)]
         self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
@@ -352,10 +238,11 @@ class LatticeEnv:
         self.seed = None
         # one space object per agent, built once: PettingZoo requires the same object at
         # every call (a seeded space keeps its generator)
-        box = dict(low=-1.0, high=1.0, shape=(3 * n,), dtype=np.float32)
-        self._observation_spaces = {a: spaces.Box(**box) for a in self.possible_agents}
-        self._action_spaces = {a: spaces.Discrete(N_ACTIONS) for a in self.possible_agents}
-        self.state_space = spaces.Box(**box)
+        box = dict(low=-1.0, high=1.0, dtype=np.float32)
+        self.observation_spaces = {a: spaces.Box(shape=(self.observation_size,), **box)
+                                   for a in self.possible_agents}
+        self.action_spaces = {a: spaces.Discrete(N_ACTIONS) for a in self.possible_agents}
+        self.state_space = spaces.Box(shape=(3 * n,), **box)
         self._set_topology(topology)
         self._idx = None
         self._done = False
@@ -369,10 +256,21 @@ class LatticeEnv:
     def max_cycles(self, value):
         self._max_cycles = as_int(value, "max_cycles", 1)
 
+    @property
+    def build_kwargs(self) -> dict:
+        """The keyword options this env was built with (``max_cycles``, ``method``,
+        ``render_mode``, ``invalid_action``, ``observation``): ``LatticeEnv(topology,
+        params, **env.build_kwargs)`` builds its like."""
+        return {"max_cycles": self.max_cycles, "method": self.method,
+                "render_mode": self.render_mode, "invalid_action": self.invalid_action,
+                "observation": self.observation_kind}
+
     @classmethod
     def random(cls, params=None, seed=0, **kwargs) -> "LatticeEnv":
         """An env on a seeded random topology (:func:`u2dmarkov.model.topology.random_topology`
-        with ``np.random.default_rng(seed)``: devices and targets uniform in the disc).
+        with ``np.random.default_rng(seed)``: devices and targets uniform in the disc);
+        ``kwargs`` are the constructor's options (``max_cycles``, ``invalid_action``,
+        ``observation`` ...).
 
         Examples
         --------
@@ -388,7 +286,8 @@ class LatticeEnv:
 
     @classmethod
     def from_positions(cls, devices, targets, params=None, **kwargs) -> "LatticeEnv":
-        """An env on given devices and targets ``(N, 3)`` [m] (:func:`make_topology`)."""
+        """An env on given devices and targets ``(N, 3)`` [m] (:func:`make_topology`);
+        ``kwargs`` as for :meth:`random`."""
         p = as_params(params)
         return cls(make_topology(devices, targets, p), p, **kwargs)
 
@@ -404,7 +303,7 @@ class LatticeEnv:
         lattices, nbytes = [], 0
         for i, s in enumerate(topology.starts):       # stop building as soon as over budget
             lattices.append(Lattice.build(s, p))
-            nbytes += _MoveTable.nbytes(lattices[-1].n_points, p.t_trans)
+            nbytes += MoveTable.nbytes(lattices[-1].n_points, p.t_trans)
             if nbytes > ENV_MAX_TABLE_BYTES:
                 raise ValueError(
                     f"the per-move tables of N = {p.n_uavs} UAVs would need more than "
@@ -414,19 +313,14 @@ class LatticeEnv:
         self.topology = topology
         self.lattices = lattices
         # the masks of infos, int8 0/1 (PettingZoo's convention), read-only rows
-        self._masks = [_frozen_mask(lat) for lat in lattices]
-        self._tables = [_MoveTable(lat.n_points, p.t_trans) for lat in self.lattices]
-        # all lattices in one index space (UAV i's points from _base[i]), for the fill
-        self._base = np.cumsum([0] + [lat.n_points for lat in lattices])
-        self._all_points = np.concatenate([lat.points for lat in lattices])
-        self._all_offsets = np.concatenate([lat.offsets for lat in lattices])
-        self._all_next = np.concatenate([np.where(lat.next_index >= 0, lat.next_index + b, -1)
-                                         for lat, b in zip(lattices, self._base)])
+        self._masks = [availability_mask(lat) for lat in lattices]
+        # the per-move tables of every UAV (K-independent: learn.training.with_subchannels
+        # shares them between envs of one topology)
+        self._tables = MoveTables(lattices, topology, p, self.method)
         self._joint = {}
         self.cache_stats = {"move_hits": 0, "move_misses": 0, "joint_hits": 0,
                             "joint_misses": 0}
-        self._obs_scale = np.array([p.cell_radius, p.cell_radius, 0.5 * (p.h_max - p.h_min)])
-        self._obs_shift = np.array([0.0, 0.0, 0.5 * (p.h_max + p.h_min)])
+        self._observer = Observer(self.observation_kind, p, topology)
 
     @property
     def n_uavs(self) -> int:
@@ -435,8 +329,8 @@ class LatticeEnv:
 
     @property
     def observation_size(self) -> int:
-        """Length ``3 N`` of every observation vector."""
-        return 3 * self.n_uavs
+        """Length of every observation vector: ``3 N`` (joint) or ``4 N + 4`` (local)."""
+        return observation_size(self.observation_kind, self.n_uavs)
 
     def lattice(self, uav) -> Lattice:
         """The :class:`Lattice` of UAV ``uav`` (an index or an agent name)."""
@@ -475,7 +369,7 @@ class LatticeEnv:
             Successful-sensing probability of the cycle (eq. 10).
         """
         i, idx, act = self._moves(uav, indices, actions)
-        self._fill([(i, idx.ravel(), act.ravel())])
+        self._tables.fill([(i, idx.ravel(), act.ravel())], self.cache_stats)
         t = self._tables[i]
         return t.pu[idx, act], t.pc[idx, act], t.ssp[idx, act]
 
@@ -505,7 +399,7 @@ class LatticeEnv:
         ``P_ts`` itself rounds to 1.  Same arguments as :meth:`move_probabilities`.
         """
         i, idx, act = self._moves(uav, indices, actions)
-        self._fill([(i, idx.ravel(), act.ravel())])
+        self._tables.fill([(i, idx.ravel(), act.ravel())], self.cache_stats)
         return self._tables[i].score[idx, act]
 
     def precompute(self, uav=None) -> int:
@@ -520,60 +414,7 @@ class LatticeEnv:
             todo = lat.mask & ~self._tables[i].known
             idx, act = np.nonzero(todo)
             req.append((i, idx, act))
-        return self._fill(req, count_stats=False, distinct=True)
-
-    def _fill(self, requests, count_stats=True, distinct=False):
-        """Compute the unknown entries among ``requests = [(uav, indices, actions), ...]``
-        in chunks of at most ``_FILL_CHUNK`` moves (``distinct``: no request repeats an
-        entry); return how many were computed."""
-        todo, size, computed = [], 0, 0
-        for i, idx, act in requests:
-            tab = self._tables[i]
-            miss = ~tab.known[idx, act]
-            n_miss = int(np.count_nonzero(miss))
-            if count_stats:
-                self.cache_stats["move_misses"] += n_miss
-                self.cache_stats["move_hits"] += int(miss.size) - n_miss
-            if n_miss == 0:
-                continue
-            ix, ac = idx[miss], act[miss]
-            if n_miss > 1 and not distinct:     # a request may repeat an entry: once each
-                key = np.unique(ix * N_ACTIONS + ac)
-                ix, ac = key // N_ACTIONS, key % N_ACTIONS
-            computed += ix.size
-            for lo in range(0, ix.size, _FILL_CHUNK):
-                todo.append((i, ix[lo:lo + _FILL_CHUNK], ac[lo:lo + _FILL_CHUNK]))
-                size += todo[-1][1].size
-                if size >= _FILL_CHUNK:
-                    self._fill_block(todo)
-                    todo, size = [], 0
-        if todo:
-            self._fill_block(todo)
-        return computed
-
-    def _fill_block(self, groups):
-        """Fill the table entries of ``groups = [(uav, indices, actions), ...]`` (distinct
-        moves, each UAV's contiguous)."""
-        p = self.params
-        cut = np.cumsum([0] + [ix.size for _, ix, _ in groups])
-        uav = np.repeat([i for i, _, _ in groups], np.diff(cut))
-        g = self._base[uav] + np.concatenate([ix for _, ix, _ in groups])   # global points
-        act = np.concatenate([ac for _, _, ac in groups])
-        end = self._all_next[g, act]
-        starts, ends = self._all_points[g], self._all_points[end]
-        distinct = _distinct_positions(uav, end, self._all_offsets[g], act,
-                                       int(self._base[-1]), p)
-        state = build_cycle_state(starts, ends, self.topology.devices[uav],
-                                  self.topology.targets[uav], p, self.method, distinct=distinct)
-        ssp = state.ssp
-        pu, pc, score = state.pu.T, state.pc.T, state.score.T     # (M, T_t)
-        for (i, ix, ac), lo, hi in zip(groups, cut[:-1], cut[1:]):
-            tab = self._tables[i]
-            tab.pu[ix, ac] = pu[lo:hi]
-            tab.pc[ix, ac] = pc[lo:hi]
-            tab.score[ix, ac] = score[lo:hi]
-            tab.ssp[ix, ac] = ssp[lo:hi]
-            tab.known[ix, ac] = True
+        return self._tables.fill(req, distinct=True)
 
     def _rewards(self, idx, act):
         """Rewards ``(N,)`` of the joint move ``act`` from lattice indices ``idx``."""
@@ -588,7 +429,8 @@ class LatticeEnv:
         unknown = [i for i in range(n) if not tabs[i].known[idx[i], act[i]]]
         self.cache_stats["move_hits"] += n - len(unknown)
         if unknown:
-            self._fill([(i, idx[i:i + 1], act[i:i + 1]) for i in unknown])
+            self._tables.fill([(i, idx[i:i + 1], act[i:i + 1]) for i in unknown],
+                              self.cache_stats)
         t_t = self.params.t_trans
         pu, pc, score, ssp = np.empty((t_t, n)), np.empty((t_t, n)), np.empty((t_t, n)), \
             np.empty(n)
@@ -607,37 +449,23 @@ class LatticeEnv:
 
     # ---- PettingZoo parallel API -------------------------------------------------------
     def observation_space(self, agent) -> spaces.Box:
-        """``Box(-1, 1, (3 N,), float32)``: the same object for an agent at every call."""
-        return self._observation_spaces[self._agent_key(agent)]
+        """``Box(-1, 1, (D,), float32)``, ``D`` = :attr:`observation_size`: the same object
+        for an agent at every call."""
+        return self.observation_spaces[self._agent_key(agent)]
 
     def action_space(self, agent) -> spaces.Discrete:
         """``Discrete(27)`` (action order in the module docstring): the same object for an
         agent at every call."""
-        return self._action_spaces[self._agent_key(agent)]
+        return self.action_spaces[self._agent_key(agent)]
 
     def _agent_key(self, agent):
         if agent not in self._agent_index:
             raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
         return agent
 
-    @property
-    def unwrapped(self) -> "LatticeEnv":
-        """The env itself (it wraps nothing)."""
-        return self
-
-    @property
-    def num_agents(self) -> int:
-        """Number of live agents."""
-        return len(self.agents)
-
-    @property
-    def max_num_agents(self) -> int:
-        """Number of possible agents ``N``."""
-        return len(self.possible_agents)
-
     def state(self) -> np.ndarray:
         """The global state: the normalised joint position, float32 ``(3 N,)`` in
-        :attr:`state_space` (what every agent observes)."""
+        :attr:`state_space` (what every agent observes with ``observation="joint"``)."""
         return self.observation(self.positions())
 
     def render(self):
@@ -678,10 +506,12 @@ class LatticeEnv:
         Returns
         -------
         obs : dict
-            ``agent -> float32 (3N,)``, the same normalised joint position for every agent.
+            ``agent -> float32 (D,)``: the same normalised joint position for every agent, or
+            each agent's local vector (module docstring, "Observation").
         infos : dict
             ``agent -> {"action_mask": int8 (27,) of 0/1, "position": (3,) [m], "index":
-            int, "cycle": int}``.
+            int, "cycle": int, "invalid_action": False}`` (the keys of every step's infos,
+            as TorchRL's wrapper requires).
         """
         if seed is not None:
             seed = as_int(seed, "seed", 0)
@@ -698,24 +528,35 @@ class LatticeEnv:
         return self._observe()
 
     def _observe(self):
-        obs = self.observation(self.positions())
+        names = self.possible_agents
+        obs = dict(zip(names, self._observer.per_agent(self.positions())))
         infos = {}
-        for i, a in enumerate(self.possible_agents):
+        for i, a in enumerate(names):
             k = int(self._idx[i])
             infos[a] = {"action_mask": self._masks[i][k],
                         "position": self.lattices[i].points[k].copy(), "index": k,
-                        "cycle": self.cycle_index}
-        return {a: obs for a in self.possible_agents}, infos
+                        "cycle": self.cycle_index, "invalid_action": False}
+        return obs, infos
 
     def observation(self, positions) -> np.ndarray:
-        """The normalised observation of joint ``positions`` ``(N, 3)`` [m]: float32 ``(3N,)``
+        """The normalised joint observation of ``positions`` ``(N, 3)`` [m]: float32 ``(3N,)``
         of ``(x / R, y / R, (z - h_mid) / h_half)`` per UAV (module docstring)."""
-        x = np.asarray(positions, dtype=float)
-        if x.shape != (self.n_uavs, 3):
-            raise ValueError(f"positions must have shape ({self.n_uavs}, 3), got {x.shape}")
-        out = ((x - self._obs_shift) / self._obs_scale).astype(np.float32).ravel()
-        out.setflags(write=False)
-        return out
+        return self._observer.joint(positions)
+
+    def local_observations(self, positions) -> np.ndarray:
+        """Every agent's local observation at joint ``positions`` ``(N, 3)`` [m]: float32
+        ``(N, 4 N + 4)``, row ``i`` agent ``i``'s (own position, device, target, one-hot id,
+        the others' positions; module docstring, "Observation"), read-only.
+
+        Examples
+        --------
+        >>> from u2dmarkov import Params
+        >>> env = LatticeEnv.from_positions([[0, 0, 0], [50, 0, 0]], [[100, 0, 0], [0, 50, 0]],
+        ...                                 Params(n_uavs=2, cell_radius=200.0))
+        >>> env.local_observations(env.topology.starts)[1].tolist()
+        [0.25, 0.0, 0.0, 0.25, 0.0, 0.0, 0.25, 0.0, 1.0, 0.0, 0.0, 0.0]
+        """
+        return self._observer.local(positions)
 
     def positions(self) -> np.ndarray:
         """Current positions ``(N, 3)`` [m] (the start positions before the first reset)."""
@@ -730,6 +571,8 @@ class LatticeEnv:
         return np.stack([lat.next_index[k] >= 0 for lat, k in zip(self.lattices, idx)])
 
     def _check_actions(self, actions):
+        """Validated actions ``(N,)`` and, per UAV, whether its move was unavailable and
+        replaced by hover (``invalid_action="hover"``; else such a move raises)."""
         if self._idx is None:
             raise ValueError("step() called before reset(); call reset() first")
         if self._done:
@@ -747,6 +590,7 @@ class LatticeEnv:
             raise ValueError(f"missing action(s) for agent(s) {missing}; every live agent "
                              f"must act")
         act = np.empty(self.n_uavs, dtype=np.int64)
+        invalid = np.zeros(self.n_uavs, dtype=bool)
         for a, v in actions.items():
             i = self._agent_index[a]
             if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
@@ -755,16 +599,19 @@ class LatticeEnv:
             if not 0 <= v < N_ACTIONS:
                 raise ValueError(f"action of agent {a!r} must be in [0, {N_ACTIONS}), got {v}")
             k = int(self._idx[i])
-            if self.lattices[i].next_index[k, v] < 0:
+            if self.lattices[i].next_index[k, v] < 0 and self.invalid_action == "hover":
+                invalid[i], v = True, HOVER
+            elif self.lattices[i].next_index[k, v] < 0:
                 dest = (self.lattices[i].points[k] + ACTIONS[v] * self.params.delta).tolist()
                 avail = np.flatnonzero(self.lattices[i].next_index[k] >= 0).tolist()
                 raise ValueError(f"action {int(v)} (move {ACTIONS[v].tolist()} x delta) of "
                                  f"agent {a!r} is not available: its destination {dest} is "
                                  f"outside the cell disc (radius {self.params.cell_radius} m) "
                                  f"or the altitude band [{self.params.h_min}, "
-                                 f"{self.params.h_max}] m; available actions: {avail}")
+                                 f"{self.params.h_max}] m; available actions: {avail} "
+                                 f"(invalid_action='hover' makes such a move a hover)")
             act[i] = v
-        return act
+        return act, invalid
 
     def step(self, actions):
         """Apply one joint move (one cycle).
@@ -773,7 +620,8 @@ class LatticeEnv:
         ----------
         actions : dict
             ``agent -> int`` in ``0..26`` (action order in the module docstring), one per
-            live agent, each available (``infos[agent]["action_mask"]``).
+            live agent, each available (``infos[agent]["action_mask"]``) unless
+            ``invalid_action="hover"``, where an unavailable move becomes hover.
 
         Returns
         -------
@@ -781,7 +629,8 @@ class LatticeEnv:
             Keyed by agent.  ``rewards[a]`` is a float in [0, 1] (the chain's reward of that
             UAV for the cycle); ``terminations`` are always False; ``truncations`` become
             True for all agents after ``max_cycles`` cycles, after which :attr:`agents` is
-            empty.  ``infos`` as in :meth:`reset` (masks of the new state, also at the end).
+            empty.  ``infos`` as in :meth:`reset` (masks of the new state, also at the end)
+            and ``"invalid_action"``: True where the agent's move was replaced by hover.
 
         Raises
         ------
@@ -789,9 +638,9 @@ class LatticeEnv:
             ``actions`` not a dict, or an action that is not an integer.
         ValueError
             Before ``reset``, after the end of the episode, for unknown or missing agents,
-            out-of-range actions, or actions outside the mask.
+            out-of-range actions, or (``invalid_action="raise"``) actions outside the mask.
         """
-        act = self._check_actions(actions)
+        act, invalid = self._check_actions(actions)
         reward = self._rewards(self._idx, act)
         self._idx = np.array([lat.next_index[k, a] for lat, k, a in
                               zip(self.lattices, self._idx, act)], dtype=np.int64)
@@ -799,6 +648,8 @@ class LatticeEnv:
         done = self.cycle_index >= self.max_cycles
         obs, infos = self._observe()
         names = self.possible_agents
+        for i, a in enumerate(names):
+            infos[a]["invalid_action"] = bool(invalid[i])
         rewards = {a: float(reward[i]) for i, a in enumerate(names)}
         terminations = {a: False for a in names}
         truncations = {a: done for a in names}
@@ -830,7 +681,7 @@ class LatticeEnv:
             if np.abs(k).max() > 1:
                 raise ValueError(f"{name}[{i}] is not one lattice move from the start "
                                  f"(offset {k.tolist()} x delta)")
-            act[i] = int(9 * (k[0] + 1) + 3 * (k[1] + 1) + (k[2] + 1))
+            act[i] = action_of(k)
         return act
 
     def cycle_reward(self, start_positions, end_positions) -> np.ndarray:
@@ -884,61 +735,19 @@ class LatticeEnv:
         return float(np.sum(utility(r.T, self.params.discount)))
 
 
-def _distinct_positions(uav, end, off, act, n_all, p):
-    """Distinct transmission-frame positions of a batch of moves.
+def parallel_env(params=None, *, seed=0, topology=None, **kwargs) -> LatticeEnv:
+    """A :class:`LatticeEnv`, the way PettingZoo's own environments are made
+    (``parallel_env(**kwargs)``): on ``topology`` if given, else on the random topology of
+    ``seed`` (:meth:`LatticeEnv.random`).  ``kwargs`` are the env's options
+    (``max_cycles``, ``method``, ``render_mode``, ``invalid_action``, ``observation``).
 
-    Frame ``t`` of the move ``a`` (unit steps) from the lattice offset ``k`` is the point
-    ``origin + (T_c k + t a) Delta / T_c``: the integers ``(uav, T_c k + t a)`` name it.
-    The last frame is the end lattice point, shared by every move into it, and every frame
-    of a hover (``a = 0``) is that point too; those are matched through the lattice index.
-    Points of the other frames are matched by their integer names (a sort) only where they
-    can coincide: across two or more such frames, or at ``t = T_c / 2`` (within one frame
-    ``T_c (k - k') = t (a' - a)`` needs ``t (a' - a) = 0 mod T_c`` with ``|a' - a| <= 2``).
-    At the paper's sizes (``T_t = 2``) nothing but the end points is matched.
-
-    ``uav``, ``end`` (the end point in the index space of all ``n_all`` lattice points),
-    ``off`` (the start's lattice offset) and ``act`` per move.  Returns ``(first,
-    inverse)`` over the ``(T_t, M)`` frame-major flattening: the index of one
-    representative per distinct point and, per entry, its representative's position in
-    ``first``.
+    Examples
+    --------
+    >>> from u2dmarkov import Params
+    >>> env = parallel_env(Params(n_uavs=2), seed=3, observation="local")
+    >>> env.possible_agents, env.observation_space("uav_0").shape
+    (['uav_0', 'uav_1'], (12,))
     """
-    m = uav.size
-    t_c = p.t_cycle
-    if 16 * m < n_all:                           # few moves: sort them
-        _, slot, end_inverse = np.unique(end, return_index=True, return_inverse=True)
-        n_end = slot.size
-    else:                                        # many: through an array over the points
-        where = np.full(n_all, -1, dtype=np.int64)
-        where[end] = np.arange(m)                # any occurrence represents the point
-        reps = np.flatnonzero(where >= 0)
-        rank = np.empty(n_all, dtype=np.int64)
-        rank[reps] = np.arange(reps.size)
-        slot, end_inverse, n_end = where[reps], rank[end], reps.size
-    first = [(p.t_trans - 1) * m + slot]         # representatives: the end points first
-    inverse = np.empty((p.t_trans, m), dtype=np.int64)
-    inverse[-1] = end_inverse
-    frames = np.arange(p.t_sense + 1, t_c)                      # the other frames
-    if frames.size == 0:
-        return first[0], inverse.reshape(-1)
-    hover = act == HOVER
-    moving = np.flatnonzero(~hover)
-    inverse[:-1, hover] = end_inverse[hover]
-    if frames.size == 1 and 2 * frames[0] != t_c:               # unique to its move
-        first.append(moving)
-        inverse[0, moving] = n_end + np.arange(moving.size)
-        return np.concatenate(first), inverse.reshape(-1)
-    key = (t_c * off[None, moving] + frames[:, None, None] * ACTIONS[act[moving]][None])
-    span = int(np.abs(key).max(initial=0)) + 1
-    base = 2 * span + 1
-    who = np.broadcast_to(uav[moving][None, :, None], key.shape[:2] + (1,))
-    if (int(uav.max(initial=0)) + 1) * base ** 3 < 2 ** 62:      # one int64 name
-        code = ((who[..., 0] * base + (key[..., 0] + span)) * base
-                + (key[..., 1] + span)) * base + (key[..., 2] + span)
-        _, f, inv = np.unique(code.reshape(-1), return_index=True, return_inverse=True)
-    else:                                                         # rows of integers
-        _, f, inv = np.unique(np.concatenate([who, key], axis=-1).reshape(-1, 4), axis=0,
-                              return_index=True, return_inverse=True)
-    rows, cols = np.divmod(f, moving.size)
-    first.append(rows * m + moving[cols])
-    inverse[:-1, moving] = n_end + inv.reshape(frames.size, moving.size)
-    return np.concatenate(first), inverse.reshape(-1)
+    if topology is None:
+        return LatticeEnv.random(params, seed, **kwargs)
+    return LatticeEnv(topology, params, **kwargs)

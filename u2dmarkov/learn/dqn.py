@@ -70,12 +70,12 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..game.env import N_ACTIONS
+from ..game.lattice import N_ACTIONS
 from ..util.checkpoint import CHECKPOINT_VERSION, atomic_savez, read_npz, rng_from_state, rng_state
 from ..util.checks import as_choice, as_int, as_lr, as_mask, as_obs, as_real, as_rng
 from .learner import ConfigBase, Learner, LearnerReader, as_discount, env_discount, episode_seed
 from .losses import LOSSES
-# HIDDEN_PRESETS: the presets DQNConfig.hidden names (u2dmarkov.runs.sweep reads them here)
+# HIDDEN_PRESETS: the presets DQNConfig.hidden names
 from .networks import HIDDEN_PRESETS, MLP, as_hidden, hidden_sizes
 from .optim import OPTIMIZERS, as_flush_threshold, make_optimizer
 from .qlearning import DQNCore

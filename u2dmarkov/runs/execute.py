@@ -152,12 +152,13 @@ def _worker_env(task):
 
     cache = _worker_envs()
     params = Params.from_dict(task["params"])
+    options = task.get("env_options", {})
     base_key = json.dumps([task["topology_seed"], task["max_cycles"],
-                           params.replace(n_subchannels=1).to_dict()], sort_keys=True)
+                           params.replace(n_subchannels=1).to_dict(), options], sort_keys=True)
     entry = cache.get(base_key)
     if entry is None:
         base = LatticeEnv.random(params, seed=task["topology_seed"],
-                                 max_cycles=task["max_cycles"])
+                                 max_cycles=task["max_cycles"], **options)
         base.precompute()
         entry = {"base": base, "by_k": {}}
         cache[base_key] = entry

@@ -67,7 +67,11 @@ __all__ = ["SPEC_KEYS", "CROSS_LEARNER_KEYS", "FIXED_POLICIES", "REFERENCES",
 
 #: The keys a spec may hold.
 SPEC_KEYS = ("algos", "seeds", "topology_seeds", "budget", "episodes", "max_cycles",
-             "hidden", "lr", "exploitability", "eval_every", "cross", "params")
+             "hidden", "lr", "exploitability", "eval_every", "invalid_action", "observation",
+             "cross", "params")
+#: The env options a spec may set (:class:`u2dmarkov.game.env.LatticeEnv`) and their
+#: defaults, the env's own.
+ENV_OPTION_DEFAULTS = {"invalid_action": "raise", "observation": "joint"}
 #: Learner settings that ``[cross]`` may hold besides the Params fields.
 CROSS_LEARNER_KEYS = ("hidden", "lr")
 #: Fixed policies (no training; :mod:`u2dmarkov.game.policies`).
@@ -143,6 +147,18 @@ def _learner_settings(data, where):
             "eval_every": None if every is None else as_int(every, f"{where}: eval_every", 1)}
 
 
+def _env_options(data, where):
+    """The spec's env options ``{"invalid_action", "observation"}``, checked (defaults:
+    :data:`ENV_OPTION_DEFAULTS`)."""
+    from ..game.env import INVALID_ACTIONS
+    from ..game.observations import OBSERVATIONS
+
+    return {key: as_choice(data.get(key, ENV_OPTION_DEFAULTS[key]), f"{where}: {key}",
+                           allowed)
+            for key, allowed in (("invalid_action", INVALID_ACTIONS),
+                                 ("observation", OBSERVATIONS))}
+
+
 def _fixed_params(data, where) -> dict:
     from ..model.scenario import params_from
 
@@ -210,6 +226,9 @@ class SweepSpec:
     hidden, lr : int, float or None
     exploitability : bool
     eval_every : int or None
+    invalid_action, observation : str
+        The env's options (:class:`u2dmarkov.game.env.LatticeEnv`), default ``"raise"``
+        and ``"joint"``.
     """
 
     algos: tuple
@@ -223,6 +242,8 @@ class SweepSpec:
     lr: float | None = None
     exploitability: bool = False
     eval_every: int | None = None
+    invalid_action: str = "raise"
+    observation: str = "joint"
 
     @property
     def budget(self) -> int:
@@ -245,7 +266,7 @@ class SweepSpec:
         ...                      "episodes": 5, "sedes": 3})
         Traceback (most recent call last):
         ...
-        ValueError: spec: sedes is not a spec key; allowed: algos, seeds, topology_seeds, budget, episodes, max_cycles, hidden, lr, exploitability, eval_every, cross, params
+        ValueError: spec: sedes is not a spec key; allowed: algos, seeds, topology_seeds, budget, episodes, max_cycles, hidden, lr, exploitability, eval_every, invalid_action, observation, cross, params
         """
         as_table(data, where, "a table (dict) of spec keys")
         with file_values():
@@ -255,6 +276,7 @@ class SweepSpec:
             tops = as_seed_list(data["topology_seeds"], f"{where}: topology_seeds")
             episodes, max_cycles = _episodes(data, where)
             learner = _learner_settings(data, where)
+            learner.update(_env_options(data, where))
             params = _fixed_params(data, where)
             cross = _cross(data, params, where)
         spec = cls(algos, seeds, tops, episodes, max_cycles, params, cross, **learner)
@@ -306,7 +328,13 @@ class SweepSpec:
                 "episodes": self.episodes, "max_cycles": self.max_cycles,
                 "hidden": self.hidden, "lr": self.lr, "exploitability": self.exploitability,
                 "eval_every": self.eval_every, "cross_keys": list(self.cross),
-                "uav_columns": self.max_uavs}
+                "uav_columns": self.max_uavs, **self.env_options()}
+
+    def env_options(self) -> dict:
+        """The env options that differ from the defaults (so that a spec without them keeps
+        the ``spec.json`` it had): ``invalid_action``, ``observation``."""
+        return {k: getattr(self, k) for k, default in ENV_OPTION_DEFAULTS.items()
+                if getattr(self, k) != default}
 
     @property
     def max_uavs(self) -> int:
@@ -322,7 +350,7 @@ class SweepSpec:
         for k in ("hidden", "lr", "eval_every"):
             if getattr(self, k) is not None:
                 d[k] = getattr(self, k)
-        return d
+        return {**d, **self.env_options()}
 
     def columns(self) -> list:
         """The columns of ``runs.csv`` (docs/data.md)."""
@@ -404,4 +432,5 @@ class Run:
                 "episodes": spec.episodes,
                 "hidden": hidden if self.algo in _HIDDEN_ALGOS else None,
                 "lr": lr if self.algo in _LR_ALGOS else None,
-                "exploitability": spec.exploitability, "eval_every": spec.eval_every}
+                "exploitability": spec.exploitability, "eval_every": spec.eval_every,
+                "env_options": spec.env_options()}

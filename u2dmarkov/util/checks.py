@@ -84,7 +84,7 @@ def as_real_array(x, name) -> np.ndarray:
 MAX_NESTING = 64
 
 
-def _check_nested(x, name):
+def _check_nested(x, name, what="array-like of real numbers"):
     """``TypeError`` for a ``bool`` anywhere in nested lists/tuples (NumPy would turn
     ``[1.0, True]`` into ``[1.0, 1.0]`` in silence), ``ValueError`` for nesting deeper than
     :data:`MAX_NESTING` (which would otherwise end in a ``RecursionError``).  Iterative."""
@@ -97,8 +97,8 @@ def _check_nested(x, name):
                                  f"array has at most {MAX_NESTING} dimensions")
             stack.extend((e, depth + 1) for e in v)
         elif isinstance(v, (bool, np.bool_)):
-            raise TypeError(f"{name} must be array-like of real numbers, got a bool ({v!r}) "
-                            f"among its entries: {reprlib.repr(x)}")
+            raise TypeError(f"{name} must be {what}, got a bool ({v!r}) among its entries: "
+                            f"{reprlib.repr(x)}")
 
 
 def _first_bad(arr, bad):
@@ -325,7 +325,7 @@ def as_index_array(x, name, size) -> np.ndarray:
     """An int64 array of indices in ``[0, size)``; ``TypeError`` unless integers (a
     ``bool`` inside a list too)."""
     if isinstance(x, (list, tuple)):
-        _check_nested(x, name)
+        _check_nested(x, name, "integers")
     arr = np.asarray(x)
     if arr.dtype.kind not in "iu":
         if arr.dtype.kind == "O" and arr.size and all(
