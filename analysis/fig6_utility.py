@@ -11,13 +11,17 @@ each joint policy's exploitability (:func:`u2dmarkov.game.equilibrium.exploitabi
 ``<out>/runs/fig6`` (:mod:`analysis.learning_sweep`); :func:`from_stored` summarises the
 folder, which ``python3 -m analysis`` does without training.
 
-Statistics (:mod:`analysis.stats`): every mean is over topologies of the seed means, with
-a 95 % Welch-Satterthwaite interval for the seed noise on these fixed topologies; every
-verdict is a paired difference by topology with its interval and reads holds / fails /
-inconclusive *at this budget*; a claim over every K combines the per-K verdicts
-(:func:`analysis.learning_sweep.combine`: holds if it holds at every K; fails, or partly
-when it holds at half of the K or more, if it fails at some K; else inconclusive); the
-estimate pooled over K (strata (topology, K)) is quoted beside it.
+Statistics (:mod:`u2dmarkov.results.stats`, docs/decisions.md D35): every mean is over
+topologies of the seed means, with its 95 % interval under both readings (topologies
+random: a t-interval over the topologies; topologies fixed: the seeds' Welch interval, or
+*exact* for a deterministic algo); the figure draws the fixed one (the seed noise).  Every
+verdict is a paired difference by topology and reads holds / fails / inconclusive *at
+this budget*.  **Families** (Holm within each, per reading): a claim "A beats B at every
+K" is one family, its comparisons the values of K; "the utility grows with K for every
+algorithm" is one family of every (algo, K -> K + 1) step.  A family's verdict is the
+conjunction of its cases (holds if every case holds, fails if any fails, else
+inconclusive), the verdict word the random reading's, the fixed reading's beside it; no
+number pooled over K is reported (effects of opposite sign would cancel).
 
 Quick (CI): :data:`QUICK_SPEC`, N = 3, 100 m cell, C = 10, K = 1..3, 2 topologies x 2
 seeds, 100 environment steps, every algo, through the same code into
@@ -32,12 +36,14 @@ import pandas as pd
 
 from u2dmarkov import Params
 from u2dmarkov.runs.folder import RUNS
-from u2dmarkov.runs.spec import DETERMINISTIC_ALGOS, REFERENCES, SweepSpec, load_spec
+from u2dmarkov.runs.spec import REFERENCES, SweepSpec, load_spec
+
+from u2dmarkov.results import stats as S
+from u2dmarkov.results.summary import paired, select, summarize
 
 from . import learning_common as L
 from . import learning_sweep as LS
 from .common import PALETTE, Verdict, caption_for, figure, integer_ticks, save_figure
-from .stats import verdict
 
 __all__ = ["main", "from_stored", "verdicts", "summary", "sweep_spec", "NAME", "SPEC",
            "QUICK_SPEC",
@@ -86,16 +92,12 @@ def from_stored(out_dir=None, quick=False):
     return verdicts(df, name + ".png"), [f"runs/fig6/{RUNS}"]
 
 
-def _exact(algo):
-    return algo in DETERMINISTIC_ALGOS
-
-
 def summary(df) -> pd.DataFrame:
-    """Per (quantity, algo, K): mean over topologies of the seed means, 95 % interval, runs,
-    topologies (docs/data.md, ``fig6_utility.csv``)."""
+    """Per (quantity, algo, K): mean over topologies of the seed means, its 95 % interval
+    under both readings, runs, topologies (docs/data.md, ``fig6_utility.csv``)."""
     parts = []
     for q in ("total_utility", "exploitability"):
-        s = LS.summary(df, ("algo", K), q, lambda key: _exact(key[0]))
+        s = summarize(df, ("algo", K), q)
         s.insert(0, "quantity", q)
         parts.append(s)
     out = pd.concat(parts, ignore_index=True).rename(columns={K: "K"})
@@ -104,29 +106,17 @@ def summary(df) -> pd.DataFrame:
                            if c.name == "algo" else c, ignore_index=True)
 
 
-def _per_k(df, a, b, claim=">"):
-    """Per K: the paired difference ``a - b`` and its verdict; and the pooled one."""
-    out = {}
-    for k in sorted(df[K].unique()):
-        d = LS.compare(LS.select(df, algo=a, **{K: k}), LS.select(df, algo=b, **{K: k}),
-                       exact_a=_exact(a), exact_b=_exact(b))
-        if d is not None:
-            out[int(k)] = (d, verdict(d, claim))
-    pooled = LS.compare(LS.select(df, algo=a), LS.select(df, algo=b), exact_a=_exact(a),
-                        exact_b=_exact(b), by=(K,))
-    return out, pooled
-
-
 def _claim(df, a, b, text, png, claim=">"):
-    """One verdict row: ``a <claim> b`` at every K."""
-    per_k, pooled = _per_k(df, a, b, claim)
-    if not per_k:
+    """One verdict row: ``a <claim> b`` at every K, a family over the values of K."""
+    comps = {}
+    for k in sorted(df[K].unique()):
+        c = paired(select(df, algo=a, **{K: k}), select(df, algo=b, **{K: k}))
+        if c is not None:
+            comps[f"K={int(k)}: {a} - {b}"] = c
+    if not comps:
         return None
-    nums = {f"K={k}: {a} - {b}": f"{d.text(3)} {v}" for k, (d, v) in per_k.items()}
-    if pooled is not None:
-        nums[f"pooled over K: {a} - {b}"] = pooled.text(3).replace(
-            "topologies)", "(topology, K) strata)")
-    return Verdict(text, LS.combine(v for _, v in per_k.values()), nums, png)
+    fam = S.judge(comps, claim, f"the {len(comps)} values of K")
+    return Verdict(text, fam.verdict, fam.numbers(3), png)
 
 
 _LABEL = {"dqn": "multi-agent DQN", "shared_dqn": "parameter-shared DQN", "vdn": "VDN",
@@ -157,21 +147,18 @@ def verdicts(df, png):
             if v is not None:
                 out.append(v)
     # the utility grows with K: neighbouring K, paired by topology, every algo present
-    parts, nums = [], {}
+    comps = {}
     ks = sorted(df[K].unique())
     for a in [x for x in LEARNERS + BASELINES + REFERENCES if x in present]:
-        vs = []
         for k0, k1 in zip(ks, ks[1:]):
-            d = LS.compare(LS.select(df, algo=a, **{K: k1}), LS.select(df, algo=a, **{K: k0}),
-                           exact_a=_exact(a), exact_b=_exact(a))
-            if d is not None:
-                vs.append(verdict(d, ">"))
-                nums[f"{a}: K={k0}->{k1}"] = f"{d.text(3)} {vs[-1]}"
-        parts += vs
-    if parts:
+            c = paired(select(df, algo=a, **{K: k1}), select(df, algo=a, **{K: k0}))
+            if c is not None:
+                comps[f"{a}: K={k0}->{k1}"] = c
+    if comps:
+        fam = S.judge(comps, ">", f"the {len(comps)} steps K -> K + 1 of every algorithm")
         out.append(Verdict("Fig. 6: for every algorithm the total utility increases with the "
                            "number of subchannels K (each step K -> K + 1, paired by "
-                           "topology)", LS.combine(parts), nums, png))
+                           "topology)", fam.verdict, fam.numbers(3), png))
     return out
 
 
@@ -196,14 +183,15 @@ def _plot(table, df, spec, out_dir, name, quick):
             ks = g.K.to_numpy(dtype=float)
             if a in LEARNERS:
                 ks = ks + 0.05 * (LEARNERS.index(a) - 2)
-            lo = np.nan_to_num(g["mean"] - g.ci_low)
-            hi = np.nan_to_num(g.ci_high - g["mean"])
+            lo = np.nan_to_num(g["mean"] - g.fixed_low)       # exact: no bar
+            hi = np.nan_to_num(g.fixed_high - g["mean"])
             ax[panel].errorbar(ks, g["mean"], yerr=[lo, hi], capsize=3, label=_LABEL[a],
                                **_STYLE[a])
         integer_ticks(ax[panel].xaxis)
         ax[panel].legend(fontsize=7)
     ax[0].set(xlabel="number of subchannels K", ylabel="total utility",
-              title="(a) total utility (mean, 95 % interval over seeds)")
+              title="(a) total utility (mean, 95 % interval over seeds, topologies "
+                    "fixed)")
     ax[1].set(xlabel="number of subchannels K", ylabel="exploitability",
               title="(b) exploitability of the joint policy (0: an equilibrium)")
     n_seeds = len(spec.seeds)

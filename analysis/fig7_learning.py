@@ -14,13 +14,16 @@ Runs (N = 10, K = 2, the 3 topologies and 5 seeds of Fig. 6, 1 500 environment s
 Curves (``runs/<key>/curve.csv``): the **training return** (total discounted return of each
 training episode, with exploration) and the **greedy total utility** every
 ``eval_every`` episodes; drawn per variant as the mean over topologies of the seed means
-with its 95 % interval (:func:`analysis.learning_sweep.summary`), the band.
+with its 95 % interval over seeds (topologies fixed; :func:`u2dmarkov.results.summary.
+curve_bands`, which also gives the topologies-random interval), the band.
 
-Verdicts (paired by topology, :mod:`analysis.stats`, "at this budget"): the paper's "a
-smaller learning rate gives a higher utility" and "more hidden layers give a higher
-utility" as comparisons of neighbouring variants of the final greedy utility (each holds /
-fails / inconclusive, combined by :func:`analysis.learning_sweep.combine`), and "the DQN
-converges within ~100 episodes and faster than PG": the convergence episode of each run
+Verdicts (paired by topology, :mod:`u2dmarkov.results.stats`, docs/decisions.md D35, "at
+this budget"): the paper's "a smaller learning rate gives a higher utility" and "more
+hidden layers give a higher utility" as comparisons of neighbouring variants of the final
+greedy utility, each claim one **family** (its neighbouring pairs; Holm within it, per
+reading; the verdict the conjunction of the pairs', the random reading's word with the
+fixed one's beside it), and "the DQN converges within ~100 episodes and faster than PG"
+(a family of one): the convergence episode of each run
 (:func:`analysis.learning_common.convergence_episode` on its training return) paired DQN
 vs PG; the 50-episode budget cannot see episode 100, so "within ~100 episodes" is reported
 as the DQN's greedy gain over the second half of its budget with its interval (``holds``
@@ -38,12 +41,14 @@ import pandas as pd
 from u2dmarkov.runs.folder import RUNS
 from u2dmarkov.runs.spec import SweepSpec, load_spec
 
+from u2dmarkov.results import stats as S
+from u2dmarkov.results.read import read_curves
+from u2dmarkov.results.summary import curve_bands, paired
+
 from . import fig6_utility as F6
 from . import learning_common as L
 from . import learning_sweep as LS
 from .common import PALETTE, Verdict, caption_for, figure, save_figure
-from . import stats
-from .stats import verdict
 
 __all__ = ["main", "from_stored", "verdicts", "curves", "sweep_specs", "NAME", "LR_SPEC",
            "DEPTH_SPEC",
@@ -130,10 +135,12 @@ def from_stored(out_dir=None, quick=False):
 def _curves_of(rows, out_dir):
     """The curves of ``rows`` with their family and variant (a run joined into several
     families appears once per family)."""
-    parts = [LS.read_curves(LS.runs_dir(out_dir, folder), g.drop_duplicates("key")).merge(
+    parts = [read_curves(LS.runs_dir(out_dir, folder), g.drop_duplicates("key")).merge(
         g[["key", "family", "variant"]], on="key") for folder, g in rows.groupby("folder")]
     if not parts:
-        return LS.read_curves(out_dir, rows.iloc[:0]).assign(family=[], variant=[])
+        return pd.DataFrame(columns=["key", "algo", "seed", "topology_seed", "episode",
+                                     "env_steps", "train_total", "greedy_total", "family",
+                                     "variant"])
     return pd.concat(parts, ignore_index=True)
 
 
@@ -143,27 +150,26 @@ def curves(rows, out_dir) -> pd.DataFrame:
     c = _curves_of(rows, out_dir)
     out = []
     for q, name in (("train_total", "train_return"), ("greedy_total", "greedy_utility")):
-        s = LS.summary(c, ("family", "variant", "episode"), q, lambda key: False)
+        s = curve_bands(c, ("family", "variant"), q)
         s.insert(2, "curve", name)
         out.append(s)
     return pd.concat(out, ignore_index=True)
 
 
 def _chain(rows, family, order, text, png):
-    """Neighbouring variants ``order[i+1] > order[i]`` of the final greedy utility."""
+    """Neighbouring variants ``order[i+1] > order[i]`` of the final greedy utility: one
+    family (its pairs)."""
     d = rows[rows.family == family]
     present = [v for v in order if v in set(d.variant)]
-    parts, nums = [], {}
+    comps = {}
     for lo, hi in zip(present, present[1:]):
-        diff = LS.compare(d[d.variant == hi], d[d.variant == lo])
-        if diff is None:
-            continue
-        v = verdict(diff, ">")
-        parts.append(v)
-        nums[f"{hi} - {lo}"] = f"{diff.text(3)} {v}"
-    if not parts:
+        c = paired(d[d.variant == hi], d[d.variant == lo])
+        if c is not None:
+            comps[f"{hi} - {lo}"] = c
+    if not comps:
         return None
-    return Verdict(text, LS.combine(parts), nums, png)
+    fam = S.judge(comps, ">", f"the {len(comps)} neighbouring pairs")
+    return Verdict(text, fam.verdict, fam.numbers(3), png)
 
 
 def _convergence(rows, out_dir):
@@ -205,22 +211,21 @@ def verdicts(rows, table, conv, png):
 
 def _convergence_verdict(rows, table, conv, png):
     learners = rows[rows.family == "learners"]
-    d = LS.compare(conv[conv.algo == "dqn"], conv[conv.algo == "pg"], value="convergence")
-    if d is None:
+    c = paired(conv[conv.algo == "dqn"], conv[conv.algo == "pg"], value="convergence")
+    if c is None:
         return []
+    fam = S.judge({"DQN - PG convergence episode": c}, "<")
     ep = int(learners.episodes.max())
-    nums = {"DQN - PG convergence episode": f"{d.text(1)} {verdict(d, '<')}",
-            "budget [episodes]": ep}
-    late = stats.groups(conv[conv.algo == "dqn"], "late_gain")
+    nums = {**fam.numbers(1), "budget [episodes]": ep}
+    late = S.groups(conv[conv.algo == "dqn"], "late_gain")
     if late:
-        m = stats.mean_interval(late)
-        nums["DQN greedy gain over the second half of the budget"] = (
-            f"{m.text(3)} {verdict(m, '>')}")
+        gain = S.judge({"g": S.mean_comparison(late)}, ">").items[0]
+        nums["DQN greedy gain over the second half of the budget"] = gain.text(3)
     nums["within ~100 episodes"] = (f"not decidable: the runs end at episode {ep}"
                                     if ep < 100 else "see the curves")
     return [Verdict("Fig. 7(a): the DQN converges faster than PG (convergence episode of the "
                     "training return, paired by topology; 'within ~100 episodes' is beyond "
-                    "this budget)", verdict(d, "<"), nums, png)]
+                    "this budget)", fam.verdict, nums, png)]
 
 
 _COLORS = [PALETTE[c] for c in ("vermillion", "purple", "green", "blue", "orange", "sky",
@@ -242,7 +247,8 @@ def _plot(table, rows, out_dir, name, quick):
                 a = ax[r, j]
                 a.plot(g.episode, g["mean"], color=col, label=var,
                        marker="o" if curve == "greedy_utility" else "", ms=3)
-                a.fill_between(g.episode, g.ci_low, g.ci_high, color=col, alpha=0.18, lw=0)
+                a.fill_between(g.episode, g.fixed_low, g.fixed_high, color=col, alpha=0.18,
+                               lw=0)
         ax[0, j].set(title=_TITLES[fam], ylabel="training return")
         ax[1, j].set(xlabel="episode", ylabel="greedy total utility")
         if ax[0, j].get_legend_handles_labels()[0]:

@@ -24,7 +24,9 @@ quantity) is where ``P^u - P^c`` changes sign (:func:`analysis.learning_common.s
 where ``PU - PC`` changes sign is reported beside it.
 
 Verdicts (the claims on the exact lone trajectory; the DQN seeds' beside them; intervals and
-verdict rule of the DQN comparisons from :mod:`analysis.stats`):
+verdict rule of the DQN comparisons from :mod:`u2dmarkov.results.stats`; their reading is
+*topology fixed*: the claims are about the paper's one Fig. 8 layout, so only the seeds are
+sampled, and each DQN claim is a family of one comparison, docs/decisions.md D35):
 
 1. "the UAV first flies towards its sensing target": the horizontal distance to the target
    decreases over each of the first ``FIRST_LEG`` cycles;
@@ -54,8 +56,9 @@ from u2dmarkov.game.optimum import solve_uav
 from u2dmarkov.game.policies import evaluate, to_target_policy
 from u2dmarkov.model.topology import random_topology
 
+from u2dmarkov.results import stats
+
 from . import learning_common as L
-from . import stats
 from .common import (BS_STYLE, DEVICE_STYLE, PALETTE, TARGET_STYLE, Verdict, caption_for,
                      figure, integer_ticks, out_path, save_figure)
 
@@ -206,10 +209,16 @@ def _first(d):
     return next(iter(d.values()))
 
 
+#: How the DQN claims are read (the report states it).
+READING = ("topology fixed: the paper's one Fig. 8 layout (the claim is about it), the DQN "
+           "seeds random; one comparison, the 95 % interval decides")
+
+
 def _gap(dqn):
-    """DQN - reference per seed: the one-sample interval (:mod:`analysis.stats`)."""
+    """DQN - reference per seed: the one-sample interval over the seeds, on the one layout
+    (:mod:`u2dmarkov.results.stats`, reading fixed)."""
     gaps = [float(t.utility.iloc[0] - t.reference_utility.iloc[0]) for t in dqn.values()]
-    return stats.mean_interval({0: gaps}), gaps
+    return stats.mean_interval({0: gaps}, reading="fixed"), gaps
 
 
 def verdicts(df, png, delta=25.0):
@@ -278,7 +287,7 @@ def verdicts(df, png, delta=25.0):
                  "DQN mean utility": float(np.mean([t.utility.iloc[0] for t in dqn.values()])),
                  "exact optimum (VI rollout)": u_opt,
                  "exact 30-cycle optimum": float(exact.reference_utility.iloc[0]),
-                 **L.interval_numbers(d_alone, "DQN - optimum")}, png),
+                 **L.interval_numbers(d_alone, "DQN - optimum"), "reading": READING}, png),
         Verdict(f"Fig. 8 (with {int(_n_uavs(df))} UAVs): the focal UAV's DQN trajectory is its "
                 "best response to the others (its utility reaches the exact best response to "
                 "the same team's trajectories)", stats.verdict(d_team, ">="),
@@ -287,7 +296,8 @@ def verdicts(df, png, delta=25.0):
                  "best response per seed": str({s: round(float(t.reference_utility.iloc[0]), 4)
                                                 for s, t in team.items()}),
                  "best response to fly-to-target": float(br_tt.utility.iloc[0]),
-                 **L.interval_numbers(d_team, "DQN - best response")}, png),
+                 **L.interval_numbers(d_team, "DQN - best response"), "reading": READING},
+                png),
     ]
 
 
@@ -352,7 +362,7 @@ def _plot(df, params, out_dir, name, quick):
     for j, (runs, label) in enumerate(((dqn, "alone: DQN - optimum"),
                                        (team, "competitors: DQN - best response"))):
         gaps = [float(t.utility.iloc[0] - t.reference_utility.iloc[0]) for t in runs.values()]
-        d = stats.mean_interval({0: gaps})
+        d = stats.mean_interval({0: gaps}, reading="fixed")
         a.scatter(np.full(len(gaps), j), gaps, color=PALETTE["purple"], s=15)
         if d.has_interval:
             a.errorbar(j + 0.15, d.estimate, yerr=[[d.estimate - d.low], [d.high - d.estimate]],

@@ -46,7 +46,8 @@ from u2dmarkov.learn.training import (ALGOS, TrainResult, best_response_fraction
 __all__ = ["ALGOS", "QUICK_RADIUS", "QUICK_CYCLES", "QUICK_PARAMS", "SETTLE_CYCLES",
            "SETTLE_MAX_POINTS", "TIE_TOL", "TrainResult", "train", "learner_config", "run",
            "with_subchannels", "best_response_fraction", "prism_distance", "in_prism",
-           "settling", "sign_changes", "convergence_episode", "limit_cycle", "cached_evaluation", "interval_numbers"]
+           "settling", "sign_changes", "convergence_episode", "limit_cycle", "cached_evaluation",
+           "interval_numbers"]
 
 #: Quick-mode cell radius [m]: ~50 lattice points a layer, 5 layers.
 QUICK_RADIUS = 100.0
@@ -108,8 +109,16 @@ def cached_evaluation(path, compute):
 
 
 def interval_numbers(diff, name) -> dict:
-    """A REPORT row's numbers for an :class:`analysis.stats.Difference`: ``{name: estimate,
-    name + " (95 % CI, runs)": diff.text(4)}``."""
+    """A REPORT row's numbers for a :class:`u2dmarkov.results.stats.Difference` (one
+    reading): ``{name: estimate, name + " (95 % CI, runs)": diff.text(4)}``; for a
+    :class:`~u2dmarkov.results.stats.Comparison` both readings, ``name + ", topologies
+    random"`` and ``name + ", topologies fixed"``."""
+    from u2dmarkov.results.stats import Comparison
+
+    if isinstance(diff, Comparison):
+        return {name: round(float(diff.fixed.estimate), 4),
+                f"{name}, topologies random": diff.random.text(4),
+                f"{name}, topologies fixed": diff.fixed.text(4)}
     return {name: round(float(diff.estimate), 4),
             f"{name} ({round(100 * diff.confidence)} % CI, runs)": diff.text(4)}
 

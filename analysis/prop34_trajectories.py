@@ -40,11 +40,14 @@ its angle to the nearest of the 8 horizontal lattice directions (axes and diagon
 ``OFF_AXIS_DEG``.  The table (class, configurations, failing, loss statistics) says where
 Proposition 3 fails.
 
-**Verdicts** through :mod:`analysis.stats`: a proposition claims every configuration, so
-the verdict is that of "rate >= 1" for the rate of configurations (exact: the rate is exact,
-a zero-width interval: holds iff no counterexample) or of runs (the DQN: the seeds' rates per
-configuration, paired by configuration, with the Welch interval conditional on the
-configurations): holds / fails / inconclusive with the interval and the number of runs.
+**Verdicts** through :func:`u2dmarkov.results.stats.every_case` (docs/decisions.md D35,
+D36): a proposition claims every configuration, so a counterexample decides *fails* (a
+proof, under either reading) and none *holds* on the sample.  Each claim is its own
+family (no test, so no Holm adjustment).  The rate of the claim is quoted under both
+readings: topologies random -- for the exact optimum (one deterministic outcome per
+configuration) the Clopper-Pearson interval of the share of random layouts without a
+counterexample, for the DQN the t-interval over the configurations' seed rates; topologies
+fixed -- exact for the exact optimum (no interval), the seeds' Welch interval for the DQN.
 
 Quick mode: ``cell_radius = 100`` m (:data:`analysis.learning_common.QUICK_RADIUS`),
 ``N_QUICK`` configurations, the DQN of :data:`QUICK_SPEC` (2 configurations x 2 seeds, 4
@@ -63,8 +66,9 @@ from u2dmarkov.game.optimum import backward_induction, reward_table, solve_uav
 from u2dmarkov.runs.execute import train_run
 from u2dmarkov.runs.spec import SweepSpec, load_spec
 
+from u2dmarkov.results import stats
+
 from . import learning_common as L
-from . import stats
 from .common import (BS_STYLE, DEVICE_STYLE, PALETTE, TARGET_STYLE, Verdict, caption_for,
                      figure, out_path, progress, save_csv, save_figure)
 
@@ -297,13 +301,10 @@ def _by_config(g, column):
 
 
 def _every(g, column, exact):
-    """The verdict of "every case has ``column``" (rate >= 1) through :mod:`analysis.stats`,
-    and the rate's interval."""
-    a = _by_config(g, column)
-    d = stats.paired_difference(a, {c: [1.0] for c in a}, exact_a=exact, exact_b=True)
-    rate = stats.mean_interval(a, exact=exact)
-    return stats.verdict(d, ">="), {**L.interval_numbers(rate, "rate"), "n configurations": len(a),
-                                   "n runs": int(sum(len(v) for v in a.values()))}
+    """The verdict of "every case has ``column``" (:func:`u2dmarkov.results.stats.
+    every_case`: decided by counterexample) and the rate under both readings."""
+    u = stats.every_case(_by_config(g, column), exact=exact)
+    return u.verdict, u.numbers()
 
 
 def verdicts(df, png):
@@ -334,7 +335,7 @@ def verdicts(df, png):
                 nums[f"failing/configs {c}"] = (f"{int(cls.loc[c, 'failing'])}/"
                                                f"{int(cls.loc[c, 'configs'])}")
         else:
-            frac = stats.mean_interval(_by_config(g, "fraction_of_optimum"))
+            frac = stats.mean_comparison(_by_config(g, "fraction_of_optimum"))
             nums.update(L.interval_numbers(frac, "utility / 30-cycle optimum"))
         out.append(Verdict(f"Proposition 3 ({label}): the trajectory stays within the "
                            "BS-device-target triangle (prism), up to one lattice step", v,

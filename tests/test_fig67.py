@@ -35,28 +35,44 @@ def _key(v):
     return (v.claim, v.verdict, v.numbers)
 
 
+def _conjunction(v, reading):
+    """The verdict of a claim from its cases' verdicts of one reading (their text ends
+    each reading with ': <verdict>')."""
+    words = [x.split(f"; {reading} ", 1)[1].split(";")[0].rsplit(": ", 1)[1]
+             for k, x in v.numbers.items() if "->" in k or " - " in k]
+    return ("holds" if all(w == "holds" for w in words) else
+            "fails" if "fails" in words else "inconclusive")
+
+
 def test_fig6_quick_runs_every_algo_and_the_summary_is_recomputable(quick):
     out, _, _ = quick
     runs = pd.read_csv(out / "runs" / "fig6" / F.RUNS)
     spec = SP.SweepSpec.from_dict(F6.QUICK_SPEC)
     assert set(runs.algo) == set(F6.QUICK_SPEC["algos"]) and len(runs) == spec.n_runs
     table = pd.read_csv(out / "fig6_utility_quick.csv")
-    assert list(table.columns) == ["quantity", "algo", "K", "mean", "ci_low", "ci_high",
-                                   "n_runs", "n_topologies"]
-    # independent: per topology the seed mean, the mean over topologies, Welch variance
+    assert list(table.columns) == ["quantity", "algo", "K", "mean", "exact", "random_low",
+                                   "random_high", "fixed_low", "fixed_high", "n_runs",
+                                   "n_topologies"]
+    # independent: per topology the seed mean, the mean over topologies; the random
+    # reading a t-interval over the topology means, the fixed one Welch (none if exact)
     for r in table.itertuples():
         g = runs[(runs.algo == r.algo) & (runs.n_subchannels == r.K)].dropna(
             subset=[r.quantity])
         by = g.groupby("topology_seed")[r.quantity]
         assert r.mean == pytest.approx(by.mean().mean(), rel=REL)
         assert (r.n_runs, r.n_topologies) == (len(g), by.ngroups)
+        ci = sps.ttest_1samp(by.mean().to_numpy(), 0.0).confidence_interval(0.95)
+        if np.ptp(by.mean()) > 0:
+            assert (r.random_low, r.random_high) == pytest.approx((ci.low, ci.high), rel=REL)
         if r.algo in SP.DETERMINISTIC_ALGOS:
-            assert r.ci_low == r.ci_high == pytest.approx(r.mean, rel=REL)
-        else:
+            assert r.exact and np.isnan(r.fixed_low) and np.isnan(r.fixed_high)
+        elif (by.var(ddof=1) > 0).any():
             v = (by.var(ddof=1) / by.count()).to_numpy() / by.ngroups ** 2
             df = v.sum() ** 2 / (v ** 2 / (by.count().to_numpy() - 1)).sum()
             h = sps.t.ppf(0.975, df) * np.sqrt(v.sum())
-            assert (r.ci_low, r.ci_high) == pytest.approx((r.mean - h, r.mean + h), rel=REL)
+            assert not r.exact
+            assert (r.fixed_low, r.fixed_high) == pytest.approx((r.mean - h, r.mean + h),
+                                                                rel=REL)
     assert set(table[table.quantity == "exploitability"].algo) == set(
         F6.QUICK_SPEC["algos"]) - {"coop-bound"}          # a bound has no joint policy
 
@@ -94,8 +110,14 @@ def test_fig6_verdicts_recomputed_from_the_runs_table(quick):
     assert any("higher total utility than policy gradient" in c for c in claims)
     assert any("single-agent Q-learning (every K" in c for c in claims)
     for v in v6:
-        assert v.verdict in ("holds", "fails", "partly", "inconclusive")
-        assert all("runs" in str(x) for x in v.numbers.values())   # intervals quote runs
+        assert v.verdict in ("holds", "fails", "inconclusive")      # no "partly" any more
+        assert v.verdict == _conjunction(v, "random")
+        assert v.numbers["verdict, topologies fixed"] == _conjunction(v, "fixed")
+        assert "topologies random" in v.numbers["reading"] and "Holm" in v.numbers["family"]
+        cases = {k: x for k, x in v.numbers.items() if "->" in k or " - " in k}
+        assert cases and not any("pooled" in k for k in v.numbers)
+        for x in cases.values():                                     # both readings, runs
+            assert "runs" in x and "; random " in x and "; fixed " in x
     png = out / "fig6_utility_quick.png"
     png.unlink()
     stored, used = F6.from_stored(out, quick=True)
@@ -114,10 +136,13 @@ def test_fig6_a_per_k_verdict_is_the_paired_interval(quick):
     b = runs[(runs.algo == "pg") & (runs.n_subchannels == 2)]
     ga = {t: g.total_utility.to_numpy() for t, g in a.groupby("topology_seed")}
     gb = {t: g.total_utility.to_numpy() for t, g in b.groupby("topology_seed")}
-    est = np.mean([ga[t].mean() - gb[t].mean() for t in ga])
+    d = np.array([ga[t].mean() - gb[t].mean() for t in ga])
     text = row.numbers["K=2: dqn - pg"]
-    assert text.startswith(f"{est:+.3f} [") and text.split()[-1] in (
-        "holds", "fails", "inconclusive")
+    assert text.startswith(f"{d.mean():+.3f} (")
+    # the random reading: scipy's one-sample t-interval over the per-topology differences
+    ci = sps.ttest_1samp(d, 0.0).confidence_interval(0.95)
+    assert f"random [{ci.low:.3f}, {ci.high:.3f}] t {len(d) - 1} df" in text
+    assert text.rsplit(": ", 1)[1] in ("holds", "fails", "inconclusive")
 
 
 def test_fig7_quick_joins_fig6_and_the_variant_sweeps(quick):

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 import u2dmarkov as um
 from analysis import fig8_trajectory, prop34_trajectories
 from analysis import learning_common as L
-from analysis import stats
+from u2dmarkov.results import stats
 from u2dmarkov.markov.cycle import cycle
 from u2dmarkov.game.env import LatticeEnv
 from u2dmarkov.game.optimum import solve_uav
@@ -196,7 +196,7 @@ def test_fig8_outputs_and_verdicts(fig8):
     # the DQN gaps: the one-sample interval of the stored per-seed differences
     gaps = (alone[alone.policy == fig8_trajectory.DQN].groupby("seed")
             .apply(lambda g: g.utility.iloc[0] - g.reference_utility.iloc[0]).to_numpy())
-    ref = stats.mean_interval({0: gaps})
+    ref = stats.mean_interval({0: gaps}, reading="fixed")
     assert v_alone.numbers["DQN - optimum"] == round(ref.estimate, 4)
     assert v_alone.verdict == stats.verdict(ref, ">=")
 
