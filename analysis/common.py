@@ -38,8 +38,8 @@ __all__ = ["FIGURES_DIR", "Verdict", "out_dir_or_default", "out_path", "figure",
 FIGURES_DIR = Path("figures")
 REPORT_MD, REPORT_JSON = "REPORT.md", "report.json"
 
-#: The allowed verdicts of a claim: "inconclusive" is a learning verdict whose 95 %
-#: interval straddles the claimed boundary (analysis/stats.py).
+#: The allowed verdicts of a claim: "inconclusive" is a learning verdict that its
+#: statistics do not decide (u2dmarkov.results.stats); "partly" is not one of those.
 VERDICTS = ("holds", "fails", "partly", "inconclusive")
 
 

@@ -223,11 +223,15 @@ def run_all(analyses, out_dir=None, quick=False, seed=0, log=print, debug=False)
     if kept:
         header.append("Kept from earlier runs: " + ", ".join(kept) + ".")
     header += ["", "Verdicts: **holds** / **partly** / **fails**, and for the learning claims "
-               "**inconclusive** (the 95 % interval of the paired difference straddles the "
-               "claimed boundary at this budget); the numbers are those behind each verdict "
-               "(fractions are of the stated region or sample; learning rows quote the "
-               "estimate, its interval and the runs); the run column says which run "
-               "produced each verdict."]
+               "**holds** / **fails** / **inconclusive** at the budget the learners had: a "
+               "paired difference by topology whose verdict word comes from the topologies-"
+               "random reading (a t-interval over the topologies, T - 1 df), the topologies-"
+               "fixed reading (the seeds' Welch interval; exact for deterministic sides) "
+               "beside it, Holm-adjusted within each claim's K values or variants; a claim "
+               "over several cases holds only if every case holds (docs/decisions.md D35). "
+               "The numbers are those behind each verdict (fractions are of the stated "
+               "region or sample; learning rows quote the estimate, both intervals and the "
+               "runs); the run column says which run produced each verdict."]
     if res.errors:
         header += ["", "Not run this time:"] + [f"- {k}: {v}" for k, v in res.errors.items()]
     timings = dict(res.timings, total=total)

@@ -43,6 +43,7 @@ import sys
 from typing import Callable, NamedTuple
 
 from . import chain, maps, sweep, train
+from . import compare
 from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, Parser, UsageError
 
 __all__ = ["Command", "COMMANDS", "UsageError", "build_parser", "main"]
@@ -68,6 +69,8 @@ COMMANDS = {
                      train.add_arguments, train.run),
     "sweep": Command("run every run of a sweep spec (local processes or dask); resumable",
                      sweep.add_arguments, sweep.run),
+    "compare": Command("compare a sweep's algos: means, paired differences, intervals; "
+                       "--plot", compare.add_arguments, compare.run),
 }
 
 

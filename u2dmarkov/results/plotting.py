@@ -28,7 +28,7 @@ from ..markov.maps import ROOT_XTOL, STATES
 
 __all__ = ["PALETTE", "BS_STYLE", "DEVICE_STYLE", "TARGET_STYLE", "STATE_COLORS", "figure",
            "integer_ticks", "caption_for", "fit_titles", "save_figure", "plot_plane_map", "plot_line_map",
-           "plot_switching", "plot_training_curve"]
+           "plot_switching", "plot_training_curve", "plot_comparison"]
 
 #: The Okabe-Ito palette (distinguishable under the common colour-vision deficiencies).
 PALETTE = {"blue": "#0072B2", "orange": "#E69F00", "green": "#009E73",
@@ -303,3 +303,83 @@ def plot_training_curve(table, final, params, algo, seed, max_cycles, out_dir,
     ax.legend(fontsize=7)
     return save_figure(fig, out_dir, name, caption_for(params, N=params.n_uavs,
                                                        K=params.n_subchannels, C=max_cycles))
+
+
+def _group_label(cols, key):
+    return ", ".join(f"{c} = {v}" for c, v in zip(cols, key)) or "all runs"
+
+
+def plot_comparison(summary, bands, group_cols, out_dir, name, caption=None, algos=None):
+    """The figure of ``u2dmarkov compare``: per group a panel of greedy-evaluation curves
+    (mean over topologies of the seed means, the band its 95 % interval over seeds; the
+    deterministic algos as horizontal lines at their utility), and a last panel of the
+    final utilities with their 95 % intervals (thin: topologies random; thick: topologies
+    fixed; a hollow marker: exact).  ``summary`` is
+    :func:`u2dmarkov.results.summary.summarize` by ``("algo", *group_cols)``, ``bands``
+    :func:`~u2dmarkov.results.summary.curve_bands` by the same; saved with
+    :func:`save_figure` (``summary`` as the table beside it); ``algos`` orders the
+    algos (default: their order in ``summary``).  Returns the PNG path."""
+    groups = (list(summary.groupby(list(group_cols), sort=True).groups) if group_cols
+              else [()])
+    groups = [g if isinstance(g, tuple) else (g,) for g in groups]
+    algos = [a for a in (algos or dict.fromkeys(summary.algo)) if a in set(summary.algo)]
+    colors = {a: _RC["axes.prop_cycle"].by_key()["color"][i % 8] for i, a in
+              enumerate(algos)}
+    n = len(groups) + 1
+    cols = min(n, 3)
+    fig, axs = figure((n + cols - 1) // cols, cols, figsize=(4.6 * cols,
+                                                              3.6 * ((n + cols - 1) // cols)),
+                      squeeze=False)
+    axs = axs.ravel()
+    for ax, key in zip(axs, groups):
+        _comparison_curves(ax, summary, bands, group_cols, key, colors)
+    _comparison_finals(axs[len(groups)], summary, group_cols, groups, colors)
+    for ax in axs[n:]:
+        ax.axis("off")
+    return save_figure(fig, out_dir, name, caption, summary)
+
+
+def _where(df, cols, key):
+    m = np.ones(len(df), dtype=bool)
+    for c, v in zip(cols, key):
+        m &= (df[c] == v).to_numpy()
+    return df[m]
+
+
+def _comparison_curves(ax, summary, bands, group_cols, key, colors):
+    s, b = _where(summary, group_cols, key), _where(bands, group_cols, key)
+    for algo, color in colors.items():
+        g = b[b.algo == algo].sort_values("episode")
+        if len(g):
+            ax.plot(g.episode, g["mean"], color=color, marker="o", ms=3, label=algo)
+            ax.fill_between(g.episode, g.fixed_low, g.fixed_high, color=color, alpha=0.2,
+                            lw=0)
+        elif len(s[s.algo == algo]) and bool(s[s.algo == algo].exact.iloc[0]):
+            ax.axhline(float(s[s.algo == algo]["mean"].iloc[0]), color=color, ls="--",
+                       lw=1.2, label=f"{algo} (exact)")
+    ax.set(xlabel="episode", ylabel="greedy total utility", title=_group_label(group_cols,
+                                                                               key))
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+
+
+def _comparison_finals(ax, summary, group_cols, groups, colors):
+    width = 0.8 / max(1, len(colors))
+    for j, (algo, color) in enumerate(colors.items()):
+        for i, key in enumerate(groups):
+            r = _where(summary[summary.algo == algo], group_cols, key)
+            if not len(r):
+                continue
+            r = r.iloc[0]
+            x = i - 0.4 + width * (j + 0.5)
+            if np.isfinite(r.random_low):
+                ax.plot([x, x], [r.random_low, r.random_high], color=color, lw=1)
+            if np.isfinite(r.fixed_low):
+                ax.plot([x, x], [r.fixed_low, r.fixed_high], color=color, lw=4, alpha=0.6)
+            ax.plot(x, r["mean"], "o", color=color, mfc="white" if r.exact else color,
+                    label=algo if i == 0 else None)
+    ax.set_xticks(range(len(groups)), [_group_label(group_cols, k) for k in groups],
+                  rotation=30 if len(groups) > 3 else 0, fontsize=7)
+    ax.set(ylabel="final total utility", title="final utility: mean, 95 % intervals "
+           "(thin: topologies random; thick: fixed; hollow: exact)")
+    ax.legend(fontsize=7)
