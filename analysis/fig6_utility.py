@@ -183,7 +183,10 @@ def _plot(table, df, spec, out_dir, name, quick):
             ks = g.K.to_numpy(dtype=float)
             if a in LEARNERS:
                 ks = ks + 0.05 * (LEARNERS.index(a) - 2)
-            lo = np.nan_to_num(g["mean"] - g.fixed_low)       # exact: no bar
+            if g.exact.all():                   # deterministic: a line, no interval
+                ax[panel].plot(ks, g["mean"], label=_LABEL[a] + " (exact)", **_STYLE[a])
+                continue
+            lo = np.nan_to_num(g["mean"] - g.fixed_low)
             hi = np.nan_to_num(g.fixed_high - g["mean"])
             ax[panel].errorbar(ks, g["mean"], yerr=[lo, hi], capsize=3, label=_LABEL[a],
                                **_STYLE[a])

@@ -144,6 +144,12 @@ def _curves_of(rows, out_dir):
     return pd.concat(parts, ignore_index=True)
 
 
+#: The columns of ``fig7_learning.csv`` from :func:`u2dmarkov.results.summary.curve_bands`:
+#: the seed band (every variant is a learner, none exact; the topologies-random columns
+#: are left out of the committed table, which has a size budget).
+BAND_COLUMNS = ["mean", "fixed_low", "fixed_high", "n_runs", "n_topologies"]
+
+
 def curves(rows, out_dir) -> pd.DataFrame:
     """Per (family, variant, curve, episode): the band (docs/data.md,
     ``fig7_learning.csv``)."""
@@ -152,7 +158,7 @@ def curves(rows, out_dir) -> pd.DataFrame:
     for q, name in (("train_total", "train_return"), ("greedy_total", "greedy_utility")):
         s = curve_bands(c, ("family", "variant"), q)
         s.insert(2, "curve", name)
-        out.append(s)
+        out.append(s[["family", "variant", "curve", "episode", *BAND_COLUMNS]])
     return pd.concat(out, ignore_index=True)
 
 

@@ -210,8 +210,7 @@ def _first(d):
 
 
 #: How the DQN claims are read (the report states it).
-READING = ("topology fixed: the paper's one Fig. 8 layout (the claim is about it), the DQN "
-           "seeds random; one comparison, the 95 % interval decides")
+READING = "topology fixed: the one Fig. 8 layout, the seeds random; one comparison"
 
 
 def _gap(dqn):

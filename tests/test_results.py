@@ -254,3 +254,28 @@ def test_bad_input_is_one_line_exit_2_before_any_work(sweep, tmp_path, args, mes
     assert len(r.stderr.strip().splitlines()) == 1 and message in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "new").exists()                # no output path touched
+
+
+def test_runs_without_a_utility_are_left_out_and_counted(sweep, tmp_path):
+    """A diverged run (status diverged, empty utilities) is read as NaN, left out of the
+    statistics, and the command says so."""
+    import csv
+
+    d = _copy(sweep, tmp_path)
+    with open(d / "runs.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    key = "dqn-t0-s0-n_subchannels=1"
+    for r in rows:
+        if r["key"] == key:
+            r.update(status="diverged", total_utility="", utility_uav_0="", utility_uav_1="")
+    with open(d / "runs.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+    runs = R.read_sweep(d)
+    assert np.isnan(runs.set_index("key").total_utility[key])
+    assert len(R.read_sweep(d, status="ok")) == 35
+    s = R.summarize(runs, ("algo", "n_subchannels"))
+    assert s[(s.algo == "dqn") & (s.n_subchannels == 1)].n_runs.item() == 5
+    r = _cli("compare", d)
+    assert r.returncode == 0 and "1 without a utility" in r.stdout, r.stderr

@@ -628,14 +628,10 @@ class Family:
     def numbers(self, digits=3) -> dict:
         """A report's numbers: how it was read, the fixed reading's verdict, each case."""
         n = len(self.items)
-        holm_text = (f"Holm within {self.name or 'the family'} ({n} comparison"
-                     f"{'s' if n != 1 else ''}; tested: random {self.m['random']}, fixed "
-                     f"{self.m['fixed']}): p_Holm < {ALPHA:g} decides; intervals "
-                     f"unadjusted {round(100 * CONFIDENCE)} %" if n > 1 else
-                     f"one comparison: the {round(100 * CONFIDENCE)} % interval decides")
-        return {"reading": "verdict from topologies random (t over the per-topology mean "
-                           "differences, T - 1 df); topologies fixed (Welch within "
-                           "topologies; exact where both sides are deterministic) beside it",
+        holm_text = (f"Holm within {self.name or 'the family'} (tested: random "
+                     f"{self.m['random']}, fixed {self.m['fixed']} of {n})" if n > 1 else
+                     "one comparison, no adjustment")
+        return {"reading": "verdict: topologies random; beside it: topologies fixed",
                 "family": holm_text,
                 "verdict, topologies fixed": self.fixed_verdict,
                 **{j.label: j.text(digits) for j in self.items}}
@@ -731,8 +727,8 @@ class Universal:
         else:
             rnd = r.text(4)
         return {"rate": round(self.rate, 4),
-                "rule": "a universal claim: a counterexample decides fails; none: holds "
-                        "on the sample (both readings)",
+                "rule": "universal: a counterexample decides fails, none holds (on the "
+                        "sample)",
                 "counterexamples (runs)": self.counterexamples,
                 "rate, topologies random": rnd,
                 "rate, topologies fixed": self.fixed.text(4),
