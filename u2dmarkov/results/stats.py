@@ -580,13 +580,15 @@ def conjunction(verdicts) -> str:
 @dataclass(frozen=True)
 class Judgement:
     """One member of a :class:`Family`: its comparison, Holm-adjusted p-values and
-    verdicts per reading."""
+    verdicts per reading, and the family's number ``m`` of tested comparisons per reading
+    (with ``m <= 1`` the p-value is the raw one, printed ``p``)."""
 
     label: str
     comparison: Comparison
     claim: str
     p_holm: dict
     verdicts: dict
+    m: dict = dataclasses.field(default_factory=lambda: {"random": 2, "fixed": 2})
 
     @property
     def verdict(self) -> str:
@@ -601,7 +603,8 @@ class Judgement:
                  f"{_plural(f.n_topologies, 'topology')})"]
         for r in READINGS:
             d = self.comparison.reading(r)
-            p = f", p_Holm {p_text(self.p_holm[r])}" if self.p_holm[r] is not None else ""
+            name = "p_Holm" if self.m[r] > 1 else "p"          # a family of one: raw p
+            p = f", {name} {p_text(self.p_holm[r])}" if self.p_holm[r] is not None else ""
             parts.append(f"{r} {d.interval_text(digits)}{p}: {self.verdicts[r]}")
         return "; ".join(parts)
 
@@ -678,7 +681,7 @@ def judge(comparisons, claim=">", name="") -> Family:
         p = {r: adjusted[r][i] for r in READINGS}
         v = {r: verdict(c.reading(r), claim, p_adjusted=p[r] if m[r] > 1 else None)
              for r in READINGS}
-        items.append(Judgement(str(k), c, claim, p, v))
+        items.append(Judgement(str(k), c, claim, p, v, dict(m)))
     return Family(str(name), claim, tuple(items), m)
 
 
