@@ -7,7 +7,6 @@ import json
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -15,7 +14,6 @@ import pytest
 from scipy import stats as sps
 
 import u2dmarkov.results as R
-from u2dmarkov.results import stats as S
 from u2dmarkov.runs.spec import DETERMINISTIC_ALGOS, SweepSpec
 
 #: The tiny sweep (N = 2, 100 m cell, C = 5, 4 episodes): 3 topologies x 2 seeds of the
