@@ -9,19 +9,22 @@ Decisions:
 
 * **Stacked networks.**  The ``A`` networks of a team (one per UAV) have the same layer
   sizes, so they are stored as one ``(A, n)`` parameter array and every layer is a view of
-  shape ``(A, in + 1, out)``; a forward pass is one :func:`numpy.matmul` per layer over the
-  agent axis (a BLAS GEMM per network, no Python loop per agent) and one optimiser pass
-  covers every agent's parameters.  Row ``k`` of the array is network ``k``'s flat
+  shape ``(A, in + 1, out)``; a forward pass is one compiled kernel call per layer over the
+  agent axis (no Python loop per agent) and one optimiser pass covers every agent's
+  parameters.  Row ``k`` of the array is network ``k``'s flat
   parameter vector in the layout of a single :class:`MLP` (per layer the ``(in, out)``
   weights, then the ``out`` biases), so per-agent checkpoints keep their format.
-* **Bias as a GEMM row.**  The biases of a layer follow its weights in memory, so
+* **Products in a fixed order, no BLAS** (:mod:`u2dmarkov.learn.dense`): every output of
+  a layer, every gradient entry is one sum in ascending order of its terms, without fast
+  math, so a network computes the same bits on every x86-64 machine, whatever its SIMD
+  width, BLAS kernel or thread count (docs/decisions.md, D37).
+* **Bias as a weight row.**  The biases of a layer follow its weights in memory, so
   ``[W; b]`` is one ``(in + 1, out)`` matrix, and every activation buffer carries a constant
-  column of ones: the bias is added by the GEMM itself and its gradient is the last row of
-  the weight-gradient GEMM (no separate passes).
+  column of ones: the bias is the last term of each output's sum and its gradient is the
+  last row of the weight gradient (no separate passes).
 * **Checkpoints** of an :class:`MLP` (:meth:`MLP.save`) keep their format name
   ``"u2dmarkov.dqn.MLP"`` (older than this module); non-finite weights are refused on load.
-* **Threads.**  This module never changes BLAS thread settings; training pins BLAS to one
-  thread (:func:`u2dmarkov.learn.training.blas_pinned`).
+* **Threads.**  The kernels are single-threaded; no BLAS is called.
 """
 from __future__ import annotations
 
@@ -33,6 +36,7 @@ import numpy as np
 
 from ..util.checkpoint import CHECKPOINT_VERSION, atomic_savez, read_npz
 from ..util.checks import as_rng
+from .dense import forward_layer, input_grad_layer, transpose_layer, weight_grad_layer
 from .learner import CheckedReader
 
 __all__ = ["HIDDEN_PRESETS", "FLOAT_DTYPES", "as_hidden", "hidden_sizes", "MLPStack", "MLP"]
@@ -81,8 +85,9 @@ class _Workspace:
 
     ``x`` is the input ``(A or 1, B, in + 1)`` whose last column is 1 (the bias input);
     ``acts[i]`` the output of layer ``i`` (hidden layers with a ones column as well),
-    ``outs[i]`` its view without that column, ``deltas``/``relu`` backward scratch.
-    ``shared``: one input batch for all networks (``x`` has a leading axis of 1).
+    ``outs[i]`` its view without that column, ``deltas`` backward scratch, ``acc`` and
+    ``idx`` the kernels' scratch.  ``shared``: one input batch for all networks (``x`` has
+    a leading axis of 1).
     """
 
     def __init__(self, sizes, n_nets, batch, dtype, shared):
@@ -93,7 +98,8 @@ class _Workspace:
                      for i, s in enumerate(sizes[1:])]
         self.outs = [a[..., :s] for a, s in zip(self.acts, sizes[1:])]
         self.deltas = [np.empty((n_nets, batch, s), dtype) for s in sizes[1:-1]]
-        self.relu = [np.empty((n_nets, batch, s), bool) for s in sizes[1:-1]]
+        self.acc = np.zeros(max(sizes), dtype)
+        self.idx = np.zeros(max(sizes) + 1, np.int64)
 
     def inputs(self, rows):
         """The input rows ``rows`` (all of them for a shared input)."""
@@ -161,6 +167,8 @@ class MLPStack:
         self.biases = [w[:, -1] for w in self.layers]
         self.grad_weights = [w[:, :-1] for w in self.grad_layers]
         self.grad_biases = [w[:, -1] for w in self.grad_layers]
+        self._offsets = np.cumsum([0] + [(a + 1) * b for a, b in zip(sizes[:-1], sizes[1:])])
+        self._transposed = {}        # layer -> (A, out * in) scratch of W^T (backward)
         self._workspaces = {}
         self._last = None
 
@@ -245,30 +253,38 @@ class MLPStack:
         the outputs ``(R, B, output)``."""
         self._last = ws
         inp = ws.inputs(rows)
+        params = self.params[rows]
         last = len(self.layers) - 1
-        for i, layer in enumerate(self.layers):
-            out = ws.outs[i][rows]
-            np.matmul(inp, layer[rows], out=out)
-            if i < last:
-                np.maximum(out, 0.0, out=out)
-            inp = ws.acts[i][rows]
-        return out
+        for i, (n_in, n_out) in enumerate(zip(self.sizes[:-1], self.sizes[1:])):
+            out = ws.acts[i][rows]
+            forward_layer(inp, params, self._offsets[i], n_in, n_out, out, i < last,
+                          ws.acc, ws.idx)
+            inp = out
+        return ws.outs[last][rows]
 
     def _backward(self, delta, rows=_ALL):
-        """Kernel: ``delta`` = d(loss)/d(output) ``(R, B, output)`` of the last forward of
-        networks ``rows``; fills their rows of :attr:`grad`."""
+        """Kernel: ``delta`` = d(loss)/d(output) ``(R, B, output)`` (C-contiguous) of the
+        last forward of networks ``rows``; fills their rows of :attr:`grad`."""
         ws = self._last
+        params, grad = self.params[rows], self.grad[rows]
         for i in range(len(self.layers) - 1, -1, -1):
+            n_in, n_out, off = self.sizes[i], self.sizes[i + 1], self._offsets[i]
             inp = ws.inputs(rows) if i == 0 else ws.acts[i - 1][rows]
-            np.matmul(inp.transpose(0, 2, 1), delta, out=self.grad_layers[i][rows])
+            weight_grad_layer(inp, delta, off, n_in, n_out, grad, ws.idx)
             if i > 0:
+                wt = self._transposed_buffer(i)[rows]
+                transpose_layer(params, off, n_in, n_out, wt)
                 prev = ws.deltas[i - 1][rows]
-                np.matmul(delta, self.weights[i][rows].transpose(0, 2, 1), out=prev)
-                mask = ws.relu[i - 1][rows]
-                np.greater(ws.outs[i - 1][rows], 0.0, out=mask)   # ReLU'(z) = [a > 0]
-                np.multiply(prev, mask, out=prev)
+                input_grad_layer(delta, wt, n_in, n_out, inp, prev, ws.acc, ws.idx)
                 delta = prev
         return self.grad
+
+    def _transposed_buffer(self, i):
+        buf = self._transposed.get(i)
+        if buf is None:
+            buf = self._transposed[i] = np.zeros(
+                (self.n_nets, self.sizes[i] * self.sizes[i + 1]), self.dtype)
+        return buf
 
 
 class MLP:
