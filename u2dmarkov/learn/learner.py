@@ -56,6 +56,7 @@ import numpy as np
 from ..game.policies import Policy
 from ..util.checkpoint import CHECKPOINT_VERSION, Reader, atomic_savez, read_npz
 from ..util.checks import as_int, as_real
+from ..util.portable import int_power
 
 __all__ = ["ConfigBase", "History", "Learner", "GreedyPolicy", "CheckedReader",
            "LearnerReader", "episode_seed", "env_discount", "as_discount"]
@@ -334,7 +335,7 @@ class Learner(ABC):
             for name in actions:
                 r = float(rewards[name])
                 ret[name] += r
-                disc[name] += rho ** t * r
+                disc[name] += int_power(rho, t) * r
             if train:
                 _extend(losses, self._learn(obs, infos, actions, rewards, next_obs, terms,
                                             next_infos))

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..util.checks import as_int, as_real
+from ..util.portable import int_power
 
 __all__ = ["LOSSES", "mse_loss", "huber_loss", "loss_and_grad", "LinearSchedule",
            "ExponentialSchedule"]
@@ -123,6 +124,10 @@ class LinearSchedule:
 class ExponentialSchedule:
     """``initial * rate ** t``: exponential decay by the factor ``rate`` per step.
 
+    ``t`` is a step count (an integer, or an integer array for one value per entry; below
+    0 counts as 0); the power is :func:`u2dmarkov.util.portable.int_power`, the same bits
+    on every machine.
+
     Examples
     --------
     >>> from u2dmarkov.learn.losses import ExponentialSchedule
@@ -138,8 +143,9 @@ class ExponentialSchedule:
         as_real(self.initial, "initial", 0.0, lo_open=True)
         as_real(self.rate, "rate", 0.0, 1.0, lo_open=True)
 
-    def __call__(self, t) -> float:
-        return self.initial * self.rate ** max(t, 0)
+    def __call__(self, t):
+        t = max(t, 0) if np.ndim(t) == 0 else np.maximum(t, 0)
+        return self.initial * int_power(self.rate, t)
 
     @property
     def half_life(self) -> float:

@@ -10,6 +10,11 @@ Decisions:
 * **Fused optimiser kernels.**  Adam and SGD update every parameter in one pass compiled
   with numba (instead of a dozen NumPy passes); the same pass flushes small moments and
   checks that gradients and new parameters are finite.
+* **The same bits on every machine.**  The kernels are compiled without fast-math: no
+  fused multiply-add (which a CPU with FMA would use and one without would not) and no
+  reordering; the finiteness checks are integer flags, which vectorise without any
+  reassociation of floats.  The bias corrections ``beta ** t`` are products in a fixed
+  order (:func:`u2dmarkov.util.portable.int_power`), not ``pow`` (docs/decisions.md, D37).
 * **Subnormals.**  When ReLU units die their gradients are exactly zero and Adam's moments
   decay geometrically (``m`` by ``beta1`` per step) into subnormal floats, which makes every
   pass over them tens of times slower.  The optimisers set moments with ``|x| <
@@ -31,6 +36,7 @@ import numba
 import numpy as np
 
 from ..util.checks import LR_MAX, as_choice, as_lr, as_real
+from ..util.portable import int_power
 from .networks import FLOAT_DTYPES
 
 __all__ = ["DivergenceError", "OPTIMIZERS", "Adam", "SGD", "make_optimizer",
@@ -39,10 +45,8 @@ __all__ = ["DivergenceError", "OPTIMIZERS", "Adam", "SGD", "make_optimizer",
 #: The optimisers :func:`make_optimizer` makes (a configuration's ``optimizer`` field).
 OPTIMIZERS = ("adam", "sgd")
 _ALL = slice(None)
-#: numba flags of the fused kernels: ``reassoc`` lets the finiteness accumulators
-#: vectorise (their order does not matter: they are sums of zeros, or NaN); ``contract``
-#: allows fused multiply-adds.  No flag assumes finite values.
-_FASTMATH = {"reassoc", "contract"}
+#: Options of the fused kernels: cached, IEEE division, no fast-math (module docstring).
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
 class DivergenceError(FloatingPointError):
@@ -53,16 +57,16 @@ class DivergenceError(FloatingPointError):
     """
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+@numba.njit(**_JIT)
 def _adam_kernel(p, g, m, v, b1, c1, b2, c2, step, eps_hat, thr, zero, bad):   # pragma: no cover
     """Adam on rows ``r`` of the 2-D arrays: ``m = b1 m + c1 g``, ``v = b2 v + c2 g^2``,
     ``p -= step[r] m / (sqrt(v) + eps_hat[r])``; moments below ``thr`` flushed to 0;
-    ``bad[r] = (sum 0 g, sum 0 p)``: 0, or NaN if a gradient / new parameter is not finite."""
+    ``bad[r] = (gradient not finite, new parameter not finite)`` as 0/1."""
     for r in range(p.shape[0]):
         s = step[r]
         e = eps_hat[r]
-        bg = zero
-        bp = zero
+        bg = 0
+        bp = 0
         for i in range(p.shape[1]):
             gi = g[r, i]
             mi = b1 * m[r, i] + c1 * gi
@@ -71,20 +75,20 @@ def _adam_kernel(p, g, m, v, b1, c1, b2, c2, step, eps_hat, thr, zero, bad):   #
             m[r, i] = mi if abs(mi) >= thr else zero
             v[r, i] = vi if vi >= thr else zero
             p[r, i] = pi
-            bg += gi * zero
-            bp += pi * zero
+            bg |= (gi - gi) != zero          # inf - inf and NaN - NaN are NaN
+            bp |= (pi - pi) != zero
         bad[r, 0] = bg
         bad[r, 1] = bp
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+@numba.njit(**_JIT)
 def _sgd_kernel(p, g, buf, mom, lr, thr, zero, bad):                 # pragma: no cover
     """SGD on rows ``r``: ``buf = mom buf + g`` (``buf`` unused if ``mom == 0``),
     ``p -= lr[r] buf``; ``bad`` as in :func:`_adam_kernel`."""
     for r in range(p.shape[0]):
         s = lr[r]
-        bg = zero
-        bp = zero
+        bg = 0
+        bp = 0
         for i in range(p.shape[1]):
             gi = g[r, i]
             if mom != zero:
@@ -93,8 +97,8 @@ def _sgd_kernel(p, g, buf, mom, lr, thr, zero, bad):                 # pragma: n
                 gi = bi
             pi = p[r, i] - s * gi
             p[r, i] = pi
-            bg += g[r, i] * zero
-            bp += pi * zero
+            bg |= (g[r, i] - g[r, i]) != zero
+            bp |= (pi - pi) != zero
         bad[r, 0] = bg
         bad[r, 1] = bp
 
@@ -137,7 +141,7 @@ class _Optimizer(ABC):
         self.flush_threshold = as_flush_threshold(flush_threshold, params.dtype)
         self._rows2 = params.reshape(-1, params.shape[-1])   # (rows, n) view
         self._t = np.zeros(self._rows2.shape[0], np.int64)
-        self._bad = np.zeros((self._rows2.shape[0], 2), params.dtype)
+        self._bad = np.zeros((self._rows2.shape[0], 2), np.int8)
         self._scalar = params.dtype.type
 
     @property
@@ -170,11 +174,11 @@ class _Optimizer(ABC):
         return g, lr, rows
 
     def _check_finite(self, rows, bad):
-        if np.isfinite(bad).all():
+        if not bad.any():
             return
-        first = np.flatnonzero(~np.isfinite(bad).all(axis=1))
+        first = np.flatnonzero(bad.any(axis=1))
         rows_idx = np.arange(self._t.size)[rows][first].tolist()
-        what = "gradient" if not np.isfinite(bad[first[0], 0]) else "new parameters"
+        what = "gradient" if bad[first[0], 0] else "new parameters"
         where = f" in row(s) {rows_idx}" if self.params.ndim == 2 else ""
         raise DivergenceError(f"{type(self).__name__} step {int(self._t[rows][first[0]])}: "
                               f"non-finite {what}{where} (NaN or inf); the parameters now "
@@ -244,8 +248,8 @@ class Adam(_Optimizer):
         """
         g, lr, rows = self._prepare(grad, lr, rows)
         t = self._t[rows]
-        c1 = 1.0 - self.beta1 ** t
-        sqrt_c2 = np.sqrt(1.0 - self.beta2 ** t)
+        c1 = 1.0 - int_power(self.beta1, t)
+        sqrt_c2 = np.sqrt(1.0 - int_power(self.beta2, t))
         f = self._scalar
         bad = self._bad[rows]
         _adam_kernel(self._rows2[rows], g[rows], self._m2[rows], self._v2[rows],

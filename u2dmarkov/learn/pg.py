@@ -16,6 +16,7 @@ from ..game.env import N_ACTIONS, as_lattice_env
 from ..game.policies import masked_argmax_rows
 from ..util.checkpoint import rng_from_state, rng_state
 from ..util.checks import as_int, as_lr, as_masks, as_real, as_rng
+from ..util.portable import exp, log
 from .learner import ConfigBase, Learner, as_discount, env_discount
 from .networks import MLP, as_hidden, hidden_sizes
 from .optim import Adam
@@ -56,9 +57,11 @@ class PGConfig(ConfigBase):
 
 
 def _masked_softmax(logits, mask):
+    """The softmax over the available actions, in float64; its ``exp`` is
+    :func:`u2dmarkov.util.portable.exp` (NumPy's own differs on AVX-512 CPUs)."""
     z = np.where(mask, logits.astype(np.float64), -np.inf)
     z = z - z.max(axis=-1, keepdims=True)
-    e = np.exp(z)
+    e = exp(z)
     return e / e.sum(axis=-1, keepdims=True)
 
 
@@ -204,7 +207,7 @@ class PGLearner(Learner):
             onehot = np.zeros_like(pi)
             onehot[np.arange(n_t), acts] = 1.0
             p_taken = np.maximum(pi[np.arange(n_t), acts], np.finfo(float).tiny)
-            losses[a] = float(-np.mean(adv[k] * np.log(p_taken)))
+            losses[a] = float(-np.mean(adv[k] * log(p_taken)))
             grad_out = ((pi - onehot) * adv[k][:, None] / n_t).astype(np.float32)
             self.optimizers[a].step(net.backward(grad_out))
         self._clear()

@@ -171,7 +171,7 @@ class DQNCore:
     Learner ``k`` owns row ``k`` of the stacked online and target networks, of the
     optimiser's state and of the update buffers, the replay memory ``memories[k]``, the
     generator ``rngs[k]`` and the counters ``steps[k]``, ``updates[k]``.  All learners that
-    update in a cycle do so in one pass (batched GEMMs over the rows).  What every deep
+    update in a cycle do so in one pass (one kernel call per layer over the rows).  What every deep
     Q-learner is built on: :class:`u2dmarkov.learn.dqn.DQNAgent` (one row),
     :class:`u2dmarkov.learn.dqn.MultiAgentDQN` (a row per UAV),
     :class:`u2dmarkov.learn.coop.SharedDQN` (one row, pooled) and
@@ -310,9 +310,8 @@ class DQNCore:
                 np.copyto(self.target.params[k], self.online.params[k])
 
     def lr_rows(self, rows):
-        """Learning rates ``lr * lr_decay ** updates`` of ``rows``."""
-        cfg = self.config
-        return cfg.lr * cfg.lr_decay ** self.updates[rows].astype(float)
+        """Learning rates ``lr * lr_decay ** updates`` of ``rows`` (the schedule's)."""
+        return self.lr_schedule(self.updates[rows])
 
     def _diverged(self, ks, values):
         bad = [k for k, v in zip(ks, values) if not math.isfinite(v)]
