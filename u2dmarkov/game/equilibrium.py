@@ -35,6 +35,7 @@ from .optimum import (_backward, _focal_table, _move_arrays, _reachable, _rollou
                       _team_state)
 from .policies import Evaluation
 from ..util.checks import as_int, as_real, frozen
+from ..util.portable import int_power
 
 __all__ = ["RESPONSE_TOL", "DUAL_ITERATIONS", "Exploitability", "exploitability",
            "ResponseDynamics", "IBRResult", "iterated_best_response", "cooperative_ascent",
@@ -534,7 +535,7 @@ def _dual_value(env, moves, mu, rho, weights):
     the relaxed slots used by the maximising trajectories."""
     c_len, t_t = mu.shape
     k = env.params.n_subchannels
-    total = k * float(weights @ mu.sum(axis=1))
+    total = k * float((weights * mu.sum(axis=1)).sum())      # no BLAS: the same bits anywhere
     usage = np.zeros((c_len, t_t))
     for j, (pu, pc, ssp, nxt_flat, rows) in enumerate(moves):
         lat = env.lattice(j)
@@ -614,7 +615,7 @@ def cooperative_upper_bound(env, *, horizon=None, lower=None,
     iterations = as_int(iterations, "iterations", 0)
     p = env.params
     rho, k, t_t = p.discount, p.n_subchannels, p.t_trans
-    weights = rho ** np.arange(c_len)
+    weights = int_power(rho, np.arange(c_len))
     env.precompute()
     if lower is None:
         hover = np.repeat(env.topology.starts[None], c_len + 1, axis=0)
@@ -632,7 +633,7 @@ def cooperative_upper_bound(env, *, horizon=None, lower=None,
     history, theta, stall = [value], 1.0, 0
     for _ in range(iterations):
         h = k - usage                               # subgradient / rho^c
-        norm = float(weights @ (h * h).sum(axis=1))
+        norm = float((weights * (h * h).sum(axis=1)).sum())
         if norm == 0.0 or value - lower <= RESPONSE_TOL:
             break
         step = theta * (value - lower) / norm

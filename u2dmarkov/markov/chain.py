@@ -55,6 +55,7 @@ from ..model.link import MODE_METHODS, _cycle_state
 from ..model.marcum import JIT_OPTIONS
 from ..util.checks import (as_choice, as_cycle_geometry, as_int, as_params, as_probability,
                          as_real, as_real_array, frozen)
+from ..util.portable import int_power
 
 __all__ = [
     "Absorption", "absorption", "allocate", "inner_transition_matrices", "state_labels",
@@ -1083,7 +1084,7 @@ def _class_values(codes, lo, radix, stride, tu, tc, rt, k, focal, weights):
             s = u2d + cell
             val_f[row, v] = u2d[focal]
             val_f[row, v + half] = s[focal]
-            val_g[row, v] = val_g[row, v + half] = float(w @ s)
+            val_g[row, v] = val_g[row, v + half] = float((w * s).sum())   # no BLAS
     return val_f, val_g
 
 
@@ -1220,7 +1221,9 @@ def utility(rewards, discount):
     .. math::
         U_i^{(c)} = \sum_{n=0}^{C-1} \rho^n\, r_i^{(c+n)}
 
-    the paper's infinite sum truncated to the ``C`` cycles given.
+    the paper's infinite sum truncated to the ``C`` cycles given.  Summed in cycle order
+    with ``rho^n`` from :func:`u2dmarkov.util.portable.int_power` (no BLAS product, no
+    ``pow``): the same bits on every machine and for every memory layout of ``rewards``.
 
     Parameters
     ----------
@@ -1249,8 +1252,10 @@ def utility(rewards, discount):
     if not np.isfinite(r).all():
         raise ValueError(f"rewards must be finite, got {r[~np.isfinite(r)][0]!r}")
     discount = as_real(discount, "discount", 0.0, 1.0)
-    weights = discount ** np.arange(r.shape[-1])
-    out = r @ weights
+    weights = int_power(discount, np.arange(r.shape[-1]))
+    out = np.zeros(r.shape[:-1])
+    for n, w in enumerate(weights.tolist()):
+        out += r[..., n] * w
     return out[()] if np.ndim(out) == 0 else out
 
 
