@@ -482,8 +482,9 @@ def test_masks_are_validated_at_the_learners_boundary():
 
 
 def test_training_runs_blas_on_one_thread_and_restores_the_count():
-    """fit pins BLAS to TRAIN_BLAS_THREADS while it trains (every entry point then sums
-    the DQN's float32 products in the same order) and restores the caller's count."""
+    """fit pins BLAS to TRAIN_BLAS_THREADS while it trains (a BLAS call then never
+    oversubscribes a worker's core; no result depends on it, D37) and restores the
+    caller's count."""
     from threadpoolctl import threadpool_info, threadpool_limits
 
     from u2dmarkov.learn.training import TRAIN_BLAS_THREADS

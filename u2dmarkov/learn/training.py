@@ -72,11 +72,11 @@ _DQN_EPSILON_FRACTION = (2, 5)
 _IQL_EPSILON_FRACTION = (4, 5)
 
 #: BLAS threads while a learner trains (:func:`fit`) and is evaluated by :func:`train`:
-#: one.  The networks' products are small (batch 50, at most 500 wide), where a second
-#: thread costs more than it gains: on the shared 2-core machine a one-UAV DQN run of 600
-#: steps took 1.3 s of CPU on one thread and 34 s on two.  The DQN's float32 sums depend on
-#: the thread count, so one fixed count also makes every caller (``u2dmarkov train``, the
-#: figures, a sweep worker) give the same run.
+#: one.  No result depends on it any more: the networks' products are compiled kernels in
+#: a fixed order (:mod:`u2dmarkov.learn.dense`, docs/decisions.md D37), not BLAS.  The pin
+#: stays for the CPU: when the products were BLAS calls, a second thread on the shared
+#: 2-core machine made a one-UAV DQN run of 600 steps take 34 s of CPU instead of 1.3 s,
+#: and a BLAS call from a callback would still oversubscribe a sweep worker.
 TRAIN_BLAS_THREADS = 1
 
 #: Returned by a :func:`fit` callback to stop training (a unique object: no other return
