@@ -1,13 +1,19 @@
-"""Benchmark of the DQN update: u2dmarkov (NumPy) against PyTorch CPU, one agent and a team.
+"""Benchmark of the DQN update: u2dmarkov's fixed-order kernels against the same update on
+BLAS and against PyTorch CPU, one agent and a team.
 
 The step is the one of Algorithm 1 at the paper's sizes: mini-batch D = 50 drawn from a
 full replay memory of M = 3000, network 30-500-250-120-27 (Z = 3), float32, the target
 network's forward on s' with the next-state action mask and max (the masked double-forward
 target), MSE loss on Q(s, a), backward, Adam.  Compared, at 1 and 2 threads:
 
-* ``numpy 1``: one :class:`u2dmarkov.learn.dqn.DQNAgent` update;
-* ``numpy 10``: one :meth:`u2dmarkov.learn.dqn.MultiAgentDQN.update` of a 10-agent team (the
+* ``fixed 1``: one :class:`u2dmarkov.learn.dqn.DQNAgent` update, the library as it is: the
+  layers' products in a fixed summation order (:mod:`u2dmarkov.learn.dense`, numba,
+  single-threaded; the same bits on every machine, docs/decisions.md D37);
+* ``fixed 10``: one :meth:`u2dmarkov.learn.dqn.MultiAgentDQN.update` of a 10-agent team (the
   agents' networks stacked, one batched pass), reported per agent-update;
+* ``blas 1`` / ``blas 10``: the same agent and team with the products as NumPy BLAS calls
+  (``np.matmul``, the library before D37; the bits then depend on the BLAS kernel and
+  its thread count), everything else unchanged;
 * ``torch 1 (fused)`` / ``torch 1 (default)``: the same step in PyTorch with
   ``Adam(fused=True)``, its fastest CPU Adam, and with the default (for-each) Adam;
 * ``torch 10 (fused)``: ten such PyTorch agents updated one after the other, per
@@ -19,11 +25,13 @@ pool loaded in the process (NumPy's OpenBLAS, PyTorch's MKL and OpenMP) and
 blocks so that load changes on a shared machine hit all alike; the medians of per-step wall
 times are printed with the CPU time per step (``time.process_time``, all threads of the
 process).  The GEMM floor is the update's FLOP count divided by the peak single-precision
-GEMM rate measured with the same pinning; beside it the time of the update's own GEMMs
-alone at their real shapes.
+GEMM rate measured with the same pinning; beside it the time of the update's own products
+alone at their real shapes, on BLAS and with the fixed-order kernels (dense random inputs,
+so without the zero terms the kernels skip in training).
 
-Targets (issue 10): ``numpy 1 <= 0.8 x torch 1 (fused)`` at one thread; the team's cost per
-agent-update ``<= 1.2 x`` the single agent's.
+Targets: the team's cost per agent-update ``<= 1.2 x`` the single agent's (issue 10); the
+fixed-order update measured against BLAS and PyTorch (issue 17: the price of the same bits
+everywhere).
 
 A last part shows that the step time stays flat when ReLU units die: after 100 steps 60 %
 of the units of the first two hidden layers are killed (bias -1e3), so their gradients are
@@ -50,6 +58,7 @@ except ImportError as exc:                   # pragma: no cover - declared in th
     raise SystemExit("bench_dqn needs threadpoolctl to pin BLAS threads on both sides: "
                      "pip install -e '.[bench]'") from exc
 
+from u2dmarkov.learn.dense import forward_layer, input_grad_layer, weight_grad_layer
 from u2dmarkov.learn.dqn import DQNAgent, DQNConfig, MultiAgentDQN
 
 OBS_DIM, N_ACTIONS, MEMORY, BATCH, TEAM = 30, 27, 3000, 50, 10
@@ -105,18 +114,63 @@ def _load_memory(memory, data):
     memory.size, memory.position = MEMORY, 0
 
 
-def numpy_agent(data, **overrides):
+def numpy_agent(data, blas=False, **overrides):
     agent = DQNAgent(OBS_DIM, N_ACTIONS, DQNConfig(**overrides), discount=DISCOUNT)
     _load_memory(agent.memory, data)
+    if blas:
+        use_blas(agent._core)
     return agent
 
 
-def numpy_team(data, n=TEAM):
+def numpy_team(data, n=TEAM, blas=False):
     team = MultiAgentDQN([f"uav_{k}" for k in range(n)], OBS_DIM, N_ACTIONS, DQNConfig(),
                          discount=DISCOUNT)
     for agent in team.agents.values():
         _load_memory(agent.memory, data)
+    if blas:
+        use_blas(team._core)
     return team
+
+
+# ---------------------------------------------------------------------------------------
+# the products on BLAS (the library before D37), for the comparison only
+# ---------------------------------------------------------------------------------------
+def _blas_forward(self, ws, rows=slice(None)):
+    """``MLPStack._forward`` with one ``np.matmul`` per layer (a BLAS GEMM per network)."""
+    self._last = ws
+    inp = ws.inputs(rows)
+    last = len(self.layers) - 1
+    for i, layer in enumerate(self.layers):
+        out = ws.outs[i][rows]
+        np.matmul(inp, layer[rows], out=out)
+        if i < last:
+            np.maximum(out, 0.0, out=out)
+        inp = ws.acts[i][rows]
+    return out
+
+
+def _blas_backward(self, delta, rows=slice(None)):
+    """``MLPStack._backward`` with BLAS GEMMs for the weight and the input gradients."""
+    ws = self._last
+    for i in range(len(self.layers) - 1, -1, -1):
+        inp = ws.inputs(rows) if i == 0 else ws.acts[i - 1][rows]
+        np.matmul(inp.transpose(0, 2, 1), delta, out=self.grad_layers[i][rows])
+        if i > 0:
+            prev = ws.deltas[i - 1][rows]
+            np.matmul(delta, self.weights[i][rows].transpose(0, 2, 1), out=prev)
+            np.multiply(prev, ws.outs[i - 1][rows] > 0.0, out=prev)
+            delta = prev
+    return self.grad
+
+
+def use_blas(core):
+    """Make a :class:`~u2dmarkov.learn.qlearning.DQNCore`'s networks run their products on
+    BLAS (instance methods replaced; nothing else changes)."""
+    import types
+
+    for net in (core.online, core.target):
+        net._forward = types.MethodType(_blas_forward, net)
+        net._backward = types.MethodType(_blas_backward, net)
 
 
 # ---------------------------------------------------------------------------------------
@@ -197,6 +251,50 @@ def time_variants(variants, steps, block=50):
                 1e3 * float(np.median(cpus[k]))) for k in variants}
 
 
+def _update_shapes():
+    """``(m, k, n)`` of every product of one update: per layer the two forwards and the
+    weight gradient, and from the second layer on the input gradient."""
+    shapes = []
+    for i, (fan_in, fan_out) in enumerate(zip(SIZES[:-1], SIZES[1:])):
+        shapes += [(BATCH, fan_in, fan_out)] * 2 + [(fan_in, BATCH, fan_out)]
+        if i > 0:
+            shapes.append((BATCH, fan_out, fan_in))
+    return shapes
+
+
+def kernel_rates(repeats=300):
+    """Median time [ms] of the update's products at their real shapes with the fixed-order
+    kernels of :mod:`u2dmarkov.learn.dense` on dense random inputs (no zero terms)."""
+    rng = np.random.default_rng(0)
+    calls = []
+    for i, (fan_in, fan_out) in enumerate(zip(SIZES[:-1], SIZES[1:])):
+        p = rng.random((1, (fan_in + 1) * fan_out), dtype=np.float32)
+        x = rng.random((1, BATCH, fan_in + 1), dtype=np.float32)
+        y = np.empty((1, BATCH, fan_out), np.float32)
+        d = rng.random((1, BATCH, fan_out), dtype=np.float32)
+        g = np.empty_like(p)
+        acc = np.empty(max(SIZES) + 1, np.float32)
+        idx = np.empty(max(SIZES) + 1, np.int64)
+        calls += [(forward_layer, (x, p, 0, fan_in, fan_out, y, True, acc, idx))] * 2
+        calls.append((weight_grad_layer, (x, d, 0, fan_in, fan_out, g, idx)))
+        if i > 0:
+            wt = rng.random((1, fan_in * fan_out), dtype=np.float32)
+            prev = np.empty((1, BATCH, fan_in), np.float32)
+            calls.append((input_grad_layer, (d, wt, fan_in, fan_out, x, prev, acc, idx)))
+
+    def all_products():
+        for fn, args in calls:
+            fn(*args)
+    for _ in range(10):
+        all_products()
+    t = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        all_products()
+        t.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(t))
+
+
 def gemm_rates(repeats=30):
     """Median time [ms] of the update's GEMMs at their real shapes (NumPy) and the peak
     single-precision GEMM rate [GFLOP/s] (1024^3)."""
@@ -212,13 +310,8 @@ def gemm_rates(repeats=30):
         np.matmul(a, b, out=c)
         t.append(time.perf_counter() - t0)
     peak = 2 * n ** 3 / float(np.median(t)) / 1e9
-    shapes = []                      # (m, k, n) of every GEMM of one update
-    for i, (fan_in, fan_out) in enumerate(zip(SIZES[:-1], SIZES[1:])):
-        shapes += [(BATCH, fan_in, fan_out)] * 2 + [(fan_in, BATCH, fan_out)]
-        if i > 0:
-            shapes.append((BATCH, fan_out, fan_in))
     mats = [(rng.random((m, k), dtype=np.float32), rng.random((k, q), dtype=np.float32),
-             np.empty((m, q), np.float32)) for m, k, q in shapes]
+             np.empty((m, q), np.float32)) for m, k, q in _update_shapes()]
 
     def all_gemms():
         for x, y, z in mats:
@@ -238,8 +331,10 @@ def compare(threads, steps, torch):
     limiter = pin(threads, torch)
     try:
         data = fill_memory(np.random.default_rng(0))
-        agent, team = numpy_agent(data), numpy_team(data)
-        variants = {"numpy 1": (agent.update, 1), f"numpy {TEAM}": (team.update, TEAM)}
+        variants = {"fixed 1": (numpy_agent(data).update, 1),
+                    "blas 1": (numpy_agent(data, blas=True).update, 1),
+                    f"fixed {TEAM}": (numpy_team(data).update, TEAM),
+                    f"blas {TEAM}": (numpy_team(data, blas=True).update, TEAM)}
         if torch is not None:
             variants["torch 1 (fused)"] = (torch_step_factory(torch, data, True), 1)
             variants["torch 1 (default)"] = (torch_step_factory(torch, data, False), 1)
@@ -251,25 +346,33 @@ def compare(threads, steps, torch):
             variants[f"torch {TEAM} (fused)"] = (torch_team, TEAM)
         res = time_variants(variants, steps)
         gemm_ms, peak = gemm_rates()
-        floor = update_flops() / (peak * 1e9) * 1e3
+        kernel_ms = kernel_rates()
+        flops = update_flops()
+        floor = flops / (peak * 1e9) * 1e3
         print(f"\n== {threads} thread(s): " + "; ".join(describe_pools())
               + (f"; torch intra-op {torch.get_num_threads()}" if torch is not None else ""))
         print(f"{'variant':<22}{'median wall [ms]':>18}{'CPU [ms]':>11}   (per agent-update)")
         for name, (wall, cpu) in res.items():
             print(f"{name:<22}{wall:>18.3f}{cpu:>11.3f}")
-        print(f"GEMM floor: {update_flops() / 1e6:.1f} MFLOP / {peak:.0f} GFLOP/s peak = "
-              f"{floor:.3f} ms; the update's GEMMs alone at batch {BATCH}: {gemm_ms:.3f} ms")
-        one, tm = res["numpy 1"][0], res[f"numpy {TEAM}"][0]
-        print(f"ratio team/single (NumPy, per update) = {tm / one:.3f}  (target <= 1.2)")
+        print(f"GEMM floor: {flops / 1e6:.1f} MFLOP / {peak:.0f} GFLOP/s peak = "
+              f"{floor:.3f} ms; the update's products alone at batch {BATCH}: BLAS "
+              f"{gemm_ms:.3f} ms ({flops / gemm_ms / 1e6:.0f} GFLOP/s), fixed-order kernels "
+              f"{kernel_ms:.3f} ms ({flops / kernel_ms / 1e6:.0f} GFLOP/s, dense inputs)")
+        one, blas_one = res["fixed 1"][0], res["blas 1"][0]
+        tm, blas_tm = res[f"fixed {TEAM}"][0], res[f"blas {TEAM}"][0]
+        print(f"ratio fixed / BLAS (per update) = {one / blas_one:.3f} (one agent), "
+              f"{tm / blas_tm:.3f} (team); CPU {res['fixed 1'][1] / res['blas 1'][1]:.3f}, "
+              f"{res[f'fixed {TEAM}'][1] / res[f'blas {TEAM}'][1]:.3f}")
+        print(f"ratio team/single (fixed, per update) = {tm / one:.3f}  (target <= 1.2)")
         if torch is not None:
             fused, default = res["torch 1 (fused)"][0], res["torch 1 (default)"][0]
-            print(f"ratio NumPy / PyTorch fused   = {one / fused:.3f}"
-                  + ("  (target <= 0.8)" if threads == 1 else ""))
-            print(f"ratio NumPy / PyTorch default = {one / default:.3f}")
-            print(f"ratio NumPy team / PyTorch team (fused, in turn) = "
+            print(f"ratio fixed / PyTorch fused   = {one / fused:.3f}; BLAS / PyTorch fused "
+                  f"= {blas_one / fused:.3f}")
+            print(f"ratio fixed / PyTorch default = {one / default:.3f}")
+            print(f"ratio fixed team / PyTorch team (fused, in turn) = "
                   f"{tm / res[f'torch {TEAM} (fused)'][0]:.3f}")
-        print(f"update / GEMM floor = {one / floor:.2f}; update / its GEMMs = "
-              f"{one / gemm_ms:.2f}")
+        print(f"update / GEMM floor = {one / floor:.2f}; update / its products = "
+              f"{one / kernel_ms:.2f} (fixed), {blas_one / gemm_ms:.2f} (BLAS)")
         return res
     finally:
         limiter.restore_original_limits()
