@@ -6,6 +6,7 @@ Each UAV starts above its device at ``h_start`` (100 m).  Randomness comes only 
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,8 +39,11 @@ def uniform_disc(n, radius, rng):
     n = as_int(n, "n", 0)
     radius = float(as_positive(radius, "radius"))
     r = radius * np.sqrt(rng.random(n))
-    th = 2.0 * np.pi * rng.random(n)
-    return np.stack([r * np.cos(th), r * np.sin(th), np.zeros(n)], axis=-1)
+    th = (2.0 * np.pi * rng.random(n)).tolist()
+    # the C library's cos/sin, not NumPy's: on AVX-512 CPUs NumPy runs its own vectorised
+    # ones, with other last bits (docs/decisions.md, D37); elsewhere the two are the same
+    cos_sin = np.array([(math.cos(t), math.sin(t)) for t in th]).reshape(n, 2)
+    return np.stack([r * cos_sin[:, 0], r * cos_sin[:, 1], np.zeros(n)], axis=-1)
 
 
 @dataclass(frozen=True)
