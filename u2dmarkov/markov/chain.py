@@ -418,9 +418,11 @@ def _matrix_kernel(pu, pc, k, rank_score=None):
     for t in range(t_t):
         x = _frame_matrix(pu[t], pc[t], k, digits,
                           None if rank_score is None else rank_score[t]).T @ x
-    u2d = x @ (digits == 1)
-    cellular = x @ (digits == 2)
-    return u2d, cellular, x @ (digits == 0)
+    # per UAV the mass of the states with that digit, as NumPy sums (a BLAS product would
+    # sum in the order of the CPU's BLAS kernel, D37)
+    u2d, cellular, failed = (np.array([x[digits[:, j] == d].sum() for j in range(n)])
+                             for d in (1, 2, 0))
+    return u2d, cellular, failed
 
 
 def format_matrix(matrix, labels=None, *, rows=None, precision=4):
