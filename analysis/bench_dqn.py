@@ -380,14 +380,18 @@ def compare(threads, steps, torch):
 
 def step_time_drift(steps, thresholds, threads=1):
     """Median step time [ms] early and late when units die after 100 steps, one agent per
-    flush threshold, the agents stepped in alternation (so load changes hit all alike)."""
+    flush threshold and a BLAS agent (flush on) as a control, the agents stepped in
+    alternation (so load changes hit all alike; the fixed-order kernels skip the dead
+    units' zero terms, so their early steps are fast and any later revival shows)."""
     limiter = pin(threads, None)
     try:
         data = fill_memory(np.random.default_rng(0))
-        agents = [numpy_agent(data, flush_threshold=t) for t in thresholds]
+        agents = [(f"flush {'on ' if t else 'off'}", numpy_agent(data, flush_threshold=t))
+                  for t in thresholds]
+        agents.append(("blas, flush on", numpy_agent(data, blas=True)))
         times = np.empty((len(agents), steps))
         for i in range(steps):
-            for j, agent in enumerate(agents):
+            for j, (_, agent) in enumerate(agents):
                 if i == 100:                             # kill 60 % of two hidden layers
                     kill = np.random.default_rng(1)
                     for b in agent.online.biases[:2]:
@@ -399,14 +403,14 @@ def step_time_drift(steps, thresholds, threads=1):
     finally:
         limiter.restore_original_limits()
     out = []
-    for t, agent, row in zip(thresholds, agents, times):
+    for (label, agent), row in zip(agents, times):
         early = 1e3 * float(np.median(row[200:700]))
         late = 1e3 * float(np.median(row[-500:]))
         m = agent.optimizer.m
         sub = int(np.count_nonzero((m != 0) & (np.abs(m) < np.finfo(np.float32).tiny)))
-        print(f"flush {'on ' if t else 'off'} ({steps} steps): early median {early:.3f} ms "
-              f"(steps 200-700), late {late:.3f} ms (last 500), late/early "
-              f"{late / early:.2f}, subnormals in m: {sub}")
+        print(f"{label} ({steps} steps): early median {early:.3f} ms (steps 200-700), late "
+              f"{late:.3f} ms (last 500), late/early {late / early:.2f}, subnormals in m: "
+              f"{sub}")
         out.append((early, late))
     return out
 
