@@ -55,25 +55,37 @@ def int_power(base, n):
     if isinstance(n, (int, np.integer)) and not isinstance(n, (bool, np.bool_)):
         if n < 0:
             raise ValueError(f"n must be an integer >= 0, got {n!r}")
-        out, b, e = 1.0, float(base), int(n)
-        while e:                      # the same multiplications as the array path below
-            if e & 1:
-                out *= b
-            b *= b
-            e >>= 1
-        return out
+        return _power(float(base), int(n))
     arr = np.asarray(n)
     if arr.dtype.kind not in "iu" or (arr.size and int(arr.min()) < 0):
         raise ValueError(f"n must be integers >= 0, got {n!r}")
+    b = float(base)
+    if arr.size <= _SMALL:                # per entry: faster than NumPy passes per bit
+        out = np.array([_power(b, k) for k in arr.ravel().tolist()], dtype=float)
+        return float(out[0]) if arr.ndim == 0 else out.reshape(arr.shape)
     e = arr.astype(np.int64)
     out = np.ones(e.shape)
-    b = float(base)
-    while e.size and e.any():
+    while e.any():                        # the same multiplications as _power, per entry
         odd = (e & 1).astype(bool)
         out[odd] *= b
         b *= b
         e = e >> 1
-    return float(out) if out.ndim == 0 else out
+    return out
+
+
+#: Arrays up to this size are powered entry by entry (the same products).
+_SMALL = 64
+
+
+def _power(b, e):
+    """``b ** e`` by binary powering (Python floats: IEEE double multiplications)."""
+    out = 1.0
+    while e:
+        if e & 1:
+            out *= b
+        b *= b
+        e >>= 1
+    return out
 
 
 # fdlibm e_exp.c / e_log.c constants (exactly representable doubles)
