@@ -76,13 +76,17 @@ def test_fig6_hover_rows_against_the_chain(quick):
 
 
 def test_fig6_references_bracket_every_joint_policy(quick):
+    """The bound is above every total up to the references' rounding (RESPONSE_TOL): where
+    the ascent reaches the optimum the two are sums of the same terms in other orders."""
+    from u2dmarkov.game.equilibrium import RESPONSE_TOL
+
     out, _, _ = quick
     runs = pd.read_csv(out / "runs" / "fig6" / S.RUNS)
     for (t, k), g in runs.groupby(["topology_seed", "n_subchannels"]):
         tot = g.set_index("key").total_utility
         bound = g[g.algo == "coop-bound"].total_utility.item()
         ascent = g[g.algo == "coop-ascent"].total_utility.item()
-        assert (tot <= bound).all(), (t, k)
+        assert (tot <= bound + RESPONSE_TOL).all(), (t, k)
         assert ascent >= g[g.algo == "to-target"].total_utility.item()
 
 
