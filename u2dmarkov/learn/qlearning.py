@@ -171,8 +171,8 @@ class DQNCore:
     Learner ``k`` owns row ``k`` of the stacked online and target networks, of the
     optimiser's state and of the update buffers, the replay memory ``memories[k]``, the
     generator ``rngs[k]`` and the counters ``steps[k]``, ``updates[k]``.  All learners that
-    update in a cycle do so in one pass (one kernel call per layer over the rows).  What every deep
-    Q-learner is built on: :class:`u2dmarkov.learn.dqn.DQNAgent` (one row),
+    update in a cycle do so in one pass (one kernel call per layer over the rows).  What
+    every deep Q-learner is built on: :class:`u2dmarkov.learn.dqn.DQNAgent` (one row),
     :class:`u2dmarkov.learn.dqn.MultiAgentDQN` (a row per UAV),
     :class:`u2dmarkov.learn.coop.SharedDQN` (one row, pooled) and
     :class:`u2dmarkov.learn.coop.VDN` (a row per UAV, no per-row memories).
