@@ -29,6 +29,7 @@ TypeError: n_runs must be an integer >= 1, got True of type bool
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import numbers
 import reprlib
@@ -40,7 +41,9 @@ __all__ = ["as_real_array", "as_finite", "as_nonneg", "as_positive", "as_probabi
            "as_receiver_positions", "as_int", "as_real", "as_choice", "as_rng",
            "as_index_array", "scalar_out", "frozen", "kernel_input", "broadcast", "LR_MAX",
            "as_lr", "as_mask", "as_masks", "as_obs", "as_bool", "file_values", "as_table",
-           "as_distinct", "as_choices", "as_seed_list", "as_file_stem", "as_in_cell"]
+           "as_distinct", "as_choices", "as_seed_list", "as_file_stem", "as_in_cell",
+           "NAME_MAX_BYTES", "TEMP_NAME_EXTRA", "JSON_MAX_DEPTH", "parse_json",
+           "as_json_depth"]
 
 _NUMERIC_KINDS = "iuf"
 
@@ -428,9 +431,21 @@ def as_seed_list(value, name) -> tuple:
     return tuple(int(v) for v in as_distinct(value, name))
 
 
-def as_file_stem(value, name) -> str:
+#: The longest file name (bytes, UTF-8) most file systems take (ext4, XFS, Btrfs, tmpfs:
+#: NAME_MAX = 255).
+NAME_MAX_BYTES = 255
+#: What a temporary name (``<name>.<pid>.<random>.tmp``, :mod:`u2dmarkov.util.files`) adds to
+#: a file's name at most: a dot, a pid of up to 7 digits (Linux's largest, 4194304), a dot,
+#: 8 random characters and ``.tmp``.
+TEMP_NAME_EXTRA = 21
+
+
+def as_file_stem(value, name, suffixes=()) -> str:
     """An output file stem: non-empty, no path separator, not ``.``/``..``, printable and
-    not starting with ``-``, so that the files it names stay in their folder.
+    not starting with ``-``, so that the files it names stay in their folder; and short
+    enough that the stem with each of ``suffixes`` (``".png"``, ``".csv.gz"``) and its
+    temporary name fit in :data:`NAME_MAX_BYTES` (at most ``NAME_MAX_BYTES -
+    TEMP_NAME_EXTRA`` = 234 bytes of UTF-8 with the longest suffix).
 
     Examples
     --------
@@ -449,6 +464,14 @@ def as_file_stem(value, name) -> str:
     if (not value or value in (".", "..") or "/" in value or "\\" in value or "\0" in value
             or not value.isprintable() or value.startswith("-")):
         raise ValueError(f"{name} must be {allowed}, got {value!r}")
+    longest = max((len(sfx.encode("utf-8")) for sfx in suffixes), default=0)
+    limit = NAME_MAX_BYTES - TEMP_NAME_EXTRA - longest
+    size = len(value.encode("utf-8"))
+    if size > limit:
+        raise ValueError(f"{name} must be at most {limit} bytes long (UTF-8) so that its "
+                         f"files and their temporary names fit in the file system's "
+                         f"{NAME_MAX_BYTES}-byte names, got {size} bytes: "
+                         f"{reprlib.repr(value)}")
     return value
 
 
@@ -588,3 +611,69 @@ def frozen(x, dtype=float) -> np.ndarray:
     arr = np.array(x, dtype=dtype)
     arr.setflags(write=False)
     return arr
+
+
+# --------------------------------------------------------------------------- JSON text
+#: Deepest nesting of a JSON value read from a file or an option (checkpoint metadata,
+#: ``chain --pu``): the toolkit's own files nest 6 levels at most, NumPy arrays 64.
+JSON_MAX_DEPTH = 64
+
+
+class _RepeatedKey(Exception):
+    pass
+
+
+def _unique_keys(pairs):
+    out = {}
+    for key, value in pairs:
+        if key in out:
+            raise _RepeatedKey(key)
+        out[key] = value
+    return out
+
+
+def parse_json(text, name, *, max_depth=JSON_MAX_DEPTH):
+    """``text`` (``str``, or ``bytes`` of UTF-8) parsed as JSON, refusing with one
+    ``ValueError`` that names ``name``: text that is not JSON (or not UTF-8), an object with
+    a repeated key (JSON would keep the last one in silence), and nesting deeper than
+    ``max_depth`` (checked without recursion: Python's parser itself ends in a
+    ``RecursionError`` near 1000 levels).
+
+    Examples
+    --------
+    >>> parse_json('{"a": [1, 2]}', "--pu")
+    {'a': [1, 2]}
+    >>> parse_json('{"a": 1, "a": 2}', "spec")
+    Traceback (most recent call last):
+    ...
+    ValueError: spec: the key 'a' appears twice in one object
+    >>> parse_json("[" * 100 + "]" * 100, "--pu")
+    Traceback (most recent call last):
+    ...
+    ValueError: --pu is nested more than 64 levels deep
+    """
+    try:
+        if isinstance(text, (bytes, bytearray)):
+            text = bytes(text).decode("utf-8")
+        value = json.loads(text, object_pairs_hook=_unique_keys)
+    except _RepeatedKey as exc:
+        raise ValueError(f"{name}: the key {exc.args[0]!r} appears twice in one object") \
+            from None
+    except RecursionError:
+        raise ValueError(f"{name} is nested more than {max_depth} levels deep") from None
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise ValueError(f"{name} is not valid JSON ({exc})") from None
+    return as_json_depth(value, name, max_depth)
+
+
+def as_json_depth(value, name, max_depth=JSON_MAX_DEPTH):
+    """``value`` (lists and dicts of JSON values) unless it nests more than ``max_depth``
+    levels deep (``ValueError``); iterative, so any depth is checked without recursion."""
+    stack = [(value, 1)]
+    while stack:
+        v, depth = stack.pop()
+        if isinstance(v, (list, dict)):
+            if depth > max_depth:
+                raise ValueError(f"{name} is nested more than {max_depth} levels deep")
+            stack.extend((e, depth + 1) for e in (v.values() if isinstance(v, dict) else v))
+    return value

@@ -84,6 +84,8 @@ class atomic_writer:
                     pass
         else:
             self.tmp.unlink(missing_ok=True)
+            if isinstance(exc, OSError) and exc.filename is None:
+                exc.filename = os.fspath(self.path)     # a full disk names the file
         return False
 
 
