@@ -49,7 +49,8 @@ import numpy as np
 from ..game.policies import masked_argmax_rows
 from ..util.checkpoint import rng_from_state, rng_state
 from ..util.checks import as_choice, as_mask, as_obs, as_real
-from .dqn import DQNAgent, DQNConfig, TeamLearner, action_mask_of
+from .dqn import (DQNAgent, DQNConfig, TeamLearner, action_mask_of,
+                  check_learner_sizes, restore_optimizer_array)
 from .losses import LOSSES, loss_and_grad
 from .networks import MLPStack
 from .optim import DivergenceError
@@ -163,6 +164,13 @@ class SharedDQN(TeamLearner):
 
     def _restore(self, meta, reader):
         self.learner._restore(reader.meta_get(meta, "learner", dict), reader, "shared.")
+
+    @classmethod
+    def _check_sizes(cls, meta, reader, names, config):
+        a = len(names)
+        check_learner_sizes(reader, config, reader.meta_get(meta, "obs_dim", int, lo=1) + a,
+                            reader.meta_get(meta, "n_actions", int, lo=1), ("shared.",),
+                            pooled=a)
 
 
 # =======================================================================================
@@ -430,19 +438,23 @@ class VDN(TeamLearner):
         core = self._core
         for name, arr in (("online", core.online.params), ("target", core.target.params),
                           *((f"opt.{k}", v) for k, v in core.optimizer.state_arrays().items())):
-            arr[...] = reader.array(name, arr.shape, arr.dtype)
+            arr[...] = restore_optimizer_array(reader, name, arr)
         self.memory.restore(meta, reader, "mem.")
         a = len(self.agent_names)
         for key, dest in (("steps", core.steps), ("updates", core.updates),
                           ("opt_t", core.optimizer._t)):
-            values = reader.meta_get(meta, key, list)
-            if len(values) != a or not all(isinstance(v, int) and not isinstance(v, bool)
-                                           and v >= 0 for v in values):
-                reader.fail(f"metadata {key!r} = {values!r} is not {a} integers >= 0")
-            dest[...] = values
+            dest[...] = reader.counts(meta, key, a)
+        if not np.array_equal(core.optimizer._t, core.updates):
+            reader.fail(f"metadata opt_t = {core.optimizer._t.tolist()} differs from updates "
+                        f"= {core.updates.tolist()} (one optimiser step per update)")
         rngs = reader.meta_get(meta, "rngs", list)
-        if len(rngs) != a or not all(isinstance(r, dict) for r in rngs):
+        if len(rngs) != a:
             reader.fail(f"metadata 'rngs' must hold {a} generator states")
-        core.rngs[:] = [rng_from_state(r, reader) for r in rngs]
+        core.rngs[:] = [rng_from_state(r, reader, f"rngs[{k}]") for k, r in enumerate(rngs)]
         self.rng = rng_from_state(reader.meta_get(meta, "rng", dict), reader)
+
+    @classmethod
+    def _check_sizes(cls, meta, reader, names, config):
+        check_learner_sizes(reader, config, reader.meta_get(meta, "obs_dim", int, lo=1),
+                            reader.meta_get(meta, "n_actions", int, lo=1), joint=len(names))
 

@@ -81,7 +81,8 @@ from .optim import OPTIMIZERS, as_flush_threshold, make_optimizer
 from .qlearning import DQNCore
 from .replay import Transition
 
-__all__ = ["DQNConfig", "DQNAgent", "TeamLearner", "MultiAgentDQN", "action_mask_of"]
+__all__ = ["DQNConfig", "DQNAgent", "TeamLearner", "MultiAgentDQN", "action_mask_of",
+           "LOAD_MAX_BATCH_BYTES", "check_learner_sizes", "restore_optimizer_array"]
 
 
 # =======================================================================================
@@ -361,12 +362,16 @@ class DQNAgent:
         core, k = self._core, self.row
         for name, arr in (("online", self.online.params), ("target", self.target.params),
                           *((f"opt.{key}", v) for key, v in self.optimizer_arrays().items())):
-            arr[...] = reader.array(f"{prefix}{name}", arr.shape, arr.dtype)
+            arr[...] = restore_optimizer_array(reader, f"{prefix}{name}", arr)
         self.memory.restore(meta, reader, f"{prefix}mem.")
-        core.steps[k] = reader.meta_get(meta, "steps", int, lo=0)
-        core.updates[k] = reader.meta_get(meta, "updates", int, lo=0)
-        core.optimizer._t[k] = reader.meta_get(meta, "opt_t", int, lo=0)
-        core.rngs[k] = rng_from_state(reader.meta_get(meta, "rng", dict), reader)
+        core.steps[k] = reader.count(meta, "steps", prefix=prefix)
+        core.updates[k] = updates = reader.count(meta, "updates", prefix=prefix)
+        core.optimizer._t[k] = reader.count(meta, "opt_t", prefix=prefix)
+        if core.optimizer._t[k] != updates:
+            reader.fail(f"metadata {prefix}opt_t = {int(core.optimizer._t[k])} differs from "
+                        f"its updates = {updates} (one optimiser step per update)")
+        core.rngs[k] = rng_from_state(reader.meta_get(meta, "rng", dict), reader,
+                                      f"{prefix}rng")
 
     def save(self, path) -> None:
         """Write the agent's whole state (nets, optimiser, memory, rng, counters) to ``path``."""
@@ -387,8 +392,10 @@ class DQNAgent:
         saved, discount = reader.config(meta, config, MultiAgentDQN)
         if discount is None:
             reader.fail("no discount recorded (an agent file needs one)")
-        agent = cls(reader.meta_get(meta, "obs_dim", int, lo=1),
-                    reader.meta_get(meta, "n_actions", int, lo=1), saved, discount=discount)
+        obs_dim = reader.meta_get(meta, "obs_dim", int, lo=1)
+        n_actions = reader.meta_get(meta, "n_actions", int, lo=1)
+        check_learner_sizes(reader, saved, obs_dim, n_actions)
+        agent = cls(obs_dim, n_actions, saved, discount=discount)
         agent._restore(reader.meta_get(meta, "agent", dict), reader, "")
         return agent
 
@@ -571,8 +578,58 @@ class MultiAgentDQN(TeamLearner):
                 reader.fail(f"agent state {k} is not a mapping")
             self.agents[name]._restore(agents_meta[k], reader, f"agent{k}.")
 
+    @classmethod
+    def _check_sizes(cls, meta, reader, names, config):
+        check_learner_sizes(reader, config, reader.meta_get(meta, "obs_dim", int, lo=1),
+                            reader.meta_get(meta, "n_actions", int, lo=1),
+                            [f"agent{k}." for k in range(len(names))])
+
 
 # =======================================================================================
 # Checkpoint files: .npz + JSON metadata, atomic writes, strict reads
 # =======================================================================================
 _FMT_AGENT = "u2dmarkov.dqn.DQNAgent"
+
+#: The largest mini-batch scratch memory a checkpoint's configuration may ask the deep
+#: Q-learners to allocate when it is loaded [bytes] (``batch_size`` is the one size of a
+#: learner no array of the file shows): 2 GiB, against about 1 MB per UAV at the paper's
+#: settings.
+LOAD_MAX_BATCH_BYTES = 2 ** 31
+
+
+def check_learner_sizes(reader, config, obs_dim, n_actions, prefixes=("",), *, pooled=1,
+                        joint=0):
+    """The sizes of deep Q-learners of ``config``, checked before they are built (for
+    :meth:`Learner.load`): ``{prefix}online`` (a network) and ``{prefix}mem.obs`` (its
+    replay memory) of the file must have the shapes the configuration and metadata
+    imply, for each of ``prefixes`` (``pooled``: memory and batch scaled by it, as
+    :class:`SharedDQN`'s; ``joint``: that many stacked networks with one joint memory, as
+    :class:`VDN`'s), and the mini-batch buffers, which no array shows, must fit in
+    :data:`LOAD_MAX_BATCH_BYTES`; ``reader.fail`` otherwise."""
+    sizes = config.layer_sizes(obs_dim, n_actions)
+    n_params = sum((a + 1) * b for a, b in zip(sizes[:-1], sizes[1:]))
+    for prefix in prefixes:
+        if joint:
+            reader.expect_shapes({f"{prefix}online": (joint, n_params),
+                                  f"{prefix}mem.obs": (config.memory_size, joint, obs_dim)})
+        else:
+            reader.expect_shapes({f"{prefix}online": (n_params,),
+                                  f"{prefix}mem.obs": (config.memory_size * pooled, obs_dim)})
+    # online and target inputs, activations, deltas (float32) and ReLU masks, per network
+    batch = config.batch_size * pooled
+    n_nets = len(prefixes) * max(joint, 1)
+    nbytes = 2 * n_nets * batch * (9 * sum(s + 1 for s in sizes) + 14 * n_actions)
+    if nbytes > LOAD_MAX_BATCH_BYTES:
+        reader.fail(f"config batch_size = {config.batch_size} would need "
+                    f"{nbytes / 2 ** 30:.1f} GiB of mini-batch buffers, over "
+                    f"LOAD_MAX_BATCH_BYTES = {LOAD_MAX_BATCH_BYTES / 2 ** 30:.0f} GiB")
+
+
+def restore_optimizer_array(reader, key, arr):
+    """Entry ``key`` of a deep Q-learner's checkpoint, read into the shape and dtype of
+    ``arr``: finite, and Adam's second moments (``opt.v``) >= 0 (a negative one makes
+    its next step NaN)."""
+    got = reader.array(key, arr.shape, arr.dtype)
+    if key.endswith("opt.v"):
+        reader.nonneg(key, got)
+    return got

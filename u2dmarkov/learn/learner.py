@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import reprlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import ClassVar
@@ -54,7 +55,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..game.policies import Policy
-from ..util.checkpoint import CHECKPOINT_VERSION, Reader, atomic_savez, read_npz
+from ..util.checkpoint import CHECKPOINT_VERSION, COUNT_MAX, Reader, atomic_savez, read_npz
 from ..util.checks import as_int, as_real
 
 __all__ = ["ConfigBase", "History", "Learner", "GreedyPolicy", "CheckedReader",
@@ -379,6 +380,11 @@ class Learner(ABC):
                        np.array(h["eval_steps"], np.int64),
                        np.array(h["eval_utilities"], float).reshape(-1, n))
 
+    #: What the run was trained on, as its caller states it (a JSON object, e.g. the
+    #: command's settings and ``Params``), or None: kept in every checkpoint, and a run that
+    #: resumes through :func:`u2dmarkov.learn.training.train` must state the same.
+    identity = None
+
     def save(self, path) -> None:
         """Write the whole training state to ``path`` (``.npz``, atomic, no pickle)."""
         meta, arrays = self._state()
@@ -389,48 +395,48 @@ class Learner(ABC):
                      "agent_names": list(self.agent_names), "seed": self.seed,
                      "episode": self.episode, "env_steps": self.env_steps, "cut": self.cut,
                      "discount": self.discount, **self._meta()})
+        if self.identity is not None:
+            meta["identity"] = self.identity
         atomic_savez(path, meta, arrays)
 
     @classmethod
     def load(cls, path, config=None):
         """Read a state written by :meth:`save`; ``config``, if given, must equal the saved
-        one.  Every defect of the file (format, version, shapes, dtypes, non-finite arrays,
-        bad metadata) is a ``ValueError`` naming the file."""
+        one.  Every defect of the file is a ``ValueError`` naming the file and the field:
+        format, version, metadata (types, bounded counts, generator states), every array's presence, shape, dtype and values (finite;
+        actions in range, Adam's second moments >= 0, ...), and the sizes the metadata and
+        configuration imply, compared with the arrays *before* the learner is built, so a
+        tampered size is refused instead of allocated."""
         meta, arrays = read_npz(path, cls._FORMAT)
         reader = LearnerReader(path, arrays)
         saved, discount = reader.config(meta, config, cls)
-        names = reader.meta_get(meta, "agent_names", list)
+        names = reader.names(meta)
         seed = reader.meta_get(meta, "seed", int, lo=0)
+        history = reader.history(meta, len(names))
+        cls._check_sizes(meta, reader, names, saved)
         try:
             learner = cls._from_meta(meta, reader, names, saved, seed, discount)
         except (TypeError, ValueError) as exc:
             reader.fail(str(exc))
         learner._restore(meta, reader)
-        learner.episode = e = reader.meta_get(meta, "episode", int, lo=0)
-        n = len(names)
-        # files before the evaluation curve have none; v0.1.0 files call the undiscounted
-        # returns "history.returns"
-        if "history.undiscounted" not in arrays and "history.returns" in arrays:
-            arrays["history.undiscounted"] = arrays["history.returns"]
-        m = len(arrays["history.eval_steps"]) if "history.eval_steps" in arrays else 0
-        if m == 0:
-            arrays.setdefault("history.eval_steps", np.zeros(0, np.int64))
-            arrays.setdefault("history.eval_utilities", np.zeros((0, n)))
-        shapes = {"undiscounted": ((e, n), np.float64), "discounted": ((e, n), np.float64),
-                  "mean_loss": ((e, n), np.float64), "lengths": ((e,), np.int64),
-                  "eval_steps": ((m,), np.int64), "eval_utilities": ((m, n), np.float64)}
-        h = {key: reader.array(name, *shapes[key], finite=key != "mean_loss")
-             for key, name in _HISTORY}
-        learner._history = {k: v.tolist() for k, v in h.items()}
-        learner.env_steps = int(h["lengths"].sum())
-        if meta.get("env_steps", learner.env_steps) != learner.env_steps:
-            reader.fail(f"metadata env_steps = {meta['env_steps']!r} differs from the "
-                        f"{learner.env_steps} steps of its episodes")
+        learner.episode = len(history["lengths"])
+        learner._history = {k: v.tolist() for k, v in history.items()}
+        learner.env_steps = int(history["lengths"].sum())
         cut = meta.get("cut", False)
         if not isinstance(cut, bool):
             reader.fail(f"metadata 'cut' = {cut!r} is not a bool")
         learner.cut = cut
+        identity = meta.get("identity")
+        if identity is not None and not isinstance(identity, dict):
+            reader.fail(f"metadata 'identity' must be an object, got {type(identity).__name__}")
+        learner.identity = identity
         return learner
+
+    @classmethod
+    def _check_sizes(cls, meta, reader, names, config) -> None:
+        """Before the learner the metadata describes is built: the shapes of the largest
+        arrays it would allocate against the file's (``reader.expect_shapes``), and any
+        buffer no array of the file shows bounded; ``reader.fail`` otherwise."""
 
 
 def _extend(losses, new):
@@ -489,13 +495,67 @@ class LearnerReader(CheckedReader):
                 self.fail("config does not match the expected one: " + "; ".join(diff))
         return saved, discount
 
-    def counts(self, meta, key, n):
-        """Metadata ``key``: a list of ``n`` integers >= 0."""
+    def counts(self, meta, key, n, hi=COUNT_MAX):
+        """Metadata ``key``: a list of ``n`` integers in ``[0, hi]``."""
         values = self.meta_get(meta, key, list)
         if len(values) != n or not all(isinstance(v, int) and not isinstance(v, bool)
-                                       and v >= 0 for v in values):
-            self.fail(f"metadata {key!r} = {values!r} is not {n} integers >= 0")
+                                       and 0 <= v <= hi for v in values):
+            self.fail(f"metadata {key!r} = {reprlib.repr(values)} is not {n} integers in "
+                      f"[0, {hi}]")
         return values
+
+    def count(self, meta, key, hi=COUNT_MAX, *, prefix=""):
+        """Metadata ``key``: an integer in ``[0, hi]``; messages call it ``prefix + key``
+        (counters are bounded so that no int64 counter can overflow)."""
+        return self.meta_get(meta, key, int, lo=0, hi=hi, prefix=prefix)
+
+    def names(self, meta):
+        """The agent names: a non-empty list of distinct strings."""
+        names = self.meta_get(meta, "agent_names", list)
+        if not names or not all(isinstance(n, str) for n in names) or \
+                len(set(names)) != len(names):
+            self.fail(f"metadata 'agent_names' = {reprlib.repr(names)} is not a non-empty "
+                      f"list of distinct strings")
+        return names
+
+    def expect_shapes(self, shapes):
+        """Every ``{name: shape}`` present with that shape (before anything is built)."""
+        for key, shape in shapes.items():
+            if key not in self.arrays:
+                self.fail(f"missing array {key!r}")
+            if self.arrays[key].shape != tuple(shape):
+                self.fail(f"array {key!r} has shape {self.arrays[key].shape}, expected "
+                          f"{tuple(shape)} from the metadata and configuration (mismatched "
+                          f"layer sizes or memory size?)")
+
+    def history(self, meta, n):
+        """A learner's statistics (:class:`History` arrays by field), checked: one row per
+        episode of the metadata's ``episode``, episode lengths >= 1, ``env_steps`` their
+        sum, evaluation steps nondecreasing within ``[0, env_steps]``."""
+        arrays = self.arrays
+        e = self.meta_get(meta, "episode", int, lo=0)
+        # files before the evaluation curve have none; v0.1.0 files call the undiscounted
+        # returns "history.returns"
+        if "history.undiscounted" not in arrays and "history.returns" in arrays:
+            arrays["history.undiscounted"] = arrays["history.returns"]
+        m = len(arrays["history.eval_steps"]) if "history.eval_steps" in arrays else 0
+        if m == 0:
+            arrays.setdefault("history.eval_steps", np.zeros(0, np.int64))
+            arrays.setdefault("history.eval_utilities", np.zeros((0, n)))
+        shapes = {"undiscounted": ((e, n), np.float64), "discounted": ((e, n), np.float64),
+                  "mean_loss": ((e, n), np.float64), "lengths": ((e,), np.int64),
+                  "eval_steps": ((m,), np.int64), "eval_utilities": ((m, n), np.float64)}
+        h = {key: self.array(name, *shapes[key], finite=key != "mean_loss")
+             for key, name in _HISTORY}
+        self.in_range("history.lengths", h["lengths"], 1, COUNT_MAX // max(e, 1))
+        steps = int(h["lengths"].sum())
+        if meta.get("env_steps", steps) != steps:
+            self.fail(f"metadata env_steps = {reprlib.repr(meta['env_steps'])} differs from "
+                      f"the {steps} steps of its episodes")
+        self.in_range("history.eval_steps", h["eval_steps"], 0, steps + 1)
+        if np.any(np.diff(h["eval_steps"]) < 0):
+            self.fail("array 'history.eval_steps' is not in increasing order")
+        return h
 
 
 class GreedyPolicy(Policy):

@@ -230,9 +230,23 @@ class PGLearner(Learner):
         own["baseline"] = self.baseline
         for key, arr in own.items():
             arr[...] = reader.array(key, arr.shape, arr.dtype)
+            if key.endswith(".v"):                   # Adam's second moments
+                reader.nonneg(key, arr)
         self.baseline_len = reader.meta_get(meta, "baseline_len", int, lo=0)
         if self.baseline_len > self.horizon:
             reader.fail(f"baseline_len {self.baseline_len} exceeds the horizon {self.horizon}")
+        episodes = reader.meta_get(meta, "episode", int, lo=0)
         for a, t in zip(self.agent_names, reader.counts(meta, "opt_t", len(self.agent_names))):
+            if t != episodes:
+                reader.fail(f"metadata opt_t = {t} of {a!r} differs from the {episodes} "
+                            f"episodes (one Adam step per episode)")
             self.optimizers[a].t = t
         self.rng = rng_from_state(reader.meta_get(meta, "rng", dict), reader)
+
+    @classmethod
+    def _check_sizes(cls, meta, reader, names, config):
+        sizes = (reader.meta_get(meta, "obs_dim", int, lo=1), *config.hidden_sizes, N_ACTIONS)
+        n_params = sum((a + 1) * b for a, b in zip(sizes[:-1], sizes[1:]))
+        reader.expect_shapes({"baseline": (len(names), reader.meta_get(meta, "horizon", int,
+                                                                       lo=1)),
+                              **{f"net.{a}": (n_params,) for a in names}})

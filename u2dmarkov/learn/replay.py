@@ -96,15 +96,38 @@ class RingBuffer:
         """Set the arrays and counters from a checkpoint written from :meth:`arrays` and
         :meth:`state` (``meta`` holding the counters; ``reader`` a
         :class:`u2dmarkov.util.checkpoint.Reader`, which fails on any mismatch)."""
+        size = reader.meta_get(meta, "size", int, lo=0, prefix=prefix)
+        position = reader.meta_get(meta, "position", int, lo=0, prefix=prefix)
+        if size > self.capacity or position >= self.capacity:
+            reader.fail(f"replay counters {prefix}size={size}, position={position} exceed "
+                        f"the capacity {self.capacity}")
+        if size < self.capacity and position != size:
+            reader.fail(f"replay counters {prefix}size={size}, position={position}: a "
+                        f"memory that is not full has its next record at its size")
         for name in self.fields:
             arr = getattr(self, name)
             arr[...] = reader.array(f"{prefix}{name}", arr.shape, arr.dtype)
-        size = reader.meta_get(meta, "size", int, lo=0)
-        position = reader.meta_get(meta, "position", int, lo=0)
-        if size > self.capacity or position >= self.capacity:
-            reader.fail(f"replay counters size={size}, position={position} exceed the "
-                        f"capacity {self.capacity}")
+        self._check_records(reader, prefix, size)
         self.size, self.position = size, position
+
+    def _check_records(self, reader, prefix, size):
+        """The values of a restored replay memory (fields ``action``, ``next_mask``,
+        ``terminal``, if present): every action an index into the masks' last axis (a
+        negative or too large one would be read as another action, or fail in the middle
+        of an update), and every stored non-terminal record with an available next action
+        (its target's max would be -inf)."""
+        if "action" not in self.fields or "next_mask" not in self.fields:
+            return
+        mask = self.next_mask
+        reader.in_range(f"{prefix}action", self.action, 0, mask.shape[-1])
+        live = mask[:size].any(axis=-1)
+        if "terminal" in self.fields:
+            term = self.terminal[:size]
+            live |= term.reshape(term.shape + (1,) * (live.ndim - 1))
+        if not live.all():
+            idx = tuple(int(i) for i in np.argwhere(~live)[0])
+            reader.fail(f"array {prefix + 'next_mask'!r} has no available action at index "
+                        f"{idx} of a non-terminal record")
 
 
 class ReplayMemory(RingBuffer):

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..game.env import N_ACTIONS, as_lattice_env
 from ..game.policies import masked_argmax_rows
-from ..util.checkpoint import rng_from_state, rng_state
+from ..util.checkpoint import COUNT_MAX, rng_from_state, rng_state
 from ..util.checks import as_int, as_lr, as_masks, as_real
 from .learner import ConfigBase, Learner, as_discount, env_discount
 
@@ -181,4 +181,9 @@ class IQLLearner(Learner):
         for key, q in self.policy_arrays().items():
             q[...] = reader.array(key, q.shape, q.dtype)
         self.rng = rng_from_state(reader.meta_get(meta, "rng", dict), reader)
+
+    @classmethod
+    def _check_sizes(cls, meta, reader, names, config):
+        n_points = reader.counts(meta, "n_points", len(names), hi=COUNT_MAX)
+        reader.expect_shapes({f"q.{a}": (n, N_ACTIONS) for a, n in zip(names, n_points)})
 

@@ -53,8 +53,10 @@ from .pg import PGLearner
 from .tabular import IQLLearner
 
 __all__ = ["ALGOS", "COMMAND_ALGOS", "LEARNERS", "TRAIN_BLAS_THREADS", "STOP_TRAINING",
-           "TrainResult", "train", "learner_config", "fit", "blas_pinned", "ExactResult",
-           "solve_exact", "with_subchannels", "best_response_fraction"]
+           "TRAIN_MAX_UAVS", "TRAIN_MAX_CYCLES", "TRAIN_MAX_UAV_STEPS", "SOLVE_MAX_ROUNDS",
+           "check_train_sizes", "identity_differences", "MISSING", "TrainResult", "train", "learner_config", "fit",
+           "blas_pinned", "ExactResult", "solve_exact", "with_subchannels",
+           "best_response_fraction"]
 
 #: The learners :func:`train` runs (and ``u2dmarkov train --algo`` besides ``vi``).
 ALGOS = ("dqn", "shared_dqn", "vdn", "pg", "iql")
@@ -78,6 +80,47 @@ _IQL_EPSILON_FRACTION = (4, 5)
 #: the thread count, so one fixed count also makes every caller (``u2dmarkov train``, the
 #: figures, a sweep worker) give the same run.
 TRAIN_BLAS_THREADS = 1
+
+#: The most UAVs :func:`train` trains: every learner keeps a network (or table) per UAV on
+#: the ``3 N`` joint state, so the learners grow like ``N^2`` (a DQN team of 100 holds about
+#: 1.5 GB of networks and replay memory at the paper's settings) and each step updates all
+#: ``N``; the paper's figures have at most 10.
+TRAIN_MAX_UAVS = 100
+#: The longest episode ``C`` [cycles] :func:`train` trains on (the paper's: 30): the final
+#: greedy evaluation and the best-response references solve ``C``-cycle problems over the
+#: whole lattice, and PG keeps a baseline per cycle.
+TRAIN_MAX_CYCLES = 1000
+#: The largest budget :func:`train` runs, in UAV-steps (``budget x N``): every UAV acts and
+#: learns in every environment step, and the history keeps a row per episode and UAV;
+#: 10^8 is about 10^7 steps of a 10-UAV team, a hundred times the paper's longest runs.
+TRAIN_MAX_UAV_STEPS = 10 ** 8
+#: The most best-response rounds of :func:`solve_exact` (each solves the ``C``-cycle
+#: problem of every UAV).
+SOLVE_MAX_ROUNDS = 1000
+
+
+def check_train_sizes(n_uavs, max_cycles, budget, names=("n_uavs", "max_cycles", "budget")):
+    """``ValueError`` (naming ``names``) unless ``n_uavs <= TRAIN_MAX_UAVS``, ``max_cycles
+    <= TRAIN_MAX_CYCLES`` and ``budget x n_uavs <= TRAIN_MAX_UAV_STEPS``; what
+    :func:`train` checks, for a caller to check before it builds the environment.
+
+    Examples
+    --------
+    >>> check_train_sizes(2, 30, 10 ** 9)
+    Traceback (most recent call last):
+    ...
+    ValueError: budget must be at most 50000000 environment steps for 2 UAVs (TRAIN_MAX_UAV_STEPS = 100000000 UAV-steps), got 1000000000
+    """
+    n = as_int(n_uavs, names[0], 1, TRAIN_MAX_UAVS,
+               why="TRAIN_MAX_UAVS: the learners grow like N^2")
+    as_int(max_cycles, names[1], 1, TRAIN_MAX_CYCLES,
+           why="TRAIN_MAX_CYCLES: C-cycle exact references over the lattice")
+    budget = as_int(budget, names[2], 1)
+    if budget * n > TRAIN_MAX_UAV_STEPS:
+        raise ValueError(f"{names[2]} must be at most {TRAIN_MAX_UAV_STEPS // n} environment "
+                         f"steps for {n} UAV{'s' if n > 1 else ''} (TRAIN_MAX_UAV_STEPS = "
+                         f"{TRAIN_MAX_UAV_STEPS} UAV-steps), got {budget}")
+
 
 #: Returned by a :func:`fit` callback to stop training (a unique object: no other return
 #: value, True included, stops it; a progress bar's ``update()`` returns True when it
@@ -194,7 +237,7 @@ class TrainResult(History):
 
 def train(algo_or_config, env, budget, seed, *, eval_every=None, on_episode=None,
           checkpoint_path=None, checkpoint_every=None, on_checkpoint=None,
-          resume_from=None) -> TrainResult:
+          resume_from=None, identity=None) -> TrainResult:
     """Train a learner on ``env`` for ``budget`` environment steps and evaluate it greedily.
 
     The one way into training: it resolves the configuration, builds or resumes the
@@ -229,11 +272,20 @@ def train(algo_or_config, env, budget, seed, *, eval_every=None, on_episode=None
         Episodes between periodic checkpoints.
     on_checkpoint : callable, optional
         ``on_checkpoint(learner)`` after every checkpoint written.
-    resume_from : path, optional
+    resume_from : path or Learner, optional
         Continue the run saved there (a checkpoint of the same learner and seed; with a
         configuration given it must equal the saved one, with an algorithm name the saved
-        one is used).  A run cut at a checkpoint and resumed equals the uninterrupted run
-        bit for bit.
+        one is used), or the run of a learner already loaded from one
+        (:meth:`~u2dmarkov.learn.learner.Learner.load`).  A run cut at a checkpoint and
+        resumed equals the uninterrupted run bit for bit.
+    identity : dict, optional
+        What the run is trained on, as the caller states it (a JSON object: e.g. its
+        settings and ``Params``), kept in every checkpoint
+        (:attr:`~u2dmarkov.learn.learner.Learner.identity`); a run that resumes a
+        checkpoint with an identity must give an equal one (``ValueError`` naming the
+        fields that differ).  Sizes are bounded: ``env.n_uavs <=`` :data:`TRAIN_MAX_UAVS`,
+        ``env.max_cycles <=`` :data:`TRAIN_MAX_CYCLES`, ``budget x N <=``
+        :data:`TRAIN_MAX_UAV_STEPS` (:func:`check_train_sizes`).
 
     Returns
     -------
@@ -257,7 +309,12 @@ def train(algo_or_config, env, budget, seed, *, eval_every=None, on_episode=None
     """
     as_lattice_env(env)
     budget = as_int(budget, "budget", 1)
+    check_train_sizes(env.n_uavs, env.max_cycles, budget,
+                      ("env.n_uavs", "env.max_cycles", "budget"))
     seed = as_int(seed, "seed", 0)
+    if identity is not None and not isinstance(identity, dict):
+        raise TypeError(f"identity must be a dict (a JSON object), got "
+                        f"{type(identity).__name__}")
     algo, config = _algo_and_config(algo_or_config, budget, seed, resume_from)
     if eval_every is not None:
         eval_every = as_int(eval_every, "eval_every", 1)
@@ -265,6 +322,7 @@ def train(algo_or_config, env, budget, seed, *, eval_every=None, on_episode=None
         if fn is not None and not callable(fn):
             raise TypeError(f"{name} must be callable, got {type(fn).__name__}")
     learner = _start(LEARNERS[algo], env, config, seed, budget, resume_from)
+    _bind_identity(learner, identity, resume_from)
 
     t0 = time.perf_counter()
     fit(learner, env, budget=budget, callback=_episode_callback(on_episode),
@@ -295,7 +353,16 @@ def _start(cls, env, config, seed, budget, resume_from):
     ``resume_from`` (same seed, at most ``budget`` steps done, the same discount)."""
     if resume_from is None:
         return cls.from_env(env, config, seed)
-    learner = cls.load(resume_from, config)
+    if isinstance(resume_from, Learner):
+        learner = resume_from
+        if type(learner) is not cls:
+            raise ValueError(f"resume_from is a {type(learner).__name__}, not a "
+                             f"{cls.__name__}")
+        if config is not None and learner.config.differences(learner._config(config)):
+            raise ValueError("config does not match the resumed learner's: " + "; ".join(
+                learner.config.differences(learner._config(config))))
+    else:
+        learner = cls.load(resume_from, config)
     if learner.seed != seed:
         raise ValueError(f"seed {seed} differs from the checkpoint's seed {learner.seed}")
     if learner.env_steps > budget:
@@ -304,6 +371,45 @@ def _start(cls, env, config, seed, budget, resume_from):
                          f"the total)")
     learner._bind_discount(env)
     return learner
+
+
+def _bind_identity(learner, identity, resume_from):
+    """Give a new learner its run's ``identity``; a resumed one keeps its own, which must
+    equal ``identity`` if both are known."""
+    if identity is None:
+        return
+    saved = learner.identity
+    if saved is not None and saved != identity:
+        diff = [f"{where}: {a!r} in the checkpoint, {b!r} now"
+                for where, a, b in identity_differences(saved, identity)]
+        raise ValueError(f"the checkpoint {resume_from!s} was trained on another run: "
+                         + "; ".join(diff[:5]) + ("; ..." if len(diff) > 5 else ""))
+    learner.identity = identity
+
+
+#: What :func:`identity_differences` reports for a key one side lacks.
+MISSING = "<missing>"
+
+
+def identity_differences(saved, given, path="") -> list:
+    """``[(where, saved value, given value), ...]`` for every leaf where two JSON values
+    differ, objects compared key by key (``where`` like ``"run.seed"``; a key one side
+    lacks has :data:`MISSING` there).
+
+    Examples
+    --------
+    >>> identity_differences({"run": {"seed": 0, "k": 2}}, {"run": {"seed": 1, "k": 2}})
+    [('run.seed', 0, 1)]
+    """
+    if isinstance(saved, dict) and isinstance(given, dict):
+        out = []
+        for key in sorted(set(saved) | set(given), key=str):
+            where = f"{path}.{key}" if path else str(key)
+            out.extend(identity_differences(saved.get(key, MISSING),
+                                            given.get(key, MISSING), where))
+        return out
+    same = saved == given and type(saved) is type(given)
+    return [] if same else [(path, saved, given)]
 
 
 def _episode_callback(on_episode):
@@ -511,7 +617,8 @@ def solve_exact(env, max_rounds=1) -> ExactResult:
     """The exact optimum of one UAV (``N = 1``: value iteration, :func:`solve_uav`) or
     iterated best response (``N > 1``: :func:`iterated_best_response` with ``max_rounds``)."""
     as_lattice_env(env)
-    max_rounds = as_int(max_rounds, "max_rounds", 1)
+    max_rounds = as_int(max_rounds, "max_rounds", 1, SOLVE_MAX_ROUNDS,
+                        why="SOLVE_MAX_ROUNDS: each round solves every UAV's problem")
     if env.n_uavs == 1:
         opt = solve_uav(env, 0, "hover")
         moves = np.asarray(opt.actions).reshape(-1, 1)
