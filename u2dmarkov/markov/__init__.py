@@ -6,7 +6,8 @@
 * :mod:`~u2dmarkov.markov.focal`: the same chain seen from one UAV;
 * :mod:`~u2dmarkov.markov.cycle`: ``cycle()``, the reward and the utility (the outer chain);
 * :mod:`~u2dmarkov.markov.simulate`: the Monte Carlo of the chain and of the whole protocol;
-* :mod:`~u2dmarkov.markov.maps`: Fig. 9 maps and switching points.
+* :mod:`~u2dmarkov.markov.mapwork`, :mod:`~u2dmarkov.markov.maps`: the work of a Fig. 9 map
+  counted before it is done, the maps and switching points.
 
 It imports only :mod:`u2dmarkov.model` and :mod:`u2dmarkov.util` (docs/architecture.md).
 """

@@ -40,7 +40,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .inputs import PROB_SUM_TOL, _SMALL, _check_inputs, _check_max_work, _check_scores
+# CHAIN_MAX_WORK is defined beside the other inputs' checks (light to import: the
+# command line counts a map's work against it before loading the chain)
+from .inputs import (CHAIN_MAX_WORK, PROB_SUM_TOL, _SMALL, _check_inputs, _check_max_work,
+                     _check_scores)
 from .matrix import MATRIX_MAX_UAVS, ROW_SUM_TOL, _matrix_kernel
 from ..util.checks import as_choice, as_int, as_real_array, frozen
 
@@ -53,15 +56,6 @@ _COMPACT_ABOVE = 16
 #: Algorithms of :func:`absorption` (``algorithm=``).
 ALGORITHMS = ("recursion", "matrix")
 
-#: Work budget of the recursion and of :func:`u2dmarkov.markov.focal.focal_absorption`:
-#: the number of (frame, pending set, outcome) branches they may visit.  The reachable
-#: pending sets grow like ``2^(K t)`` with the frame ``t`` until they fill the ``2^m``
-#: subsets of the ``m`` UAVs that can be served, so long transmission parts with many
-#: candidates run away
-#: (v0.1.0: T_t = 15, N = 20, K = 2 took 9 s and 660 MB; larger never ended).  At
-#: ~1-2 us a branch the budget is spent in well under a second, then a ``ValueError``
-#: names it and the alternatives; ``max_work=`` raises it for one call.
-CHAIN_MAX_WORK = 250_000
 
 
 # --------------------------------------------------------------------------- results

@@ -14,7 +14,17 @@ import numpy as np
 
 from ..util.checks import as_int, as_probability, as_real_array
 
-__all__ = ["PROB_SUM_TOL"]
+__all__ = ["PROB_SUM_TOL", "CHAIN_MAX_WORK"]
+
+#: Work budget of the recursion (:mod:`u2dmarkov.markov.inner`, which exports it) and of :func:`u2dmarkov.markov.focal.focal_absorption`:
+#: the number of (frame, pending set, outcome) branches they may visit.  The reachable
+#: pending sets grow like ``2^(K t)`` with the frame ``t`` until they fill the ``2^m``
+#: subsets of the ``m`` UAVs that can be served, so long transmission parts with many
+#: candidates run away
+#: (v0.1.0: T_t = 15, N = 20, K = 2 took 9 s and 660 MB; larger never ended).  At
+#: ~1-2 us a branch the budget is spent in well under a second, then a ``ValueError``
+#: names it and the alternatives; ``max_work=`` raises it for one call.
+CHAIN_MAX_WORK = 250_000
 
 #: Slack allowed on ``PU + PC <= 1``.  Upstream, ``PU + PC = P_ts`` holds to rounding
 #: and ``P_ts = 1 - (1 - P^u)(1 - P^c) <= 1``, so ``PU + PC`` can exceed 1 by a couple

@@ -63,6 +63,7 @@ from scipy.optimize import brentq
 from .cycle import reward
 from .inner import clip_rounding
 from .focal import focal_absorption_kernel
+from .mapwork import check_map_work, disc_points
 from ..model.link import MODE_METHODS, build_link_state
 from ..model.params import H_MODEL_MAX, H_MODEL_MIN, Params, as_params
 from ..model.sensing import ssp_cycle
@@ -227,6 +228,7 @@ def plane_map(device=FIG9A_DEVICE, target=FIG9A_TARGET, altitude=100.0, params=N
     (13, True)
     """
     p, method, altitude, n, threshold = _map_args(params, method, altitude, grid, threshold)
+    check_map_work(p, disc_points(n))
     device = as_ground_positions(device, "device")
     target = as_ground_positions(target, "target")
     if device.shape != (3,) or target.shape != (3,):
@@ -267,6 +269,7 @@ def line_map(altitude=100.0, params=None, grid=201, seed=0, threshold=DOMINANCE_
     (9, 2)
     """
     p, method, altitude, n, threshold = _map_args(params, method, altitude, grid, threshold)
+    check_map_work(p, n * n)
     ray_deg = as_real(ray_deg, "ray_deg")
     t0 = time.perf_counter()
     ax = np.linspace(0.0, p.cell_radius, n)

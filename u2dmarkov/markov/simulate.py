@@ -58,11 +58,28 @@ from ..model.sensing import cycle_positions, ssp_frame
 from ..util.checks import as_int, as_rng, frozen
 
 __all__ = ["ChainEstimate", "simulate_chain", "ProtocolEstimate", "simulate_protocol",
-           "PROTOCOL_CHUNK"]
+           "PROTOCOL_CHUNK", "SIMULATE_MAX_DRAWS", "PROTOCOL_MAX_CHUNK_CELLS"]
 
 #: Runs are simulated in chunks of about this many (run, UAV) cells to bound memory;
 #: the chunking depends only on ``(n_runs, N)``, so a seed still fixes the result.
 _CHUNK_CELLS = 1 << 21
+#: The most (run, UAV, frame) cells one call simulates: 10^10, about 7 minutes at the
+#: ~2.4e7 cells/s measured here (6e5 runs/s at N = 10, 4 frames); ``n_runs`` beyond it is
+#: refused before any draw (a million runs of the paper's cycle are 4e7).
+SIMULATE_MAX_DRAWS = 10 ** 10
+#: The most (run, UAV) cells of one chunk of :func:`simulate_protocol` (``chunk x N``):
+#: 2^22, about 400 MB of working arrays (~100 bytes a cell).
+PROTOCOL_MAX_CHUNK_CELLS = 1 << 22
+
+
+def _check_draws(n_runs, n, frames):
+    """``n_runs`` unless ``n_runs x N x frames`` is over :data:`SIMULATE_MAX_DRAWS`."""
+    if n_runs * n * frames > SIMULATE_MAX_DRAWS:
+        raise ValueError(f"n_runs must be at most {max(SIMULATE_MAX_DRAWS // (n * frames), 1):,} "
+                         f"for N = {n} UAVs over {frames} frames (SIMULATE_MAX_DRAWS = "
+                         f"{SIMULATE_MAX_DRAWS:.0e} run-UAV-frame cells, ~7 min), got "
+                         f"{n_runs:,}")
+    return n_runs
 
 
 @dataclass(frozen=True)
@@ -106,7 +123,8 @@ def simulate_chain(PU, PC, n_subchannels, n_runs, rng):
     n_subchannels : int
         ``K >= 1``.
     n_runs : int
-        Number of independent runs, ``>= 1``.
+        Number of independent runs, ``>= 1``; ``n_runs x N x T_t`` at most
+        :data:`SIMULATE_MAX_DRAWS` (``ValueError`` before any draw).
     rng : numpy.random.Generator, SeedSequence or int
         The only source of randomness; the same seed gives the same result.
 
@@ -123,7 +141,7 @@ def simulate_chain(PU, PC, n_subchannels, n_runs, rng):
     True
     """
     pu, pc, k = _check_inputs(PU, PC, n_subchannels)
-    n_runs = as_int(n_runs, "n_runs", 1)
+    n_runs = _check_draws(as_int(n_runs, "n_runs", 1), pu.shape[1], pu.shape[0])
     rng = as_rng(rng)
     n = pu.shape[1]
     chunk = max(1, _CHUNK_CELLS // n)
@@ -290,11 +308,13 @@ def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=P
         ``N`` (the UAV axis) must equal ``params.n_uavs``; ``K = params.n_subchannels``;
         ``None`` means ``Params()``.
     n_runs : int
-        Number of independent cycles, ``>= 1``.
+        Number of independent cycles, ``>= 1``; ``n_runs x N x T_c`` at most
+        :data:`SIMULATE_MAX_DRAWS` (``ValueError`` before any draw).
     rng : numpy.random.Generator, SeedSequence or int
         The only source of randomness.
     chunk : int
-        Runs simulated at once (memory ~ ``100 chunk N`` bytes).  The result is fixed by
+        Runs simulated at once (memory ~ ``100 chunk N`` bytes; ``chunk x N`` at most
+        :data:`PROTOCOL_MAX_CHUNK_CELLS`).  The result is fixed by
         ``(rng's seed, n_runs, chunk)``; a different ``chunk`` gives a different (equally
         valid) sample.
 
@@ -328,8 +348,9 @@ def simulate_protocol(start, end, devices, targets, params, n_runs, rng, chunk=P
     True
     """
     p = as_params(params)
-    n_runs = as_int(n_runs, "n_runs", 1)
-    chunk = as_int(chunk, "chunk", 1)
+    n_runs = _check_draws(as_int(n_runs, "n_runs", 1), p.n_uavs, p.t_cycle)
+    chunk = as_int(chunk, "chunk", 1, max(PROTOCOL_MAX_CHUNK_CELLS // p.n_uavs, 1),
+                   why="PROTOCOL_MAX_CHUNK_CELLS: the (run, UAV) cells of a chunk")
     rng = as_rng(rng)
     start, end, devices, targets = as_cycle_geometry(start, end, devices, targets, p,
                                                      batch=False)

@@ -27,8 +27,8 @@ from ..util.checks import (as_choice, as_ground_positions, as_int, as_positions,
 
 __all__ = ["Params", "H_MODEL_MIN", "H_MODEL_MAX", "dbm_to_mw", "FADING_CONVENTIONS",
            "RICE_K_MODELS", "POWER_DBM_RANGE", "NOISE_DBM_RANGE", "FC_GHZ_RANGE", "R_TH_MAX",
-           "RICE_K_DB_RANGE", "RICE_K_HEIGHT", "DEFAULT", "as_params", "as_uav_positions",
-           "as_cycle_geometry"]
+           "RICE_K_DB_RANGE", "RICE_K_HEIGHT", "CELL_RADIUS_MAX", "DEFAULT", "as_params",
+           "as_uav_positions", "as_cycle_geometry"]
 
 #: UMi-AV model validity in UAV height [m]: ``22.5 < h <= 300`` (TR 36.777 Table B-1).
 H_MODEL_MIN = 22.5
@@ -52,6 +52,11 @@ NOISE_DBM_RANGE = (-200.0, 0.0)
 FC_GHZ_RANGE = (0.1, 100.0)
 R_TH_MAX = 50.0
 RICE_K_DB_RANGE = (-30.0, 60.0)
+#: The largest cell radius [m]: 10 km, twenty times the paper's 500 m and far beyond the
+#: small cells the UMi-AV model describes, so that every geometry of the cell (the maps'
+#: grids, the lattice, distances and path losses) is finite and computable (a radius of
+#: 1e308 m made the maps' axes overflow to NaN).
+CELL_RADIUS_MAX = 10_000.0
 #: ``rice_k_model = "height"``: ``K_dB(h) = slope lg h + offset`` (TR 36.777 UMa-AV,
 #: Alternative 2 mean); the compiled kernel evaluates the same constants.
 RICE_K_HEIGHT = (4.217, 5.787)
@@ -123,7 +128,8 @@ class Params:
     v_max: float = 5.4
     """Maximum UAV speed ``v_max`` [m/s], > 0."""
     cell_radius: float = 500.0
-    """Radius of the circular cell around the BS [m], > 0."""
+    """Radius of the circular cell around the BS [m], in (0, ``CELL_RADIUS_MAX``] =
+    (0, 10 000]."""
     rice_k_db: float = 15.0
     """Rician factor of the LoS air-to-ground link ``K_ri`` [dB], in [-30, 60].
 
@@ -145,8 +151,9 @@ class Params:
         _real_field("h_bs", self.h_bs, 0.0, H_MODEL_MIN, lo_open=True,
                     what=f"in (0, {H_MODEL_MIN}] m (below every UAV height of the model)")
         _real_field("r_th", self.r_th, 0.0, R_TH_MAX, lo_open=True)
-        for name in ("sensing_factor", "frame_s", "delta", "v_max", "cell_radius"):
+        for name in ("sensing_factor", "frame_s", "delta", "v_max"):
             _real_field(name, getattr(self, name), 0.0, lo_open=True)
+        _real_field("cell_radius", self.cell_radius, 0.0, CELL_RADIUS_MAX, lo_open=True)
         _real_field("discount", self.discount, 0.0, 1.0)
         for name in ("h_min", "h_max", "h_start"):
             _real_field(name, getattr(self, name), H_MODEL_MIN, H_MODEL_MAX, lo_open=True,

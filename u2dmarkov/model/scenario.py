@@ -19,10 +19,10 @@ Example (TOML)::
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from .params import Params
+from ..util.checks import parse_json
 
 __all__ = ["load_scenario", "params_from"]
 
@@ -37,11 +37,8 @@ def _read(path):
         raise ValueError(f"scenario file {str(path)!r} is not UTF-8 text (byte "
                          f"{exc.object[exc.start]:#04x} at offset {exc.start})") from None
     suffix = path.suffix.lower()
-    if suffix == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"scenario file {str(path)!r} is not valid JSON: {exc}") from None
+    if suffix == ".json":           # nesting bounded, a repeated key refused (JSON would
+        data = parse_json(text, f"scenario file {str(path)!r}")     # keep the last one)
     elif suffix == ".toml":
         import tomllib
 
