@@ -18,10 +18,13 @@ Writes into ``DIR`` (checked before any work; temporary files of killed runs are
   metadata inside, written atomically (unique temp file + rename).
 * ``checkpoint.json`` -- metadata (:data:`METADATA_VERSION`): ``run`` (algo, seeds, the
   ``budget`` in environment steps and its ``episodes`` as first planned, ``max_cycles``,
-  hidden, lr, devices/targets if given), every ``Params`` field, the learner's config,
-  ``checkpoint_episode`` (the episodes in ``checkpoint.npz``) and, once finished,
-  ``result``.  Written right after *every* checkpoint, so a run killed after a periodic
-  checkpoint resumes from it.
+  hidden, lr, devices/targets if given, ``checkpoint_every``), every ``Params`` field, the
+  learner's config, ``checkpoint_episode`` (the episodes in ``checkpoint.npz``) and, once
+  finished, ``result``.  Written right after *every* checkpoint, so a run killed after a
+  periodic checkpoint resumes from it.  ``checkpoint.npz`` carries the run's identity too
+  (``run`` without the plan and the period, and ``Params``:
+  :attr:`u2dmarkov.learn.learner.Learner.identity`), so the two files are cross-checked on
+  ``--resume``.
 * ``returns.csv`` -- per training episode the total and per-UAV discounted return (``vi``:
   per IBR round, or the one exact solve).
 * ``training_curve.png`` -- that curve, its moving average and the final greedy utility.
@@ -36,7 +39,8 @@ Decisions:
 
 * ``--seed`` seeds the learner; the topology (devices and targets uniform in the disc) uses
   ``--topology-seed`` (default: the same value).  ``--device``/``--target`` (repeated, one
-  pair per UAV) give the topology instead; ``N`` is then their number.
+  pair per UAV) give the topology instead; ``N`` is then their number, and
+  ``--topology-seed`` (which they replace) is refused beside them.
 * The budget is counted in environment steps (:mod:`u2dmarkov.learn.learner`): ``--budget STEPS``,
   or ``--episodes E`` for ``E * C`` steps (one or the other).  A budget that is not a
   multiple of ``C`` ends with the last episode cut at the budget.
@@ -57,6 +61,21 @@ Decisions:
   total (default: the first run's plan); a larger total than first planned extends the run
   with the first run's schedule (not possible after a final episode cut at the budget).
   Settings not given are taken from ``checkpoint.json``; settings given must equal it.
+  ``--checkpoint-every`` is the exception: it changes no result, so a value given on
+  resume replaces the stored period (and is stored for the next resume); not given, the
+  stored one is kept (docs/decisions.md, D37).
+* ``--resume`` reads both files field by field before any work: ``checkpoint.json``
+  (:func:`read_metadata`) and the whole learner of ``checkpoint.npz``
+  (:meth:`u2dmarkov.learn.learner.Learner.load`: shapes, dtypes, ranges, counters,
+  generator states, sizes bounded before anything is allocated), then cross-checks them:
+  the run's identity (settings and ``Params``), its seed and the learner's configuration
+  must be equal in both, the checkpoint being authoritative.  Any mismatch or defect is one
+  line naming the file and the field, exit status 2.
+* Sizes are bounded before the environment is built
+  (:func:`u2dmarkov.learn.training.check_train_sizes`): ``--n-uavs`` at most
+  ``TRAIN_MAX_UAVS`` = 100, ``--max-cycles`` at most ``TRAIN_MAX_CYCLES`` = 1000, the
+  budget times ``N`` at most ``TRAIN_MAX_UAV_STEPS`` = 10^8 UAV-steps, and ``vi``'s
+  ``--episodes`` (best-response rounds) at most ``SOLVE_MAX_ROUNDS`` = 1000.
 * A new (not resumed) run into a folder replaces the run there: its old ``checkpoint.json``
   is removed before training, so the folder never pairs one run's metadata with another's
   checkpoint.
@@ -74,7 +93,7 @@ from pathlib import Path
 # about lr, and the paper's weights start below 0.45, so a step of 1 already replaces a
 # network by noise; IQL's alpha is a convex weight, at most 1 by definition)
 from ..util.checks import (LR_MAX, as_choice, as_in_cell, as_int, as_lr, as_real,
-                           file_values)
+                           file_values, parse_json)
 from .common import add_common, explicit_params, lazy_choice, output_dir, point, settings
 
 __all__ = ["add_arguments", "run", "BR_MAX_UAVS", "CHECKPOINT", "METADATA", "RETURNS",
@@ -88,9 +107,11 @@ CHECKPOINT, METADATA, RETURNS, CURVE = ("checkpoint.npz", "checkpoint.json", "re
 _FORMAT = "u2dmarkov.train"
 #: Version of the ``checkpoint.json`` layout (2: ``checkpoint_episode``, planned episodes,
 #: devices/targets, resolved hidden/lr; 3: ``run.budget`` in environment steps and every
-#: learner resumable).  Version 2 files are read too (their budget is episodes x C).
-METADATA_VERSION = 3
-_READS = (2, 3)
+#: learner resumable; 4: ``run.checkpoint_every``, and ``checkpoint.npz`` carries the run's
+#: identity).  Versions 2 and 3 are read too (their budget is episodes x C if missing,
+#: their period unknown: none unless given).
+METADATA_VERSION = 4
+_READS = (2, 3, 4)
 _DEFAULTS = dict(algo=None, episodes=None, budget=None, seed=0, topology_seed=None,
                  max_cycles=30, hidden=None, lr=None, checkpoint_every=None, devices=None,
                  targets=None)
@@ -112,10 +133,12 @@ def add_arguments(p):
                         "required")
     p.add_argument("--episodes", type=int,
                    help="training episodes in all, a budget of episodes x C environment "
-                        "steps (vi: best-response rounds); or --budget")
+                        "steps (vi: best-response rounds, at most 1000); or --budget")
     p.add_argument("--budget", type=int, metavar="STEPS",
                    help="environment steps in all (the last episode is cut at the budget); "
-                        "or --episodes")
+                        "or --episodes.  The budget times N is at most 10^8 UAV-steps and "
+                        "--n-uavs at most 100 (u2dmarkov.learn.training."
+                        "TRAIN_MAX_UAV_STEPS, TRAIN_MAX_UAVS)")
     p.add_argument("--seed", type=int, help="seed of the learner (default 0)")
     p.add_argument("--topology-seed", type=int,
                    help="seed of the devices and targets (default: --seed)")
@@ -124,7 +147,9 @@ def add_arguments(p):
                         "instead of a random topology)")
     p.add_argument("--target", dest="targets", type=point, action="append",
                    help="that UAV's sensing target X,Y [m] (repeat, same order)")
-    p.add_argument("--max-cycles", type=int, help="episode length C [cycles] (default 30)")
+    p.add_argument("--max-cycles", type=int,
+                   help="episode length C [cycles] (default 30, at most 1000: "
+                        "u2dmarkov.learn.training.TRAIN_MAX_CYCLES)")
     p.add_argument("--hidden", type=lazy_choice("u2dmarkov.learn.networks:HIDDEN_PRESETS", int),
                    metavar="Z", help="hidden-layer preset Z, one of u2dmarkov.learn.networks."
                                      "HIDDEN_PRESETS (dqn, shared_dqn, vdn default 3; pg "
@@ -133,7 +158,8 @@ def add_arguments(p):
                    help=f"learning rate in (0, {LR_MAX:g}] (dqn family 1e-3, pg 1e-2, "
                         f"iql alpha 0.5)")
     p.add_argument("--checkpoint-every", type=int,
-                   help="also save the learner every N episodes")
+                   help="also save the learner every N episodes (kept in checkpoint.json: "
+                        "a resumed run keeps the period unless given again)")
     p.add_argument("--resume", metavar="CHECKPOINT",
                    help="continue the run of a checkpoint.npz (any learner but vi)")
     add_common(p)
@@ -175,7 +201,8 @@ def _check_run(run, where):
               "max_cycles": lambda v, name: as_int(v, name, 1),
               "hidden": optional(lambda v, name: as_int(v, name, 0)),
               "lr": optional(as_lr),
-              "devices": _as_points, "targets": _as_points}
+              "devices": _as_points, "targets": _as_points,
+              "checkpoint_every": optional(lambda v, name: as_int(v, name, 1))}
     for key, check in checks.items():
         if key not in run:
             raise ValueError(f"{where}: run.{key} is missing")
@@ -190,9 +217,11 @@ def read_metadata(path):
 
     path = Path(path)
     try:
-        meta = json.loads(path.read_bytes().decode("utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        _fail(path, f"unreadable or not JSON ({exc})")
+        meta = parse_json(path.read_bytes(), "the file")
+    except OSError as exc:
+        _fail(path, f"unreadable ({exc.strerror})")
+    except ValueError as exc:
+        _fail(path, f"unreadable: {exc}")
     if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
         _fail(path, f"not a u2dmarkov train metadata file (format must be {_FORMAT!r})")
     if meta.get("version") not in _READS:
@@ -205,12 +234,16 @@ def read_metadata(path):
         with contextlib.suppress(TypeError, ValueError):
             run["budget"] = as_int(run.get("episodes"), "", 1) * as_int(run.get("max_cycles"),
                                                                         "", 1)
+    if meta["version"] < 4:          # no period stored yet: none unless given
+        run.setdefault("checkpoint_every", None)
     where = f"--resume: {path}"
     with file_values():
         _check_run(run, where)
         as_int(meta.get("checkpoint_episode"), f"{where}: checkpoint_episode", 0)
     if not isinstance(meta.get("params"), dict):
         _fail(path, "field 'params' must be an object of Params fields")
+    if not isinstance(meta.get("config"), (dict, type(None))):
+        _fail(path, "field 'config' must be an object of the learner's configuration")
     try:
         params = Params.from_dict(meta["params"])
     except (TypeError, ValueError) as exc:
@@ -243,29 +276,57 @@ def _resume_settings(args, s):
                              f"{getattr(saved, k)!r}")
     if s["episodes"] is None and s["budget"] is None:
         s["budget"] = run["budget"]
+    if s["checkpoint_every"] is None:    # given: replaces the stored period (D37)
+        s["checkpoint_every"] = run["checkpoint_every"]
     s["planned"] = run                   # the plan that fixed the saved config's schedule
+    s["resumed_meta"] = (meta_path, meta)
     return s, saved
 
 
-def _checkpoint_progress(path):
-    """``(episodes, environment steps)`` in a learner's ``checkpoint.npz`` (its own
-    metadata: authoritative even if the ``checkpoint.json`` beside it lags one checkpoint
-    behind after a kill)."""
-    import numpy as np
+def _load_checkpoint(path, s, params):
+    """The learner of ``checkpoint.npz``, read field by field
+    (:meth:`u2dmarkov.learn.learner.Learner.load`) and cross-checked with the
+    ``checkpoint.json`` beside it (module docstring): ``ValueError`` naming the file and
+    the field.  The checkpoint is authoritative: its own counts say where it stands, even
+    if ``checkpoint.json`` lags one checkpoint behind after a kill."""
+    from ..learn.training import LEARNERS, MISSING, identity_differences
 
+    meta_path, meta = s["resumed_meta"]
     try:
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(z["meta"].tobytes().decode("utf-8"))
-            episode = meta["episode"]
-            steps = meta["env_steps"] if "env_steps" in meta else \
-                int(z["history.lengths"].sum())
-    except Exception as exc:  # noqa: BLE001 -- any defect of the file is one message
-        raise ValueError(f"--resume {path}: checkpoint is corrupt or truncated ({exc})") \
-            from None
-    with file_values():
-        as_int(episode, f"--resume {path}: the checkpoint's episode count", 0)
-        as_int(steps, f"--resume {path}: the checkpoint's environment steps", 0)
-    return episode, steps
+        learner = LEARNERS[s["algo"]].load(path)
+    except MemoryError:
+        raise ValueError(f"--resume {path}: the learner it describes does not fit in "
+                         f"memory") from None
+    except ValueError as exc:
+        raise ValueError(f"--resume: {exc}") from None
+    where = f"--resume: {meta_path}"
+    if learner.identity is None:
+        if meta["version"] >= 4:
+            raise ValueError(f"{where}: a version {meta['version']} file, but {path} "
+                             f"carries no run identity: the two files are not one run's")
+    else:
+        for key, mine, theirs in identity_differences(learner.identity,
+                                                      _identity(s, params)):
+            raise ValueError(f"{where}: {key} = "
+                             f"{'missing' if theirs is MISSING else repr(theirs)} differs "
+                             f"from {'nothing' if mine is MISSING else repr(mine)} in {path} "
+                             f"(the checkpoint is authoritative; restore {METADATA} or "
+                             f"resume another checkpoint)")
+    checks = [("run.seed", learner.seed, s["seed"])]
+    if meta.get("config") is not None:
+        checks += [(f"config.{k}", a, b) for k, a, b in
+                   identity_differences(learner.config.to_dict(), meta["config"])]
+    for key, mine, theirs in checks:
+        if mine != theirs:
+            raise ValueError(f"{where}: {key} = {theirs!r} differs from {mine!r} in {path} "
+                             f"(the checkpoint is authoritative)")
+    return learner
+
+
+def _identity(s, params) -> dict:
+    """The run's identity as ``checkpoint.npz`` keeps it: its settings (``run``, without
+    the plan and the period, which may change) and every ``Params`` field."""
+    return {"run": {k: s[k] for k in _RUN_KEYS}, "params": params.to_dict()}
 
 
 # --------------------------------------------------------------------------- checks
@@ -294,6 +355,7 @@ def _check(s, params):
             s["budget"] = s["episodes"] * s["max_cycles"]
     else:
         as_int(s["budget"], s.name("budget"), 1)
+    s["topology_seed_given"] = s["topology_seed"] is not None
     if s["topology_seed"] is None:
         s["topology_seed"] = s["seed"]
     as_int(s["topology_seed"], s.name("topology_seed"), 0)
@@ -306,8 +368,24 @@ def _check(s, params):
     if s["checkpoint_every"] is not None:
         as_int(s["checkpoint_every"], s.name("checkpoint_every"), 1)
     s["hidden"] = _HIDDEN_DEFAULT.get(algo) if s["hidden"] is None else s["hidden"]
+    _check_sizes(s, params, algo)
     _check_positions(s, params)
     return s
+
+
+def _check_sizes(s, params, algo):
+    """The sizes of the run, bounded before the environment is built
+    (:func:`u2dmarkov.learn.training.check_train_sizes`; ``vi``: its rounds)."""
+    from ..learn.training import SOLVE_MAX_ROUNDS, check_train_sizes
+
+    names = ("--n-uavs", s.name("max_cycles"),
+             s.name("episodes") if s["episodes"] is not None else s.name("budget"))
+    if algo == "vi":
+        as_int(s["episodes"], s.name("episodes"), 1, SOLVE_MAX_ROUNDS,
+               why="SOLVE_MAX_ROUNDS: best-response rounds of vi")
+        check_train_sizes(params.n_uavs, s["max_cycles"], 1, names)
+    else:
+        check_train_sizes(params.n_uavs, s["max_cycles"], s["budget"], names)
 
 
 def _check_positions(s, params):
@@ -315,6 +393,9 @@ def _check_positions(s, params):
     devs, tgts = s["devices"], s["targets"]
     if devs is None and tgts is None:
         return
+    if s.get("planned") is None and s["topology_seed_given"]:
+        raise ValueError(f"{s.name('topology_seed')} does not apply with --device/--target "
+                         f"(they give the topology the seed would draw)")
     devs, tgts = devs or [], tgts or []
     if len(devs) != len(tgts):
         raise ValueError(f"give one --target per --device, got {len(devs)} --device and "
@@ -333,36 +414,38 @@ def _check_positions(s, params):
 # --------------------------------------------------------------------------- run
 def run(args):
     """Run ``u2dmarkov train`` (module docstring); returns the exit status."""
-    s, params, start = _run_settings(args)
+    s, params, resumed = _run_settings(args)
     out = _prepare_out(args)
     env = _make_env(s, params)
-    config = _config(s, resumed=args.resume is not None)
+    config = _config(s, resumed=resumed is not None)
     metadata = _Metadata(s, params, _planned(s))
-    res, seconds = _train(s, env, config, out, args, start, metadata)
+    res, seconds = _train(s, env, config, out, args, resumed, metadata,
+                          _identity(s, params))
     result, n_points = _write_outputs(out, s, params, env, res, seconds, metadata)
     _report(s, params, env, result, n_points, out)
     return 0
 
 
 def _run_settings(args):
-    """The run's checked settings and Params, and the episode its checkpoint resumes from
-    (0 for a new run)."""
+    """The run's checked settings and Params, and the learner its checkpoint holds (read
+    and cross-checked; None for a new run)."""
     s, params = settings(args, _DEFAULTS, point_lists=("devices", "targets"))
     if args.resume is not None:
         s, params = _resume_settings(args, s)
     s = _check(s, params)
     if args.resume is None:
-        return s, params, 0
+        return s, params, None
     if s["algo"] == "vi":
         raise ValueError("--resume does not apply to --algo vi (an exact solver has "
                          "nothing to resume)")
-    start, steps = _checkpoint_progress(args.resume)
-    if s["budget"] < steps:
+    learner = _load_checkpoint(args.resume, s, params)
+    if s["budget"] < learner.env_steps:
         given = f"--budget {s['budget']}" if s["episodes"] is None else \
             f"--episodes {s['episodes']} ({s['budget']} environment steps)"
-        raise ValueError(f"{given} is below the {start} episodes ({steps} environment "
-                         f"steps) already in the checkpoint (it is the total)")
-    return s, params, start
+        raise ValueError(f"{given} is below the {learner.episode} episodes "
+                         f"({learner.env_steps} environment steps) already in the checkpoint "
+                         f"(it is the total)")
+    return s, params, learner
 
 
 def _prepare_out(args):
@@ -417,7 +500,8 @@ class _Metadata:
         return {"format": _FORMAT, "version": METADATA_VERSION,
                 "run": {"episodes": self.planned["episodes"],
                         "budget": self.planned["budget"],
-                        **{k: self.s[k] for k in _RUN_KEYS}},
+                        **{k: self.s[k] for k in _RUN_KEYS},
+                        "checkpoint_every": self.s["checkpoint_every"]},
                 "params": self.params.to_dict(), "config": config_dict,
                 "checkpoint": CHECKPOINT, "checkpoint_episode": checkpoint_episode,
                 "result": result}
@@ -435,15 +519,16 @@ class _Metadata:
                                                     learner.config.to_dict()))
 
 
-def _train(s, env, config, out, args, start, metadata):
-    """Train the learner (or solve, ``vi``) with a progress bar: ``(result, seconds)``."""
+def _train(s, env, config, out, args, resumed, metadata, identity):
+    """Train the learner (or solve, ``vi``) with a progress bar: ``(result, seconds)``;
+    ``resumed``: the learner of ``--resume`` (None for a new run)."""
     from ..learn import training as L
     from ..util.progress import progress
 
     algo = s["algo"]
     total = None if algo == "vi" else -(-s["budget"] // s["max_cycles"])
     bar = progress(range(0), f"train {algo}", total=total, enable=not args.quiet)
-    bar.update(start)
+    bar.update(0 if resumed is None else resumed.episode)
     t0 = time.perf_counter()
     try:
         if algo == "vi":
@@ -454,7 +539,8 @@ def _train(s, env, config, out, args, start, metadata):
                           on_episode=lambda stats: bar.update(1),
                           checkpoint_path=out / CHECKPOINT,
                           checkpoint_every=s["checkpoint_every"],
-                          on_checkpoint=metadata.on_checkpoint(out), resume_from=args.resume)
+                          on_checkpoint=metadata.on_checkpoint(out), resume_from=resumed,
+                          identity=identity)
     finally:
         bar.close()
     return res, time.perf_counter() - t0
