@@ -10,15 +10,26 @@ Prints, per UAV, the per-frame PU and PC and the absorption probabilities
 transition matrices with state labels (``N <=`` :data:`MATRIX_PRINT_MAX_UAVS`; without
 ``--pu/--pc`` the paper's example size with :data:`EXAMPLE_PU`, :data:`EXAMPLE_PC`).  At
 most :data:`MAX_FRAMES` frames come from the command line; the chain's work is bounded by
-the library itself (:data:`u2dmarkov.markov.inner.CHAIN_MAX_WORK`).
+the library itself (:data:`u2dmarkov.markov.inner.CHAIN_MAX_WORK`).  ``--pu``/``--pc`` are
+JSON (nested at most :data:`u2dmarkov.util.checks.JSON_MAX_DEPTH` levels, no repeated keys).
+
+Options the chain would ignore are refused: with ``--pu/--pc``, and for the example of
+``--matrix``, every model parameter but ``--n-subchannels`` (``--n-uavs``, ``--t-trans``:
+the shape of the arrays says N and T_t); for a geometry (``--uav/--dev``) ``--n-uavs`` (N
+is the number of ``--uav``) and the parameters of sensing and of the learning problem,
+which the transmission chain never reads.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import reprlib
 
-from ..util.checks import as_in_cell
-from .common import add_common, point, point_value, settings
+from ..model.params import Params
+from ..util.checks import as_in_cell, parse_json
+from .common import (LEARNING_FIELDS, SENSING_FIELDS, add_common, point, point_value,
+                     refuse_options, settings)
 
 __all__ = ["add_arguments", "run", "EXAMPLE_PU", "EXAMPLE_PC", "MATRIX_PRINT_MAX_UAVS",
            "MAX_FRAMES"]
@@ -36,14 +47,15 @@ MATRIX_PRINT_MAX_UAVS = 4
 MAX_FRAMES = 256
 
 _DEFAULTS = dict(pu=None, pc=None, uavs=None, devices=None, algorithm="recursion")
+_PARAM_FIELDS = tuple(f.name for f in dataclasses.fields(Params))
 
 
 def _json_matrix(text):
     try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
+        return parse_json(text, "the value")
+    except ValueError as exc:
         raise argparse.ArgumentTypeError(f"expected a JSON array like [[0.3,0.5],[0.6,0.2]] "
-                                         f"(frames x UAVs), got {text!r} ({exc.msg})")
+                                         f"(frames x UAVs), got {reprlib.repr(text)}: {exc}")
 
 
 def add_arguments(p):
@@ -83,6 +95,7 @@ def _probabilities(s, params, args):
     given = s["pu"] is not None or s["pc"] is not None
     if geometry and given:
         raise ValueError("give either --pu/--pc or --uav/--dev, not both")
+    _refuse_unused(args, geometry, given)
     k = params.n_subchannels
     if geometry:
         dev = s.name("devices", "--dev")
@@ -110,6 +123,28 @@ def _probabilities(s, params, args):
     if args.matrix:
         return EXAMPLE_PU, EXAMPLE_PC, (k if args.param_n_subchannels else 1)
     raise ValueError("give --pu and --pc, or --uav/--dev pairs, or --matrix")
+
+
+#: The Params fields each way of giving the chain reads: the geometry's mode
+#: probabilities read the link budget, K and T_t (N is the number of --uav); given
+#: --pu/--pc, or the example of --matrix, only K.
+_ONLY_K = tuple(f for f in _PARAM_FIELDS if f != "n_subchannels")
+_NOT_GEOMETRY = ("n_uavs", *SENSING_FIELDS, *LEARNING_FIELDS)
+
+
+def _refuse_unused(args, geometry, given):
+    """Options the chain would ignore are refused (module docstring)."""
+    if geometry:
+        refuse_options(args, _NOT_GEOMETRY, "to the chain of a geometry (N is the number "
+                       "of --uav; the chain reads the link budget, --n-subchannels and "
+                       "--t-trans)")
+    elif given:
+        refuse_options(args, _ONLY_K, "with --pu/--pc (N and T_t are the arrays' shape; of "
+                       "the model's parameters only --n-subchannels applies)")
+    else:
+        refuse_options(args, _ONLY_K, "to the example of --matrix (N = 3, T_t = 2 with "
+                       "illustrative values; of the model's parameters only "
+                       "--n-subchannels applies)")
 
 
 def run(args):

@@ -19,12 +19,13 @@ import dataclasses
 import importlib
 import math
 
-from ..model.params import FADING_CONVENTIONS, RICE_K_MODELS, Params
+from ..model.params import CELL_RADIUS_MAX, FADING_CONVENTIONS, RICE_K_MODELS, Params
 from ..model.scenario import load_scenario, params_from
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED", "UsageError", "Parser",
            "lazy_choice", "point", "point_value", "add_params_options", "add_common",
-           "Settings", "settings", "output_dir", "explicit_params"]
+           "Settings", "settings", "output_dir", "explicit_params", "refuse_options",
+           "LEARNING_FIELDS", "SENSING_FIELDS"]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -34,10 +35,13 @@ class UsageError(Exception):
 
 
 class Parser(argparse.ArgumentParser):
-    """An ``ArgumentParser`` whose errors are one line (:class:`UsageError`), no usage block."""
+    """An ``ArgumentParser`` whose errors are one line (:class:`UsageError`), no usage
+    block, starting like every error of the command: ``u2dmarkov: error: CMD: ...`` (the
+    subcommand named inside)."""
 
     def error(self, message):
-        raise UsageError(f"{self.prog}: error: {message}")
+        command = self.prog.partition(" ")[2]
+        raise UsageError(f"u2dmarkov: error: {command + ': ' if command else ''}{message}")
 
 
 class lazy_choice:
@@ -108,6 +112,13 @@ def point_value(value, name):
 
 _FIELD_TYPES = {"int": int, "float": float, "str": str}
 _FIELD_CHOICES = {"fading": FADING_CONVENTIONS, "rice_k_model": RICE_K_MODELS}
+_FIELD_LIMITS = {"cell_radius": f"; in (0, {CELL_RADIUS_MAX:g}] m"}
+
+#: Params fields of the learning problem only (the lattice, the altitude band, the speed,
+#: the discount): what the maps and the chain never read.
+LEARNING_FIELDS = ("discount", "delta", "h_min", "h_max", "h_start", "v_max")
+#: Params fields of the sensing part of a cycle only.
+SENSING_FIELDS = ("sensing_factor", "frame_s", "t_sense")
 
 
 def add_params_options(parser):
@@ -117,7 +128,8 @@ def add_params_options(parser):
         g.add_argument("--" + f.name.replace("_", "-"), dest="param_" + f.name,
                        type=_FIELD_TYPES[f.type], choices=_FIELD_CHOICES.get(f.name),
                        default=None, metavar=f.name.upper() if f.name not in _FIELD_CHOICES
-                       else None, help=f"Params.{f.name} (default {f.default!r})")
+                       else None, help=f"Params.{f.name} (default {f.default!r}"
+                                       f"{_FIELD_LIMITS.get(f.name, '')})")
 
 
 def add_common(parser, out=True, out_default="."):
@@ -126,7 +138,7 @@ def add_common(parser, out=True, out_default="."):
                         help="JSON or TOML file with keys of this command and a 'params' "
                              "table; options on the command line override it")
     if out:
-        parser.add_argument("--out", metavar="DIR", default=out_default,
+        parser.add_argument("--out", metavar="DIR", default=None,
                             help=f"output folder (default: {out_default}); created, and "
                                  "checked before any work")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -137,6 +149,19 @@ def explicit_params(args) -> dict:
     """The :class:`Params` fields given as options on the command line."""
     return {f.name: getattr(args, "param_" + f.name) for f in dataclasses.fields(Params)
             if getattr(args, "param_" + f.name, None) is not None}
+
+
+def refuse_options(args, names, context):
+    """``ValueError`` for the first option of ``names`` given on the command line, which
+    does not apply in ``context`` (``"with --pu/--pc"``): an option that would be ignored
+    is refused, not dropped in silence.  ``names`` are :class:`Params` fields (their
+    ``--option``) or other options' ``dest``; values from a scenario file are not refused
+    (one file may serve several commands)."""
+    given = explicit_params(args)
+    for name in names:
+        if name in given or (not hasattr(args, "param_" + name)
+                             and getattr(args, name, None) not in (None, False)):
+            raise ValueError(f"--{name.replace('_', '-')} does not apply {context}")
 
 
 class Settings(dict):
@@ -193,9 +218,11 @@ def settings(args, defaults, points=(), point_lists=()):
 
 
 def output_dir(path, names=(), option="--out"):
-    """:func:`u2dmarkov.util.files.prepare_output_dir` with the option named in the message."""
+    """:func:`u2dmarkov.util.files.prepare_output_dir` with the option named in the message
+    (``path`` None: the current folder, ``--out``'s default)."""
     from ..util.files import prepare_output_dir
 
+    path = "." if path is None else path
     try:
         return prepare_output_dir(path, names)
     except ValueError as exc:

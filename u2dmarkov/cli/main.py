@@ -25,7 +25,11 @@ targets inside the cell, sizes within :data:`u2dmarkov.cli.maps.MAX_MAP_GRID`,
 :mod:`u2dmarkov.util.checks`, each named by the option or the scenario file's key it came
 from.  Exit statuses: 0 done, 1 the computation failed (training diverged), 2 bad input --
 one line ``u2dmarkov: error: ...`` on stderr, no traceback (``--debug`` shows it) --, 130
-interrupted.  Every file is written atomically (:mod:`u2dmarkov.util.files`).
+interrupted.  Every file is written atomically (:mod:`u2dmarkov.util.files`); a failure
+of the system -- a full disk, a file that cannot be written, memory exhausted -- is one line
+and exit status 1.  An option that does not apply to what the command is asked to do (a
+model parameter the command never reads, ``chain --n-uavs`` beside ``--pu``, ``switching
+--grid`` beside ``--device``, ...) is refused, not ignored (docs/decisions.md, D38).
 
 Each subcommand is a module of this package: :mod:`u2dmarkov.cli.maps` (``map``,
 ``switching``), :mod:`u2dmarkov.cli.chain`, :mod:`u2dmarkov.cli.train`,
@@ -122,6 +126,14 @@ def _error(message):
     print(msg, file=sys.stderr)
 
 
+def _os_error(exc):
+    """An ``OSError`` in one line: what failed, where."""
+    where = f": {exc.filename!r}" if exc.filename is not None else ""
+    if exc.strerror:
+        return f"{exc.strerror} [errno {exc.errno}]{where}"
+    return f"{type(exc).__name__}: {exc}"
+
+
 def _silence_stdout():
     """After a broken pipe: point stdout at /dev/null so the exit flush stays quiet."""
     try:
@@ -136,8 +148,10 @@ def main(argv=None):
     """Entry point of ``u2dmarkov``; returns the exit status.
 
     0 done; 1 the computation failed (an ``ArithmeticError`` such as
-    ``u2dmarkov.learn.optim.DivergenceError``: one line on stderr); 2 bad input (one line on stderr,
-    no traceback: bad options, files, sizes, a closed output pipe); 130 interrupted (Ctrl-C).
+    ``u2dmarkov.learn.optim.DivergenceError``, an ``OSError`` such as a full disk, a
+    ``MemoryError``: one line on stderr); 2 bad input (one line on stderr, no traceback:
+    bad options, files, sizes, a closed output pipe); 130 interrupted (Ctrl-C).  Every
+    error line starts ``u2dmarkov: error:`` (argparse's too, naming the subcommand).
     ``--debug`` re-raises instead.
     """
     argv = _join_negative_points(sys.argv[1:] if argv is None else list(argv))
@@ -165,6 +179,19 @@ def main(argv=None):
         if debug:
             raise
         _error(f"{type(exc).__name__}: {exc}")
+        return EXIT_FAILED
+    except OSError as exc:              # the disk full, a file that cannot be written...
+        if debug:
+            raise
+        _error(f"{_os_error(exc)}; every file is written atomically, so none was left "
+               f"half-written")
+        return EXIT_FAILED
+    except (MemoryError, RecursionError) as exc:
+        if debug:
+            raise
+        what = "out of memory" if isinstance(exc, MemoryError) else "too deeply nested"
+        _error(f"{what} ({type(exc).__name__}{': ' + str(exc) if str(exc) else ''}); use "
+               f"smaller sizes")
         return EXIT_FAILED
     except KeyboardInterrupt:
         if debug:

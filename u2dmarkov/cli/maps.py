@@ -11,14 +11,22 @@
 and writes ``STEM.png`` and its table ``STEM.csv.gz``; ``switching`` finds where PU - PC
 changes sign along device-BS lines (:func:`u2dmarkov.markov.maps.switching_table`), for one
 ``--device`` (printed) or a grid of devices (``STEM.png`` and ``STEM.csv``).  Sizes are
-bounded by :data:`MAX_MAP_GRID`, :data:`MAX_SWITCH_GRID` and :data:`MAX_SAMPLES`.
+bounded by :data:`MAX_MAP_GRID`, :data:`MAX_SWITCH_GRID` and :data:`MAX_SAMPLES`, and a
+map's work with the other UAVs, the frames and the grid by the library's
+:data:`u2dmarkov.markov.mapwork.MAP_MAX_WORK` (checked before ``--out`` is touched).  Options
+the command would ignore are refused: the model parameters of the learning problem
+(``--discount``, ``--delta``, the altitude band, ``--v-max``) for both, ``--seed`` of a map
+with ``--n-uavs 1`` (no other UAVs), and for ``switching`` (one UAV alone, PU - PC given a
+subchannel) ``--n-uavs``, ``--n-subchannels``, ``--t-trans`` and the sensing parameters,
+and beside ``--device`` (one point printed) ``--grid``, ``--name``, ``--out``.
 """
 from __future__ import annotations
 
 import time
 
 from ..util.checks import as_file_stem, as_in_cell, as_int, as_real
-from .common import add_common, output_dir, point, settings
+from .common import (LEARNING_FIELDS, SENSING_FIELDS, add_common, output_dir, point,
+                     refuse_options, settings)
 
 __all__ = ["add_map_arguments", "run_map", "add_switching_arguments", "run_switching",
            "MAX_MAP_GRID", "MAX_SWITCH_GRID", "MAX_SAMPLES", "TABLE", "SWITCH_TABLE"]
@@ -49,26 +57,38 @@ def add_map_arguments(p):
     p.add_argument("--target", type=point, help="its sensing target X,Y [m] (default 50,-200)")
     p.add_argument("--altitude", type=float, help="UAV altitude [m] (default 100)")
     p.add_argument("--grid", type=int,
-                   help=f"points per axis, 3..{MAX_MAP_GRID} (default 201)")
+                   help=f"points per axis, 3..{MAX_MAP_GRID} (default 201); with --n-uavs "
+                        f"and --t-trans the map's work is at most 5e9 element operations, "
+                        f"~30-45 s (u2dmarkov.markov.mapwork.MAP_MAX_WORK)")
     p.add_argument("--seed", type=int, help="seed of the other UAVs' devices (default 0)")
     p.add_argument("--threshold", type=float,
                    help="dominance threshold in (0.5, 1]; below it 'mixed' (default 0.6)")
     p.add_argument("--method", choices=("exact", "paper"), help="Proposition 1 form")
-    p.add_argument("--name", help="output file stem inside --out (default: map)")
+    p.add_argument("--name", help="output file stem inside --out (default: map; at most "
+                                  "227 bytes, so that STEM.csv.gz and its temporary name fit "
+                                  "in 255)")
     add_common(p)
 
 
 def run_map(args):
     """Run ``u2dmarkov map``; returns the exit status."""
+    refuse_options(args, LEARNING_FIELDS, "to the map (it reads no lattice, speed or "
+                   "discount)")
     s, params = settings(args, _MAP_DEFAULTS, points=("device", "target"))
-    name = as_file_stem(s["name"], s.name("name"))
+    name = as_file_stem(s["name"], s.name("name"), (".png", TABLE))
     grid = as_int(s["grid"], s.name("grid"), 3, MAX_MAP_GRID,
                   why="786 000 points in the cell, ~30 s")
     as_in_cell(s["device"], s.name("device"), params.cell_radius)
     as_in_cell(s["target"], s.name("target"), params.cell_radius)
     altitude = as_real(s["altitude"], s.name("altitude"))
     seed = as_int(s["seed"], s.name("seed"))
+    if params.n_uavs == 1:
+        refuse_options(args, ("seed",), "with --n-uavs 1 (it draws the other UAVs' devices)")
     threshold = as_real(s["threshold"], s.name("threshold"))
+
+    from ..markov.mapwork import check_map_work, disc_points
+
+    check_map_work(params, disc_points(grid))          # before --out is touched (light)
     out = output_dir(args.out, (name + ".png", name + TABLE))
 
     from ..markov.maps import STATES, plane_map
@@ -97,21 +117,31 @@ def add_switching_arguments(p):
                    help=f"scan points on each device-BS line before brentq, "
                         f"3..{MAX_SAMPLES} (default 41)")
     p.add_argument("--method", choices=("exact", "paper"), help="Proposition 1 form")
-    p.add_argument("--name", help="output file stem inside --out (default: switching)")
+    p.add_argument("--name", help="output file stem inside --out (default: switching; at "
+                                  "most 230 bytes, so that STEM.png and its temporary name "
+                                  "fit in 255)")
     add_common(p)
+
+
+#: What the switching points never read: they are a lone UAV's PU - PC given a subchannel.
+_SWITCH_UNUSED = ("n_uavs", "n_subchannels", "t_trans", *SENSING_FIELDS, *LEARNING_FIELDS)
 
 
 def run_switching(args):
     """Run ``u2dmarkov switching``; returns the exit status."""
+    refuse_options(args, _SWITCH_UNUSED, "to switching points (one UAV alone, PU - PC given "
+                   "a subchannel)")
     s, params = settings(args, _SWITCH_DEFAULTS, points=("device",))
     alt = as_real(s["altitude"], s.name("altitude"))
     samples = as_int(s["samples"], s.name("samples"), 3, MAX_SAMPLES,
                      why="the scan only brackets the roots")
     if s["device"] is not None:
+        refuse_options(args, ("grid", "name", "out"), "with --device (one device's switching "
+                       "point is printed, no file written)")
         as_in_cell(s["device"], s.name("device"), params.cell_radius)
         return _one_device(s["device"], alt, params, samples, s["method"])
     grid = as_int(s["grid"], s.name("grid"), 2, MAX_SWITCH_GRID, why="31 000 devices, ~2 min")
-    name = as_file_stem(s["name"], s.name("name"))
+    name = as_file_stem(s["name"], s.name("name"), (".png", SWITCH_TABLE))
     out = output_dir(args.out, (name + ".png", name + SWITCH_TABLE))
 
     from ..markov import maps as sm
