@@ -208,7 +208,8 @@ def _random_json(n_frames, n_uavs, seed):
     (["switching", "--name", "/abs"], "--name"),
 ])
 def test_bad_arguments_one_line_exit_2(argv, fragment, tmp_path, capsys):
-    if argv and argv[0] in ("map", "switching") and "--out" not in argv:
+    one_device = argv[:1] == ["switching"] and "--device" in argv     # writes no file
+    if argv and argv[0] in ("map", "switching") and "--out" not in argv and not one_device:
         argv = argv + ["--out", str(tmp_path / "o"), "--quiet"]
     code, _, err = run(argv, capsys)
     assert_one_line_usage_error(code, err, fragment)

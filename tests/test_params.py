@@ -68,12 +68,22 @@ def test_powers_finite(field, value):
         Params(**{field: value})
 
 
-@pytest.mark.parametrize("field", ["sensing_factor", "frame_s", "delta", "v_max",
-                                   "cell_radius"])
+@pytest.mark.parametrize("field", ["sensing_factor", "frame_s", "delta", "v_max"])
 @pytest.mark.parametrize("value", [0.0, -1.0])
 def test_positive_fields(field, value):
     with pytest.raises(ValueError, match=f"Params.{field} must be > 0"):
         Params(**{field: value})
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0, 10_000.5, 1e308, math.inf])
+def test_cell_radius_is_bounded(value):
+    """Issue 15 (7): a cell of radius 1e308 m made the maps' axes NaN; the radius is in
+    (0, CELL_RADIUS_MAX]."""
+    from u2dmarkov.model.params import CELL_RADIUS_MAX
+
+    with pytest.raises(ValueError, match=r"Params.cell_radius must be (in \(0, 10000\]|finite)"):
+        Params(cell_radius=value)
+    assert Params(cell_radius=CELL_RADIUS_MAX).cell_radius == 10_000.0
 
 
 # ---- bounds of the link budget (issue 9 item 4: each failed on v0.1.0, which accepted

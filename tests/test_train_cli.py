@@ -339,6 +339,8 @@ def test_kill_9_after_a_periodic_checkpoint_resumes_bit_for_bit(algo, tmp_path):
     ma = json.loads((full / "checkpoint.json").read_text())
     mb = json.loads((cut / "checkpoint.json").read_text())
     assert ma["result"]["total_utility"] == mb["result"]["total_utility"]
+    # the resumed run kept the period it was not given again (issue 15, class 1)
+    assert (ma["run"].pop("checkpoint_every"), mb["run"].pop("checkpoint_every")) == (None, 1)
     assert ma["run"] == mb["run"] and ma["config"] == mb["config"]
     assert not [n for n in os.listdir(cut) if n.endswith(".tmp")]
 
