@@ -204,7 +204,9 @@ def plane_map(device=FIG9A_DEVICE, target=FIG9A_TARGET, altitude=100.0, params=N
     params : Params, optional
         ``n_uavs`` (``N``), ``n_subchannels`` (``K``), ``t_trans`` ... (default ``Params()``).
     grid : int
-        Points per axis over ``[-R, R]^2``; only points in the cell disc are computed.
+        Points per axis over ``[-R, R]^2``; only points in the cell disc are computed.  The
+        map's work with the other UAVs and the frames is at most
+        :data:`u2dmarkov.markov.mapwork.MAP_MAX_WORK` (``ValueError`` before any work).
     seed : int
         Seed of the other UAVs' devices (:func:`other_uav_devices`).
     threshold : float
@@ -255,7 +257,9 @@ def line_map(altitude=100.0, params=None, grid=201, seed=0, threshold=DOMINANCE_
 
     Device at ``L_BD`` and target at ``L_BT`` on the same ray from the BS (angle
     ``ray_deg`` [deg] from the +x axis); the UAV hovers over the target at ``altitude``;
-    the other UAVs are those of :func:`plane_map` with the same ``seed``.
+    the other UAVs are those of :func:`plane_map` with the same ``seed``.  The
+    ``grid x grid`` points' work is bounded as :func:`plane_map`'s
+    (:data:`u2dmarkov.markov.mapwork.MAP_MAX_WORK`).
 
     Returns
     -------
