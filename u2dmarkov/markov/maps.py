@@ -63,6 +63,7 @@ from scipy.optimize import brentq
 from .cycle import reward
 from .inner import clip_rounding
 from .focal import focal_absorption_kernel
+from .mapwork import check_map_work, disc_points
 from ..model.link import MODE_METHODS, build_link_state
 from ..model.params import H_MODEL_MAX, H_MODEL_MIN, Params, as_params
 from ..model.sensing import ssp_cycle
@@ -203,7 +204,9 @@ def plane_map(device=FIG9A_DEVICE, target=FIG9A_TARGET, altitude=100.0, params=N
     params : Params, optional
         ``n_uavs`` (``N``), ``n_subchannels`` (``K``), ``t_trans`` ... (default ``Params()``).
     grid : int
-        Points per axis over ``[-R, R]^2``; only points in the cell disc are computed.
+        Points per axis over ``[-R, R]^2``; only points in the cell disc are computed.  The
+        map's work with the other UAVs and the frames is at most
+        :data:`u2dmarkov.markov.mapwork.MAP_MAX_WORK` (``ValueError`` before any work).
     seed : int
         Seed of the other UAVs' devices (:func:`other_uav_devices`).
     threshold : float
@@ -227,6 +230,7 @@ def plane_map(device=FIG9A_DEVICE, target=FIG9A_TARGET, altitude=100.0, params=N
     (13, True)
     """
     p, method, altitude, n, threshold = _map_args(params, method, altitude, grid, threshold)
+    check_map_work(p, disc_points(n))
     device = as_ground_positions(device, "device")
     target = as_ground_positions(target, "target")
     if device.shape != (3,) or target.shape != (3,):
@@ -253,7 +257,9 @@ def line_map(altitude=100.0, params=None, grid=201, seed=0, threshold=DOMINANCE_
 
     Device at ``L_BD`` and target at ``L_BT`` on the same ray from the BS (angle
     ``ray_deg`` [deg] from the +x axis); the UAV hovers over the target at ``altitude``;
-    the other UAVs are those of :func:`plane_map` with the same ``seed``.
+    the other UAVs are those of :func:`plane_map` with the same ``seed``.  The
+    ``grid x grid`` points' work is bounded as :func:`plane_map`'s
+    (:data:`u2dmarkov.markov.mapwork.MAP_MAX_WORK`).
 
     Returns
     -------
@@ -267,6 +273,7 @@ def line_map(altitude=100.0, params=None, grid=201, seed=0, threshold=DOMINANCE_
     (9, 2)
     """
     p, method, altitude, n, threshold = _map_args(params, method, altitude, grid, threshold)
+    check_map_work(p, n * n)
     ray_deg = as_real(ray_deg, "ray_deg")
     t0 = time.perf_counter()
     ax = np.linspace(0.0, p.cell_radius, n)
