@@ -175,7 +175,7 @@ def _training_runs(env) -> dict:
 def _sweep(folder) -> dict:
     import pandas as pd
 
-    from u2dmarkov.runs.sweep import run_sweep
+    from u2dmarkov.runs.execute import run_sweep
 
     run_sweep(_SWEEP, folder)
     df = pd.read_csv(Path(folder) / "runs.csv").sort_values("key")
