@@ -16,19 +16,29 @@
   each worker needs u2dmarkov installed, and the folder is written only here.
 * Prints one line per finished sweep: runs in the spec, skipped, run now, the time.  A run
   that fails (other than diverging, which is a row with ``status = diverged``) stops the
-  sweep with one line naming the run, exit status 1; the finished rows stay.
+  sweep with one line naming the run, exit status 1; the finished rows stay.  So do a full
+  disk (one line naming the file; no file is damaged), a dask scheduler that goes away and
+  a local worker that is killed.
+* Stopping: Ctrl-C or SIGINT exits with status 130, SIGTERM with 143 (128 + 15), each with
+  one line, within seconds: the local workers are killed (their runs were not written and
+  will run again), the futures on a dask cluster cancelled.  The local workers also die
+  by themselves if this process is killed outright (``kill -9``), and nothing is left
+  running (:func:`u2dmarkov.runs.execute.local_pool`).
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import re
+import signal
 import sys
+import threading
 import time
 
 from ..util.checks import as_int
 from .common import EXIT_FAILED, EXIT_OK, output_dir
 
-__all__ = ["add_arguments", "run", "MAX_WORKERS", "SCHEDULER_TIMEOUT_S"]
+__all__ = ["add_arguments", "run", "MAX_WORKERS", "SCHEDULER_TIMEOUT_S", "EXIT_TERMINATED"]
 
 #: ``--workers`` at most 256: a pool process per core is the point; far more only
 #: multiplies memory (each keeps ~100-500 MB of env tables at N = 10).
@@ -36,6 +46,11 @@ MAX_WORKERS = 256
 #: Seconds to wait for a ``--scheduler`` to answer.
 SCHEDULER_TIMEOUT_S = 30
 _SCHEDULER_RE = re.compile(r"^(tcp|tls)://[^\s/:]+:\d{1,5}$")
+#: Exit status of a sweep stopped by SIGTERM: 128 + 15, as a shell reports a process
+#: killed by it (Ctrl-C / SIGINT: 130, :data:`u2dmarkov.cli.common.EXIT_INTERRUPTED`).
+EXIT_TERMINATED = 143
+#: Seconds to wait for a dask client to close.
+_CLOSE_TIMEOUT_S = 10
 
 
 def _default_workers():
@@ -60,7 +75,7 @@ def add_arguments(p):
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def _dask_executor(address):
+def _dask_client(address, debug=False):
     if not _SCHEDULER_RE.match(address):
         raise ValueError(f"--scheduler must look like tcp://HOST:PORT, got {address!r}")
     try:
@@ -68,21 +83,75 @@ def _dask_executor(address):
     except ImportError:
         raise ValueError("--scheduler needs dask.distributed: pip install "
                          "'u2dmarkov[distributed]'") from None
+    if not debug:                  # its own log lines would break "one line per error"
+        import logging
+
+        names = [n for n in list(logging.root.manager.loggerDict)
+                 if n.split(".")[0] in ("distributed", "tornado", "asyncio")]
+        for name in {"distributed", "tornado", "asyncio", *names}:
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
     try:
-        client = Client(address, timeout=SCHEDULER_TIMEOUT_S)
+        return Client(address, timeout=SCHEDULER_TIMEOUT_S)
     except (OSError, TimeoutError) as exc:
         raise ValueError(f"--scheduler {address}: cannot reach the scheduler ({exc})") \
             from None
-    return client, client.get_executor(pure=False)
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread like a ``KeyboardInterrupt``."""
+
+
+@contextlib.contextmanager
+def _sigterm_raises():
+    """SIGTERM raises :class:`_Terminated` in the main thread (outside it: unchanged)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise _Terminated
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+@contextlib.contextmanager
+def _signals_ignored():
+    """SIGINT and SIGTERM ignored while a stopped sweep cleans up (bounded: kill, join),
+    so a second Ctrl-C cannot leave the cleanup half done."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _close(executor, stopped):
+    """End the executor: a dask client is closed (its futures, if the sweep stopped early,
+    were cancelled by the sweep), a local pool shut down, its workers killed first if the
+    sweep ``stopped`` early."""
+    from ..runs.execute import stop_pool
+
+    if hasattr(executor, "scheduler_info"):           # a distributed.Client
+        try:
+            executor.close(timeout=_CLOSE_TIMEOUT_S)
+        except Exception:  # noqa: BLE001 -- the scheduler may be gone: nothing to close
+            pass
+    else:
+        stop_pool(executor, kill=stopped)
 
 
 def run(args):
     """Run ``u2dmarkov sweep`` (module docstring); returns the exit status."""
-    import concurrent.futures as cf
-    import multiprocessing
-
-    from ..runs.execute import SweepRunError, run_sweep
-    from ..runs.folder import RUNS, SPEC_FILE
+    from ..runs.execute import SchedulerLostError, SweepRunError, local_pool, run_sweep
+    from ..runs.folder import RUNS, SPEC_FILE, SweepWriteError, prepare_folder
     from ..runs.spec import load_spec
 
     spec = load_spec(args.spec)
@@ -91,27 +160,35 @@ def run(args):
         workers = as_int(_default_workers() if args.workers is None else args.workers,
                          "--workers", 1, MAX_WORKERS, why="a process per core is the point")
     out = output_dir(args.out, (RUNS, SPEC_FILE))
-    client = None
+    try:
+        repairs = prepare_folder(out, spec).repairs     # validated (repaired) when opened
+    except SweepWriteError as exc:
+        print(f"u2dmarkov: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    for line in repairs:
+        print(f"u2dmarkov: warning: repaired {line}", file=sys.stderr)
     if args.scheduler is not None:
-        client, executor = _dask_executor(args.scheduler)
+        executor = _dask_client(args.scheduler, getattr(args, "debug", False))
         where = f"dask scheduler {args.scheduler}"
     else:
-        # spawn: a fresh interpreter per worker (no forked locks or threads of this one)
-        executor = cf.ProcessPoolExecutor(workers,
-                                          mp_context=multiprocessing.get_context("spawn"))
+        executor = local_pool(workers)
         where = f"{workers} local worker{'s' if workers > 1 else ''}"
     t0 = time.perf_counter()
     try:
-        report = run_sweep(spec, out, executor, progress=not args.quiet)
-    except SweepRunError as exc:
+        with _sigterm_raises():
+            try:
+                report = run_sweep(spec, out, executor, progress=not args.quiet)
+                _close(executor, stopped=False)   # a Ctrl-C in here is an interrupt too
+            except BaseException:
+                with _signals_ignored():
+                    _close(executor, stopped=True)
+                raise
+    except _Terminated:
+        print("u2dmarkov: terminated (SIGTERM)", file=sys.stderr)
+        return EXIT_TERMINATED
+    except (SweepRunError, SchedulerLostError, SweepWriteError) as exc:
         print(f"u2dmarkov: error: {exc}".splitlines()[0], file=sys.stderr)
         return EXIT_FAILED
-    finally:
-        if client is not None:             # its executor's shutdown takes no cancel_futures
-            executor.shutdown(wait=False)
-            client.close()
-        else:
-            executor.shutdown(wait=False, cancel_futures=True)
     print(f"sweep: {report.total} runs in the spec, {report.skipped} already in "
           f"{out / RUNS}, {report.done} run now on {where} in "
           f"{time.perf_counter() - t0:.1f} s")

@@ -1,5 +1,6 @@
 """Running a sweep: one run in a worker (:func:`run_task`), every run of a spec on any
-``concurrent.futures`` executor (:func:`run_sweep`: here, a local process pool, dask).
+``concurrent.futures`` executor or a ``distributed.Client`` (:func:`run_sweep`), and the
+local process pool that never outlives its sweep (:func:`local_pool`, :func:`stop_pool`).
 
 :func:`train_run` is the one place where a sweep runs an algo: a learner through
 :func:`u2dmarkov.learn.training.train`, ``vi`` through
@@ -35,6 +36,21 @@ Decisions:
   ``ThreadPoolExecutor``) stay correct, at one cache per thread.  Results do not depend on
   what a worker ran before (cached and fresh tables agree to the last bit:
   ``tests/test_env.py``).
+* **Stopping.**  Nothing a sweep starts outlives it.  A local pool (:func:`local_pool`:
+  ``spawn`` workers, a fresh interpreter each) ignores SIGINT in its workers (Ctrl-C
+  reaches the whole process group; the parent decides) and each worker dies with its
+  parent: ``PR_SET_PDEATHSIG`` on Linux (SIGKILL from the kernel the moment the parent
+  thread that started it ends, even a ``kill -9``), and on every platform a thread that
+  checks ``os.getppid()`` every :data:`PARENT_POLL_S` s.  With the workers gone the
+  multiprocessing resource tracker, which waits on a pipe they and the parent hold, ends
+  too.  :func:`stop_pool` with ``kill=True`` kills the workers at once (an interrupt, a
+  failed run): their runs are lost anyway and only the parent writes the folder.  On dask
+  (a ``distributed.Client`` given as the executor) the sweep submits with
+  ``client.submit`` and cancels every future it submitted in one ``client.cancel`` when it
+  stops early, and a learner run on a dask worker checks after every episode whether its
+  task is still wanted, so a cancelled run stops within an episode instead of computing
+  for nothing (:class:`RunCancelled`).  A scheduler lost mid-sweep is
+  :class:`SchedulerLostError`, not a failure of the run that was waiting.
 
 References
 ----------
@@ -45,6 +61,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
+import sys
 import threading
 import time
 from collections import OrderedDict
@@ -57,17 +75,21 @@ from ..model.params import Params
 from .folder import prepare_folder, write_result
 from .spec import FIXED_POLICIES, REFERENCES, SweepSpec, load_spec
 
-__all__ = ["WORKER_CACHE_TOPOLOGIES", "COOP_ROUNDS", "SweepReport", "SweepRunError",
-           "run_sweep", "run_task", "train_run"]
+__all__ = ["WORKER_CACHE_TOPOLOGIES", "COOP_ROUNDS", "PARENT_POLL_S", "SweepReport",
+           "SweepRunError", "SchedulerLostError", "RunCancelled", "run_sweep", "run_task",
+           "train_run", "local_pool", "stop_pool", "pool_worker_init"]
 
 #: Topologies whose env (tables filled, ~95 MB at N = 10) a worker keeps.
 WORKER_CACHE_TOPOLOGIES = 2
 #: Most rounds of the ``coop-ascent`` reference (``cooperative_ascent``'s default).
 COOP_ROUNDS = 20
+#: Seconds between a local pool worker's checks that its parent still runs.
+PARENT_POLL_S = 0.25
 
 
 # --------------------------------------------------------------------------- one algo
-def train_run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=None):
+def train_run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=None,
+              on_episode=None):
     """Train ``algo`` on ``env`` and evaluate it greedily: ``(evaluation, curve, seconds)``.
 
     The one place where a sweep calls the learners: :func:`u2dmarkov.learn.training.train` on a
@@ -81,7 +103,8 @@ def train_run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=Non
     lists ``episode``, ``env_steps``, ``train_total`` (total discounted return of each
     training episode, with exploration) and ``greedy_total`` (the greedy total utility
     after that episode where evaluated, every ``eval_every`` episodes and at the end, else
-    NaN); ``seconds`` the training's wall time.
+    NaN); ``seconds`` the training's wall time.  ``on_episode`` is passed to
+    :func:`~u2dmarkov.learn.training.train` (learners only).
     """
     from ..game.policies import evaluate, hover_policy, to_target_policy
 
@@ -101,7 +124,8 @@ def train_run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=Non
         return evaluate(env, exact.policy), None, seconds
     budget = episodes * env.max_cycles
     res = train(learner_config(algo, budget, hidden=hidden, lr=lr), env, budget, seed,
-                eval_every=None if eval_every is None else eval_every * env.max_cycles)
+                eval_every=None if eval_every is None else eval_every * env.max_cycles,
+                on_episode=on_episode)
     greedy = np.full(res.episodes, np.nan)
     greedy[np.asarray(res.eval_steps) // env.max_cycles - 1] = res.eval_total
     ep = np.arange(1, res.episodes + 1)
@@ -186,7 +210,7 @@ def run_task(task: dict) -> dict:
     try:
         ev, curve, train_seconds = train_run(
             env, task["algo"], task["episodes"], task["run_seed"], hidden=task["hidden"],
-            lr=task["lr"], eval_every=task["eval_every"])
+            lr=task["lr"], eval_every=task["eval_every"], on_episode=_stop_if_cancelled())
     except ArithmeticError:
         ev, curve, train_seconds, status = None, None, math.nan, "diverged"
     else:
@@ -194,6 +218,35 @@ def run_task(task: dict) -> dict:
     row = {**_outcome(task, env, ev, status), "train_seconds": train_seconds,
            "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
     return {"key": task["key"], "row": row, "curve": curve}
+
+
+class RunCancelled(Exception):
+    """Raised inside a run on a dask worker whose task was cancelled (the sweep stopped):
+    the run ends within an episode instead of computing a row nobody will write."""
+
+
+def _stop_if_cancelled():
+    """On a dask worker, an ``on_episode`` callback that raises :class:`RunCancelled` once
+    this task is no longer wanted (cancelled, released, or the worker closing); elsewhere
+    ``None``.  Reads the worker's state of the running task (``distributed`` >= 2022.11);
+    if that is not available, runs are not interrupted (their results are dropped)."""
+    if "distributed" not in sys.modules:           # a local pool or this process
+        return None
+    try:
+        from distributed import get_worker
+        from distributed.worker import thread_state
+
+        worker, key = get_worker(), thread_state.key
+        tasks = worker.state.tasks
+    except (ImportError, ValueError, AttributeError):
+        return None
+
+    def check(stats):
+        ts = tasks.get(key)
+        if ts is None or ts.state in ("cancelled", "released", "forgotten"):
+            raise RunCancelled(f"task {key} was cancelled")
+
+    return check
 
 
 def _outcome(task, env, ev, status) -> dict:
@@ -221,19 +274,33 @@ class SweepRunError(RuntimeError):
     """A run of a sweep raised (other than diverging): ``.key`` names it."""
 
     def __init__(self, key, exc):
-        super().__init__(f"run {key} failed: {type(exc).__name__}: {exc}")
+        import concurrent.futures as cf
+
+        if isinstance(exc, cf.BrokenExecutor):
+            why = ("a worker process died (killed, or out of memory); the rows written so "
+                   "far stay, a rerun resumes")
+        else:
+            why = f"{type(exc).__name__}: {exc}"
+        super().__init__(f"run {key} failed: {why}")
         self.key = key
+
+
+class SchedulerLostError(RuntimeError):
+    """The dask scheduler went away mid-sweep (its futures were cancelled under us); the
+    rows written so far stay, a rerun resumes."""
 
 
 @dataclass(frozen=True)
 class SweepReport:
     """What :func:`run_sweep` did: ``total`` runs in the spec, ``skipped`` (already in
-    ``runs.csv``), ``done`` (run now), the folder ``out``."""
+    ``runs.csv``), ``done`` (run now), the folder ``out``, and the ``repairs`` made to it
+    when it was opened (:func:`u2dmarkov.runs.folder.prepare_folder`)."""
 
     total: int
     skipped: int
     done: int
     out: Path
+    repairs: tuple = ()
 
 
 def run_sweep(spec, out, executor=None, *, progress=False, on_result=None) -> SweepReport:
@@ -245,9 +312,12 @@ def run_sweep(spec, out, executor=None, *, progress=False, on_result=None) -> Sw
         A spec, its table, or a ``.toml``/``.json`` file.
     out : path
         The sweep folder (created; checked before any work).
-    executor : concurrent.futures.Executor, optional
-        Where the runs go (a ``ProcessPoolExecutor``, ``distributed.Client.get_executor()``,
-        ...); ``None`` runs them here, one after the other.
+    executor : concurrent.futures.Executor or distributed.Client, optional
+        Where the runs go: any executor (:func:`local_pool`, a ``ProcessPoolExecutor``,
+        ``distributed.Client.get_executor()``, ...) or a ``distributed.Client`` itself,
+        whose futures are then all cancelled on the cluster in one call if the sweep stops
+        early (module docstring); ``None`` runs them here, one after the other.  The
+        executor is not shut down here.
     progress : bool
         A progress bar on stderr.
     on_result : callable, optional
@@ -264,17 +334,24 @@ def run_sweep(spec, out, executor=None, *, progress=False, on_result=None) -> Sw
         A bad spec, a bad folder, or a folder holding an incomparable sweep.
     SweepRunError
         A run failed (the rows of finished runs stay; a rerun resumes).
+    SchedulerLostError
+        The dask scheduler went away.
+    SweepWriteError
+        A file of the folder could not be written (a full disk); no file is damaged.
     """
     from ..util.progress import progress as bar_of
 
     spec = _as_spec(spec)
-    out, done_keys = prepare_folder(out, spec)
-    header = spec.columns()
-    runs = spec.runs()
-    todo = [r for r in runs if r.key not in done_keys]
+    folder = prepare_folder(out, spec)
+    out, header, runs = folder.out, spec.columns(), spec.runs()
+    todo = [r for r in runs if r.key not in folder.keys]
     bar = bar_of(range(0), "sweep", total=len(todo), enable=progress)
-    results = (_results_here(todo, spec) if executor is None
-               else _results_on(executor, todo, spec))
+    if executor is None:
+        results = _results_here(todo, spec)
+    elif _is_dask_client(executor):
+        results = _results_on_dask(executor, todo, spec)
+    else:
+        results = _results_on(executor, todo, spec)
     try:
         for result in results:
             write_result(out, header, result)
@@ -284,7 +361,7 @@ def run_sweep(spec, out, executor=None, *, progress=False, on_result=None) -> Sw
     finally:
         results.close()        # now, not when the traceback goes: cancel, unpin BLAS
         bar.close()
-    return SweepReport(len(runs), len(runs) - len(todo), len(todo), out)
+    return SweepReport(len(runs), len(runs) - len(todo), len(todo), out, folder.repairs)
 
 
 def _as_spec(spec) -> SweepSpec:
@@ -327,3 +404,109 @@ def _results_on(executor, todo, spec):
     finally:
         for f in futures:
             f.cancel()
+
+
+def _is_dask_client(executor) -> bool:
+    return (type(executor).__module__.split(".")[0] == "distributed"
+            and callable(getattr(executor, "cancel", None))
+            and callable(getattr(executor, "submit", None)))
+
+
+def _results_on_dask(client, todo, spec):
+    """The results of the runs ``todo`` on a ``distributed.Client``, as they finish.  When
+    the caller stops (a failed run, an interrupt) every future still held is cancelled on
+    the cluster in one call; a future cancelled by nobody here means the scheduler is
+    gone (:class:`SchedulerLostError`)."""
+    import uuid
+
+    from distributed import as_completed
+
+    tag = uuid.uuid4().hex[:8]
+    futures = {client.submit(run_task, r.task(spec), key=f"u2dmarkov-{r.key}-{tag}",
+                             pure=False): r for r in todo}
+    try:
+        for f in as_completed(list(futures)):
+            run = futures.pop(f)
+            if f.status == "cancelled":
+                raise SchedulerLostError(
+                    f"lost the dask scheduler, or it cancelled this sweep's runs "
+                    f"({len(futures) + 1} unfinished); the rows written so far stay, a "
+                    "rerun resumes")
+            try:
+                result = f.result()
+            except Exception as exc:  # noqa: BLE001 -- named, then re-raised
+                raise SweepRunError(run.key, exc) from exc
+            f.release()
+            yield result
+    finally:
+        if futures and client.status == "running":
+            try:
+                client.cancel(list(futures), force=True)
+            except Exception:  # noqa: BLE001 -- the scheduler may be gone: nothing to cancel
+                pass
+
+
+# --------------------------------------------------------------------------- the local pool
+def local_pool(workers):
+    """A pool of ``workers`` local processes for :func:`run_sweep` that never outlives this
+    process (module docstring, *Stopping*): ``spawn`` workers that ignore SIGINT and die
+    with their parent.  Submit from one thread (the workers start at the first submits,
+    and Linux ties ``PR_SET_PDEATHSIG`` to the thread that started them); end it with
+    :func:`stop_pool`.
+
+    Examples
+    --------
+    >>> pool = local_pool(1)
+    >>> pool.submit(sum, [1, 2]).result()
+    3
+    >>> stop_pool(pool)
+    """
+    import concurrent.futures as cf
+    import multiprocessing
+
+    from ..util.checks import as_int
+
+    workers = as_int(workers, "workers", 1)
+    return cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                                  initializer=pool_worker_init, initargs=(os.getpid(),))
+
+
+def stop_pool(executor, kill=False):
+    """Shut a process pool down and wait for its workers; ``kill=True`` first kills them
+    (SIGKILL: an interrupt or a failed run; what they were running is lost, nothing they
+    held is written) and cancels the work not started."""
+    if kill:
+        killer = getattr(executor, "kill_workers", None)       # Python >= 3.14
+        if killer is not None:
+            killer()
+        else:
+            for proc in list((getattr(executor, "_processes", None) or {}).values()):
+                try:
+                    proc.kill()
+                except (OSError, ValueError, AttributeError):
+                    pass                                       # already gone
+    executor.shutdown(wait=True, cancel_futures=kill)
+
+
+def pool_worker_init(parent):
+    """Initializer of a :func:`local_pool` worker (public for the ``spawn`` start method;
+    not for direct use): ignore SIGINT and die with the parent process ``parent``."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)        # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):
+            pass                                               # the thread below suffices
+    if os.getppid() != parent:                                 # it died before the prctl
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+                     name="u2dmarkov-parent-watch").start()
+
+
+def _watch_parent(parent):
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
