@@ -17,6 +17,33 @@ Outputs in the sweep folder ``DIR`` (``docs/data.md`` lists the columns):
   (:func:`finished_keys`), so a sweep survives interruption and can grow (more seeds,
   algos, topologies or crossed values); a spec whose fixed settings differ is refused,
   naming them (use another folder).
+* ``runs.damaged.txt`` (:data:`DAMAGED`) -- only if a damaged ``runs.csv`` was repaired:
+  every line set aside, as it was, after a comment line naming its line number and why.
+
+**A folder is validated when it is opened** (:func:`prepare_folder`, under the lock), row
+by row (:func:`scan_runs`).  A row is *finished* only if it is whole: every field, each
+of its kind (integers, numbers or empty, an algo and a status the sweep writes), and its
+key equal to the key its algo, seeds and crossed values make; for a finished learner run
+(``status = ok``) also its curve file, whole (a header and one line per episode, ending
+in a newline).  Repairable damage is repaired, atomically, with one line each in
+:attr:`FolderState.repairs`:
+
+* a UTF-8 byte-order mark (a spreadsheet's save) and CRLF line ends are accepted and
+  removed; blank lines are dropped;
+* a last line without its newline gets one if it is a whole row (the next row would have
+  been glued onto it);
+* a row that is not whole (cut short, a NUL line, unparsable values, a status or key that
+  is not the sweep's, not UTF-8), a second row of the same key, and a finished learner row
+  whose curve file is missing, cut short or unreadable, are *set aside*: moved from
+  ``runs.csv`` into ``runs.damaged.txt``, so the table holds only whole rows, and their
+  runs run again.  (Decision: dropped from the table rather than ignored by readers, so
+  that pandas, a spreadsheet or an older reader of ``runs.csv`` never meets them;
+  ``runs.damaged.txt`` keeps them, so nothing is lost in silence.)
+
+Damage that cannot be repaired -- a first line that is not this sweep's header, a
+``runs.csv`` that cannot be read -- is refused with one ``ValueError`` naming the file
+and the line.  :func:`read_runs` (pandas) skips rows that are not whole, with a warning
+naming the file and the lines, and changes nothing.
 """
 from __future__ import annotations
 
@@ -24,13 +51,56 @@ import csv
 import io
 import json
 import math
+import re
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["RUNS", "SPEC_FILE", "RUNS_DIR", "CURVE", "prepare_folder", "finished_keys",
-           "write_result", "read_runs"]
+from .spec import DETERMINISTIC_ALGOS, SWEEP_ALGOS
+
+__all__ = ["RUNS", "SPEC_FILE", "RUNS_DIR", "CURVE", "DAMAGED", "CURVE_COLUMNS", "STATUSES",
+           "FolderState", "RunsTable", "SweepWriteError", "prepare_folder", "scan_runs",
+           "finished_keys", "write_result", "read_runs"]
 
 RUNS, SPEC_FILE, RUNS_DIR, CURVE = "runs.csv", "spec.json", "runs", "curve.csv"
+#: Where the lines set aside from a damaged ``runs.csv`` go (module docstring).
+DAMAGED = "runs.damaged.txt"
+#: The columns of a curve file (:func:`u2dmarkov.runs.execute.train_run`).
+CURVE_COLUMNS = ("episode", "env_steps", "train_total", "greedy_total")
+#: The values of the ``status`` column.
+STATUSES = ("ok", "diverged")
 _LOCK = ".runs.lock"
+_BOM = b"\xef\xbb\xbf"
+_INT = re.compile(r"^[0-9]+$")
+#: The columns before the crossed ones and after them (:meth:`SweepSpec.columns`).
+_LEAD = ["key", "algo", "seed", "topology_seed", "run_seed"]
+_TAIL = ["episodes", "budget", "status", "total_utility"]
+_TIMES = ["exploitability", "train_seconds", "seconds", "cpu_seconds"]
+#: Lines of a damaged table named in one message, at most.
+_SHOW = 3
+
+
+class SweepWriteError(RuntimeError):
+    """A file of the sweep folder could not be written (a full disk, a lost mount); the
+    file is as it was (every write is a rename of a whole new file), the rows written so
+    far stay and a rerun resumes."""
+
+    def __init__(self, path, exc):
+        why = exc.strerror or str(exc) if isinstance(exc, OSError) else str(exc)
+        super().__init__(f"cannot write {str(path)!r}: {why}; the folder's files are whole "
+                         "(the rows written so far stay), free the space and rerun to resume")
+        self.path = Path(path)
+
+
+def _write(path, data: bytes):
+    """:func:`u2dmarkov.util.files.atomic_write_bytes`, an ``OSError`` as
+    :class:`SweepWriteError` naming ``path``."""
+    from ..util.files import atomic_write_bytes
+
+    try:
+        atomic_write_bytes(path, data)
+    except OSError as exc:
+        raise SweepWriteError(path, exc) from None
 
 
 def _cell(v):
@@ -47,36 +117,256 @@ def _csv_line(values) -> str:
     return buf.getvalue()
 
 
-def prepare_folder(out, spec) -> tuple[Path, set]:
-    """The sweep folder ``out`` for ``spec``, created and checked before any work:
-    ``(folder, keys of the runs already in its runs.csv)``.
+@dataclass(frozen=True)
+class FolderState:
+    """A sweep folder as :func:`prepare_folder` opened it: ``out``, the ``keys`` of its
+    finished runs, and ``repairs`` (one line per repair made, empty if none)."""
+
+    out: Path
+    keys: frozenset
+    repairs: tuple = ()
+
+
+def prepare_folder(out, spec) -> FolderState:
+    """The sweep folder ``out`` for ``spec``, created, checked and validated before any
+    work (module docstring: damage repaired, or refused with a ``ValueError`` naming the
+    file and the line).
 
     A new folder gets ``spec.json``; a folder holding another sweep (other fixed settings,
     or a ``runs.csv`` with other columns) is a ``ValueError`` naming the difference.
     """
     from ..util.files import prepare_output_dir
 
-    out = prepare_output_dir(out, (RUNS, SPEC_FILE, _LOCK))
+    out = prepare_output_dir(out, (RUNS, SPEC_FILE, _LOCK, DAMAGED))
     _check_spec_file(out, spec)
-    return out, finished_keys(out / RUNS, spec.columns())
+    header = spec.columns()
+    with _Lock(out):
+        table = scan_runs(out / RUNS, header)
+        _check_curves(out, table)
+        if table.aside or table.normalise:
+            _repair(out, table, header)
+    return FolderState(out, frozenset(table.keys), tuple(table.repairs()))
 
 
 def finished_keys(path, header=None) -> set:
-    """The run keys in a ``runs.csv`` (empty if there is none); with ``header``, a
-    ``ValueError`` if the file's columns differ from it."""
+    """The keys of the finished (whole) runs in a ``runs.csv`` (empty if there is none),
+    without repairing anything (:func:`scan_runs`); with ``header``, a ``ValueError`` if
+    the file's columns differ from it."""
+    return set(scan_runs(path, header).keys)
+
+
+@dataclass
+class RunsTable:
+    """What :func:`scan_runs` found in a ``runs.csv``: ``header`` (None: no file, or an
+    empty one), the whole ``rows`` ``[(line number, line text, fields)]``, the lines set
+    aside ``[(line number, raw bytes, why)]``, and whether the text needs rewriting even
+    so (``normalise``: a byte-order mark, CRLF, blank lines, a missing last newline, with
+    ``notes`` saying which)."""
+
+    path: Path
+    header: list | None = None
+    rows: list = field(default_factory=list)
+    aside: list = field(default_factory=list)
+    normalise: bool = False
+    notes: list = field(default_factory=list)
+
+    @property
+    def keys(self) -> list:
+        return [f[0] for _, _, f in self.rows]
+
+    def repairs(self) -> list:
+        """One line per kind of repair (the set-aside lines named, a few at most)."""
+        out = [f"{str(self.path)!r}: {n}" for n in self.notes]
+        if self.aside:
+            shown = "; ".join(f"line {n}: {why}" for n, _, why in self.aside[:_SHOW])
+            more = (f"; and {len(self.aside) - _SHOW} more" if len(self.aside) > _SHOW
+                    else "")
+            out.append(f"{str(self.path)!r}: {len(self.aside)} row(s) set aside in "
+                       f"{DAMAGED!r} and their runs run again ({shown}{more})")
+        return out
+
+
+def scan_runs(path, header=None) -> RunsTable:
+    """Read and validate a ``runs.csv`` row by row, changing nothing (module docstring).
+
+    Raises ``ValueError`` naming the file and the line if it cannot be read, its first
+    line is not a sweep's header, or (``header`` given) its columns are not ``header``.
+    """
     path = Path(path)
-    if not path.is_file():
-        return set()
-    with open(path, newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
-    if not rows:
-        return set()
-    if header is not None and rows[0] != list(header):
-        extra = [c for c in rows[0] if c not in header]
-        missing = [c for c in header if c not in rows[0]]
-        raise ValueError(f"{str(path)!r} has other columns than this spec writes (extra "
-                         f"{extra}, missing {missing}, or another order); use another --out")
-    return {r[0] for r in rows[1:] if r}
+    table = RunsTable(path)
+    try:
+        data = path.read_bytes() if path.is_file() else b""
+    except OSError as exc:
+        raise ValueError(f"cannot read {str(path)!r}: {exc.strerror}") from None
+    if data.startswith(_BOM):
+        data = data[len(_BOM):]
+        table.normalise = True
+        table.notes.append("a UTF-8 byte-order mark (as a spreadsheet saves it) removed")
+    if not data:
+        return table
+    lines = data.split(b"\n")
+    if lines[-1] == b"":
+        lines.pop()
+    else:                                   # the last line lacks its newline
+        table.normalise = True
+    if any(line.endswith(b"\r") for line in lines):
+        lines = [line[:-1] if line.endswith(b"\r") else line for line in lines]
+        table.normalise = True
+        table.notes.append("CRLF line ends made LF")
+    table.header = _header(path, lines[0], header, len(lines) == 1 and not
+                           data.endswith(b"\n"))
+    if table.header is None:                # a header cut short, and nothing else
+        table.normalise = True
+        return table
+    _scan_rows(table, lines[1:])
+    if table.normalise and not data.endswith(b"\n") and table.rows and \
+            table.rows[-1][0] == len(lines):
+        table.notes.append(f"line {len(lines)}: the last row's missing newline added")
+    return table
+
+
+def _header(path, line, want, alone):
+    """The header's fields; ``ValueError`` naming the file and line 1 if it is not a
+    sweep's (or not ``want``).  None for a prefix of ``want`` that is the whole file (a
+    header cut short: no row was lost)."""
+    try:
+        text = line.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{str(path)!r} line 1 is not UTF-8 text (byte "
+                         f"{line[exc.start]:#04x} at column {exc.start + 1}): not a sweep's "
+                         "runs.csv; use another --out") from None
+    fields = next(csv.reader([text]), [])
+    if want is not None and fields != list(want):
+        if alone and _csv_line(want).startswith(text) and text:
+            return None
+        if fields[:1] == ["key"] and "status" in fields:
+            extra = [c for c in fields if c not in want]
+            missing = [c for c in want if c not in fields]
+            raise ValueError(f"{str(path)!r} line 1: other columns than this spec writes "
+                             f"(extra {extra}, missing {missing}, or another order); use "
+                             "another --out")
+    if fields[:len(_LEAD)] != _LEAD or not set(_TAIL + _TIMES) <= set(fields):
+        raise ValueError(f"{str(path)!r} line 1 is not the header of a sweep's runs.csv "
+                         f"(it starts {text[:40]!r}); use another --out")
+    return fields
+
+
+def _scan_rows(table, lines):
+    """Sort the lines after the header into whole rows and lines set aside."""
+    seen = {}
+    for number, raw in enumerate(lines, start=2):
+        if not raw.strip():
+            table.normalise = True
+            if "blank lines dropped" not in table.notes:
+                table.notes.append("blank lines dropped")
+            continue
+        why, text, fields = _row(raw, table.header)
+        if why is None and fields[0] in seen:
+            why = f"a second row of run {fields[0]} (line {seen[fields[0]]} has it)"
+        if why is not None:
+            table.aside.append((number, raw, why))
+            continue
+        seen[fields[0]] = number
+        table.rows.append((number, text, fields))
+
+
+def _row(raw, header):
+    """``(why not whole or None, text, fields)`` of one line of ``runs.csv``."""
+    if b"\0" in raw:
+        return "a NUL byte in the row", None, None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return "not UTF-8 text", None, None
+    try:
+        fields = next(csv.reader([text]))
+    except csv.Error as exc:
+        return f"not CSV ({exc})", None, None
+    if len(fields) != len(header):
+        return f"incomplete row: {len(fields)} of {len(header)} fields", None, None
+    return _row_problem(dict(zip(header, fields)), header), text, fields
+
+
+def _row_problem(row, header):
+    """Why a row of the right length is not a whole row the sweep wrote, or None."""
+    algo, seed, status = row["algo"], row["seed"], row["status"]
+    if algo not in SWEEP_ALGOS:
+        return f"algo {algo!r} is not one a sweep runs"
+    if status not in STATUSES:
+        return f"status {status!r} is not one of {', '.join(STATUSES)}"
+    seeded = algo not in DETERMINISTIC_ALGOS
+    for col, want in (("seed", seeded), ("run_seed", seeded), ("topology_seed", True),
+                      ("episodes", True), ("budget", True)):
+        if bool(_INT.match(row[col])) != want or (not want and row[col]):
+            return f"{col} {row[col]!r} is not " + ("an integer >= 0" if want else "empty")
+    for col in header[header.index("status") + 1:]:
+        if row[col] and not _is_number(row[col]):
+            return f"{col} {row[col]!r} is not a number"
+    if status == "ok" and not row["total_utility"]:
+        return "total_utility is empty in a finished run"
+    crossed = header[len(_LEAD):header.index("episodes")]
+    parts = [algo, f"t{row['topology_seed']}"] + ([f"s{seed}"] if seeded else [])
+    key = "-".join(parts + [f"{c}={row[c]}" for c in crossed])
+    if row["key"] != key:
+        return f"key {row['key'][:60]!r} is not the key of its fields ({key!r})"
+    return None
+
+
+def _is_number(text):
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _curve_problem(out, key, episodes):
+    """Why a finished learner run's curve file is not whole, or None."""
+    path = out / RUNS_DIR / key / CURVE
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return f"its curve file {str(path)!r} is missing"
+    except OSError as exc:
+        return f"its curve file {str(path)!r} cannot be read ({exc.strerror})"
+    want = _csv_line(CURVE_COLUMNS).encode("utf-8")
+    lines = data.count(b"\n")
+    if not data.startswith(want) or not data.endswith(b"\n") or lines != episodes + 1 \
+            or len(data.rsplit(b"\n", 2)[-2].split(b",")) != len(CURVE_COLUMNS):
+        return (f"its curve file {str(path)!r} is cut short or damaged ({lines - 1} of "
+                f"{episodes} episodes)")
+    return None
+
+
+def _check_curves(out, table):
+    """Set aside the finished learner rows whose curve file is not whole."""
+    header = table.header or []
+    keep = []
+    for number, text, fields in table.rows:
+        row = dict(zip(header, fields))
+        why = None
+        if row["status"] == "ok" and row["algo"] not in DETERMINISTIC_ALGOS:
+            why = _curve_problem(out, row["key"], int(row["episodes"]))
+        if why is None:
+            keep.append((number, text, fields))
+        else:
+            table.aside.append((number, text.encode("utf-8"), why))
+    table.rows = keep
+    table.aside.sort(key=lambda a: a[0])
+
+
+def _repair(out, table, header):
+    """Rewrite ``runs.csv`` with the whole rows only (after appending the lines set aside
+    to ``runs.damaged.txt``), each step a whole new file renamed over the old."""
+    if table.aside:
+        path = out / DAMAGED
+        old = path.read_bytes() if path.is_file() else b""
+        stamp = time.strftime("%Y-%m-%dT%H:%M:%S")
+        new = b"".join(f"# {RUNS} line {n}, set aside {stamp}: {why}\n".encode("utf-8")
+                       + raw + b"\n" for n, raw, why in table.aside)
+        _write(path, old + new)
+    lines = [_csv_line(header)] + [text + "\n" for _, text, _ in table.rows]
+    _write(out / RUNS, "".join(lines).encode("utf-8"))
 
 
 class _Lock:
@@ -111,38 +401,38 @@ def write_result(out, header, result) -> bool:
 
 
 def _append_row(out, header, row) -> bool:
-    """Append one row to ``out/runs.csv`` under the lock, as a new file renamed over the old;
-    False (nothing written) if the key is already there."""
-    from ..util.files import atomic_write_bytes
-
+    """Append one row to ``out/runs.csv`` under the lock, as a new file renamed over the old
+    (after a newline, whatever the file ends with); False (nothing written) if the key is
+    already there."""
     path = out / RUNS
     with _Lock(out):
         old = path.read_bytes() if path.is_file() else b""
         if not old:
             old = _csv_line(header).encode("utf-8")
+        elif not old.endswith(b"\n"):
+            old += b"\n"
         if row["key"] in finished_keys(path, header):
             return False
         line = _csv_line([_cell(row.get(c)) for c in header]).encode("utf-8")
-        atomic_write_bytes(path, old + line)
+        _write(path, old + line)
     return True
 
 
 def _write_curve(out, key, curve):
-    from ..util.files import atomic_write_text
-
     folder = out / RUNS_DIR / key
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SweepWriteError(folder, exc) from None
     cols = list(curve)
     lines = [_csv_line(cols)] + [_csv_line([_cell(float(v)) if c.endswith("total")
                                             else str(v) for c, v in zip(cols, vals)])
                                  for vals in zip(*(curve[c] for c in cols))]
-    atomic_write_text(folder / CURVE, "".join(lines))
+    _write(folder / CURVE, "".join(lines).encode("utf-8"))
 
 
 def _check_spec_file(out, spec):
     """Write ``spec.json`` for a new folder; refuse a spec whose fixed part differs."""
-    from ..util.files import atomic_write_text
-
     path = out / SPEC_FILE
     want = spec.fixed()
     if path.is_file():
@@ -160,15 +450,30 @@ def _check_spec_file(out, spec):
         return
     from ..util.version import __version__
 
-    atomic_write_text(path, json.dumps({"format": "u2dmarkov.sweep", "fixed": want,
-                                        "spec": spec.to_dict(), "u2dmarkov": __version__},
-                                       indent=1))
+    _write(path, json.dumps({"format": "u2dmarkov.sweep", "fixed": want,
+                             "spec": spec.to_dict(), "u2dmarkov": __version__},
+                            indent=1).encode("utf-8"))
 
 
 def read_runs(out):
     """``out/runs.csv`` as a pandas DataFrame: empty cells NaN, ``seed`` and ``run_seed``
-    nullable integers (``Int64``: empty for the deterministic algos)."""
+    nullable integers (``Int64``: empty for the deterministic algos).
+
+    Only whole rows (:func:`scan_runs`): the others are skipped with a ``UserWarning``
+    naming the file and their lines; nothing is changed (the next sweep into the folder
+    repairs it)."""
+    import warnings
+
     import pandas as pd
 
-    return pd.read_csv(Path(out) / RUNS, dtype={"key": str, "algo": str, "status": str,
+    path = Path(out) / RUNS
+    table = scan_runs(path)
+    if table.header is None:
+        raise ValueError(f"{str(path)!r} holds no table (empty, or a header cut short)")
+    if table.aside:
+        warnings.warn(f"{str(path)!r}: {len(table.aside)} row(s) that are not whole were "
+                      "skipped (" + "; ".join(f"line {n}: {why}" for n, _, why
+                                             in table.aside[:_SHOW]) + ")", stacklevel=2)
+    text = "".join([_csv_line(table.header)] + [t + "\n" for _, t, _ in table.rows])
+    return pd.read_csv(io.StringIO(text), dtype={"key": str, "algo": str, "status": str,
                                                  "seed": "Int64", "run_seed": "Int64"})
