@@ -41,6 +41,17 @@ Decisions:
   IQL (its step ``alpha``); unset: the learner's default
   (:func:`u2dmarkov.learn.training.learner_config`).  Crossed, they multiply the runs of
   every algo like any crossed key (an IQL run per ``hidden`` value is one more replicate).
+* **Sizes.**  Every size is bounded before any work, with the limit in the message:
+  :data:`MAX_RUNS` runs, :data:`MAX_UAVS` UAVs, :data:`MAX_CYCLES` cycles per episode,
+  :data:`MAX_EPISODES` episodes per run (the count of ``seeds`` and ``topology_seeds``
+  checked before the seeds are listed), and each combination of Params fields must give
+  an env that fits the env's own limits: a lower bound of its lattice box and of its
+  per-move tables (:func:`env_lower_bounds`) is compared with
+  :data:`u2dmarkov.game.env.LATTICE_MAX_POINTS` and
+  :data:`u2dmarkov.game.env.ENV_MAX_TABLE_BYTES`, so a spec the env would refuse in every
+  worker (``n_uavs = 100000``, ``cell_radius = 1e308``, ``delta = 0.001``) is refused at
+  once.  (A lower bound: an env within a few per cent of its limits is still refused by
+  the env itself, in the worker, as a failed run.)
 * **Comparable rows.**  :meth:`SweepSpec.fixed` is what makes the rows of two specs
   comparable (kept in the folder's ``spec.json``); the algos, seeds, topologies and crossed
   values are not part of it, so a spec may grow.
@@ -62,8 +73,9 @@ from ..util.checks import (as_bool, as_choice, as_choices, as_distinct, as_int, 
                            as_seed_list, as_table, file_values)
 
 __all__ = ["SPEC_KEYS", "CROSS_LEARNER_KEYS", "FIXED_POLICIES", "REFERENCES",
-           "DETERMINISTIC_ALGOS", "SWEEP_ALGOS", "SPEC_VERSION", "MAX_RUNS", "SweepSpec",
-           "Run", "load_spec", "run_seed"]
+           "DETERMINISTIC_ALGOS", "SWEEP_ALGOS", "SPEC_VERSION", "MAX_RUNS", "MAX_UAVS",
+           "MAX_CYCLES", "MAX_EPISODES", "SweepSpec", "Run", "load_spec", "run_seed",
+           "env_lower_bounds"]
 
 #: The keys a spec may hold.
 SPEC_KEYS = ("algos", "seeds", "topology_seeds", "budget", "episodes", "max_cycles",
@@ -85,6 +97,15 @@ SWEEP_ALGOS = ("dqn", "shared_dqn", "vdn", "pg", "iql", "vi", *FIXED_POLICIES, *
 SPEC_VERSION = 1
 #: Most runs one spec may expand to (a typo in a list should not queue a million runs).
 MAX_RUNS = 100_000
+#: Most UAVs of a sweep's runs: each learner keeps per UAV a network of ``3 N`` inputs and
+#: a replay memory of ``3 N``-long observations, so its memory grows as ``N^2`` (the DQN at
+#: N = 64: ~0.5 GB), and each row has ``N`` utility columns.  The paper uses N <= 10.
+MAX_UAVS = 64
+#: Longest episode [cycles]: the exact best responses (``vi``, the exploitability, the
+#: references) keep ``C + 1`` value tables per UAV.  The paper's episodes are 30 cycles.
+MAX_CYCLES = 1000
+#: Most episodes per run: the curve and the training history keep a row per episode.
+MAX_EPISODES = 1_000_000
 #: Learners whose hidden preset / learning rate the spec sets (see the module docstring).
 _HIDDEN_ALGOS = ("dqn", "shared_dqn", "vdn", "pg")
 _LR_ALGOS = _HIDDEN_ALGOS + ("iql",)
@@ -110,12 +131,17 @@ def _episodes(data, where):
     """``(episodes, max_cycles)``: the budget as a whole number of episodes."""
     from ..game.env import DEFAULT_MAX_CYCLES
 
-    max_cycles = as_int(data.get("max_cycles", DEFAULT_MAX_CYCLES), f"{where}: max_cycles", 1)
+    max_cycles = as_int(data.get("max_cycles", DEFAULT_MAX_CYCLES), f"{where}: max_cycles", 1,
+                        MAX_CYCLES, why="MAX_CYCLES: the exact solvers keep C + 1 value "
+                                        "tables per UAV")
     if ("budget" in data) == ("episodes" in data):
         raise ValueError(f"{where}: budget or episodes: give exactly one (budget in "
                          "environment steps, episodes in episodes)")
+    why = "MAX_EPISODES: a curve row per episode"
     if "episodes" in data:
-        return as_int(data["episodes"], f"{where}: episodes", 1), max_cycles
+        return as_int(data["episodes"], f"{where}: episodes", 1, MAX_EPISODES,
+                      why=why), max_cycles
+    most = MAX_EPISODES * max_cycles
     try:
         budget = as_int(data["budget"], "budget", max_cycles)
         if budget % max_cycles:
@@ -124,6 +150,9 @@ def _episodes(data, where):
         raise ValueError(f"{where}: budget must be a whole number of episodes of max_cycles = "
                          f"{max_cycles} steps (a multiple >= {max_cycles}), got "
                          f"{data['budget']!r}") from None
+    if budget > most:
+        raise ValueError(f"{where}: budget must be at most MAX_EPISODES = {MAX_EPISODES:,} "
+                         f"episodes of {max_cycles} steps ({most:,}; {why}), got {budget:,}")
     return budget // max_cycles, max_cycles
 
 
@@ -191,6 +220,67 @@ def _value_text(v):
     return repr(v) if isinstance(v, float) else str(v)
 
 
+# --------------------------------------------------------------------------- env sizes
+def env_lower_bounds(params) -> dict:
+    """Lower bounds of what :class:`u2dmarkov.game.env.LatticeEnv` builds for ``params``,
+    whatever the topology: ``box`` (candidate points of a UAV's lattice box before the
+    disc and altitude cut), ``points`` (lattice points a UAV has at least) and
+    ``table_bytes`` (the per-move tables of all UAVs: ``points * 27 * (3 T_t + 1) * 8``
+    bytes per UAV, docs/decisions.md D27).  Floats, ``inf`` where they overflow.
+
+    A lattice of pitch ``delta`` covers the disc of radius ``r``: every point of the disc
+    of radius ``r - delta / sqrt(2)`` lies in the square cell of a lattice point inside,
+    so there are at least ``pi (r - delta / sqrt(2))^2 / delta^2`` of them, on each of the
+    lattice's heights (every UAV starts at ``h_start``, so these are ``h_start + k delta``
+    in ``[h_min, h_max]``).
+
+    Examples
+    --------
+    >>> b = env_lower_bounds(Params())     # the paper's: ~1 258 points x 5 heights per UAV
+    >>> round(b["points"]), round(b["table_bytes"] / 2 ** 20)
+    (5847, 84)
+    """
+    p = params if isinstance(params, Params) else Params.from_dict(dict(params))
+    r, d = float(p.cell_radius), float(p.delta)
+    tol = 1e-9                                      # the env's BOUNDARY_TOL, in units of d
+    heights = (_floor((float(p.h_max) - float(p.h_start)) / d + tol)
+               + _floor((float(p.h_start) - float(p.h_min)) / d + tol) + 1.0)
+    side = 2.0 * (r / d) + 3.0                      # 2 nxy + 1, nxy >= ceil(r / d) + 1
+    span = (float(p.h_max) - float(p.h_min)) / d + 3.0
+    box = side * side * span                        # float products: inf, never an error
+    inner = max(0.0, r - d / math.sqrt(2.0)) / d
+    points = math.pi * inner * inner * heights
+    per_point = 27.0 * (3 * p.t_trans + 1) * 8.0
+    return {"box": box, "points": points, "table_bytes": p.n_uavs * points * per_point}
+
+
+def _floor(x: float) -> float:
+    return float(math.floor(x)) if math.isfinite(x) else x
+
+
+def _check_env_size(p, where):
+    """``ValueError`` if ``p`` has too many UAVs or gives an env the env would refuse."""
+    from ..game.env import ENV_MAX_TABLE_BYTES, LATTICE_MAX_POINTS
+
+    if p.n_uavs > MAX_UAVS:
+        raise ValueError(f"{where}: n_uavs = {p.n_uavs} is over MAX_UAVS = {MAX_UAVS} (a "
+                         "learner's memory grows as N^2: a network of 3 N inputs and a "
+                         "replay memory per UAV)")
+    b = env_lower_bounds(p)
+    if b["box"] > LATTICE_MAX_POINTS:
+        raise ValueError(f"{where}: the lattice of delta = {p.delta} m over a cell of radius "
+                         f"{p.cell_radius} m would span at least {b['box']:.3g} candidate "
+                         f"points per UAV, over LATTICE_MAX_POINTS = {LATTICE_MAX_POINTS:,} "
+                         "(u2dmarkov.game.env); use a coarser delta or a smaller cell_radius")
+    if b["table_bytes"] > ENV_MAX_TABLE_BYTES:
+        raise ValueError(f"{where}: the env's per-move tables would need at least "
+                         f"{b['table_bytes'] / 2 ** 30:.3g} GiB (n_uavs = {p.n_uavs}, t_trans = "
+                         f"{p.t_trans}, >= {b['points']:.0f} lattice points per UAV), over "
+                         f"ENV_MAX_TABLE_BYTES = {ENV_MAX_TABLE_BYTES / 2 ** 30:.0f} GiB "
+                         "(u2dmarkov.game.env); use fewer UAVs, a shorter t_trans, a coarser "
+                         "delta or a smaller cell_radius")
+
+
 # --------------------------------------------------------------------------- the spec
 @dataclass(frozen=True)
 class SweepSpec:
@@ -251,8 +341,10 @@ class SweepSpec:
         with file_values():
             _check_keys(data, where)
             algos = as_choices(data["algos"], f"{where}: algos", SWEEP_ALGOS)
-            seeds = as_seed_list(data["seeds"], f"{where}: seeds")
-            tops = as_seed_list(data["topology_seeds"], f"{where}: topology_seeds")
+            seeds = as_seed_list(data["seeds"], f"{where}: seeds", MAX_RUNS,
+                                 why="MAX_RUNS runs in all")
+            tops = as_seed_list(data["topology_seeds"], f"{where}: topology_seeds", MAX_RUNS,
+                                why="MAX_RUNS runs in all")
             episodes, max_cycles = _episodes(data, where)
             learner = _learner_settings(data, where)
             params = _fixed_params(data, where)
@@ -269,9 +361,15 @@ class SweepSpec:
         if n_runs > MAX_RUNS:
             raise ValueError(f"{where}: the spec expands to {n_runs:,} runs, over MAX_RUNS = "
                              f"{MAX_RUNS:,}; split it")
+        checked = set()
         for combo in self._param_combos():
-            params_from({**self.params, **combo},
-                        f"{where}: cross {', '.join(f'{k}={v!r}' for k, v in combo.items())}")
+            label = (f"{where}: cross {', '.join(f'{k}={v!r}' for k, v in combo.items())}"
+                     if combo else f"{where}: params")
+            p = params_from({**self.params, **combo}, label)
+            size = (p.n_uavs, p.cell_radius, p.delta, p.h_min, p.h_max, p.t_trans)
+            if size not in checked:
+                checked.add(size)
+                _check_env_size(p, label)
 
     def _param_combos(self):
         names = [k for k in self.cross if k not in CROSS_LEARNER_KEYS]
@@ -334,10 +432,25 @@ class SweepSpec:
 
 def load_spec(path) -> SweepSpec:
     """Read and validate a ``.toml`` or ``.json`` spec file (UTF-8); errors name the file
-    and the key."""
-    from ..model.scenario import load_scenario
+    and the key.  A key given twice in one table is refused (TOML refuses it itself; JSON
+    would keep the last value: :func:`u2dmarkov.util.checks.unique_keys`)."""
+    from pathlib import Path
 
-    return SweepSpec.from_dict(load_scenario(path, SPEC_KEYS), f"spec {str(path)!r}")
+    from ..model.scenario import load_scenario
+    from ..util.checks import unique_keys
+
+    where = f"spec {str(path)!r}"
+    if Path(path).suffix.lower() == ".json":
+        try:
+            text = Path(path).read_bytes().decode("utf-8")
+        except (OSError, UnicodeDecodeError):
+            text = None                         # load_scenario names what is wrong
+        if text is not None:
+            try:
+                json.loads(text, object_pairs_hook=unique_keys(where))
+            except json.JSONDecodeError:
+                pass                            # likewise
+    return SweepSpec.from_dict(load_scenario(path, SPEC_KEYS), where)
 
 
 # --------------------------------------------------------------------------- runs

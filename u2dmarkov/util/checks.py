@@ -40,7 +40,8 @@ __all__ = ["as_real_array", "as_finite", "as_nonneg", "as_positive", "as_probabi
            "as_receiver_positions", "as_int", "as_real", "as_choice", "as_rng",
            "as_index_array", "scalar_out", "frozen", "kernel_input", "broadcast", "LR_MAX",
            "as_lr", "as_mask", "as_masks", "as_obs", "as_bool", "file_values", "as_table",
-           "as_distinct", "as_choices", "as_seed_list", "as_file_stem", "as_in_cell"]
+           "as_distinct", "as_choices", "as_seed_list", "unique_keys", "as_file_stem",
+           "as_in_cell"]
 
 _NUMERIC_KINDS = "iuf"
 
@@ -405,19 +406,28 @@ def as_choices(values, name, choices) -> tuple:
     return tuple(as_distinct(values, name))
 
 
-def as_seed_list(value, name) -> tuple:
+def as_seed_list(value, name, most=None, *, why=None) -> tuple:
     """Seeds: a count ``n >= 1`` (the seeds ``0 .. n-1``) or a non-empty list of distinct
-    integers ``>= 0``, as a tuple.
+    integers ``>= 0``, as a tuple; with ``most``, at most that many seeds (checked before
+    the tuple of a count is built; ``why`` says why).
 
     Examples
     --------
     >>> as_seed_list(3, "seeds"), as_seed_list([4, 1], "seeds")
     ((0, 1, 2), (4, 1))
+    >>> as_seed_list(10 ** 12, "seeds", 100_000)
+    Traceback (most recent call last):
+    ...
+    ValueError: seeds must be at most 100000 seeds, got a count of 1000000000000
     """
     allowed = "a count >= 1 or a non-empty list of integers >= 0"
+    hint = f" ({why})" if why else ""
     if isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)):
         if value < 1:
             raise ValueError(f"{name} must be {allowed}, got {value}")
+        if most is not None and value > most:
+            raise ValueError(f"{name} must be at most {most} seeds{hint}, got a count of "
+                             f"{value}")
         return tuple(range(int(value)))
     if not isinstance(value, list) or not all(
             isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_))
@@ -425,7 +435,35 @@ def as_seed_list(value, name) -> tuple:
         raise TypeError(f"{name} must be {allowed}, got {value!r}")
     if not value or min(value) < 0:
         raise ValueError(f"{name} must be {allowed}, got {value!r}")
+    if most is not None and len(value) > most:
+        raise ValueError(f"{name} must be at most {most} seeds{hint}, got a list of "
+                         f"{len(value)}")
     return tuple(int(v) for v in as_distinct(value, name))
+
+
+def unique_keys(where):
+    """An ``object_pairs_hook`` for :func:`json.loads` that refuses a key given twice in one
+    object (JSON itself keeps the last value in silence; TOML refuses it), with a
+    ``ValueError`` ``"<where>: key ... is given twice"``.
+
+    Examples
+    --------
+    >>> import json
+    >>> json.loads('{"seeds": 1, "seeds": 5}', object_pairs_hook=unique_keys("spec"))
+    Traceback (most recent call last):
+    ...
+    ValueError: spec: key 'seeds' is given twice in one table (JSON would keep the last value in silence); give it once
+    """
+    def hook(pairs):
+        seen = set()
+        for key, _ in pairs:
+            if key in seen:
+                raise ValueError(f"{where}: key {key!r} is given twice in one table (JSON "
+                                 "would keep the last value in silence); give it once")
+            seen.add(key)
+        return dict(pairs)
+
+    return hook
 
 
 def as_file_stem(value, name) -> str:
