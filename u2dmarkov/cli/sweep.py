@@ -79,7 +79,8 @@ def _dask_client(address, debug=False):
     if not _SCHEDULER_RE.match(address):
         raise ValueError(f"--scheduler must look like tcp://HOST:PORT, got {address!r}")
     try:
-        from distributed import Client
+        with _signals_deferred():
+            from distributed import Client
     except ImportError:
         raise ValueError("--scheduler needs dask.distributed: pip install "
                          "'u2dmarkov[distributed]'") from None
@@ -119,6 +120,29 @@ def _sigterm_raises():
 
 
 @contextlib.contextmanager
+def _signals_deferred():
+    """SIGINT and SIGTERM noted, not raised, while the sweep imports its modules, and
+    raised (``KeyboardInterrupt``, :class:`_Terminated`) once the imports are done: an
+    interrupt inside an import that runs ``exec`` (SciPy's do) makes the interpreter end
+    by SIGINT even after ``main`` has caught it, and half-imported modules stay broken.
+    (Blocking the signals would not do: NumPy's BLAS threads would take them.)  The
+    imports take about a second."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    noted = []
+    old = {s: signal.signal(s, lambda signum, frame: noted.append(signum))
+           for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    if noted:
+        raise KeyboardInterrupt if noted[0] == signal.SIGINT else _Terminated
+
+
+@contextlib.contextmanager
 def _signals_ignored():
     """SIGINT and SIGTERM ignored while a stopped sweep cleans up (bounded: kill, join),
     so a second Ctrl-C cannot leave the cleanup half done."""
@@ -150,9 +174,22 @@ def _close(executor, stopped):
 
 def run(args):
     """Run ``u2dmarkov sweep`` (module docstring); returns the exit status."""
-    from ..runs.execute import SchedulerLostError, SweepRunError, local_pool, run_sweep
-    from ..runs.folder import RUNS, SPEC_FILE, SweepWriteError, prepare_folder
-    from ..runs.spec import load_spec
+    try:
+        with _sigterm_raises():
+            return _run(args)
+    except _Terminated:
+        print("u2dmarkov: terminated (SIGTERM)", file=sys.stderr)
+        return EXIT_TERMINATED
+
+
+def _run(args):
+    with _signals_deferred():
+        from ..game import env  # noqa: F401 -- what the spec's checks import, at once
+        from ..runs.execute import SchedulerLostError, SweepRunError, local_pool, run_sweep
+        from ..runs.folder import RUNS, SPEC_FILE, SweepWriteError, prepare_folder
+        from ..runs.spec import load_spec
+        from ..util import progress  # noqa: F401
+        import tqdm.auto  # noqa: F401
 
     spec = load_spec(args.spec)
     workers = None
@@ -175,17 +212,13 @@ def run(args):
         where = f"{workers} local worker{'s' if workers > 1 else ''}"
     t0 = time.perf_counter()
     try:
-        with _sigterm_raises():
-            try:
-                report = run_sweep(spec, out, executor, progress=not args.quiet)
-                _close(executor, stopped=False)   # a Ctrl-C in here is an interrupt too
-            except BaseException:
-                with _signals_ignored():
-                    _close(executor, stopped=True)
-                raise
-    except _Terminated:
-        print("u2dmarkov: terminated (SIGTERM)", file=sys.stderr)
-        return EXIT_TERMINATED
+        try:
+            report = run_sweep(spec, out, executor, progress=not args.quiet)
+            _close(executor, stopped=False)       # a Ctrl-C in here is an interrupt too
+        except BaseException:
+            with _signals_ignored():
+                _close(executor, stopped=True)
+            raise
     except (SweepRunError, SchedulerLostError, SweepWriteError) as exc:
         print(f"u2dmarkov: error: {exc}".splitlines()[0], file=sys.stderr)
         return EXIT_FAILED
