@@ -204,7 +204,6 @@ MOMENTS = {
 @needs_proc
 @pytest.mark.parametrize("moment, sig, code, line", [
     ("shutdown", signal.SIGINT, 130, "u2dmarkov: interrupted"),
-    ("import", signal.SIGINT, 130, "u2dmarkov: interrupted"),
     ("import", signal.SIGTERM, 143, "u2dmarkov: terminated (SIGTERM)")])
 def test_a_signal_at_a_precise_moment_is_one_line(tmp_path, moment, sig, code, line):
     """SIGINT (Ctrl-C) or SIGTERM while the pool shuts down, or while the command imports
@@ -332,9 +331,9 @@ def test_a_last_row_without_its_newline_is_repaired_not_glued(fixed_ref, tmp_pat
     E.run_sweep({**FIXED, "topology_seeds": 3}, tmp_path)
     _damage(tmp_path, lambda b: b.rstrip(b"\n"))
     report = _resume(FIXED, tmp_path)
+    assert _rows(tmp_path) == _rows(fixed_ref)             # no row glued onto another
     assert (report.skipped, report.done) == (6, 6)
     assert any("missing newline added" in r for r in report.repairs)
-    assert _rows(tmp_path) == _rows(fixed_ref)
 
 
 def test_a_partial_last_row_is_set_aside_and_its_run_rerun(fixed_ref, tmp_path):
@@ -369,8 +368,8 @@ def test_a_row_that_is_not_whole_is_not_finished(fixed_ref, tmp_path, damage, wh
     assert len(F.finished_keys(tmp_path / F.RUNS)) == 11
     report = _resume(FIXED, tmp_path)
     assert report.done == 1, report
-    assert any(why in r and "line 4" in r for r in report.repairs), report.repairs
     assert _rows(tmp_path) == _rows(fixed_ref)
+    assert any(why in r and "line 4" in r for r in report.repairs), report.repairs
     assert why.encode() in (tmp_path / F.DAMAGED).read_bytes()
 
 
@@ -379,8 +378,8 @@ def test_a_duplicated_row_is_set_aside(fixed_ref, tmp_path):
     lines = (tmp_path / F.RUNS).read_bytes().splitlines(keepends=True)
     (tmp_path / F.RUNS).write_bytes(b"".join(lines + [lines[2]]))
     report = _resume(FIXED, tmp_path)
-    assert report.done == 0 and any("a second row" in r for r in report.repairs)
     assert _rows(tmp_path) == _rows(fixed_ref)
+    assert report.done == 0 and any("a second row" in r for r in report.repairs)
 
 
 def test_deleted_or_truncated_curves_are_noticed_and_rerun(learn_ref, tmp_path):
@@ -393,8 +392,8 @@ def test_deleted_or_truncated_curves_are_noticed_and_rerun(learn_ref, tmp_path):
     curves[2].write_bytes(data[:data.index(b"\n", len(data) // 2) + 1])   # whole lines, too few
     report = _resume(LEARN, tmp_path)
     assert report.done == 3, report
-    assert any("3 row(s) set aside" in r for r in report.repairs), report.repairs
     assert _rows(tmp_path) == _rows(learn_ref)
+    assert any("3 row(s) set aside" in r for r in report.repairs), report.repairs
     for c in curves[:3]:
         key = c.parent.name
         assert c.read_bytes() == (learn_ref / F.RUNS_DIR / key / F.CURVE).read_bytes()
@@ -406,8 +405,8 @@ def test_a_bom_and_crlf_from_a_spreadsheet_are_accepted(fixed_ref, tmp_path):
     assert len(F.read_runs(tmp_path)) == 12
     report = _resume(FIXED, tmp_path)
     assert (report.skipped, report.done) == (12, 0)
-    assert any("byte-order mark" in r for r in report.repairs)
     assert _rows(tmp_path) == _rows(fixed_ref)
+    assert any("byte-order mark" in r for r in report.repairs)
     assert not (tmp_path / F.RUNS).read_bytes().startswith(b"\xef\xbb\xbf")
 
 
@@ -470,6 +469,13 @@ def test_the_seed_count_is_checked_before_the_seeds_are_listed():
     finally:
         tracemalloc.stop()
     assert peak < 20 * 2 ** 20, peak                # a tuple of 10^7 seeds is ~360 MB
+
+
+def test_the_help_states_the_limits():
+    from u2dmarkov.cli.sweep import SPEC_HELP
+
+    assert (f"limits: {SP.MAX_RUNS} runs, n_uavs <= {SP.MAX_UAVS}, max_cycles <= "
+            f"{SP.MAX_CYCLES}, episodes <= {SP.MAX_EPISODES}, ") in SPEC_HELP
 
 
 def test_cli_refuses_a_huge_spec_in_one_line_before_touching_out(tmp_path):

@@ -38,7 +38,8 @@ import time
 from ..util.checks import as_int
 from .common import EXIT_FAILED, EXIT_OK, output_dir
 
-__all__ = ["add_arguments", "run", "MAX_WORKERS", "SCHEDULER_TIMEOUT_S", "EXIT_TERMINATED"]
+__all__ = ["add_arguments", "run", "MAX_WORKERS", "SCHEDULER_TIMEOUT_S", "EXIT_TERMINATED",
+           "SPEC_HELP"]
 
 #: ``--workers`` at most 256: a pool process per core is the point; far more only
 #: multiplies memory (each keeps ~100-500 MB of env tables at N = 10).
@@ -49,6 +50,11 @@ _SCHEDULER_RE = re.compile(r"^(tcp|tls)://[^\s/:]+:\d{1,5}$")
 #: Exit status of a sweep stopped by SIGTERM: 128 + 15, as a shell reports a process
 #: killed by it (Ctrl-C / SIGINT: 130, :data:`u2dmarkov.cli.common.EXIT_INTERRUPTED`).
 EXIT_TERMINATED = 143
+#: The help of SPEC, with the limits of :mod:`u2dmarkov.runs.spec` (written out: building
+#: the parser imports no ``u2dmarkov.runs``; a test keeps the numbers equal).
+SPEC_HELP = ("sweep spec, .toml or .json (docs/sweeps.md); limits: 100000 runs, n_uavs <= 64, "
+             "max_cycles <= 1000, episodes <= 1000000, and each Params combination's env "
+             "within the env's own limits (its tables, its lattice)")
 #: Seconds to wait for a dask client to close.
 _CLOSE_TIMEOUT_S = 10
 
@@ -62,9 +68,10 @@ def _default_workers():
 
 def add_arguments(p):
     """The options of ``u2dmarkov sweep`` (imports nothing of the learning stack)."""
-    p.add_argument("spec", metavar="SPEC", help="sweep spec, .toml or .json (docs/sweeps.md)")
+    p.add_argument("spec", metavar="SPEC", help=SPEC_HELP)
     p.add_argument("--out", metavar="DIR", required=True,
-                   help="sweep folder: runs.csv, runs/<key>/, spec.json; a rerun resumes")
+                   help="sweep folder: runs.csv, runs/<key>/, spec.json; a rerun resumes "
+                        "(damaged rows set aside in runs.damaged.txt and rerun)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, metavar="N",
                        help=f"local worker processes, 1..{MAX_WORKERS} (default: the number "

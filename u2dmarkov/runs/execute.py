@@ -336,7 +336,7 @@ def run_sweep(spec, out, executor=None, *, progress=False, on_result=None) -> Sw
         A run failed (the rows of finished runs stay; a rerun resumes).
     SchedulerLostError
         The dask scheduler went away.
-    SweepWriteError
+    u2dmarkov.runs.folder.SweepWriteError
         A file of the folder could not be written (a full disk); no file is damaged.
     """
     from ..util.progress import progress as bar_of

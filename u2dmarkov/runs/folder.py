@@ -467,6 +467,8 @@ def read_runs(out):
     import pandas as pd
 
     path = Path(out) / RUNS
+    if not path.is_file():
+        raise FileNotFoundError(f"no {RUNS} in {str(out)!r}")
     table = scan_runs(path)
     if table.header is None:
         raise ValueError(f"{str(path)!r} holds no table (empty, or a header cut short)")
