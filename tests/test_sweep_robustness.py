@@ -178,17 +178,31 @@ def test_signals_at_random_moments_leave_no_process_and_a_resume_completes(learn
 
 #: Drivers that send the sweep a signal at a precise moment.  ``shutdown``: while the
 #: pool's workers are joined at the end (from the pool's manager thread as it joins
-#: them); ``import``: while the command imports the sweep's modules (an interrupt inside
-#: SciPy's ``exec`` would make the interpreter end by SIGINT after main caught it).
+#: them), twice, as an impatient Ctrl-C does; ``spawn``: just after the first worker
+#: process started, before the pool has registered it (the interpreter's exit would wait
+#: for it forever); ``import``: while the command imports the sweep's modules.
 MOMENTS = {
     "shutdown": """
         import concurrent.futures.process as P
         join = P._ExecutorManagerThread.join_executor_internals
         def hooked(self):
             os.kill(os.getpid(), SIG)
+            time.sleep(0.05)
+            os.kill(os.getpid(), SIG)
             time.sleep(1.0)
             return join(self)
         P._ExecutorManagerThread.join_executor_internals = hooked
+        """,
+    "spawn": """
+        import multiprocessing.process as MP
+        start = MP.BaseProcess.start
+        def hooked(self):
+            start(self)
+            if not getattr(hooked, "done", False):
+                hooked.done = True
+                os.kill(os.getpid(), SIG)
+                time.sleep(1.0)
+        MP.BaseProcess.start = hooked
         """,
     "import": """
         class Hook:
@@ -204,6 +218,7 @@ MOMENTS = {
 @needs_proc
 @pytest.mark.parametrize("moment, sig, code, line", [
     ("shutdown", signal.SIGINT, 130, "u2dmarkov: interrupted"),
+    ("spawn", signal.SIGINT, 130, "u2dmarkov: interrupted"),
     ("import", signal.SIGTERM, 143, "u2dmarkov: terminated (SIGTERM)")])
 def test_a_signal_at_a_precise_moment_is_one_line(tmp_path, moment, sig, code, line):
     """SIGINT (Ctrl-C) or SIGTERM while the pool shuts down, or while the command imports
@@ -300,6 +315,13 @@ def test_a_dask_sweep_stops_its_runs_on_the_cluster_and_a_lost_scheduler_is_one_
             except ProcessLookupError:
                 pass
             p.wait(timeout=60)
+
+
+def test_a_dead_worker_blames_no_run():
+    import concurrent.futures.process as P
+
+    exc = E.SweepRunError("dqn-t0-s0", P.BrokenProcessPool("terminated abruptly"))
+    assert exc.key is None and str(exc).startswith("a worker process died")
 
 
 def test_local_pool_workers_ignore_sigint_and_watch_their_parent():

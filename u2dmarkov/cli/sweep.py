@@ -150,9 +150,11 @@ def _signals_deferred():
 
 
 @contextlib.contextmanager
-def _signals_ignored():
+def _signals_ignored(keep=False):
     """SIGINT and SIGTERM ignored while a stopped sweep cleans up (bounded: kill, join),
-    so a second Ctrl-C cannot leave the cleanup half done."""
+    so a second Ctrl-C cannot leave the cleanup half done; ``keep``: and from then on (the
+    command is ending on a signal: a second Ctrl-C must not interrupt the interpreter's
+    own exit handlers with a traceback)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -160,8 +162,9 @@ def _signals_ignored():
     try:
         yield
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+        if not keep:
+            for s, h in old.items():
+                signal.signal(s, h)
 
 
 def _close(executor, stopped):
@@ -175,8 +178,14 @@ def _close(executor, stopped):
             executor.close(timeout=_CLOSE_TIMEOUT_S)
         except Exception:  # noqa: BLE001 -- the scheduler may be gone: nothing to close
             pass
-    else:
-        stop_pool(executor, kill=stopped)
+        return
+    stop_pool(executor, kill=stopped)
+    if stopped:          # a worker being started when the signal came is not the pool's
+        import multiprocessing   # yet, and the interpreter's exit would wait for it
+
+        for proc in multiprocessing.active_children():
+            proc.kill()
+            proc.join(_CLOSE_TIMEOUT_S)
 
 
 def run(args):
@@ -222,8 +231,8 @@ def _run(args):
         try:
             report = run_sweep(spec, out, executor, progress=not args.quiet)
             _close(executor, stopped=False)       # a Ctrl-C in here is an interrupt too
-        except BaseException:
-            with _signals_ignored():
+        except BaseException as exc:
+            with _signals_ignored(keep=isinstance(exc, (KeyboardInterrupt, _Terminated))):
                 _close(executor, stopped=True)
             raise
     except (SweepRunError, SchedulerLostError, SweepWriteError) as exc:

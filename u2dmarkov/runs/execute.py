@@ -271,17 +271,19 @@ def _outcome(task, env, ev, status) -> dict:
 
 # --------------------------------------------------------------------------- the sweep
 class SweepRunError(RuntimeError):
-    """A run of a sweep raised (other than diverging): ``.key`` names it."""
+    """A run of a sweep raised (other than diverging): ``.key`` names it; ``None`` if a
+    worker process died (killed, out of memory), which fails every run it held."""
 
     def __init__(self, key, exc):
         import concurrent.futures as cf
 
         if isinstance(exc, cf.BrokenExecutor):
-            why = ("a worker process died (killed, or out of memory); the rows written so "
-                   "far stay, a rerun resumes")
+            key = None
+            msg = ("a worker process died (killed, or out of memory) with runs in flight; "
+                   "the rows written so far stay, a rerun resumes")
         else:
-            why = f"{type(exc).__name__}: {exc}"
-        super().__init__(f"run {key} failed: {why}")
+            msg = f"run {key} failed: {type(exc).__name__}: {exc}"
+        super().__init__(msg)
         self.key = key
 
 
