@@ -138,7 +138,9 @@ def test_signals_at_random_moments_leave_no_process_and_a_resume_completes(learn
     flight, rows are written): one line and 130 / 143 within seconds, and no process of
     the command left (workers, resource tracker) a few seconds later; then a resume
     completes the table, no row twice.  (The moments before the command starts -- the
-    interpreter importing ``u2dmarkov.cli.main`` -- are not the sweep's.)"""
+    interpreter importing ``u2dmarkov.cli.main`` -- are not the sweep's; a trial whose
+    sweep had finished -- its summary printed: a signal in the interpreter's last instant,
+    after it restored the default handlers, ends it by that signal -- starts over.)"""
     rng = random.Random(15)
     spec = _spec_file(tmp_path, LEARN)
     out = tmp_path / "out"
@@ -146,10 +148,11 @@ def test_signals_at_random_moments_leave_no_process_and_a_resume_completes(learn
         before = out.stat().st_mtime_ns if out.is_dir() else None
         proc = _sweep_proc(spec, out, "--workers", 2)
         assert _poll(lambda: out.is_dir() and out.stat().st_mtime_ns != before, 120)
-        time.sleep(rng.uniform(0.0, 4.0))
+        delay = rng.uniform(0.0, 4.0)
+        time.sleep(delay)
         os.kill(proc.pid, sig)
         try:
-            _, err = proc.communicate(timeout=60)
+            out_text, err = proc.communicate(timeout=60)
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             pytest.fail(f"the sweep hung after {sig.name}")
@@ -157,11 +160,12 @@ def test_signals_at_random_moments_leave_no_process_and_a_resume_completes(learn
         if left:
             os.killpg(proc.pid, signal.SIGKILL)
         assert not left, f"processes left after {sig.name}: {left}"
-        if proc.returncode == 0:               # it finished before the signal: start over
+        if "runs in the spec" in out_text:     # it finished before the signal: start over
             shutil.rmtree(out)
             continue
         if sig == signal.SIGINT:
-            assert (proc.returncode, err.strip()) == (130, "u2dmarkov: interrupted")
+            assert (proc.returncode, err.strip()) == (130, "u2dmarkov: interrupted"), \
+                (delay, sorted(p.name for p in out.iterdir()))
         elif sig == signal.SIGTERM:
             assert (proc.returncode, err.strip()) == (143, "u2dmarkov: terminated (SIGTERM)")
         else:
@@ -178,9 +182,10 @@ def test_signals_at_random_moments_leave_no_process_and_a_resume_completes(learn
 
 #: Drivers that send the sweep a signal at a precise moment.  ``shutdown``: while the
 #: pool's workers are joined at the end (from the pool's manager thread as it joins
-#: them), twice, as an impatient Ctrl-C does; ``spawn``: just after the first worker
-#: process started, before the pool has registered it (the interpreter's exit would wait
-#: for it forever); ``import``: while the command imports the sweep's modules.
+#: them), twice, as an impatient Ctrl-C does; ``spawn``: while the first worker process
+#: is being started (cut there, the child printed a traceback of its own, or the
+#: interpreter's exit waited for it forever); ``import``: while the command imports the
+#: sweep's modules.
 MOMENTS = {
     "shutdown": """
         import concurrent.futures.process as P
@@ -194,15 +199,16 @@ MOMENTS = {
         P._ExecutorManagerThread.join_executor_internals = hooked
         """,
     "spawn": """
-        import multiprocessing.process as MP
-        start = MP.BaseProcess.start
-        def hooked(self):
-            start(self)
-            if not getattr(hooked, "done", False):
+        import multiprocessing.util as U
+        spawn = U.spawnv_passfds
+        def hooked(path, args, passfds):
+            pid = spawn(path, args, passfds)
+            if "spawn_main" in repr(args) and not getattr(hooked, "done", False):
                 hooked.done = True
                 os.kill(os.getpid(), SIG)
-                time.sleep(1.0)
-        MP.BaseProcess.start = hooked
+                time.sleep(0.5)
+            return pid
+        U.spawnv_passfds = hooked
         """,
     "import": """
         class Hook:

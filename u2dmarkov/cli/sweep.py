@@ -27,14 +27,12 @@
 """
 from __future__ import annotations
 
-import contextlib
 import os
 import re
-import signal
 import sys
-import threading
 import time
 
+from ..util import signals
 from ..util.checks import as_int
 from .common import EXIT_FAILED, EXIT_OK, output_dir
 
@@ -86,7 +84,7 @@ def _dask_client(address, debug=False):
     if not _SCHEDULER_RE.match(address):
         raise ValueError(f"--scheduler must look like tcp://HOST:PORT, got {address!r}")
     try:
-        with _signals_deferred():
+        with signals.deferred():
             from distributed import Client
     except ImportError:
         raise ValueError("--scheduler needs dask.distributed: pip install "
@@ -103,68 +101,6 @@ def _dask_client(address, debug=False):
     except (OSError, TimeoutError) as exc:
         raise ValueError(f"--scheduler {address}: cannot reach the scheduler ({exc})") \
             from None
-
-
-class _Terminated(BaseException):
-    """SIGTERM, raised in the main thread like a ``KeyboardInterrupt``."""
-
-
-@contextlib.contextmanager
-def _sigterm_raises():
-    """SIGTERM raises :class:`_Terminated` in the main thread (outside it: unchanged)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise _Terminated
-
-    old = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
-@contextlib.contextmanager
-def _signals_deferred():
-    """SIGINT and SIGTERM noted, not raised, while the sweep imports its modules, and
-    raised (``KeyboardInterrupt``, :class:`_Terminated`) once the imports are done: an
-    interrupt inside an import that runs ``exec`` (SciPy's do) makes the interpreter end
-    by SIGINT even after ``main`` has caught it, and half-imported modules stay broken.
-    (Blocking the signals would not do: NumPy's BLAS threads would take them.)  The
-    imports take about a second."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    noted = []
-    old = {s: signal.signal(s, lambda signum, frame: noted.append(signum))
-           for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-    if noted:
-        raise KeyboardInterrupt if noted[0] == signal.SIGINT else _Terminated
-
-
-@contextlib.contextmanager
-def _signals_ignored(keep=False):
-    """SIGINT and SIGTERM ignored while a stopped sweep cleans up (bounded: kill, join),
-    so a second Ctrl-C cannot leave the cleanup half done; ``keep``: and from then on (the
-    command is ending on a signal: a second Ctrl-C must not interrupt the interpreter's
-    own exit handlers with a traceback)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        if not keep:
-            for s, h in old.items():
-                signal.signal(s, h)
 
 
 def _close(executor, stopped):
@@ -191,15 +127,15 @@ def _close(executor, stopped):
 def run(args):
     """Run ``u2dmarkov sweep`` (module docstring); returns the exit status."""
     try:
-        with _sigterm_raises():
+        with signals.sigterm_raises():
             return _run(args)
-    except _Terminated:
+    except signals.Terminated:
         print("u2dmarkov: terminated (SIGTERM)", file=sys.stderr)
         return EXIT_TERMINATED
 
 
 def _run(args):
-    with _signals_deferred():
+    with signals.deferred():            # an import cut by a signal can end the interpreter
         from ..game import env  # noqa: F401 -- what the spec's checks import, at once
         from ..runs.execute import SchedulerLostError, SweepRunError, local_pool, run_sweep
         from ..runs.folder import RUNS, SPEC_FILE, SweepWriteError, prepare_folder
@@ -232,7 +168,8 @@ def _run(args):
             report = run_sweep(spec, out, executor, progress=not args.quiet)
             _close(executor, stopped=False)       # a Ctrl-C in here is an interrupt too
         except BaseException as exc:
-            with _signals_ignored(keep=isinstance(exc, (KeyboardInterrupt, _Terminated))):
+            ending = isinstance(exc, (KeyboardInterrupt, signals.Terminated))
+            with signals.ignored(keep=ending):    # bounded cleanup; a 2nd Ctrl-C waits
                 _close(executor, stopped=True)
             raise
     except (SweepRunError, SchedulerLostError, SweepWriteError) as exc:

@@ -395,8 +395,13 @@ def _results_on(executor, todo, spec):
     started are cancelled when the caller stops (a failed run, an interrupt)."""
     import concurrent.futures as cf
 
-    futures = {executor.submit(run_task, r.task(spec)): r for r in todo}
+    from ..util.signals import deferred
+
+    futures = {}
     try:
+        with deferred():     # a signal while a worker process starts: its own traceback
+            for r in todo:
+                futures[executor.submit(run_task, r.task(spec))] = r
         for f in cf.as_completed(futures):
             try:
                 result = f.result()
@@ -423,10 +428,15 @@ def _results_on_dask(client, todo, spec):
 
     from distributed import as_completed
 
+    from ..util.signals import deferred
+
     tag = uuid.uuid4().hex[:8]
-    futures = {client.submit(run_task, r.task(spec), key=f"u2dmarkov-{r.key}-{tag}",
-                             pure=False): r for r in todo}
+    futures = {}
     try:
+        with deferred():          # every future submitted is in the dict, to be cancelled
+            for r in todo:
+                futures[client.submit(run_task, r.task(spec), key=f"u2dmarkov-{r.key}-{tag}",
+                                      pure=False)] = r
         for f in as_completed(list(futures)):
             run = futures.pop(f)
             if f.status == "cancelled":
@@ -478,16 +488,36 @@ def stop_pool(executor, kill=False):
     (SIGKILL: an interrupt or a failed run; what they were running is lost, nothing they
     held is written) and cancels the work not started."""
     if kill:
+        procs = list((getattr(executor, "_processes", None) or {}).values())
+        _drop_cancelled(executor)
         killer = getattr(executor, "kill_workers", None)       # Python >= 3.14
         if killer is not None:
             killer()
-        else:
-            for proc in list((getattr(executor, "_processes", None) or {}).values()):
-                try:
-                    proc.kill()
-                except (OSError, ValueError, AttributeError):
-                    pass                                       # already gone
+        for proc in procs:
+            try:
+                proc.kill()
+            except (OSError, ValueError, AttributeError):
+                pass                                           # already gone
     executor.shutdown(wait=True, cancel_futures=kill)
+
+
+def _drop_cancelled(executor, limit=2.0):
+    """Let a ``ProcessPoolExecutor`` drop its cancelled work items before its workers are
+    killed: a broken pool sets an exception on every item still pending, and on one the
+    sweep cancelled that raises ``InvalidStateError`` in the pool's thread (a traceback;
+    CPython 3.11).  ``shutdown(cancel_futures=True)`` has the pool's manager thread drop
+    them; this waits (at most ``limit`` s) until it has."""
+    manager = getattr(executor, "_executor_manager_thread", None)
+    executor.shutdown(wait=False, cancel_futures=True)
+    t0 = time.monotonic()
+    while manager is not None and manager.is_alive() and time.monotonic() - t0 < limit:
+        try:
+            items = list(getattr(manager, "pending_work_items", {}).values())
+        except RuntimeError:                                   # changed while listed
+            continue
+        if not any(item.future.cancelled() for item in items):
+            return
+        time.sleep(0.01)
 
 
 def pool_worker_init(parent):

@@ -5,6 +5,7 @@
 * :mod:`~u2dmarkov.util.jit`: the numba settings of every compiled kernel;
 * :mod:`~u2dmarkov.util.files`, :mod:`~u2dmarkov.util.checkpoint`: atomic writes, output
   folders checked before the work, tables, checkpoint files;
+* :mod:`~u2dmarkov.util.signals`: SIGINT and SIGTERM around a command's critical sections;
 * :mod:`~u2dmarkov.util.progress`, :mod:`~u2dmarkov.util.version`.
 
 It imports no other layer (docs/architecture.md).
