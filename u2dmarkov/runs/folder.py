@@ -411,8 +411,8 @@ def _append_row(out, header, row) -> bool:
             old = _csv_line(header).encode("utf-8")
         elif not old.endswith(b"\n"):
             old += b"\n"
-        if row["key"] in finished_keys(path, header):
-            return False
+        if b"\n" + row["key"].encode("utf-8") + b"," in old:
+            return False            # (the folder was validated when opened: rows whole)
         line = _csv_line([_cell(row.get(c)) for c in header]).encode("utf-8")
         _write(path, old + line)
     return True
