@@ -119,11 +119,41 @@ def _left_after(sid, limit=15.0):
     return _session(sid)
 
 
-def _sweep_proc(spec, out, *extra):
-    return subprocess.Popen([sys.executable, "-m", "u2dmarkov", "sweep", str(spec), "--out",
-                             str(out), "--quiet", *map(str, extra)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+#: Every process group a test starts, killed when the test ends (a test that fails must
+#: not leave a hung sweep and its workers behind).
+_GROUPS = []
+
+
+@pytest.fixture(autouse=True)
+def _kill_leftovers():
+    yield
+    while _GROUPS:
+        try:
+            os.killpg(_GROUPS.pop(), signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+
+
+def _popen(argv):
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
+    _GROUPS.append(proc.pid)
+    return proc
+
+
+def _finish(proc, timeout, what):
+    """``(stdout, stderr)`` of ``proc``; its group killed and the test failed if it hangs."""
+    try:
+        return proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail(f"the sweep hung after {what}")
+
+
+def _sweep_proc(spec, out, *extra):
+    return _popen([sys.executable, "-m", "u2dmarkov", "sweep", str(spec), "--out", str(out),
+                   "--quiet", *map(str, extra)])
 
 
 needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").is_file(),
@@ -151,11 +181,7 @@ def test_signals_at_random_moments_leave_no_process_and_a_resume_completes(learn
         delay = rng.uniform(0.0, 4.0)
         time.sleep(delay)
         os.kill(proc.pid, sig)
-        try:
-            out_text, err = proc.communicate(timeout=60)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            pytest.fail(f"the sweep hung after {sig.name}")
+        out_text, err = _finish(proc, 60, sig.name)
         left = _left_after(proc.pid)
         if left:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -237,9 +263,8 @@ def test_a_signal_at_a_precise_moment_is_one_line(tmp_path, moment, sig, code, l
         sys.exit(main(["sweep", {str(spec)!r}, "--out", {str(tmp_path / "out")!r},
                        "--workers", "1", "--quiet"]))
         """)
-    proc = subprocess.Popen([sys.executable, "-c", driver], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
-    _, err = proc.communicate(timeout=300)
+    proc = _popen([sys.executable, "-c", driver])
+    _, err = _finish(proc, 120, f"{sig.name} at {moment}")
     assert not _left_after(proc.pid)
     assert (proc.returncode, err.strip()) == (code, line)
 
@@ -294,7 +319,7 @@ def test_a_dask_sweep_stops_its_runs_on_the_cluster_and_a_lost_scheduler_is_one_
         proc = _sweep_proc(spec, tmp_path / "out", "--scheduler", address)
         assert _poll(lambda: _executing(client) == 1, 120), "the runs never started"
         os.kill(proc.pid, signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
+        _, err = _finish(proc, 60, "SIGINT")
         assert (proc.returncode, err.strip()) == (130, "u2dmarkov: interrupted")
         assert not _left_after(proc.pid)
         assert _poll(lambda: _executing(client) == 0, 60), "cancelled runs kept computing"
@@ -308,7 +333,7 @@ def test_a_dask_sweep_stops_its_runs_on_the_cluster_and_a_lost_scheduler_is_one_
         assert _poll(lambda: _executing(client) == 1, 120), "the runs never started"
         client.close()
         os.killpg(sched.pid, signal.SIGKILL)
-        _, err = proc.communicate(timeout=120)
+        _, err = _finish(proc, 120, "the scheduler was killed")
         assert proc.returncode == 1, err
         assert len(err.strip().splitlines()) == 1, err
         assert err.startswith("u2dmarkov: error: lost the dask scheduler"), err
@@ -560,7 +585,9 @@ def test_a_full_disk_is_one_line_and_damages_nothing(fixed_ref, tmp_path):
               f'"{sys.executable}" -m u2dmarkov sweep "{spec}" --out "{mnt}/out" --workers 1 '
               f'--quiet 2> "{tmp_path}/err"; echo $? > "{tmp_path}/rc"; '
               f'cp -a "{mnt}/out" "{copy}"')
-    subprocess.run(cmd + ["sh", "-c", script], check=True, timeout=600)
+    proc = _popen(cmd + ["sh", "-c", script])
+    _finish(proc, 600, "the disk filled")
+    assert proc.returncode == 0
     rc = int((tmp_path / "rc").read_text())
     err = (tmp_path / "err").read_text()
     assert rc == 1 and err.count("\n") == 1, err
