@@ -408,19 +408,28 @@ def as_choices(values, name, choices) -> tuple:
     return tuple(as_distinct(values, name))
 
 
-def as_seed_list(value, name) -> tuple:
+def as_seed_list(value, name, most=None, *, why=None) -> tuple:
     """Seeds: a count ``n >= 1`` (the seeds ``0 .. n-1``) or a non-empty list of distinct
-    integers ``>= 0``, as a tuple.
+    integers ``>= 0``, as a tuple; with ``most``, at most that many seeds (checked before
+    the tuple of a count is built; ``why`` says why).
 
     Examples
     --------
     >>> as_seed_list(3, "seeds"), as_seed_list([4, 1], "seeds")
     ((0, 1, 2), (4, 1))
+    >>> as_seed_list(10 ** 12, "seeds", 100_000)
+    Traceback (most recent call last):
+    ...
+    ValueError: seeds must be at most 100000 seeds, got a count of 1000000000000
     """
     allowed = "a count >= 1 or a non-empty list of integers >= 0"
+    hint = f" ({why})" if why else ""
     if isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)):
         if value < 1:
             raise ValueError(f"{name} must be {allowed}, got {value}")
+        if most is not None and value > most:
+            raise ValueError(f"{name} must be at most {most} seeds{hint}, got a count of "
+                             f"{value}")
         return tuple(range(int(value)))
     if not isinstance(value, list) or not all(
             isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_))
@@ -428,6 +437,9 @@ def as_seed_list(value, name) -> tuple:
         raise TypeError(f"{name} must be {allowed}, got {value!r}")
     if not value or min(value) < 0:
         raise ValueError(f"{name} must be {allowed}, got {value!r}")
+    if most is not None and len(value) > most:
+        raise ValueError(f"{name} must be at most {most} seeds{hint}, got a list of "
+                         f"{len(value)}")
     return tuple(int(v) for v in as_distinct(value, name))
 
 
