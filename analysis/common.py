@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import datetime
 import json
-import subprocess
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -94,32 +93,44 @@ def save_figure(fig, out_dir, name, caption=None, df=None, table=".csv"):
 
 
 # --------------------------------------------------------------------------- provenance
-def _git(*args):
+#: Rows of runs tables read by the analysis running now (:func:`note_tables`), their code
+#: versions (:func:`u2dmarkov.results.read.computed_by`); the registry resets and reads it.
+TABLE_COMMITS: set = set()
+
+
+def note_tables(runs):
+    """Record the code versions of the runs-table rows an analysis uses (its verdicts'
+    ``run["tables"]``)."""
+    from u2dmarkov.results.read import computed_by
+
+    TABLE_COMMITS.update(computed_by(runs))
+
+
+def _code_state():
+    """``(commit, dirty)`` of this checkout, over the package and ``analysis/`` (the code
+    of a report)."""
+    from u2dmarkov.util.provenance import git_state
+
     root = Path(__file__).resolve().parents[1]
-    try:
-        r = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True,
-                           timeout=10)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return r.stdout.strip() if r.returncode == 0 else None
-
-
-def _commit():
-    """The checkout's commit (short hash, ``+dirty`` if the code differs from it), or None
-    outside a git checkout (e.g. an unpacked sdist)."""
-    head = _git("rev-parse", "--short", "HEAD")
-    if not head:
-        return None
-    dirty = _git("status", "--porcelain", "--untracked-files=no", "--", "u2dmarkov",
-                 "analysis")
-    return head + ("+dirty" if dirty else "")
+    pkg = root / "u2dmarkov"
+    if not pkg.is_dir():                      # analysis/ beside an installed package
+        return "unknown", None
+    return git_state(pkg, (pkg, root / "analysis"))
 
 
 def provenance(quick, seed) -> dict:
-    """Which run this is: ``{"mode": "quick"|"full", "seed", "date" (UTC), "commit"}``."""
+    """Which run this is, recorded by the code: ``mode`` (quick/full), ``seed``, ``date``
+    (UTC), ``commit`` (short, ``+dirty`` if the package or ``analysis/`` differ from it;
+    None outside a checkout) and the rest of :func:`u2dmarkov.util.provenance.provenance`
+    (version, code hash, Python, CPU, NumPy/BLAS kernel, numba)."""
+    from u2dmarkov.util.provenance import provenance as code
+
+    commit, dirty = _code_state()
+    p = code()
     return {"mode": "quick" if quick else "full", "seed": seed,
             "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d"),
-            "commit": _commit()}
+            "commit": None if commit == "unknown" else commit + ("+dirty" if dirty else ""),
+            **{k: p[k] for k in p if k not in ("commit", "dirty")}}
 
 
 def run_label(run) -> str:
@@ -132,6 +143,9 @@ def run_label(run) -> str:
     >>> run_label({"mode": "full", "seed": 0, "date": "2026-12-01", "commit": None,
     ...            "from": "fig6_utility.csv", "recomputed": "2026-12-15"})
     'full, seed 0, 2026-12-01; recomputed 2026-12-15 from fig6_utility.csv'
+    >>> run_label({"mode": "full", "seed": 0, "date": "2026-12-20", "commit": "45aa2b9",
+    ...            "tables": ["45aa2b9", "d4295a0"]})
+    'full, seed 0, 2026-12-20, commit 45aa2b9; MIXED CODE: its rows were computed by 2 commits (45aa2b9, d4295a0)'
     """
     if not run:
         return "unknown"
@@ -141,6 +155,11 @@ def run_label(run) -> str:
     if run.get("commit"):
         parts.append(f"commit {run['commit']}")
     text = ", ".join(parts)
+    tables = run.get("tables") or []
+    if len(tables) > 1:
+        text += f"; MIXED CODE: its rows were computed by {len(tables)} commits ({', '.join(tables)})"
+    elif tables and tables[0] != (run.get("commit") or "unknown"):
+        text += f"; its rows were computed by commit {tables[0]}"
     if run.get("from"):
         text += f"; recomputed {run.get('recomputed', '')} from {run['from']}".replace(
             "recomputed  from", "recomputed from")

@@ -20,7 +20,7 @@ from u2dmarkov.results.read import read_sweep
 from u2dmarkov.runs import execute
 from u2dmarkov.runs.folder import RUNS
 
-from .common import out_dir_or_default
+from .common import note_tables, out_dir_or_default
 
 __all__ = ["SPECS_DIR", "runs_dir", "run", "read"]
 
@@ -44,8 +44,11 @@ def run(spec, folder, workers=1, progress=False):
 def read(folder):
     """The finished rows of a sweep folder (status ``ok``,
     :func:`u2dmarkov.results.read.read_sweep`); ``FileNotFoundError`` if the folder has no
-    ``runs.csv``."""
+    ``runs.csv``.  The code versions of the rows go into the verdicts' ``run["tables"]``
+    (:func:`analysis.common.note_tables`): a report of rows from mixed commits says so."""
     path = Path(folder) / RUNS
     if not path.is_file():
         raise FileNotFoundError(f"no sweep rows in {str(folder)!r} ({RUNS} missing)")
-    return read_sweep(folder, status="ok")
+    rows = read_sweep(folder, status="ok")
+    note_tables(rows)                       # the report says which code computed them
+    return rows

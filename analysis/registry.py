@@ -23,7 +23,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from analysis.common import Verdict, provenance, read_report, write_report
+from analysis.common import TABLE_COMMITS, Verdict, provenance, read_report, write_report
 
 __all__ = ["Analysis", "ANALYSES", "AnalysisUnavailable", "names", "get", "select",
            "RunResult", "run_all"]
@@ -128,6 +128,7 @@ def _recompute(a, out_dir, quick, previous, log, debug):
     """The verdicts of learning analysis ``a`` recomputed from the tables stored in
     ``out_dir``, with the run that produced those tables (from ``previous``); None if it
     has no stored tables there."""
+    TABLE_COMMITS.clear()
     try:
         mod = importlib.import_module(a.module)
         from_stored = getattr(mod, "from_stored")
@@ -146,6 +147,8 @@ def _recompute(a, out_dir, quick, previous, log, debug):
         origin = {"mode": "quick" if quick else "full", "seed": None, "date": None,
                   "commit": None}
     origin.update({"from": ", ".join(used), "recomputed": provenance(quick, None)["date"]})
+    if TABLE_COMMITS:
+        origin["tables"] = sorted(TABLE_COMMITS)
     for v in verdicts:
         v.analysis, v.run = a.name, dict(origin)
     log(f"[{a.name}] {len(verdicts)} verdict(s) recomputed from {', '.join(used)}")
@@ -170,6 +173,7 @@ def run_all(analyses, out_dir=None, quick=False, seed=0, log=print, debug=False)
     for a in analyses:
         log(f"[{a.name}] {a.description}")
         t0 = time.perf_counter()
+        TABLE_COMMITS.clear()
         try:
             verdicts = a.load()(out_dir=out_dir, quick=quick, seed=seed)
         except Exception as exc:  # noqa: BLE001 -- reported, and the others still run
@@ -181,6 +185,8 @@ def run_all(analyses, out_dir=None, quick=False, seed=0, log=print, debug=False)
         finally:
             res.timings[a.name] = time.perf_counter() - t0
         run = provenance(quick, seed)
+        if TABLE_COMMITS:
+            run["tables"] = sorted(TABLE_COMMITS)
         for v in verdicts:
             if not isinstance(v, Verdict):
                 raise TypeError(f"analysis {a.name!r} returned {type(v).__name__}, "

@@ -35,7 +35,7 @@ import pytest
 HERE = Path(__file__).resolve()
 ROOT = HERE.parents[1]
 #: Columns of a runs table that measure time (left out of the comparison).
-_TIME_COLUMNS = ("train_seconds", "seconds", "cpu_seconds")
+from u2dmarkov.runs.spec import CONTEXT_COLUMNS  # noqa: E402
 #: The learners' short runs: N = 3 in a 100 m cell, 8-cycle episodes, 96 steps (the deep
 #: learners update from step 50 on), small networks.
 _RUNS = {"dqn": (16, 8), "shared_dqn": (16,), "vdn": (16,), "pg": (16,), "iql": None}
@@ -179,7 +179,7 @@ def _sweep(folder) -> dict:
 
     run_sweep(_SWEEP, folder)
     df = pd.read_csv(Path(folder) / "runs.csv").sort_values("key")
-    rows = df.drop(columns=[c for c in _TIME_COLUMNS if c in df]).to_csv(index=False)
+    rows = df.drop(columns=[c for c in CONTEXT_COLUMNS if c in df]).to_csv(index=False)
     curves = {p.name: p.read_text(encoding="utf-8")
               for p in sorted(Path(folder).rglob("*")) if p.is_file()
               and p.name not in ("runs.csv", "spec.json") and p.suffix in (".csv", ".json")}

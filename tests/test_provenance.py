@@ -86,3 +86,92 @@ def test_the_blas_kernel_is_the_one_numpy_picked():
         pytest.skip(f"NumPy's BLAS is not OpenBLAS here: {seen}")
     assert seen["Haswell"][-1] == "Haswell" and seen["Sandybridge"][-1] == "Sandybridge"
     assert seen["Prescott"][-1] in ("Prescott", "Katmai")
+
+
+# --------------------------------------------------------------------------- in the tables
+_TINY = {"algos": ["pg", "hover"], "seeds": 1, "topology_seeds": [0], "episodes": 2,
+         "max_cycles": 3, "hidden": 0, "params": {"n_uavs": 2, "cell_radius": 60.0}}
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    from u2dmarkov.runs.execute import run_sweep
+    from u2dmarkov.runs.spec import SweepSpec
+
+    out = tmp_path_factory.mktemp("prov") / "sweep"
+    run_sweep(SweepSpec.from_dict(_TINY), out)
+    return out
+
+
+def _rows(folder):
+    import csv
+
+    with open(folder / "runs.csv", newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_every_row_records_the_code_and_machine_that_computed_it(swept):
+    p = P.provenance()
+    rows = _rows(swept)
+    assert len(rows) == 2
+    for r in rows:
+        for k in P.PROVENANCE_FIELDS:
+            assert r[k] == ("" if p[k] is None else str(p[k])), k
+    assert rows[0]["code_sha"] == P.source_hash()       # the package's own .py files
+    assert rows[0]["cpu"] == P.cpu_model() and rows[0]["blas"] == P.blas_kernel()
+
+
+def test_spec_json_lists_what_the_table_holds(swept):
+    import json
+
+    from u2dmarkov.results.read import computed_by, read_sweep
+
+    holds = json.loads((swept / "spec.json").read_text())["holds"]
+    df = read_sweep(swept)
+    assert holds["runs"] == len(df) == 2
+    assert holds["by_algo"] == {"hover": 1, "pg": 1}
+    assert holds["by_status"] == {"ok": 2}
+    assert holds["commits"] == computed_by(df)
+    assert str(df["dirty"].dtype) == "boolean" and df["commit"].map(type).eq(str).all()
+
+
+def test_a_table_of_mixed_commits_says_so(swept, tmp_path):
+    """A row computed by other code (edited here) shows in spec.json, in computed_by, and in
+    `u2dmarkov compare`'s output; the analysis report's run label names both commits."""
+    import json
+
+    from u2dmarkov.results.read import computed_by, read_sweep
+    from u2dmarkov.runs.execute import run_sweep
+    from u2dmarkov.runs.spec import SweepSpec
+
+    d = tmp_path / "mixed"
+    shutil.copytree(swept, d)
+    lines = (d / "runs.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    cells = lines[2].split(",")
+    cells[header.index("commit")] = "0123456789ab"
+    lines[2] = ",".join(cells)
+    (d / "runs.csv").write_text("\n".join(lines) + "\n")
+    run_sweep(SweepSpec.from_dict(_TINY), d)              # nothing to run; holds rewritten
+    commits = computed_by(read_sweep(d))
+    assert len(commits) == 2 and any(c.startswith("0123456789ab") for c in commits)
+    assert json.loads((d / "spec.json").read_text())["holds"]["commits"] == commits
+    r = subprocess.run([sys.executable, "-m", "u2dmarkov", "compare", str(d), "--baseline",
+                        "hover"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "MIXED CODE: rows computed by 2 commits" in r.stdout
+
+
+def test_a_table_from_before_provenance_is_read_but_not_resumed(swept, tmp_path):
+    from u2dmarkov.results.read import computed_by, read_sweep
+    from u2dmarkov.runs.execute import run_sweep
+    from u2dmarkov.runs.spec import SweepSpec
+
+    d = tmp_path / "old"
+    shutil.copytree(swept, d)
+    rows = (d / "runs.csv").read_text().splitlines()
+    n = len(P.PROVENANCE_FIELDS)
+    (d / "runs.csv").write_text("\n".join(",".join(r.split(",")[:-n]) for r in rows) + "\n")
+    assert computed_by(read_sweep(d)) == ["unknown"]
+    with pytest.raises(ValueError, match="written before rows recorded what computed them"):
+        run_sweep(SweepSpec.from_dict(_TINY), d)

@@ -75,6 +75,38 @@ def test_reproduce_only_and_report(tmp_path, capsys, fakes):
     (v,) = json.loads((tmp_path / "report.json").read_text())
     assert v["analysis"] == "fake_a" and v["run"]["mode"] == "quick" and v["run"]["seed"] == 4
     assert re.fullmatch(r"\d{4}-\d\d-\d\d", v["run"]["date"])
+    from u2dmarkov.util.provenance import provenance as code
+
+    p = code()                                      # recorded by the code, never by hand
+    assert {k: v["run"][k] for k in ("u2dmarkov", "code_sha", "python", "cpu", "numpy",
+                                     "blas", "numba")} == \
+        {k: p[k] for k in ("u2dmarkov", "code_sha", "python", "cpu", "numpy", "blas",
+                           "numba")}
+    assert (v["run"]["commit"] or "unknown").split("+")[0] == p["commit"]
+
+
+def test_a_verdict_from_rows_of_mixed_commits_says_so(tmp_path, capsys, monkeypatch):
+    """An analysis that reads runs-table rows computed by two commits: its verdicts' run
+    names both, and REPORT.md says MIXED CODE."""
+    import pandas as pd
+
+    from analysis import common
+
+    def verdicts():
+        common.note_tables(pd.DataFrame({"commit": ["aaaaaaaaaaaa", "bbbbbbbbbbbb"],
+                                         "dirty": pd.array([False, False], dtype="boolean")}))
+        return [Verdict("mixed claim", "holds", {"x": 1.0})]
+
+    entry, _ = fake_module("fake_m", verdicts, learning=True)
+    monkeypatch.setattr(registry, "ANALYSES", (entry,))
+    try:
+        assert run(["--only", "fake_m", "--out", str(tmp_path)], capsys)[0] == 0
+    finally:
+        sys.modules.pop("analysis.fake_m", None)
+    (v,) = json.loads((tmp_path / "report.json").read_text())
+    assert v["run"]["tables"] == ["aaaaaaaaaaaa", "bbbbbbbbbbbb"]
+    assert "MIXED CODE: its rows were computed by 2 commits (aaaaaaaaaaaa, bbbbbbbbbbbb)" \
+        in (tmp_path / "REPORT.md").read_text()
 
 
 def test_partial_runs_merge_instead_of_replacing(tmp_path, capsys, fakes):

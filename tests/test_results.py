@@ -15,6 +15,7 @@ from scipy import stats as sps
 
 import u2dmarkov.results as R
 from u2dmarkov.runs.spec import DETERMINISTIC_ALGOS, SweepSpec
+from u2dmarkov.util.provenance import PROVENANCE_FIELDS
 
 #: The tiny sweep (N = 2, 100 m cell, C = 5, 4 episodes): 3 topologies x 2 seeds of the
 #: DQN and PG, the two fixed policies, K = 1 and 2: 36 runs, a few seconds.
@@ -85,7 +86,8 @@ def test_read_curves_is_every_learner_curve_stacked(sweep):
 
 @pytest.mark.parametrize("edit, message", [
     (lambda ls: ls.__setitem__(4, ls[4].replace(",ok,", ",ok,abc,", 1)),
-     r"line 5: 17 fields, the header has 16"),
+     rf"line 5: {17 + len(PROVENANCE_FIELDS)} fields, the header has "
+     rf"{16 + len(PROVENANCE_FIELDS)}"),
     (lambda ls: ls.__setitem__(3, ",".join(ls[3].split(",")[:9] + ["abc"]
                                            + ls[3].split(",")[10:])),
      r"line 4: column 'total_utility': 'abc' is not a number"),

@@ -29,7 +29,7 @@ TINY = {"algos": ["dqn", "pg", "iql", "hover", "to-target"], "seeds": 2,
         "exploitability": True, "eval_every": 5,
         "cross": {"n_subchannels": [1, 2]}, "params": {"n_uavs": 2, "cell_radius": 100.0}}
 #: Columns that differ between two runs of the same spec (wall times).
-TIME_COLUMNS = ["train_seconds", "seconds", "cpu_seconds"]
+from u2dmarkov.runs.spec import CONTEXT_COLUMNS  # noqa: E402
 
 
 def _toml(spec):
@@ -54,7 +54,7 @@ def _rows(folder):
     """runs.csv as {key: row without the time columns}."""
     with open(Path(folder) / F.RUNS, newline="") as fh:
         rows = list(csv.DictReader(fh))
-    return {r["key"]: {k: v for k, v in r.items() if k not in TIME_COLUMNS} for r in rows}
+    return {r["key"]: {k: v for k, v in r.items() if k not in CONTEXT_COLUMNS} for r in rows}
 
 
 def _cli(*args, **kw):
@@ -83,7 +83,9 @@ def test_spec_runs_keys_and_columns():
     assert spec.columns() == ["key", "algo", "seed", "topology_seed", "run_seed",
                               "n_subchannels", "episodes", "budget", "status",
                               "total_utility", "utility_uav_0", "utility_uav_1",
-                              "exploitability", "train_seconds", "seconds", "cpu_seconds"]
+                              "exploitability", "train_seconds", "seconds", "cpu_seconds",
+                              "u2dmarkov", "commit", "dirty", "code_sha", "python", "cpu",
+                              "numpy", "blas", "numba"]
     assert SP.SweepSpec.from_dict(spec.to_dict()) == spec
     budget = SP.SweepSpec.from_dict({**{k: v for k, v in TINY.items() if k != "episodes"},
                                      "budget": 40})

@@ -35,7 +35,7 @@ FIXED = {"algos": ["hover", "to-target"], "seeds": 1, "topology_seeds": 6, "epis
 LEARN = {"algos": ["dqn", "iql", "hover"], "seeds": 2, "topology_seeds": 2, "episodes": 30,
          "max_cycles": 4, "hidden": 0, "eval_every": 10,
          "params": {"n_uavs": 2, "cell_radius": 60.0}}
-TIMES = ("train_seconds", "seconds", "cpu_seconds")
+from u2dmarkov.runs.spec import CONTEXT_COLUMNS  # noqa: E402
 
 
 def _toml(spec):
@@ -68,7 +68,7 @@ def _rows(folder):
     keys = [r["key"] for r in rows]
     assert len(keys) == len(set(keys)), "duplicate rows"
     assert all(None not in r and None not in r.values() for r in rows), "a partial row"
-    return {r["key"]: {k: v for k, v in r.items() if k not in TIMES} for r in rows}
+    return {r["key"]: {k: v for k, v in r.items() if k not in CONTEXT_COLUMNS} for r in rows}
 
 
 def _cli(*args, **kw):

@@ -145,6 +145,12 @@ def _header(args, runs, algos, baseline, by, within):
     print(f"sweep {args.folder}: {len(runs)} runs" + (f" ({n_bad} without a utility, e.g. "
           "diverged: left out)" if n_bad else "") + f", {runs.topology_seed.nunique()} "
           f"topologies, algos {', '.join(algos)}")
+    from ..results.read import computed_by
+
+    commits = computed_by(runs)
+    print(f"computed by commit {commits[0]}" if len(commits) == 1 else
+          f"MIXED CODE: rows computed by {len(commits)} commits ({', '.join(commits)}); "
+          "rerun the older rows into a fresh folder before comparing them")
     print("total utility: the mean over topologies of the seed means, with 95 % intervals: "
           "topologies random = t over the T topologies (T - 1 df), the reading for claims "
           "about random layouts; topologies fixed = Welch over the seeds on these "

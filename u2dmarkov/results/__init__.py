@@ -28,7 +28,7 @@ from importlib import import_module
 
 #: The public names of the package and the module that defines each.
 _EXPORTS = {
-    "read": ("read_sweep", "read_curves", "sweep_info", "check_sweep_folder"),
+    "read": ("read_sweep", "read_curves", "sweep_info", "check_sweep_folder", "computed_by"),
     "stats": ("Difference", "Comparison", "Family", "paired_difference", "compare",
               "mean_interval", "mean_comparison", "holm", "verdict", "conjunction", "judge",
               "every_case", "rate_interval"),

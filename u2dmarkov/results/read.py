@@ -26,19 +26,21 @@ import math
 import re
 from pathlib import Path
 
-from ..runs.folder import CURVE, RUNS, RUNS_DIR, SPEC_FILE
+from ..runs.folder import CURVE, CURVE_COLUMNS, RUNS, RUNS_DIR, SPEC_FILE
+from ..util.provenance import PROVENANCE_FIELDS
 
 __all__ = ["REQUIRED", "CURVE_COLUMNS", "check_sweep_folder", "sweep_info", "read_sweep",
-           "read_curves"]
+           "read_curves", "computed_by"]
 
 #: Columns every ``runs.csv`` must have.
 REQUIRED = ("key", "algo", "topology_seed", "status", "total_utility")
-#: Columns of a ``curve.csv``.
-CURVE_COLUMNS = ("episode", "env_steps", "train_total", "greedy_total")
 _STR = ("key", "algo", "status")
 _INT = ("topology_seed", "episodes", "budget")
 _NULLABLE_INT = ("seed", "run_seed")
 _FLOAT = ("total_utility", "exploitability", "train_seconds", "seconds", "cpu_seconds")
+#: What computed a row (u2dmarkov.util.provenance): text, even a commit of digits only;
+#: ``dirty`` a nullable boolean (empty: unknown, e.g. an installed package).
+_PROVENANCE_STR = tuple(c for c in PROVENANCE_FIELDS if c != "dirty")
 #: A run key, as :mod:`u2dmarkov.runs.spec` builds it: also a folder name under ``runs/``.
 _KEY = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.+=-]*$")
 
@@ -156,8 +158,22 @@ def _inferred(cells):
     return list(cells), str
 
 
+def _booleans(path, col, cells, lines):
+    """``True``/``False``/empty cells as booleans (None for empty)."""
+    out = []
+    for text, n in zip(cells, lines):
+        if text not in ("True", "False", ""):
+            raise _bad(path, n, col, text, "True, False or empty")
+        out.append(None if text == "" else text == "True")
+    return out
+
+
 def _column(path, col, cells, lines):
     """``(values, dtype)`` of one ``runs.csv`` column (module docstring)."""
+    if col in _PROVENANCE_STR:
+        return list(cells), object
+    if col == "dirty":
+        return _booleans(path, col, cells, lines), "boolean"
     if col in _STR:
         bad = [(t, n) for t, n in zip(cells, lines) if t == ""]
         if bad:
@@ -289,3 +305,29 @@ def read_curves(folder, runs=None):
                                    else "float64") for c in CURVE_COLUMNS})
         return pd.DataFrame(empty)
     return pd.concat(parts, ignore_index=True)
+
+
+def computed_by(runs) -> list:
+    """The code versions that computed the rows of a runs table (:func:`read_sweep`):
+    the sorted distinct ``<commit>`` (``<commit>+dirty`` for a changed tree), with
+    ``"unknown"`` for rows that do not say (an installed package, or a table written
+    before rows recorded it).  More than one: the table mixes code versions, and a
+    summary of it should say so.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> computed_by(pd.DataFrame({"commit": ["abc", "abc", "def"],
+    ...                           "dirty": pd.array([False, True, None], dtype="boolean")}))
+    ['abc', 'abc+dirty', 'def']
+    >>> computed_by(pd.DataFrame({"key": ["a"]}))
+    ['unknown']
+    """
+    if "commit" not in runs:
+        return ["unknown"] if len(runs) else []
+    dirty = runs["dirty"] if "dirty" in runs else [None] * len(runs)
+    out = set()
+    for commit, d in zip(runs["commit"], dirty):
+        text = commit if isinstance(commit, str) and commit else "unknown"
+        out.add(text + ("+dirty" if str(d) == "True" else ""))     # NA, None: not dirty
+    return sorted(out)

@@ -72,6 +72,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.params import Params
+from ..util.provenance import provenance
 from .folder import prepare_folder, write_result
 from .spec import FIXED_POLICIES, REFERENCES, SweepSpec, load_spec
 
@@ -217,7 +218,8 @@ def run_task(task: dict) -> dict:
     else:
         status = "ok"
     row = {**_outcome(task, env, ev, status), "train_seconds": train_seconds,
-           "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
+           "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
+           **provenance()}
     return {"key": task["key"], "row": row, "curve": curve}
 
 

@@ -56,10 +56,11 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..util.provenance import PROVENANCE_FIELDS
 from .spec import DETERMINISTIC_ALGOS, SWEEP_ALGOS
 
 __all__ = ["RUNS", "SPEC_FILE", "RUNS_DIR", "CURVE", "DAMAGED", "CURVE_COLUMNS", "STATUSES",
-           "FolderState", "RunsTable", "SweepWriteError", "prepare_folder", "scan_runs",
+           "table_holds", "FolderState", "RunsTable", "SweepWriteError", "prepare_folder", "scan_runs",
            "finished_keys", "write_result", "read_runs"]
 
 RUNS, SPEC_FILE, RUNS_DIR, CURVE = "runs.csv", "spec.json", "runs", "curve.csv"
@@ -145,6 +146,8 @@ def prepare_folder(out, spec) -> FolderState:
         _check_curves(out, table)
         if table.aside or table.normalise:
             _repair(out, table, header)
+        if (out / RUNS).is_file():
+            _write_holds(out, (out / RUNS).read_bytes())
     return FolderState(out, frozenset(table.keys), tuple(table.repairs()))
 
 
@@ -242,6 +245,11 @@ def _header(path, line, want, alone):
         if fields[:1] == ["key"] and "status" in fields:
             extra = [c for c in fields if c not in want]
             missing = [c for c in want if c not in fields]
+            if missing == list(PROVENANCE_FIELDS) and not extra:
+                raise ValueError(f"{str(path)!r} line 1: a table written before rows "
+                                 "recorded what computed them (no columns "
+                                 f"{', '.join(PROVENANCE_FIELDS)}); its rows cannot be "
+                                 "resumed into; use another --out")
             raise ValueError(f"{str(path)!r} line 1: other columns than this spec writes "
                              f"(extra {extra}, missing {missing}, or another order); use "
                              "another --out")
@@ -299,7 +307,7 @@ def _row_problem(row, header):
                       ("episodes", True), ("budget", True)):
         if bool(_INT.match(row[col])) != want or (not want and row[col]):
             return f"{col} {row[col]!r} is not " + ("an integer >= 0" if want else "empty")
-    for col in header[header.index("status") + 1:]:
+    for col in header[header.index("status") + 1:header.index(_TIMES[-1]) + 1]:
         if row[col] and not _is_number(row[col]):
             return f"{col} {row[col]!r} is not a number"
     if status == "ok" and not row["total_utility"]:
@@ -415,7 +423,33 @@ def _append_row(out, header, row) -> bool:
             return False            # (the folder was validated when opened: rows whole)
         line = _csv_line([_cell(row.get(c)) for c in header]).encode("utf-8")
         _write(path, old + line)
+        _write_holds(out, old + line)
     return True
+
+
+def table_holds(data: bytes) -> dict:
+    """What a ``runs.csv`` (its bytes, whole rows) holds, for ``spec.json``'s ``holds``:
+    ``runs``, the rows ``by_algo`` and ``by_status``, and the ``commits`` that computed
+    them (``<commit>+dirty`` for a tree with changes; ``unknown`` where a row does not
+    say).  More than one commit: the table mixes code versions."""
+    rows = list(csv.DictReader(io.StringIO(data.decode("utf-8"))))
+    by_algo, by_status, commits = {}, {}, set()
+    for r in rows:
+        by_algo[r["algo"]] = by_algo.get(r["algo"], 0) + 1
+        by_status[r["status"]] = by_status.get(r["status"], 0) + 1
+        commit = r.get("commit") or "unknown"
+        commits.add(commit + ("+dirty" if r.get("dirty") == "True" else ""))
+    return {"runs": len(rows), "by_algo": dict(sorted(by_algo.items())),
+            "by_status": dict(sorted(by_status.items())), "commits": sorted(commits)}
+
+
+def _write_holds(out, data: bytes):
+    """Rewrite ``spec.json`` with ``holds`` (:func:`table_holds`) for the table ``data``
+    (under the folder's lock)."""
+    path = out / SPEC_FILE
+    doc = json.loads(path.read_bytes().decode("utf-8"))
+    doc["holds"] = table_holds(data)
+    _write(path, json.dumps(doc, indent=1).encode("utf-8"))
 
 
 def _write_curve(out, key, curve):
@@ -451,7 +485,8 @@ def _check_spec_file(out, spec):
     from ..util.version import __version__
 
     _write(path, json.dumps({"format": "u2dmarkov.sweep", "fixed": want,
-                             "spec": spec.to_dict(), "u2dmarkov": __version__},
+                             "spec": spec.to_dict(), "u2dmarkov": __version__,
+                             "holds": table_holds(b"")},
                             indent=1).encode("utf-8"))
 
 

@@ -71,13 +71,21 @@ import numpy as np
 from ..game.tables import MoveTable
 from ..learn.training import TRAIN_MAX_CYCLES, TRAIN_MAX_UAVS
 from ..model.params import Params
+from ..util.provenance import PROVENANCE_FIELDS
 from ..util.checks import (as_bool, as_choice, as_choices, as_distinct, as_int, as_lr,
                            as_seed_list, as_table, file_values)
 
-__all__ = ["SPEC_KEYS", "CROSS_LEARNER_KEYS", "FIXED_POLICIES", "REFERENCES",
+__all__ = ["TIME_COLUMNS", "CONTEXT_COLUMNS", "SPEC_KEYS", "CROSS_LEARNER_KEYS", "FIXED_POLICIES", "REFERENCES",
            "DETERMINISTIC_ALGOS", "SWEEP_ALGOS", "SPEC_VERSION", "MAX_RUNS", "MAX_UAVS",
            "MAX_CYCLES", "MAX_EPISODES", "SweepSpec", "Run", "load_spec", "run_seed",
            "env_lower_bounds"]
+
+#: Columns of ``runs.csv`` on how long a run took.
+TIME_COLUMNS = ("train_seconds", "seconds", "cpu_seconds")
+#: Columns that say how and where a row was computed, not what it computed: its times
+#: and its provenance.  Comparisons of results (reruns, other machines, the golden
+#: outputs, ``python3 -m analysis --verify``) leave these out.
+CONTEXT_COLUMNS = TIME_COLUMNS + PROVENANCE_FIELDS
 
 #: The keys a spec may hold.
 SPEC_KEYS = ("algos", "seeds", "topology_seeds", "budget", "episodes", "max_cycles",
@@ -457,11 +465,13 @@ class SweepSpec:
         return {**d, **self.env_options()}
 
     def columns(self) -> list:
-        """The columns of ``runs.csv`` (docs/data.md)."""
+        """The columns of ``runs.csv`` (docs/data.md): the run's identity, its results,
+        its times, and what computed it (:data:`u2dmarkov.util.provenance.PROVENANCE_FIELDS`,
+        recorded by the process that ran it)."""
         return (["key", "algo", "seed", "topology_seed", "run_seed", *self.cross,
                  "episodes", "budget", "status", "total_utility"]
                 + [f"utility_uav_{i}" for i in range(self.max_uavs)]
-                + ["exploitability", "train_seconds", "seconds", "cpu_seconds"])
+                + ["exploitability", *TIME_COLUMNS, *PROVENANCE_FIELDS])
 
 
 def load_spec(path) -> SweepSpec:

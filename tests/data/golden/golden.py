@@ -35,6 +35,9 @@ REPORT = HERE / "quick_report.json"
 PLATFORM = HERE / "platform.json"
 #: Columns of a runs table that measure time, not results (left out of the comparison).
 TIME_COLUMNS = ("train_seconds", "seconds", "cpu_seconds")
+#: Columns of a runs table that say where and by what code a row was computed.
+PROVENANCE_COLUMNS = ("u2dmarkov", "commit", "dirty", "code_sha", "python", "cpu", "numpy",
+                      "blas", "numba")
 
 
 def _points(rng, n, p):
@@ -170,7 +173,7 @@ def sweep_table(out_dir):
                     str(ROOT / "examples" / "sweep_quick.toml"), "--out", str(out_dir),
                     "--quiet"], check=True, capture_output=True)
     df = pd.read_csv(Path(out_dir) / "runs.csv")
-    return df.drop(columns=[c for c in TIME_COLUMNS if c in df]).sort_values("key") \
+    return df.drop(columns=[c for c in TIME_COLUMNS + PROVENANCE_COLUMNS if c in df]).sort_values("key") \
         .reset_index(drop=True)
 
 
