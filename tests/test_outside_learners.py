@@ -209,3 +209,35 @@ def test_torchrl_pettingzoo_wrapper_takes_the_env():
     td = env.rollout(7, break_when_any_done=False)
     assert td["uav", "observation"].shape == (7, 2, 12)
     assert td["next", "uav", "truncated"][2].all() and not td["next", "uav", "terminated"].any()
+
+
+def test_ppo_and_maskable_ppo_run_as_sweep_algos_and_repeat(tmp_path):
+    """``ppo`` and ``maskable-ppo`` in a sweep spec: a row and a curve each, judged by the
+    greedy evaluation, and the same row again from the same spec on this machine (D43);
+    the curve ends with the row's utility."""
+    import csv
+
+    from u2dmarkov.runs.execute import run_sweep
+    from u2dmarkov.runs.spec import CONTEXT_COLUMNS, SweepSpec
+
+    spec = SweepSpec.from_dict({"algos": ["ppo", "maskable-ppo", "hover"], "seeds": 1,
+                                "topology_seeds": [0], "budget": 40, "max_cycles": 10,
+                                "eval_every": 2,
+                                "params": {"n_uavs": 2, "n_subchannels": 1,
+                                           "cell_radius": 60.0}})
+    rows = {}
+    for name in ("a", "b"):
+        run_sweep(spec, tmp_path / name)
+        with open(tmp_path / name / "runs.csv", newline="") as fh:
+            rows[name] = {r["key"]: {k: v for k, v in r.items() if k not in CONTEXT_COLUMNS}
+                          for r in csv.DictReader(fh)}
+    assert set(rows["a"]) == {"ppo-t0-s0", "maskable-ppo-t0-s0", "hover-t0"}
+    assert rows["a"] == rows["b"]
+    for key in ("ppo-t0-s0", "maskable-ppo-t0-s0"):
+        r = rows["a"][key]
+        assert r["status"] == "ok" and 0.0 <= float(r["total_utility"]) <= 2 * 10
+        with open(tmp_path / "a" / "runs" / key / "curve.csv", newline="") as fh:
+            curve = list(csv.DictReader(fh))
+        assert [int(c["episode"]) for c in curve] == [1, 2, 3, 4]
+        assert float(curve[-1]["greedy_total"]) == float(r["total_utility"])
+        assert math.isnan(float(curve[0]["greedy_total"] or "nan"))

@@ -1,6 +1,6 @@
 """Outside learners as sweep algorithms: Stable-Baselines3 PPO and sb3-contrib's MaskablePPO,
 trained through SuperSuit on the lattice MDP and judged by the project's own greedy
-evaluation (issue 16's long-budget panel; docs/decisions.md D40).
+evaluation (issue 16's long-budget panel; docs/decisions.md D43).
 
 * ``"ppo"``: SB3's PPO with one policy shared by the agents (SuperSuit's
   ``pettingzoo_env_to_vec_env_v1``: one sub-env per agent), on the env with
@@ -14,8 +14,10 @@ Both see ``observation="local"`` (own position, own device and target, a one-hot
 the others' positions): with one shared policy the agents must be told apart, which the
 paper's joint vector does not do.  Both get the truncation bootstrapped
 (:mod:`u2dmarkov.game.wrappers`).  Settings: SB3's defaults except the discount
-``gamma = rho`` (the problem's), ``n_steps = 10 C`` (ten episodes per rollout and agent),
-``batch_size = n_steps`` and one thread; :data:`PPO_SETTINGS`.
+``gamma = rho`` (the problem's), ``n_steps = 10 C`` (ten episodes per rollout and agent;
+fewer, a divisor of the run's episodes, where ten does not divide them:
+:func:`rollout_episodes`, so a run trains exactly its budget), ``batch_size = n_steps``
+and one thread; :data:`PPO_SETTINGS`.
 
 **Budget.**  ``budget`` counts environment steps (cycles) as for every learner; SB3 counts
 a step of each agent's sub-env, so it trains ``budget * N`` SB3 timesteps.
@@ -43,7 +45,7 @@ import numpy as np
 
 from ..util.checks import as_choice, as_int
 
-__all__ = ["OUTSIDE_ALGOS", "PPO_SETTINGS", "OutsideResult", "train_outside"]
+__all__ = ["OUTSIDE_ALGOS", "PPO_SETTINGS", "OutsideResult", "train_outside", "rollout_episodes"]
 
 #: The outside learners a sweep may name.
 OUTSIDE_ALGOS = ("ppo", "maskable-ppo")
@@ -85,12 +87,30 @@ def _env_like(env, invalid_action):
                       method=env.method, invalid_action=invalid_action, observation="local")
 
 
-def _model(algo, vec, params, max_cycles, seed):
+def rollout_episodes(episodes) -> int:
+    """Episodes per PPO rollout for a run of ``episodes``: the largest divisor of
+    ``episodes`` not over ``PPO_SETTINGS["n_steps_episodes"]``, so that the training is
+    exactly the budget (SB3 trains whole rollouts: a rollout longer than what is left
+    would overshoot it).
+
+    Examples
+    --------
+    >>> rollout_episodes(500), rollout_episodes(4), rollout_episodes(7)
+    (10, 4, 7)
+    >>> rollout_episodes(11)
+    1
+    """
+    most = PPO_SETTINGS["n_steps_episodes"]
+    return max(d for d in range(1, min(most, episodes) + 1) if episodes % d == 0)
+
+
+def _model(algo, vec, params, max_cycles, episodes, seed):
     from sb3_contrib import MaskablePPO
     from stable_baselines3 import PPO
 
     s = dict(PPO_SETTINGS)
-    n_steps = s.pop("n_steps_episodes") * max_cycles
+    s.pop("n_steps_episodes")
+    n_steps = rollout_episodes(episodes) * max_cycles
     cls = MaskablePPO if algo == "maskable-ppo" else PPO
     return cls("MlpPolicy", vec, n_steps=n_steps, batch_size=n_steps,
                gamma=params.discount, seed=seed, device="cpu", verbose=0, **s)
@@ -179,7 +199,7 @@ def train_outside(algo, env, budget, seed, *, eval_every=None) -> OutsideResult:
     try:
         torch.use_deterministic_algorithms(True)
         vec = sb3_vec_env(train_env, 1)
-        model = _model(algo, vec, env.params, c, seed)
+        model = _model(algo, vec, env.params, c, episodes, seed)
         t0 = time.perf_counter()
         model.learn(total_timesteps=episodes * c * env.n_uavs,
                     callback=_callback(train_env, eval_env, env.n_uavs, c, eval_every, curve))

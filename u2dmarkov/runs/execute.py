@@ -74,6 +74,7 @@ import numpy as np
 from ..model.params import Params
 from ..util.provenance import provenance
 from .folder import prepare_folder, write_result
+from ..learn.outside import OUTSIDE_ALGOS
 from .spec import FIXED_POLICIES, REFERENCES, SweepSpec, load_spec
 
 __all__ = ["WORKER_CACHE_TOPOLOGIES", "COOP_ROUNDS", "PARENT_POLL_S", "SweepReport",
@@ -97,7 +98,9 @@ def train_run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=Non
     budget of ``episodes * env.max_cycles`` environment steps with
     :func:`~u2dmarkov.learn.training.learner_config`'s configuration (``hidden``, ``lr``), so a
     row is repeated by ``u2dmarkov train`` with the row's ``run_seed``; ``vi`` is
-    :func:`~u2dmarkov.learn.training.solve_exact` with ``episodes`` best-response rounds at most.
+    :func:`~u2dmarkov.learn.training.solve_exact` with ``episodes`` best-response rounds at most;
+    ``ppo`` and ``maskable-ppo`` are :func:`u2dmarkov.learn.outside.train_outside` (the
+    ``rl`` extra; reproducible on the machine that ran them, D43).
     ``evaluation`` is a :class:`u2dmarkov.game.policies.Evaluation` (for the references an
     object with its ``total_utility``, ``utilities`` and ``trajectory``: :func:`_reference`);
     ``curve`` ``None`` (fixed policies, references, ``vi``) or a dict of equal-length
@@ -124,6 +127,12 @@ def train_run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=Non
         seconds = time.perf_counter() - t0
         return evaluate(env, exact.policy), None, seconds
     budget = episodes * env.max_cycles
+    if algo in OUTSIDE_ALGOS:              # SB3 PPO / MaskablePPO (D43): no on_episode hook
+        from ..learn.outside import train_outside
+
+        out = train_outside(algo, env, budget, seed,
+                            eval_every=None if eval_every is None else eval_every * env.max_cycles)
+        return out.evaluation, out.curve, out.seconds
     res = train(learner_config(algo, budget, hidden=hidden, lr=lr), env, budget, seed,
                 eval_every=None if eval_every is None else eval_every * env.max_cycles,
                 on_episode=on_episode)

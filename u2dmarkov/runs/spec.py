@@ -69,6 +69,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..game.tables import MoveTable
+from ..learn.outside import OUTSIDE_ALGOS
 from ..learn.training import TRAIN_MAX_CYCLES, TRAIN_MAX_UAVS
 from ..model.params import Params
 from ..util.provenance import PROVENANCE_FIELDS
@@ -105,8 +106,10 @@ REFERENCES = ("coop-ascent", "coop-bound")
 #: Algos that use no seed: one run per topology and crossed values.
 DETERMINISTIC_ALGOS = ("vi",) + FIXED_POLICIES + REFERENCES
 #: Everything a sweep can run: the learners of :data:`u2dmarkov.learn.training.ALGOS`, the
-#: fixed policies and the references.
-SWEEP_ALGOS = ("dqn", "shared_dqn", "vdn", "pg", "iql", "vi", *FIXED_POLICIES, *REFERENCES)
+#: outside learners (:data:`u2dmarkov.learn.outside.OUTSIDE_ALGOS`: SB3 PPO and
+#: MaskablePPO, the ``rl`` extra; D43), the fixed policies and the references.
+SWEEP_ALGOS = ("dqn", "shared_dqn", "vdn", "pg", "iql", "vi", *OUTSIDE_ALGOS, *FIXED_POLICIES,
+               *REFERENCES)
 #: Version of the ``spec.json`` layout and of the ``runs.csv`` columns.
 SPEC_VERSION = 1
 #: Most runs one spec may expand to (a typo in a list should not queue a million runs).
