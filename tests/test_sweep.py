@@ -98,7 +98,7 @@ def test_spec_runs_keys_and_columns():
 @pytest.mark.parametrize("change, key", [
     ({"sedes": 3}, "sedes is not a spec key"),
     ({"algos": None}, "algos must be a non-empty list"),
-    ({"algos": ["dqn", "ppo"]}, r"algos has unknown value\(s\) \['ppo'\]"),
+    ({"algos": ["dqn", "a2c"]}, r"algos has unknown value\(s\) \['a2c'\]"),
     ({"algos": ["dqn", "dqn"]}, "algos has repeated values"),
     ({"seeds": [0, 0]}, "seeds has repeated values"),
     ({"seeds": 0}, "seeds must be a count >= 1"),
