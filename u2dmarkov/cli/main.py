@@ -46,8 +46,14 @@ import os
 import sys
 from typing import Callable, NamedTuple
 
-from . import chain, maps, sweep, train
-from . import compare
+from ..util import signals
+
+# A Ctrl-C while the commands import (up to a second on a loaded machine) is one line and
+# status 130, not a traceback of the import machinery; main() restores KeyboardInterrupt.
+signals.exit_while_starting(130, "u2dmarkov: interrupted")
+
+from . import chain, maps, sweep, train  # noqa: E402
+from . import compare  # noqa: E402
 from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, Parser, UsageError
 
 __all__ = ["Command", "COMMANDS", "UsageError", "build_parser", "main"]
@@ -160,6 +166,7 @@ def main(argv=None):
     argv = _join_negative_points(sys.argv[1:] if argv is None else list(argv))
     debug = "--debug" in argv
     try:
+        signals.raise_interrupts()
         args = build_parser().parse_args(argv)
         if args.command is None:
             raise UsageError("u2dmarkov: error: give a command: " + ", ".join(COMMANDS)

@@ -9,6 +9,10 @@
   the command caught it), starting a worker process (cut while its start-up data is being
   written, the child prints a traceback of its own).  Blocking the signals would not do:
   NumPy's BLAS threads, which do not block them, would take them.
+* :func:`exit_while_starting`: while a command starts (its imports, before it has done or
+  written anything), SIGINT writes one line and ends the process at once with a given
+  status; :func:`raise_interrupts` puts Python's ``KeyboardInterrupt`` back when the
+  command's own handling begins.
 * :func:`ignored`: both ignored, for a bounded cleanup after a stop (a second Ctrl-C must
   not leave it half done); ``keep=True`` leaves them ignored (the command is ending).
 
@@ -20,7 +24,8 @@ import contextlib
 import signal
 import threading
 
-__all__ = ["Terminated", "sigterm_raises", "deferred", "ignored"]
+__all__ = ["Terminated", "sigterm_raises", "deferred", "ignored", "exit_while_starting",
+           "raise_interrupts"]
 
 _BOTH = (signal.SIGINT, signal.SIGTERM)
 
@@ -31,6 +36,38 @@ class Terminated(BaseException):
 
 def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
+
+
+class _ExitAtOnce:
+    """A SIGINT handler that writes ``line`` to stderr and ends the process with ``code``
+    (``os._exit``: nothing to flush or clean up before the command has started)."""
+
+    def __init__(self, code, line):
+        self.code, self.line = code, line.encode("utf-8", "replace") + b"\n"
+
+    def __call__(self, signum, frame):
+        import os
+
+        try:
+            os.write(2, self.line)
+        finally:
+            os._exit(self.code)
+
+
+def exit_while_starting(code, line):
+    """Until :func:`raise_interrupts`, SIGINT writes ``line`` and exits with ``code`` at once
+    (an interrupt during the imports of a command gave a traceback of the import machinery,
+    and the interpreter then ended by SIGINT).  A SIGINT that is ignored (a job started in
+    the background by a non-interactive shell) stays ignored; outside the main thread
+    nothing changes."""
+    if _main_thread() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _ExitAtOnce(code, line))
+
+
+def raise_interrupts():
+    """Undo :func:`exit_while_starting`: SIGINT raises ``KeyboardInterrupt`` again."""
+    if _main_thread() and isinstance(signal.getsignal(signal.SIGINT), _ExitAtOnce):
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _raise_terminated(signum, frame):
