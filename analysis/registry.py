@@ -74,6 +74,9 @@ ANALYSES = (
     Analysis("fig7_learning", "analysis.fig7_learning",
              "Fig. 7: seed bands of the learning curves, learning rates, hidden layers",
              learning=True),
+    Analysis("long_budget", "analysis.long_budget",
+             "Long-budget panel (K = 2, 15 000 steps): DQN, PG, SB3 PPO/MaskablePPO against "
+             "fly-to-target and the cooperative references", learning=True),
     Analysis("fig8_trajectory", "analysis.fig8_trajectory",
              "Fig. 8: a learned UAV trajectory and its STPs per cycle", learning=True),
     Analysis("prop34_trajectories", "analysis.prop34_trajectories",
