@@ -58,6 +58,15 @@ class Analysis:
         return main
 
 
+#: Registered analyses whose full-size results are not committed yet, with the reason
+#: (tests/test_reproduce.py holds it to the committed report: exactly these have no
+#: verdicts in figures/, and an entry must go once its runs are committed in full).
+NOT_COMMITTED = {
+    "long_budget": "the 15 000-step panel (48 runs, about 2 CPU-hours) runs as a resumable "
+                   "sweep: u2dmarkov sweep analysis/specs/long_budget.toml --out "
+                   "figures/runs/long_budget",
+}
+
 #: Every analysis, in the order ``python3 -m analysis`` runs them (and REPORT.md lists them).
 ANALYSES = (
     Analysis("prop1_error", "analysis.prop1_error",
@@ -231,6 +240,10 @@ def run_all(analyses, out_dir=None, quick=False, seed=0, log=print, debug=False)
                       + ", ".join(recomputed) + ".")
     if kept:
         header.append("Kept from earlier runs: " + ", ".join(kept) + ".")
+    missing = [n for n in NOT_COMMITTED if not any(v.analysis == n for v in merged)]
+    if missing:
+        header.append("Not in this report yet: " + "; ".join(
+            f"{n} ({NOT_COMMITTED[n]})" for n in missing) + ".")
     header += ["", "Verdicts: **holds** / **partly** / **fails**, and for the learning claims "
                "**holds** / **fails** / **inconclusive** at the budget the learners had: a "
                "paired difference by topology whose verdict word comes from the topologies-"

@@ -295,4 +295,18 @@ def test_committed_report_is_valid_gfm_and_consistent():
     assert [r[2] for r in body] == [v["verdict"] for v in verdicts]
     assert all(v["analysis"] in registry.names() for v in verdicts)
     assert all(v["run"].get("mode") == "full" for v in verdicts)
-    assert {v["analysis"] for v in verdicts} == set(registry.names())
+    committed = {v["analysis"] for v in verdicts}
+    assert committed | set(registry.NOT_COMMITTED) == set(registry.names())
+    assert not committed & set(registry.NOT_COMMITTED)
+
+
+def test_an_analysis_not_committed_yet_has_no_full_run_in_figures():
+    """registry.NOT_COMMITTED names only analyses whose committed runs are incomplete: once a
+    sweep folder holds every run of its spec, the entry must go (and its verdicts come)."""
+    from u2dmarkov.runs.spec import load_spec
+
+    for name in registry.NOT_COMMITTED:
+        spec = load_spec(FIGURES.parent / "analysis" / "specs" / f"{name}.toml")
+        runs = FIGURES / "runs" / name / "runs.csv"
+        have = (len(runs.read_text().splitlines()) - 1) if runs.is_file() else 0
+        assert have < len(spec.runs()), f"{name}: all runs committed; remove it from NOT_COMMITTED"
