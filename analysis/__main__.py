@@ -4,6 +4,7 @@
 
     python3 -m analysis [--quick] [--out DIR] [--seed S] [--with-learning] [--only NAME ...]
     python3 -m analysis --list
+    python3 -m analysis --verify [--sample N] [--seed S] [--cheap] [--figures DIR] [--out DIR]
 
 Run it from the repository root: output goes to ``./figures`` under the current directory
 (``./figures/quick`` with ``--quick``, so a quick run never overwrites the full figures)
@@ -11,7 +12,8 @@ unless ``--out`` is given.  A run merges its verdicts into the folder's ``REPORT
 ``report.json`` (:func:`analysis.registry.run_all`): ``--only`` and ``--quick`` never drop
 other verdicts, and the learning verdicts are recomputed from the stored runs' tables when
 the learning experiments are not run.  Bad arguments (and a bad ``--out``, checked before any
-work) print one line on stderr and exit 2; Ctrl-C exits 130.
+work) print one line on stderr and exit 2; Ctrl-C exits 130.  ``--verify`` reruns a seeded
+sample of the stored results and compares them exactly (:mod:`analysis.verify`).
 """
 from __future__ import annotations
 
@@ -49,7 +51,37 @@ def build_parser():
                    help="run only these analyses (see --list)")
     p.add_argument("--list", action="store_true", help="list the analyses and exit")
     p.add_argument("--debug", action="store_true", help="tracebacks instead of one-line errors")
+    v = p.add_argument_group("checking the stored results (analysis/verify.py)")
+    v.add_argument("--verify", action="store_true",
+                   help="rerun a seeded sample (--seed) of the results in --figures and compare "
+                        "them exactly: exit 0 all equal, 1 something differs; --out DIR also "
+                        "writes verify.json there")
+    v.add_argument("--sample", type=int, default=None, metavar="N",
+                   help="rows per algo of each sweep folder, cached runs per setting (default 1)")
+    v.add_argument("--cheap", action="store_true",
+                   help="CI sample: deterministic algos, the cheapest learner row per folder, "
+                        "quick caches only, one non-learning analysis")
+    v.add_argument("--figures", metavar="DIR", default=None,
+                   help=f"the folder to check (default ./{FIGURES_DIR})")
     return p
+
+
+def _verify(args):
+    """``--verify``: the options it does not read are refused (D39)."""
+    from analysis import verify
+    from analysis.common import FIGURES_DIR
+
+    for name, given in (("--quick", args.quick), ("--with-learning", args.with_learning),
+                        ("--only", args.only), ("--list", args.list)):
+        if given:
+            raise ValueError(f"{name} is not an option of --verify")
+    if args.cheap and args.sample is not None:
+        raise ValueError("--sample and --cheap: give one (--cheap draws its own sample)")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be an integer >= 0, got {args.seed}")
+    sample = verify.DEFAULT_SAMPLE if args.sample is None else args.sample
+    return verify.main(args.figures or FIGURES_DIR, sample, args.seed, args.cheap, args.out,
+                       debug=args.debug)
 
 
 def run(args):
@@ -57,6 +89,12 @@ def run(args):
     from analysis.common import FIGURES_DIR, REPORT_JSON, REPORT_MD, VERDICTS
     from u2dmarkov.util.files import prepare_output_dir
 
+    if args.verify:
+        return _verify(args)
+    for name, given in (("--sample", args.sample is not None), ("--cheap", args.cheap),
+                        ("--figures", args.figures is not None)):
+        if given:
+            raise ValueError(f"{name} is an option of --verify only")
     if args.list:
         for a in registry.ANALYSES:
             print(f"{a.name:22s} {'(learning) ' if a.learning else ''}{a.description}")

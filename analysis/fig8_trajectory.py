@@ -141,6 +141,31 @@ def _run(env, episodes, seed, cache, tag):
                                lambda: L.run(env, "dqn", episodes, seed, hidden=3).evaluation)
 
 
+def rerun_cached(name, into, quick=False):
+    """Recompute the cached run ``name`` (a file of ``fig8_runs[_quick]/``) as :func:`main`
+    does, into the folder ``into`` (``python3 -m analysis --verify``); returns the new
+    file, or None if ``name`` is not a run that :func:`main` makes (another setting or
+    number of episodes)."""
+    import re
+    from pathlib import Path
+
+    m = re.fullmatch(r"(alone|n(\d+))-e(\d+)-s(\d+)\.csv", name)
+    if m is None:
+        return None
+    tag, episodes, s = m[1], int(m[3]), int(m[4])
+    n_ep = QUICK_DQN_EPISODES if quick else DQN_EPISODES
+    n_comp, comp_ep = ((N_COMPETE_QUICK, QUICK_DQN_EPISODES) if quick
+                       else (N_COMPETE, COMPETE_EPISODES))
+    if tag == "alone" and episodes == n_ep:
+        env = LatticeEnv.from_positions([DEVICE], [TARGET], _params(quick), max_cycles=CYCLES)
+    elif tag == f"n{n_comp}" and episodes == comp_ep:
+        env = competitor_env(_params(quick), n_comp)
+    else:
+        return None
+    _run(env, episodes, s, Path(into), tag)
+    return Path(into) / name
+
+
 def main(out_dir=None, quick=False, seed=0):
     """Fig. 8 (module docstring); ``quick``: 400 m cell, few short DQN runs."""
     params = _params(quick)

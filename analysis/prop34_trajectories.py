@@ -212,6 +212,19 @@ def _dqn_run(env, run, spec, cache):
     return tr[:, 0], float(u[0])
 
 
+def rerun_cached(name, into, quick=False):
+    """Recompute the cached DQN run ``name`` (a file of ``prop34_runs[_quick]/``) as
+    :func:`main` does, into the folder ``into`` (``python3 -m analysis --verify``); returns
+    the new file, or None if ``name`` is not a run of the current spec."""
+    spec = dqn_spec(quick)
+    for r in spec.runs():
+        if r.algo == "dqn" and name == f"{r.key}-e{spec.episodes}.csv":
+            env = LatticeEnv.random(_params(quick), seed=r.topology_seed, max_cycles=CYCLES)
+            _dqn_run(env, r, spec, Path(into))
+            return Path(into) / name
+    return None
+
+
 def main(out_dir=None, quick=False, seed=0):
     """Propositions 3-4 (module docstring); ``quick``: small cell, few configurations.
     ``seed`` is unused: every configuration and DQN run has its own seed."""
