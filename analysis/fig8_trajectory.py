@@ -57,6 +57,7 @@ from u2dmarkov.game.policies import evaluate, to_target_policy
 from u2dmarkov.model.topology import random_topology
 
 from u2dmarkov.results import stats
+from u2dmarkov.util.files import load_table
 
 from . import learning_common as L
 from .common import (BS_STYLE, DEVICE_STYLE, PALETTE, TARGET_STYLE, Verdict, caption_for,
@@ -202,6 +203,7 @@ def main(out_dir=None, quick=False, seed=0):
         add(env, br.team_trajectory, BEST_TO_DQN, COMPETE, s, br.utility, br.utility)
     df = pd.concat(tables, ignore_index=True)
     df["seed"] = df["seed"].astype("Int64")
+    df = L.as_stored(df)                                   # what from_stored reads (D42)
     name = NAME + ("_quick" if quick else "")
     _plot(df, params, out_dir, name, quick)
     return verdicts(df, name + ".png", params.delta)
@@ -216,7 +218,7 @@ def from_stored(out_dir=None, quick=False):
     and the figure redrawn from it (no training); returns ``(verdicts, [csv name])``.
     ``FileNotFoundError`` if the table is not there."""
     name = NAME + ("_quick" if quick else "")
-    df = pd.read_csv(out_path(out_dir, name + ".csv"))
+    df = load_table(out_path(out_dir, name + ".csv"))
     params = _params(quick)
     _plot(df, params, out_dir, name, quick)
     return verdicts(df, name + ".png", params.delta), [name + ".csv"]

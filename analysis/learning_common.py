@@ -47,7 +47,7 @@ __all__ = ["ALGOS", "QUICK_RADIUS", "QUICK_CYCLES", "QUICK_PARAMS", "SETTLE_CYCL
            "SETTLE_MAX_POINTS", "TIE_TOL", "TrainResult", "train", "learner_config", "run",
            "with_subchannels", "best_response_fraction", "prism_distance", "in_prism",
            "settling", "sign_changes", "convergence_episode", "limit_cycle", "cached_evaluation",
-           "interval_numbers"]
+           "as_stored", "interval_numbers"]
 
 #: Quick-mode cell radius [m]: ~50 lattice points a layer, 5 layers.
 QUICK_RADIUS = 100.0
@@ -82,30 +82,43 @@ def run(env, algo, episodes, seed, *, hidden=None, lr=None, eval_every=None) -> 
 
 def cached_evaluation(path, compute):
     """The greedy team trajectory ``(C + 1, N, 3)`` [m] and per-UAV utilities ``(N,)`` of
-    one run: read from the table ``path`` if an earlier call stored it, else
-    ``compute()`` (returning a :class:`u2dmarkov.game.policies.Evaluation`) and stored there
-    atomically (columns ``cycle, uav, x_m, y_m, z_m, utility``; full precision), so an
-    interrupted analysis resumes where it stopped.  The caller names ``path`` by
-    everything that determines the run."""
+    one run, always as read from the table ``path``: if no earlier call stored it,
+    ``compute()`` (returning a :class:`u2dmarkov.game.policies.Evaluation`) is stored there
+    first, atomically (columns ``cycle, uav, x_m, y_m, z_m, utility``; ``repr`` precision),
+    so an interrupted analysis resumes where it stopped.  The first run and a rerun from
+    the cache get the same arrays, bit for bit and in the same memory layout, by
+    construction (the file is read back by :func:`u2dmarkov.util.files.load_table`, exactly;
+    docs/decisions.md D42).  The caller names ``path`` by everything that determines the
+    run."""
     import pandas as pd
 
-    from u2dmarkov.util.files import save_table
+    from u2dmarkov.util.files import load_table, save_table
 
     path = Path(path)
-    if path.is_file():
-        t = pd.read_csv(path).sort_values(["cycle", "uav"])
-        n = int(t.uav.max()) + 1
-        tr = np.ascontiguousarray(t[["x_m", "y_m", "z_m"]].to_numpy()).reshape(-1, n, 3)
-        return tr, t[t.cycle == 0].utility.to_numpy(dtype=float)
-    ev = compute()
-    tr = np.asarray(ev.trajectory, dtype=float)
-    c, n = tr.shape[:2]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    flat = tr.reshape(-1, 3)
-    save_table(pd.DataFrame({"cycle": np.repeat(np.arange(c), n), "uav": np.tile(np.arange(n), c),
-                             "x_m": flat[:, 0], "y_m": flat[:, 1], "z_m": flat[:, 2],
-                             "utility": np.tile(np.asarray(ev.utilities, float), c)}), path)
-    return tr, np.asarray(ev.utilities, dtype=float)
+    if not path.is_file():
+        ev = compute()
+        tr = np.asarray(ev.trajectory, dtype=float)
+        c, n = tr.shape[:2]
+        path.parent.mkdir(parents=True, exist_ok=True)
+        flat = tr.reshape(-1, 3)
+        save_table(pd.DataFrame({"cycle": np.repeat(np.arange(c), n),
+                                 "uav": np.tile(np.arange(n), c), "x_m": flat[:, 0],
+                                 "y_m": flat[:, 1], "z_m": flat[:, 2],
+                                 "utility": np.tile(np.asarray(ev.utilities, float), c)}), path)
+    t = load_table(path).sort_values(["cycle", "uav"])
+    n = int(t.uav.max()) + 1
+    tr = np.ascontiguousarray(t[["x_m", "y_m", "z_m"]].to_numpy(dtype=float)).reshape(-1, n, 3)
+    return tr, np.ascontiguousarray(t[t.cycle == 0].utility.to_numpy(dtype=float))
+
+
+def as_stored(df):
+    """``df`` as :func:`u2dmarkov.util.files.load_table` reads it back from the CSV table
+    :func:`u2dmarkov.util.files.save_table` writes: the same numbers, the types a stored
+    table has.  An analysis computes its verdicts from this, as its ``from_stored`` does
+    from the file, so the two are equal bit for bit by construction (D42)."""
+    from u2dmarkov.util.files import parse_table
+
+    return parse_table(df.to_csv(index=False))
 
 
 def interval_numbers(diff, name) -> dict:

@@ -65,6 +65,7 @@ from u2dmarkov.game.env import LatticeEnv
 from u2dmarkov.game.optimum import backward_induction, reward_table, solve_uav
 from u2dmarkov.runs.execute import train_run
 from u2dmarkov.runs.spec import SweepSpec, load_spec
+from u2dmarkov.util.files import load_table
 
 from u2dmarkov.results import stats
 
@@ -269,6 +270,7 @@ def main(out_dir=None, quick=False, seed=0):
     df["run_seed"] = df["run_seed"].astype("Int64")
     path_df = pd.concat(paths, ignore_index=True)
     path_df["seed"] = path_df["seed"].astype("Int64")
+    df, path_df = L.as_stored(df), L.as_stored(path_df)    # what from_stored reads (D42)
     name = NAME + ("_quick" if quick else "")
     save_csv(path_df, out_dir, name + "_paths")
     save_csv(geometry_classes(df), out_dir, name + "_classes")
@@ -283,7 +285,7 @@ def from_stored(out_dir=None, quick=False):
     there."""
     name = NAME + ("_quick" if quick else "")
     used = [name + ".csv", name + "_paths.csv"]
-    df, path_df = (pd.read_csv(out_path(out_dir, f)) for f in used)
+    df, path_df = (load_table(out_path(out_dir, f)) for f in used)
     save_csv(geometry_classes(df), out_dir, name + "_classes")
     _plot(df, path_df, _params(quick), out_dir, name, quick, dqn_spec(quick))
     return verdicts(df, name + ".png"), used

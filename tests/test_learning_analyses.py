@@ -262,20 +262,38 @@ def test_prop34_outputs_and_verdicts(prop34):
     assert cls.drop("all").configs.sum() == len(ex)
 
 
-def test_prop34_resumes_from_its_run_cache(prop34, monkeypatch):
+def _tables(out):
+    """The bytes of every table in ``out`` (not the caches)."""
+    return {p.name: p.read_bytes() for p in sorted(out.glob("*.csv"))}
+
+
+def _exact(verdicts):
+    """Verdicts as text: numbers by repr, so equal means equal bit for bit (NaN too)."""
+    return [(v.claim, v.verdict, {k: repr(x) for k, x in v.numbers.items()}) for v in verdicts]
+
+
+@pytest.mark.parametrize("which", ["fig8", "prop34"])
+def test_a_rerun_from_the_run_cache_is_the_first_run(which, request, monkeypatch):
     """A rerun into the same folder trains nothing: every DQN run comes from its cached file
-    (prop34_runs_quick/), and the verdicts are the first run's."""
-    out, verdicts = prop34
-    cached = sorted((out / "prop34_runs_quick").glob("*.csv"))
-    spec = prop34_trajectories.dqn_spec(quick=True)
-    assert len(cached) == sum(r.algo == "dqn" for r in spec.runs())
+    (fig8_runs_quick/, prop34_runs_quick/), and the verdicts and every table are the first
+    run's, bit for bit (issue 17: a cached Prop. 3 number moved by an ulp; D42)."""
+    out, verdicts = request.getfixturevalue(which)
+    module = {"fig8": fig8_trajectory, "prop34": prop34_trajectories}[which]
+    cached = sorted((out / f"{module.RUNS_DIR}_quick").glob("*.csv"))
+    if which == "prop34":
+        spec = prop34_trajectories.dqn_spec(quick=True)
+        assert len(cached) == sum(r.algo == "dqn" for r in spec.runs())
+    else:
+        assert len(cached) == 2 * fig8_trajectory.QUICK_SEEDS        # alone, competitors
+    before = _tables(out)
 
     def no_training(*args, **kwargs):
         raise AssertionError("trained although the run is cached")
     monkeypatch.setattr(prop34_trajectories, "train_run", no_training)
-    again = prop34_trajectories.main(out, quick=True)
-    assert [(v.claim, v.verdict, v.numbers) for v in again] == \
-        [(v.claim, v.verdict, v.numbers) for v in verdicts]
+    monkeypatch.setattr(L, "run", no_training)
+    again = module.main(out, quick=True)
+    assert _exact(again) == _exact(verdicts)
+    assert _tables(out) == before
 
 
 @given(st.integers(0, 2 ** 32 - 1))
@@ -369,14 +387,16 @@ def test_committed_tables_give_the_committed_verdicts(which):
 @pytest.mark.parametrize("which", ["fig8", "prop34"])   # Figs. 6-7: tests/test_fig67.py
 def test_from_stored_recomputes_the_verdicts_and_redraws(which, request):
     """Each learning analysis recomputes its verdicts from the tables a run stored (what
-    ``python3 -m analysis`` does when it does not train), equal to the run's own, and redraws
-    its figure from them."""
+    ``python3 -m analysis`` does when it does not train), equal to the run's own bit for bit,
+    leaves the tables as they were, and redraws its figure from them."""
     out, verdicts = request.getfixturevalue(which)
     module = {"fig8": fig8_trajectory, "prop34": prop34_trajectories}[which]
     png = out / f"{module.NAME}_quick.png"
     png.unlink()
+    before = _tables(out)
     again, used = module.from_stored(out, quick=True)
-    _same_verdicts(verdicts, again)
+    assert _exact(again) == _exact(verdicts)                        # bit for bit (D42)
+    assert _tables(out) == before        # an integer seed read back was rewritten as 0.0
     assert png.stat().st_size > 0 and all((out / f).is_file() for f in used)
     with pytest.raises(FileNotFoundError):
         module.from_stored(out / "empty", quick=True)

@@ -15,17 +15,24 @@ file in progress is never touched).
 Tables: :func:`save_table` writes ``.csv`` at full precision (``repr`` round trip) or
 ``.csv.gz`` -- gzip, floats at :data:`TABLE_DIGITS` significant digits, a fixed gzip
 timestamp so equal tables give equal bytes -- which ``pandas.read_csv`` reads directly.
+:func:`load_table` reads a table back exactly (the caches of the analyses): every float
+cell through Python's correctly rounded ``float``, not the pandas C parser, and the
+integer columns with gaps (``Int64``) as integers again, so that a table written, read
+and written again gives the same bytes (docs/decisions.md D42).
 """
 from __future__ import annotations
 
 import gzip
+import io
+import math
 import os
 import re
 import tempfile
 from pathlib import Path
 
 __all__ = ["TEMP_SUFFIX", "TABLE_DIGITS", "atomic_writer", "atomic_write_bytes",
-           "atomic_write_text", "save_csv", "save_table", "clean_stale_temps",
+           "atomic_write_text", "save_csv", "save_table", "load_table", "parse_table",
+           "clean_stale_temps",
            "prepare_output_dir", "check_output_files"]
 
 #: Suffix of every temporary file written here (``<name>.<pid>.<random>.tmp``).
@@ -138,6 +145,60 @@ def save_table(df, path) -> Path:
     if name.endswith(".csv"):
         return save_csv(df, path)
     raise ValueError(f"table path must end in .csv or .csv.gz, got {str(path)!r}")
+
+
+_INT_TEXT = re.compile(r"[+-]?[0-9]+")
+
+
+def parse_table(text):
+    """The DataFrame of a CSV table ``text`` as :func:`save_table` writes it, the numbers
+    exactly as written (:func:`load_table`)."""
+    import numpy as np
+    import pandas as pd
+
+    df = pd.read_csv(io.StringIO(text))
+    floats = [c for c in df.columns if df[c].dtype.kind == "f"]
+    if not floats:
+        return df
+    cells = pd.read_csv(io.StringIO(text), usecols=floats, dtype=str, keep_default_na=False)
+    for c in floats:
+        gap = df[c].isna().to_numpy()
+        given = [t for t, g in zip(cells[c], gap) if not g]
+        if given and all(_INT_TEXT.fullmatch(t) for t in given):
+            df[c] = pd.array([None if g else int(t) for t, g in zip(cells[c], gap)],
+                             dtype="Int64")
+        else:
+            df[c] = np.array([math.nan if g else float(t) for t, g in zip(cells[c], gap)],
+                             dtype=float)
+    return df
+
+
+def load_table(path):
+    """A table written by :func:`save_table` (``.csv`` or ``.csv.gz``) as a DataFrame
+    holding exactly the numbers written: every float cell parsed by Python's ``float``
+    (correctly rounded; the default converter of the pandas C parser is not in every pandas
+    version, so a cache read back could move by an ulp), and a column of integers with
+    empty cells (written from an ``Int64`` column) as ``Int64`` again, not as floats (which
+    a table saved again would write as ``1.0``).  Other columns as ``pandas.read_csv``
+    types them.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, pandas as pd
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> df = pd.DataFrame({"x": [0.1 + 0.2, 1e-300], "seed": pd.array([3, None], "Int64")})
+    >>> _ = save_table(df, d / "t.csv")
+    >>> back = load_table(d / "t.csv")
+    >>> back.x.tolist() == df.x.tolist(), str(back.seed.dtype)
+    (True, 'Int64')
+    >>> (d / "t.csv").read_text() == back.to_csv(index=False)
+    True
+    """
+    path = Path(path)
+    data = path.read_bytes()
+    if path.name.lower().endswith(".gz"):
+        data = gzip.decompress(data)
+    return parse_table(data.decode("utf-8"))
 
 
 def _alive(pid):
