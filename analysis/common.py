@@ -167,6 +167,16 @@ def _fmt(x):
     return str(x)
 
 
+def _json_value(x):
+    """A value ``json`` cannot write, in ``report.json``: a NumPy scalar as the Python number
+    it holds (exactly; not its text, which would come back a string), anything else as its
+    text.  Floats themselves are written by ``json`` as ``repr``: they read back bit for bit
+    (D42)."""
+    if getattr(x, "shape", None) == () and callable(getattr(x, "item", None)):
+        return x.item()
+    return str(x)
+
+
 _COLUMNS = ("analysis", "claim", "verdict", "numbers", "figure", "run")
 
 
@@ -190,7 +200,8 @@ def write_report(verdicts, out_dir, header="", timings=None):
         lines += [f"| {markdown_cell(k)} | {t:.1f} |" for k, t in timings.items()]
     atomic_write_text(out_path(out_dir, REPORT_MD), "\n".join(lines) + "\n")
     atomic_write_text(out_path(out_dir, REPORT_JSON),
-                      json.dumps([asdict(v) for v in verdicts], indent=1, default=_fmt))
+                      json.dumps([asdict(v) for v in verdicts], indent=1,
+                                 default=_json_value))
 
 
 def read_report(out_dir) -> list:

@@ -101,3 +101,19 @@ def test_as_stored_is_what_from_stored_reads(tmp_path):
     a, b = L.as_stored(df), files.load_table(tmp_path / "t.csv")
     pd.testing.assert_frame_equal(a, b, check_exact=True)
     assert a.to_csv(index=False) == (tmp_path / "t.csv").read_text()
+
+
+def test_report_json_gives_back_the_numbers_of_the_verdicts(tmp_path):
+    """report.json (merged into every later run) holds each verdict number as the number
+    it is: floats by repr, NumPy scalars as Python numbers (they came back as strings)."""
+    numbers = {"f": 52.71417787131241, "tiny": 5e-324, "nan": math.nan,
+               "f32": np.float32(0.1), "i64": np.int64(3), "b": np.bool_(True),
+               "text": "[0.1, 0.2]"}
+    v = common.Verdict("claim", "holds", dict(numbers), analysis="a")
+    common.write_report([v], tmp_path)
+    (back,) = common.read_report(tmp_path)
+    want = {"f": 52.71417787131241, "tiny": 5e-324, "f32": float(np.float32(0.1)), "i64": 3,
+            "b": True, "text": "[0.1, 0.2]"}
+    got = dict(back.numbers)
+    assert math.isnan(got.pop("nan"))
+    assert got == want and [type(got[k]) for k in want] == [type(x) for x in want.values()]
