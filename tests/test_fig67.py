@@ -192,6 +192,22 @@ def test_the_report_recomputes_the_learning_verdicts_without_training(quick, mon
     assert "inconclusive" in (out / "REPORT.md").read_text()
 
 
+def test_a_rerun_from_the_stored_sweeps_is_the_first_run(quick, monkeypatch):
+    """Figs. 6-7 rerun into the same folder resume their sweeps (runs.csv and the curves
+    are their cache) and train nothing: the verdicts, every table and every stored row and
+    curve are the first run's, bit for bit (D42)."""
+    out, v6, v7 = quick
+    stored = {p.relative_to(out).as_posix(): p.read_bytes() for p in sorted(out.rglob("*.csv"))}
+    assert "runs/fig6/runs.csv" in stored and "fig6_utility_quick.csv" in stored
+
+    def no_training(*a, **k):
+        raise AssertionError("trained although every run is stored")
+    monkeypatch.setattr(E, "train_run", no_training)
+    assert [_key(v) for v in F6.main(out, quick=True) + F7.main(out, quick=True)] == \
+        [_key(v) for v in v6 + v7]
+    assert {p: (out / p).read_bytes() for p in stored} == stored
+
+
 def _committed(name):
     return (ROOT / "figures" / "runs" / name / F.RUNS).is_file()
 
