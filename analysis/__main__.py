@@ -4,7 +4,7 @@
 
     python3 -m analysis [--quick] [--out DIR] [--seed S] [--with-learning] [--only NAME ...]
     python3 -m analysis --list
-    python3 -m analysis --verify [--sample N] [--seed S] [--cheap] [--figures DIR] [--out DIR]
+    python3 -m analysis --verify [--sample N|cheap] [--seed S] [--figures DIR] [--out DIR]
 
 Run it from the repository root: output goes to ``./figures`` under the current directory
 (``./figures/quick`` with ``--quick``, so a quick run never overwrites the full figures)
@@ -56,11 +56,10 @@ def build_parser():
                    help="rerun a seeded sample (--seed) of the results in --figures and compare "
                         "them exactly: exit 0 all equal, 1 something differs; --out DIR also "
                         "writes verify.json there")
-    v.add_argument("--sample", type=int, default=None, metavar="N",
-                   help="rows per algo of each sweep folder, cached runs per setting (default 1)")
-    v.add_argument("--cheap", action="store_true",
-                   help="CI sample: deterministic algos, the cheapest learner row per folder, "
-                        "quick caches only, one non-learning analysis")
+    v.add_argument("--sample", default=None, metavar="N|cheap",
+                   help="rows per algo of each sweep folder, cached runs per setting (default "
+                        "1); 'cheap': the CI sample (each algo's cheapest row if it took at "
+                        "most a few seconds, quick caches only, one non-learning analysis)")
     v.add_argument("--figures", metavar="DIR", default=None,
                    help=f"the folder to check (default ./{FIGURES_DIR})")
     return p
@@ -75,12 +74,8 @@ def _verify(args):
                         ("--only", args.only), ("--list", args.list)):
         if given:
             raise ValueError(f"{name} is not an option of --verify")
-    if args.cheap and args.sample is not None:
-        raise ValueError("--sample and --cheap: give one (--cheap draws its own sample)")
-    if args.seed < 0:
-        raise ValueError(f"--seed must be an integer >= 0, got {args.seed}")
-    sample = verify.DEFAULT_SAMPLE if args.sample is None else args.sample
-    return verify.main(args.figures or FIGURES_DIR, sample, args.seed, args.cheap, args.out,
+    sample = verify.DEFAULT_SAMPLE if args.sample is None else verify.parse_sample(args.sample)
+    return verify.main(args.figures or FIGURES_DIR, sample, args.seed, args.out,
                        debug=args.debug)
 
 
@@ -91,7 +86,7 @@ def run(args):
 
     if args.verify:
         return _verify(args)
-    for name, given in (("--sample", args.sample is not None), ("--cheap", args.cheap),
+    for name, given in (("--sample", args.sample is not None),
                         ("--figures", args.figures is not None)):
         if given:
             raise ValueError(f"{name} is an option of --verify only")

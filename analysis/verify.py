@@ -2,10 +2,10 @@
 
 ::
 
-    python3 -m analysis --verify [--sample N] [--seed S] [--cheap] [--figures DIR] [--out DIR]
+    python3 -m analysis --verify [--sample N|cheap] [--seed S] [--figures DIR] [--out DIR]
 
 Reruns a seeded sample of the results stored in ``DIR`` (default ``./figures``) and
-compares them exactly (docs/decisions.md D40):
+compares them exactly (docs/decisions.md D42):
 
 * **Sweep folders** ``DIR/runs/<name>/`` (``runs.csv``, ``spec.json``, curves): ``N`` rows
   per algo (default :data:`DEFAULT_SAMPLE`), each rebuilt as a one-run spec from the
@@ -20,23 +20,27 @@ compares them exactly (docs/decisions.md D40):
   files per setting, each recomputed by its analysis (``rerun_cached``); a file that is
   not a run of the current analysis is ``STALE``.
 * **Summaries of the stored runs** (``fig6_utility[_quick].csv``,
-  ``fig7_learning[_quick].csv``): recomputed from a copy of ``DIR/runs``, no training.
+  ``fig7_learning[_quick].csv``): recomputed from a copy of ``DIR/runs``, no training,
+  and the analysis's verdicts against ``DIR/report.json`` (claims, verdicts, numbers).
 * **Non-learning tables** (every analysis of :mod:`analysis.registry` that is not a learning
   one and has verdicts in ``DIR/report.json``): the analysis is rerun whole, in the mode
   and with the seed that the report says produced it, into a temporary folder, and every
-  table it writes is compared with the stored one, every row.
+  table it writes is compared with the stored one, every row, and its verdicts with those
+  of ``DIR/report.json``.
 
 Exactly means: two cells are equal if their text is, or if both parse as the same float
 (or are both empty/NaN): the tables are compared as written, so a ``.csv.gz`` table (10
 significant digits) is compared at the digits it stores, a ``.csv`` at full precision.
 
-``--cheap`` (CI): per sweep folder one row of each deterministic algo and the learner
-row with the least recorded CPU time, only the quick learning caches, and one
-non-learning analysis (:data:`CHEAP_ANALYSES`).
+``--sample cheap`` (the CI sample, :data:`CHEAP`): per sweep folder and algo the row
+with the least recorded CPU time if that is at most :data:`CHEAP_ROW_SECONDS` (an algo
+or folder without one is a note, not rerun), only the quick learning caches, the
+summaries, and one non-learning analysis (the first of :data:`CHEAP_ANALYSES` the folder
+holds).
 
 Output: one line per item on stdout (``where  key  status  [column: committed A, rerun
-B]``), then a summary; exit status 0 if every item is equal, 1 if any is not, 2 for bad
-arguments or a folder with nothing to check.  ``--out DIR`` also writes
+B]  [detail]  (seconds)``), then a summary; exit status 0 if every item is equal, 1 if
+any is not, 2 for bad arguments or a folder with nothing to check.  ``--out DIR`` also writes
 :data:`REPORT_FILE` there.
 """
 from __future__ import annotations
@@ -48,6 +52,7 @@ import importlib
 import io
 import json
 import math
+import os
 import shutil
 import sys
 import tempfile
@@ -55,17 +60,23 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-__all__ = ["DEFAULT_SAMPLE", "TIME_COLUMNS", "FAILED", "CHEAP_ANALYSES", "REPORT_FILE",
+__all__ = ["DEFAULT_SAMPLE", "CHEAP", "CHEAP_ROW_SECONDS", "TIME_COLUMNS", "FAILED",
+           "CHEAP_ANALYSES", "REPORT_FILE", "parse_sample",
            "Item", "read_table", "same_cell", "first_difference", "sample_rows",
            "one_run_spec", "plan", "verify", "main"]
 
 #: Rows per algo per sweep folder (and cached runs per setting) by default.
 DEFAULT_SAMPLE = 1
+#: The ``--sample`` of the CI check: the cheapest rows (module docstring).
+CHEAP = "cheap"
+#: ``--sample cheap`` reruns a row only if its recorded CPU time is at most this [s]: every
+#: fixed policy, the cheap references and learners, not the minutes-long ones.
+CHEAP_ROW_SECONDS = 6.0
 #: Columns that differ between two runs of the same spec: wall and CPU times.
 TIME_COLUMNS = ("train_seconds", "seconds", "cpu_seconds")
 #: Statuses that make ``--verify`` fail (``equal`` and ``note`` do not).
 FAILED = ("DIFFERS", "MISSING", "STALE", "MIXED", "CANNOT RERUN")
-#: The non-learning analyses ``--cheap`` checks: the first of these the folder holds.
+#: The non-learning analyses ``--sample cheap`` checks: the first of these the folder holds.
 CHEAP_ANALYSES = ("switching_map", "prop1_error", "fig9_maps", "prop12_line")
 #: The JSON report written into ``--out``.
 REPORT_FILE = "verify.json"
@@ -85,7 +96,8 @@ SUMMARIES = {"fig6_utility": "analysis.fig6_utility", "fig7_learning": "analysis
 class Item:
     """One checked item: ``where`` (a folder or table of ``DIR``), ``key`` (a row, a file,
     ``all rows``), ``status`` (``equal``, ``note`` or one of :data:`FAILED`), the first
-    differing ``column`` with its ``committed`` and ``rerun`` text, and a ``detail``."""
+    differing ``column`` with its ``committed`` and ``rerun`` text, a ``detail``, and the
+    ``seconds`` its rerun took (None for a note or the second item of one rerun)."""
 
     where: str
     key: str
@@ -94,6 +106,7 @@ class Item:
     committed: str = ""
     rerun: str = ""
     detail: str = ""
+    seconds: float | None = None
 
     @property
     def failed(self) -> bool:
@@ -106,6 +119,8 @@ class Item:
         --------
         >>> Item("runs/fig6", "dqn-t0-s0", "DIFFERS", "total_utility", "1.5", "1.25").line()
         'runs/fig6  dqn-t0-s0  DIFFERS  total_utility: committed 1.5, rerun 1.25'
+        >>> Item("runs/fig6", "hover-t0", "equal", seconds=0.25).line()
+        'runs/fig6  hover-t0  equal  (0.2 s)'
         """
         parts = [self.where, self.key, self.status]
         if self.column:
@@ -113,6 +128,8 @@ class Item:
                          f"{self.rerun or '(empty)'}")
         if self.detail:
             parts.append(self.detail)
+        if self.seconds is not None:
+            parts.append(f"({self.seconds:.1f} s)")
         return "  ".join(parts)
 
 
@@ -227,35 +244,35 @@ def _cpu(row):
     return math.inf
 
 
-def sample_rows(rows, n, seed, where, group="algo", cheap=False) -> list:
+def sample_rows(rows, n, seed, where, group="algo") -> list:
     """The rows to rerun: ``n`` of each ``group`` value (every one if fewer), drawn
     without replacement by a generator keyed by (``seed``, ``where``, the group value),
-    in file order.  ``cheap``: one row of each deterministic algo and the one learner row
-    with the least recorded CPU time.
+    in file order.  ``n = "cheap"`` (:data:`CHEAP`): of each group value the row with the
+    least recorded CPU time, if that is at most :data:`CHEAP_ROW_SECONDS`.
 
     Examples
     --------
-    >>> rows = [{"algo": a, "k": i} for i, a in enumerate("aabbbc")]
+    >>> rows = [{"algo": a, "cpu_seconds": t} for a, t in zip("aabbbc", "715229")]
     >>> sorted({r["algo"] for r in sample_rows(rows, 1, 0, "x")})
     ['a', 'b', 'c']
-    >>> len(sample_rows(rows, 2, 0, "x")), sample_rows(rows, 2, 0, "x") == sample_rows(rows, 2, 0, "x")
+    >>> two = sample_rows(rows, 2, 0, "x")
+    >>> len(two), two == sample_rows(rows, 2, 0, "x")
     (5, True)
+    >>> sample_rows(rows, "cheap", 0, "x")
+    [{'algo': 'a', 'cpu_seconds': '1'}, {'algo': 'b', 'cpu_seconds': '2'}]
     """
-    from u2dmarkov.runs.spec import DETERMINISTIC_ALGOS
-
     groups = {}
     for i, r in enumerate(rows):
         groups.setdefault(r[group], []).append(i)
     chosen = []
     for value, idx in groups.items():
-        if cheap and value not in DETERMINISTIC_ALGOS:
-            continue
-        k = 1 if cheap else min(n, len(idx))
-        chosen += [idx[j] for j in _rng(seed, where, value).choice(len(idx), k, replace=False)]
-    if cheap:
-        learners = [i for i, r in enumerate(rows) if r[group] not in DETERMINISTIC_ALGOS]
-        if learners:
-            chosen.append(min(learners, key=lambda i: (_cpu(rows[i]), i)))
+        if n == CHEAP:
+            best = min(idx, key=lambda i: (_cpu(rows[i]), i))
+            chosen += [best] if _cpu(rows[best]) <= CHEAP_ROW_SECONDS else []
+        else:
+            k = min(n, len(idx))
+            chosen += [idx[j] for j in _rng(seed, where, value).choice(len(idx), k,
+                                                                       replace=False)]
     return [rows[i] for i in sorted(chosen)]
 
 
@@ -363,7 +380,7 @@ def _provenance_item(where, header, rows) -> Item:
     return Item(where, "provenance", "MIXED" if len(groups) > 1 else "note", detail=detail)
 
 
-def _sweep_plan(figures, sample, seed, cheap) -> list:
+def _sweep_plan(figures, sample, seed) -> list:
     """``(where, folder, fixed, header, sampled rows, items found while planning)`` of
     every sweep folder."""
     out = []
@@ -378,14 +395,19 @@ def _sweep_plan(figures, sample, seed, cheap) -> list:
             out.append((where, folder, None, [], [],
                         [Item(where, "runs.csv", "CANNOT RERUN", detail=str(exc))]))
             continue
-        chosen = sample_rows(rows, sample, seed, where, cheap=cheap)
-        out.append((where, folder, fixed, header, chosen,
-                    [_provenance_item(where, header, rows)]))
+        chosen = sample_rows(rows, sample, seed, where)
+        notes = [_provenance_item(where, header, rows)]
+        left = sorted({r["algo"] for r in rows} - {r["algo"] for r in chosen})
+        if left:
+            notes.append(Item(where, "not rerun", "note", detail=(
+                f"{', '.join(left)}: no row recorded at <= {CHEAP_ROW_SECONDS:g} s of CPU "
+                f"(--sample {CHEAP})")))
+        out.append((where, folder, fixed, header, chosen, notes))
     return out
 
 
 # --------------------------------------------------------------------------- caches
-def _cache_plan(figures, sample, seed, cheap) -> list:
+def _cache_plan(figures, sample, seed) -> list:
     """``(where, module, quick, sampled file names, notes)`` of every learning cache."""
     out = []
     for name, (module, quick) in CACHES.items():
@@ -393,14 +415,14 @@ def _cache_plan(figures, sample, seed, cheap) -> list:
         files = sorted(p.name for p in folder.glob("*.csv")) if folder.is_dir() else []
         if not files:
             continue
-        if cheap and not quick:
+        if sample == CHEAP and not quick:
             out.append((name, module, quick, [], [Item(
                 name, "all files", "note", detail=f"{len(files)} full-size cached DQN runs "
-                "not rerun (--cheap)")]))
+                f"not rerun (--sample {CHEAP})")]))
             continue
         rows = [{"file": f, "setting": f.split("-")[0]} for f in files]
-        chosen = [r["file"] for r in sample_rows(rows, 1 if cheap else sample, seed, name,
-                                                 group="setting")]
+        chosen = [r["file"] for r in sample_rows(rows, 1 if sample == CHEAP else sample,
+                                                 seed, name, group="setting")]
         out.append((name, module, quick, chosen, []))
     return out
 
@@ -427,7 +449,7 @@ def _recorded_runs(figures) -> dict:
     return out
 
 
-def _table_plan(figures, cheap) -> list:
+def _table_plan(figures, cheap=False) -> list:
     """``(analysis, quick, seed)`` of every non-learning analysis the report names."""
     from analysis import registry
 
@@ -449,14 +471,48 @@ def _tables_of(folder) -> list:
                   if p.is_file() and (p.name.endswith(".csv") or p.name.endswith(".csv.gz")))
 
 
+def _verdict_text(verdicts) -> list:
+    """``[(claim, verdict, numbers)]`` as ``report.json`` holds them (through its JSON
+    writer, so a rerun compares as the stored report reads back)."""
+    from analysis.common import _json_value
+
+    return [(v["claim"], v["verdict"], v["numbers"]) for v in json.loads(json.dumps(
+        [{"claim": v.claim, "verdict": v.verdict, "numbers": v.numbers} for v in verdicts],
+        default=_json_value))]
+
+
+def _check_verdicts(figures, where, name, verdicts) -> Item:
+    """The recomputed verdicts of analysis ``name`` against ``figures/report.json``'s:
+    every claim, verdict word and number, exactly (a number as ``repr``, NaN equal)."""
+    from analysis.common import read_report
+
+    stored = _verdict_text([v for v in read_report(figures) if v.analysis == name])
+    again = _verdict_text(verdicts)
+    if len(stored) != len(again):
+        return Item(where, "report.json", "DIFFERS", "verdicts", str(len(stored)),
+                    str(len(again)))
+    for (c1, w1, n1), (c2, w2, n2) in zip(stored, again):
+        if (c1, w1) != (c2, w2):
+            return Item(where, "report.json", "DIFFERS", "verdict", f"{w1}: {c1}",
+                        f"{w2}: {c2}")
+        for k in dict.fromkeys([*n1, *n2]):
+            a, b = n1.get(k, ""), n2.get(k, "")
+            if not (a == b or (isinstance(a, float) and isinstance(b, float)
+                               and math.isnan(a) and math.isnan(b))):
+                return Item(where, "report.json", "DIFFERS", k, repr(a), repr(b),
+                            detail=f"in: {c1[:60]}")
+    return Item(where, "report.json", "equal", detail=f"{len(stored)} verdicts")
+
+
 def _check_analysis(figures, name, quick, seed, tmp) -> list:
     from analysis import registry
 
     where = f"{name} ({'quick' if quick else 'full'}, seed {seed})"
     into = Path(tmp) / "tables" / name
     into.mkdir(parents=True)
-    registry.get(name).load()(out_dir=str(into), quick=quick, seed=seed)
-    return [_compare_files(where, t, figures / t, into / t) for t in _tables_of(into)]
+    verdicts = registry.get(name).load()(out_dir=str(into), quick=quick, seed=seed)
+    return ([_compare_files(where, t, figures / t, into / t) for t in _tables_of(into)]
+            + [_check_verdicts(figures, where, name, verdicts)])
 
 
 def _summary_plan(figures) -> list:
@@ -467,12 +523,19 @@ def _summary_plan(figures) -> list:
             and (figures / "runs").is_dir()]
 
 
-def _check_summary(figures, stem, module, quick, tmp) -> Item:
+def _check_summary(figures, stem, module, quick, tmp) -> list:
+    """A summary of the stored sweep rows (and its analysis's verdicts) recomputed from
+    them: checks the summary and the report against the rows, no training."""
     into = Path(tmp) / "summaries" / f"{stem}{'_quick' if quick else ''}"
     shutil.copytree(figures / "runs", into / "runs")
-    importlib.import_module(module).from_stored(into, quick)
+    verdicts, _ = importlib.import_module(module).from_stored(into, quick)
     table = f"{stem}{'_quick' if quick else ''}.csv"
-    return _compare_files(f"{table} (from runs/)", "all rows", figures / table, into / table)
+    where = f"{table} (from runs/)"
+    items = [_compare_files(where, "all rows", figures / table, into / table)]
+    mode = _recorded_runs(figures).get(stem, {}).get("mode")
+    if mode == ("quick" if quick else "full"):     # the report holds one mode per analysis
+        items.append(_check_verdicts(figures, where, stem, verdicts))
+    return items
 
 
 # --------------------------------------------------------------------------- the run
@@ -497,16 +560,36 @@ class Plan:
                 f"{len(self.summaries)} summaries, {len(self.tables)} non-learning analyses")
 
 
-def plan(figures, sample=DEFAULT_SAMPLE, seed=0, cheap=False) -> Plan:
+def parse_sample(text):
+    """``--sample``: an integer >= 1 or ``cheap`` (``ValueError`` naming what is allowed).
+
+    Examples
+    --------
+    >>> parse_sample("3"), parse_sample("cheap")
+    (3, 'cheap')
+    """
+    if text == CHEAP:
+        return CHEAP
+    try:
+        n = int(text)
+    except (TypeError, ValueError):
+        n = 0
+    if isinstance(text, bool) or n < 1 or str(n) != str(text).strip().lstrip("+"):
+        raise ValueError(f"--sample must be an integer >= 1 (rows per algo) or {CHEAP!r} "
+                         f"(the CI sample), got {text!r}")
+    return n
+
+
+def plan(figures, sample=DEFAULT_SAMPLE, seed=0) -> Plan:
     """What to check in the folder ``figures``: every sweep folder, learning cache,
-    summary and non-learning analysis found, with the seeded samples (module docstring).
-    Reads only; ``ValueError`` for a folder that does not exist."""
+    summary and non-learning analysis found, with the seeded samples (module docstring);
+    ``sample`` an integer >= 1 or :data:`CHEAP`.  Reads only; ``ValueError`` for a folder
+    that does not exist."""
     figures = Path(figures)
     if not figures.is_dir():
         raise ValueError(f"--figures {str(figures)!r}: no such folder")
-    return Plan(figures, _sweep_plan(figures, sample, seed, cheap),
-                _cache_plan(figures, sample, seed, cheap), _summary_plan(figures),
-                _table_plan(figures, cheap))
+    return Plan(figures, _sweep_plan(figures, sample, seed), _cache_plan(figures, sample, seed),
+                _summary_plan(figures), _table_plan(figures, sample == CHEAP))
 
 
 def verify(p: Plan, emit=print, debug=False) -> list:
@@ -516,6 +599,7 @@ def verify(p: Plan, emit=print, debug=False) -> list:
     items = []
 
     def add(where, key, check, *args):
+        t0 = time.perf_counter()
         try:
             new = check(*args)
         except Exception as exc:  # noqa: BLE001 -- an item of its own, the rest still run
@@ -523,7 +607,10 @@ def verify(p: Plan, emit=print, debug=False) -> list:
                 raise
             new = [Item(where, key, "CANNOT RERUN",
                         detail=f"{type(exc).__name__}: {exc}".splitlines()[0])]
-        for it in new if isinstance(new, list) else [new]:
+        new = new if isinstance(new, list) else [new]
+        if new and new[0].status != "note":
+            new[0].seconds = time.perf_counter() - t0
+        for it in new:
             items.append(it)
             emit(it)
     with tempfile.TemporaryDirectory(prefix="u2dmarkov-verify-") as tmp:
@@ -550,41 +637,44 @@ def _summary_line(items, seconds, cpu) -> str:
         by[i.where] = by.get(i.where, 0) + 1
     tail = ("; not equal: " + ", ".join(f"{w} {n}" for w, n in by.items())) if by else ""
     return (f"verify: {len(checked)} items checked, {len(checked) - len(failed)} equal, "
-            f"{len(failed)} not equal{tail} ({seconds:.0f} s; {cpu:.0f} s CPU in this process)")
+            f"{len(failed)} not equal{tail} ({seconds:.0f} s; {cpu:.0f} s CPU)")
 
 
-def main(figures="figures", sample=DEFAULT_SAMPLE, seed=0, cheap=False, out=None,
-         stream=None, debug=False) -> int:
+def main(figures="figures", sample=DEFAULT_SAMPLE, seed=0, out=None, stream=None,
+         debug=False) -> int:
     """The ``--verify`` command: exit status 0 (all equal), 1 (something is not) or 2
     (``ValueError`` raised for bad arguments, before any work)."""
     from u2dmarkov.util.files import atomic_write_text, prepare_output_dir
     from u2dmarkov.util.provenance import provenance
 
     stream = stream or sys.stdout
-    if isinstance(sample, bool) or not isinstance(sample, int) or sample < 1:
-        raise ValueError(f"--sample must be an integer >= 1, got {sample!r}")
+    sample = parse_sample(sample)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"--seed must be an integer >= 0, got {seed!r}")
     if out is not None:
         try:
             out = prepare_output_dir(out, (REPORT_FILE,))
         except ValueError as exc:
             raise ValueError(f"--out {out}: {exc}") from None
-    p = plan(figures, sample, seed, cheap)
+    p = plan(figures, sample, seed)
     if p.empty:
         raise ValueError(f"--figures {str(figures)!r}: nothing to verify (no runs/*/runs.csv, "
                          "learning cache, or report.json verdicts of a non-learning analysis)")
     code = provenance()
-    print(f"verify {p.figures}: {p.describe()}; sample {'cheap' if cheap else sample}, "
+    print(f"verify {p.figures}: {p.describe()}; sample {sample}, "
           f"seed {seed}; this code: u2dmarkov {code['u2dmarkov']}, commit {code['commit']}"
           f"{' (dirty)' if code['dirty'] else ''}, code_sha {code['code_sha']}",
           file=stream, flush=True)
     t0 = time.perf_counter()
     items = verify(p, emit=lambda it: print(it.line(), file=stream, flush=True), debug=debug)
-    seconds, cpu = time.perf_counter() - t0, time.process_time()   # CPU: imports included
+    t = os.times()                     # CPU of this process (imports included) and workers
+    seconds = time.perf_counter() - t0
+    cpu = t.user + t.system + t.children_user + t.children_system
     print(_summary_line(items, seconds, cpu), file=stream, flush=True)
     status = 1 if any(i.failed for i in items) else 0
     if out is not None:
         report = {"format": "u2dmarkov.verify", "figures": str(p.figures), "sample": sample,
-                  "seed": seed, "cheap": cheap, "code": code, "seconds": seconds,
+                  "seed": seed, "code": code, "seconds": seconds,
                   "cpu_seconds": cpu, "status": status,
                   "summary": {"checked": sum(i.status != "note" for i in items),
                               "not_equal": sum(i.failed for i in items)},

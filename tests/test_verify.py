@@ -1,11 +1,11 @@
 """``python3 -m analysis --verify``: a seeded sample of the stored results rerun and compared
-exactly (analysis/verify.py, docs/decisions.md D40).
+exactly (analysis/verify.py, docs/decisions.md D42).
 
 The folder checked is made here, as a user would make it: a tiny sweep (``u2dmarkov
 sweep``) and a quick analysis (``python3 -m analysis --quick``) into a temporary folder;
-then ``--verify --cheap`` (the CI sample) must find every item equal, and a planted change
-of one stored number (a sweep row, a training curve, a non-learning table) must be
-reported as DIFFERS with exit status 1.  Never run against the committed ``figures/``.
+then ``--verify --sample cheap`` (the CI sample) must find every item equal, and a planted
+change (a sweep row one ulp off, a deleted training curve, a changed non-learning table)
+must be reported with both values and exit status 1.  Never run against the committed ``figures/``.
 """
 import csv
 import json
@@ -16,6 +16,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from analysis import __main__ as repro_cli
@@ -82,58 +83,65 @@ def _lines(out):
     return [ln for ln in out.splitlines() if ln and not ln.startswith("verify")]
 
 
+def _rewrite_csv(path, edit):
+    rows = list(csv.reader(open(path, newline="")))
+    edit(rows)
+    with open(path, "w", newline="") as fh:
+        csv.writer(fh, lineterminator="\n").writerows(rows)
+
+
 def test_verify_finds_a_fresh_folder_equal_then_a_planted_change(folder, tmp_path):
-    """The CI sample of a fresh folder: every item equal, exit 0, the JSON report; then one
-    number changed in a sweep row, in a curve and in a table: each DIFFERS with both values,
-    exit 1."""
-    code, out, err = _verify("--cheap", "--figures", str(folder), "--out", str(tmp_path))
+    """The CI sample of a fresh folder: every item equal, exit 0, the JSON report; then a
+    sweep row one ulp off, a deleted training curve and a changed non-learning value:
+    each reported (with both values where there are two), exit 1."""
+    code, out, err = _verify("--sample", "cheap", "--figures", str(folder), "--out",
+                             str(tmp_path))
     assert code == 0, out + err
     report = json.loads((tmp_path / V.REPORT_FILE).read_text())
-    assert report["status"] == 0 and report["cheap"] is True
+    assert report["status"] == 0 and report["sample"] == "cheap"
     checked = [i for i in report["items"] if i["status"] != "note"]
     assert checked and all(i["status"] == "equal" for i in checked)
     keys = {i["key"] for i in checked if i["where"] == "runs/tiny"}
     algos = sorted(_algo(k) for k in keys if "/" not in k)
-    assert {"hover", "to-target", "coop-ascent"} <= set(algos) and len(algos) == 4
-    assert set(algos) - {"hover", "to-target", "coop-ascent"} <= {"dqn", "pg", "iql"}
-    assert any(k.endswith("/curve.csv") for k in keys)
+    assert algos == sorted(["dqn", "pg", "iql", "hover", "to-target", "coop-ascent"])
+    assert {k for k in keys if k.endswith("/curve.csv")} == \
+        {f"{k}/curve.csv" for k in keys if "/" not in k and _algo(k) in ("dqn", "pg", "iql")}
     assert {i["where"] for i in checked} >= {"runs/tiny", "fig8_runs_quick",
                                              "switching_map (quick, seed 0)"}
+    assert ("switching_map (quick, seed 0)", "report.json") in \
+        {(i["where"], i["key"]) for i in checked}
     assert len(_lines(out)) == len(report["items"])
-    assert "equal" in out.splitlines()[-1] and "0 not equal" in out.splitlines()[-1]
+    assert "0 not equal" in out.splitlines()[-1]
 
     changed = tmp_path / "changed"
     shutil.copytree(folder, changed)
     hover = next(k for k in keys if k.startswith("hover"))
-    rows = list(csv.reader(open(changed / "runs" / "tiny" / "runs.csv", newline="")))
-    col = rows[0].index("total_utility")
-    (row,) = [r for r in rows if r[0] == hover]
-    old = row[col]
-    row[col] = repr(float(old) + 0.5)
-    with open(changed / "runs" / "tiny" / "runs.csv", "w", newline="") as fh:
-        csv.writer(fh, lineterminator="\n").writerows(rows)
-    learner = next(k for k in keys if k.endswith("/curve.csv"))
-    curve = changed / "runs" / "tiny" / "runs" / learner
-    lines = curve.read_text().splitlines()
-    cells = lines[2].split(",")
-    cells[2] = repr(float(cells[2]) + 1.0)                     # train_total of episode 2
-    lines[2] = ",".join(cells)
-    curve.write_text("\n".join(lines) + "\n")
-    table = (changed / "switching_map.csv").read_text().splitlines()
-    cells = table[3].split(",")
-    cells[2] = repr(float(cells[2]) * 2)                        # l_bd of row 3
-    table[3] = ",".join(cells)
-    (changed / "switching_map.csv").write_text("\n".join(table) + "\n")
+    old = {}
 
-    code, out, err = _verify("--cheap", "--figures", str(changed))
+    def one_ulp(rows):
+        col = rows[0].index("total_utility")
+        (row,) = [r for r in rows if r[0] == hover]
+        old["x"] = row[col]
+        row[col] = repr(float(np.nextafter(float(row[col]), np.inf)))
+    _rewrite_csv(changed / "runs" / "tiny" / "runs.csv", one_ulp)
+    learner = next(k for k in keys if k.endswith("/curve.csv"))
+    (changed / "runs" / "tiny" / "runs" / learner).unlink()
+
+    def table(rows):
+        col = rows[0].index("l_bd")
+        old["l_bd"] = rows[3][col]
+        rows[3][col] = repr(float(rows[3][col]) * 2)
+    _rewrite_csv(changed / "switching_map.csv", table)
+
+    code, out, err = _verify("--sample", "cheap", "--figures", str(changed))
     assert code == 1, out + err
-    differs = [ln for ln in _lines(out) if "  DIFFERS" in ln]
-    assert len(differs) == 3, out
-    assert (f"runs/tiny  {hover}  DIFFERS  total_utility: committed {float(old) + 0.5!r}, "
-            f"rerun {old}") in out
-    assert f"runs/tiny  {learner}  DIFFERS  train_total: committed " in out
-    assert "at episode 2" in out
-    assert "switching_map (quick, seed 0)  switching_map.csv  DIFFERS  l_bd: committed " in out
+    bad = [ln for ln in _lines(out) if "  DIFFERS" in ln or "  MISSING" in ln]
+    assert len(bad) == 3, out
+    ulp = repr(float(np.nextafter(float(old["x"]), np.inf)))
+    assert f"runs/tiny  {hover}  DIFFERS  total_utility: committed {ulp}, rerun {old['x']}" in out
+    assert f"runs/tiny  {learner}  MISSING" in out
+    assert ("switching_map (quick, seed 0)  switching_map.csv  DIFFERS  l_bd: committed "
+            f"{float(old['l_bd']) * 2!r}, rerun {old['l_bd']}  at row 3") in out
     assert "3 not equal" in out.splitlines()[-1]
 
 
@@ -166,14 +174,14 @@ def test_provenance_columns_are_ignored_and_mixed_code_is_reported(folder, tmp_p
         r += ["0.1", "abc", "False", "sha-one", "3", "cpu", "2", "blas", "0.6"]
     with open(path, "w", newline="") as fh:
         csv.writer(fh, lineterminator="\n").writerows(rows)
-    items = V.verify(V.plan(d, cheap=True), emit=lambda it: None)
+    items = V.verify(V.plan(d, "cheap"), emit=lambda it: None)
     assert [i for i in items if i.failed] == []
     (note,) = [i for i in items if i.key == "provenance"]
     assert note.status == "note" and "code_sha sha-one (18 rows)" in note.detail
     rows[1][rows[0].index("code_sha")] = "sha-two"
     with open(path, "w", newline="") as fh:
         csv.writer(fh, lineterminator="\n").writerows(rows)
-    (mixed,) = [i for i in V.plan(d, cheap=True).sweeps[0][5]]
+    (mixed,) = [i for i in V.plan(d, "cheap").sweeps[0][5] if i.key == "provenance"]
     assert mixed.status == "MIXED" and "sha-two (1 rows)" in mixed.detail
 
 
@@ -202,11 +210,10 @@ def test_bad_arguments_are_one_line_exit_2(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     for argv, words in (
             (["--verify", "--sample", "0"], "--sample must be an integer >= 1"),
-            (["--verify", "--sample", "x"], "--sample"),
+            (["--verify", "--sample", "x"], "or 'cheap' (the CI sample), got 'x'"),
             (["--verify", "--seed", "-1"], "--seed"),
             (["--verify", "--quick"], "--quick is not an option of --verify"),
             (["--verify", "--only", "fig9_maps"], "--only is not an option of --verify"),
-            (["--verify", "--cheap", "--sample", "2"], "--sample and --cheap"),
             (["--sample", "2"], "--sample is an option of --verify only"),
             (["--figures", "figures"], "--figures is an option of --verify only"),
             (["--verify", "--figures", str(tmp_path / "none")], "no such folder"),
