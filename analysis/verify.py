@@ -329,6 +329,8 @@ def _ignored(header):
 
 def _check_row(folder, where, fixed, header, row, tmp) -> list:
     """Rerun one stored row: its row item and its curve item."""
+    from threadpoolctl import threadpool_limits
+
     from u2dmarkov.runs.execute import run_sweep
     from u2dmarkov.runs.folder import CURVE, RUNS, RUNS_DIR
 
@@ -338,7 +340,8 @@ def _check_row(folder, where, fixed, header, row, tmp) -> list:
     except (ValueError, TypeError, KeyError) as exc:
         return [Item(where, key, "CANNOT RERUN", detail=str(exc).splitlines()[0])]
     out = Path(tmp) / where / key
-    run_sweep(spec, out)
+    with threadpool_limits(limits=1):  # as a sweep worker; restored after (run_task pins
+        run_sweep(spec, out)           # BLAS to one thread and leaves it so)
     h2, (r2,) = read_table(out / RUNS)
     ignore = _ignored(header) + _ignored(h2)
     cols = [c for c in dict.fromkeys(header + h2) if c not in ignore]
