@@ -70,8 +70,9 @@ DEFAULT_SAMPLE = 1
 #: The ``--sample`` of the CI check: the cheapest rows (module docstring).
 CHEAP = "cheap"
 #: ``--sample cheap`` reruns a row only if its recorded CPU time is at most this [s]: every
-#: fixed policy, the cheap references and learners, not the minutes-long ones.
-CHEAP_ROW_SECONDS = 6.0
+#: fixed policy and the cheapest learners (PG, IQL, small DQNs), not the references or
+#: the deep networks (tens of seconds each; the default sample reruns them).
+CHEAP_ROW_SECONDS = 2.0
 #: Columns that differ between two runs of the same spec: wall and CPU times.
 TIME_COLUMNS = ("train_seconds", "seconds", "cpu_seconds")
 #: Statuses that make ``--verify`` fail (``equal`` and ``note`` do not).
@@ -244,11 +245,19 @@ def _cpu(row):
     return math.inf
 
 
+def _topology(row):
+    try:
+        return int(row.get("topology_seed", ""))
+    except ValueError:
+        return math.inf
+
+
 def sample_rows(rows, n, seed, where, group="algo") -> list:
     """The rows to rerun: ``n`` of each ``group`` value (every one if fewer), drawn
     without replacement by a generator keyed by (``seed``, ``where``, the group value),
-    in file order.  ``n = "cheap"`` (:data:`CHEAP`): of each group value the row with the
-    least recorded CPU time, if that is at most :data:`CHEAP_ROW_SECONDS`.
+    in file order.  ``n = "cheap"`` (:data:`CHEAP`): of each group value one row recorded
+    at most :data:`CHEAP_ROW_SECONDS` of CPU, of the lowest topology seed (one env to
+    build), the cheapest of those.
 
     Examples
     --------
@@ -266,9 +275,10 @@ def sample_rows(rows, n, seed, where, group="algo") -> list:
         groups.setdefault(r[group], []).append(i)
     chosen = []
     for value, idx in groups.items():
-        if n == CHEAP:
-            best = min(idx, key=lambda i: (_cpu(rows[i]), i))
-            chosen += [best] if _cpu(rows[best]) <= CHEAP_ROW_SECONDS else []
+        if n == CHEAP:            # of the cheap rows, those of the first topology (its
+            cheap = [i for i in idx if _cpu(rows[i]) <= CHEAP_ROW_SECONDS]  # env is built once)
+            chosen += [min(cheap, key=lambda i: (_topology(rows[i]), _cpu(rows[i]), i))] \
+                if cheap else []
         else:
             k = min(n, len(idx))
             chosen += [idx[j] for j in _rng(seed, where, value).choice(len(idx), k,
@@ -320,11 +330,21 @@ def one_run_spec(fixed, row, where="spec.json"):
     return spec
 
 
+def _is_time(name) -> bool:
+    """A column or verdict number that is a time (differs between two runs of one code).
+
+    Examples
+    --------
+    >>> [_is_time(c) for c in ("seconds", "train_seconds", "total_utility")]
+    [True, True, False]
+    """
+    return name in TIME_COLUMNS or name.endswith("_seconds")
+
+
 def _ignored(header):
     from u2dmarkov.util.provenance import PROVENANCE_FIELDS
 
-    return [c for c in header if c in TIME_COLUMNS or c.endswith("_seconds")
-            or c in PROVENANCE_FIELDS]
+    return [c for c in header if _is_time(c) or c in PROVENANCE_FIELDS]
 
 
 def _check_row(folder, where, fixed, header, row, tmp) -> list:
@@ -486,7 +506,8 @@ def _verdict_text(verdicts) -> list:
 
 def _check_verdicts(figures, where, name, verdicts) -> Item:
     """The recomputed verdicts of analysis ``name`` against ``figures/report.json``'s:
-    every claim, verdict word and number, exactly (a number as ``repr``, NaN equal)."""
+    every claim, verdict word and number but the times (:func:`_is_time`), exactly (a
+    number as ``repr``, NaN equal)."""
     from analysis.common import read_report
 
     stored = _verdict_text([v for v in read_report(figures) if v.analysis == name])
@@ -499,6 +520,8 @@ def _check_verdicts(figures, where, name, verdicts) -> Item:
             return Item(where, "report.json", "DIFFERS", "verdict", f"{w1}: {c1}",
                         f"{w2}: {c2}")
         for k in dict.fromkeys([*n1, *n2]):
+            if _is_time(k):
+                continue
             a, b = n1.get(k, ""), n2.get(k, "")
             if not (a == b or (isinstance(a, float) and isinstance(b, float)
                                and math.isnan(a) and math.isnan(b))):
