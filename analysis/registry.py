@@ -23,7 +23,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from analysis.common import Verdict, provenance, read_report, write_report
+from analysis.common import TABLE_COMMITS, Verdict, provenance, read_report, write_report
 
 __all__ = ["Analysis", "ANALYSES", "AnalysisUnavailable", "names", "get", "select",
            "RunResult", "run_all"]
@@ -58,6 +58,15 @@ class Analysis:
         return main
 
 
+#: Registered analyses whose full-size results are not committed yet, with the reason
+#: (tests/test_reproduce.py holds it to the committed report: exactly these have no
+#: verdicts in figures/, and an entry must go once its runs are committed in full).
+NOT_COMMITTED = {
+    "long_budget": "the 15 000-step panel (48 runs, about 2 CPU-hours) runs as a resumable "
+                   "sweep: u2dmarkov sweep analysis/specs/long_budget.toml --out "
+                   "figures/runs/long_budget",
+}
+
 #: Every analysis, in the order ``python3 -m analysis`` runs them (and REPORT.md lists them).
 ANALYSES = (
     Analysis("prop1_error", "analysis.prop1_error",
@@ -74,6 +83,9 @@ ANALYSES = (
     Analysis("fig7_learning", "analysis.fig7_learning",
              "Fig. 7: seed bands of the learning curves, learning rates, hidden layers",
              learning=True),
+    Analysis("long_budget", "analysis.long_budget",
+             "Long-budget panel (K = 2, 15 000 steps): DQN, PG, SB3 PPO/MaskablePPO against "
+             "fly-to-target and the cooperative references", learning=True),
     Analysis("fig8_trajectory", "analysis.fig8_trajectory",
              "Fig. 8: a learned UAV trajectory and its STPs per cycle", learning=True),
     Analysis("prop34_trajectories", "analysis.prop34_trajectories",
@@ -128,6 +140,7 @@ def _recompute(a, out_dir, quick, previous, log, debug):
     """The verdicts of learning analysis ``a`` recomputed from the tables stored in
     ``out_dir``, with the run that produced those tables (from ``previous``); None if it
     has no stored tables there."""
+    TABLE_COMMITS.clear()
     try:
         mod = importlib.import_module(a.module)
         from_stored = getattr(mod, "from_stored")
@@ -146,6 +159,8 @@ def _recompute(a, out_dir, quick, previous, log, debug):
         origin = {"mode": "quick" if quick else "full", "seed": None, "date": None,
                   "commit": None}
     origin.update({"from": ", ".join(used), "recomputed": provenance(quick, None)["date"]})
+    if TABLE_COMMITS:
+        origin["tables"] = sorted(TABLE_COMMITS)
     for v in verdicts:
         v.analysis, v.run = a.name, dict(origin)
     log(f"[{a.name}] {len(verdicts)} verdict(s) recomputed from {', '.join(used)}")
@@ -170,6 +185,7 @@ def run_all(analyses, out_dir=None, quick=False, seed=0, log=print, debug=False)
     for a in analyses:
         log(f"[{a.name}] {a.description}")
         t0 = time.perf_counter()
+        TABLE_COMMITS.clear()
         try:
             verdicts = a.load()(out_dir=out_dir, quick=quick, seed=seed)
         except Exception as exc:  # noqa: BLE001 -- reported, and the others still run
@@ -181,6 +197,8 @@ def run_all(analyses, out_dir=None, quick=False, seed=0, log=print, debug=False)
         finally:
             res.timings[a.name] = time.perf_counter() - t0
         run = provenance(quick, seed)
+        if TABLE_COMMITS:
+            run["tables"] = sorted(TABLE_COMMITS)
         for v in verdicts:
             if not isinstance(v, Verdict):
                 raise TypeError(f"analysis {a.name!r} returned {type(v).__name__}, "
@@ -222,6 +240,10 @@ def run_all(analyses, out_dir=None, quick=False, seed=0, log=print, debug=False)
                       + ", ".join(recomputed) + ".")
     if kept:
         header.append("Kept from earlier runs: " + ", ".join(kept) + ".")
+    missing = [n for n in NOT_COMMITTED if not any(v.analysis == n for v in merged)]
+    if missing:
+        header.append("Not in this report yet: " + "; ".join(
+            f"{n} ({NOT_COMMITTED[n]})" for n in missing) + ".")
     header += ["", "Verdicts: **holds** / **partly** / **fails**, and for the learning claims "
                "**holds** / **fails** / **inconclusive** at the budget the learners had: a "
                "paired difference by topology whose verdict word comes from the topologies-"
