@@ -169,9 +169,16 @@ def test_provenance_columns_are_ignored_and_mixed_code_is_reported(folder, tmp_p
     shutil.copytree(folder / "runs", d / "runs")
     path = d / "runs" / "tiny" / "runs.csv"
     rows = list(csv.reader(open(path, newline="")))
-    rows[0] += list(PROVENANCE_FIELDS)
-    for i, r in enumerate(rows[1:]):
-        r += ["0.1", "abc", "False", "sha-one", "3", "cpu", "2", "blas", "0.6"]
+    values = dict(zip(PROVENANCE_FIELDS, ["0.1", "abc", "False", "sha-one", "3", "cpu", "2",
+                                          "blas", "0.6"]))
+    for f in PROVENANCE_FIELDS:            # the sweep writes them (D40); older rows do not
+        if f not in rows[0]:
+            rows[0].append(f)
+            for r in rows[1:]:
+                r.append("")
+    for r in rows[1:]:                     # another code and machine than this one
+        for f, v in values.items():
+            r[rows[0].index(f)] = v
     with open(path, "w", newline="") as fh:
         csv.writer(fh, lineterminator="\n").writerows(rows)
     items = V.verify(V.plan(d, "cheap"), emit=lambda it: None)
