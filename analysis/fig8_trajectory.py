@@ -57,6 +57,7 @@ from u2dmarkov.game.policies import evaluate, to_target_policy
 from u2dmarkov.model.topology import random_topology
 
 from u2dmarkov.results import stats
+from u2dmarkov.util.files import load_table
 
 from . import learning_common as L
 from .common import (BS_STYLE, DEVICE_STYLE, PALETTE, TARGET_STYLE, Verdict, caption_for,
@@ -141,6 +142,31 @@ def _run(env, episodes, seed, cache, tag):
                                lambda: L.run(env, "dqn", episodes, seed, hidden=3).evaluation)
 
 
+def rerun_cached(name, into, quick=False):
+    """Recompute the cached run ``name`` (a file of ``fig8_runs[_quick]/``) as :func:`main`
+    does, into the folder ``into`` (``python3 -m analysis --verify``); returns the new
+    file, or None if ``name`` is not a run that :func:`main` makes (another setting or
+    number of episodes)."""
+    import re
+    from pathlib import Path
+
+    m = re.fullmatch(r"(alone|n(\d+))-e(\d+)-s(\d+)\.csv", name)
+    if m is None:
+        return None
+    tag, episodes, s = m[1], int(m[3]), int(m[4])
+    n_ep = QUICK_DQN_EPISODES if quick else DQN_EPISODES
+    n_comp, comp_ep = ((N_COMPETE_QUICK, QUICK_DQN_EPISODES) if quick
+                       else (N_COMPETE, COMPETE_EPISODES))
+    if tag == "alone" and episodes == n_ep:
+        env = LatticeEnv.from_positions([DEVICE], [TARGET], _params(quick), max_cycles=CYCLES)
+    elif tag == f"n{n_comp}" and episodes == comp_ep:
+        env = competitor_env(_params(quick), n_comp)
+    else:
+        return None
+    _run(env, episodes, s, Path(into), tag)
+    return Path(into) / name
+
+
 def main(out_dir=None, quick=False, seed=0):
     """Fig. 8 (module docstring); ``quick``: 400 m cell, few short DQN runs."""
     params = _params(quick)
@@ -177,6 +203,7 @@ def main(out_dir=None, quick=False, seed=0):
         add(env, br.team_trajectory, BEST_TO_DQN, COMPETE, s, br.utility, br.utility)
     df = pd.concat(tables, ignore_index=True)
     df["seed"] = df["seed"].astype("Int64")
+    df = L.as_stored(df)                                   # what from_stored reads (D42)
     name = NAME + ("_quick" if quick else "")
     _plot(df, params, out_dir, name, quick)
     return verdicts(df, name + ".png", params.delta)
@@ -191,7 +218,7 @@ def from_stored(out_dir=None, quick=False):
     and the figure redrawn from it (no training); returns ``(verdicts, [csv name])``.
     ``FileNotFoundError`` if the table is not there."""
     name = NAME + ("_quick" if quick else "")
-    df = pd.read_csv(out_path(out_dir, name + ".csv"))
+    df = load_table(out_path(out_dir, name + ".csv"))
     params = _params(quick)
     _plot(df, params, out_dir, name, quick)
     return verdicts(df, name + ".png", params.delta), [name + ".csv"]

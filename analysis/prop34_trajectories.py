@@ -65,6 +65,7 @@ from u2dmarkov.game.env import LatticeEnv
 from u2dmarkov.game.optimum import backward_induction, reward_table, solve_uav
 from u2dmarkov.runs.execute import train_run
 from u2dmarkov.runs.spec import SweepSpec, load_spec
+from u2dmarkov.util.files import load_table
 
 from u2dmarkov.results import stats
 
@@ -212,6 +213,19 @@ def _dqn_run(env, run, spec, cache):
     return tr[:, 0], float(u[0])
 
 
+def rerun_cached(name, into, quick=False):
+    """Recompute the cached DQN run ``name`` (a file of ``prop34_runs[_quick]/``) as
+    :func:`main` does, into the folder ``into`` (``python3 -m analysis --verify``); returns
+    the new file, or None if ``name`` is not a run of the current spec."""
+    spec = dqn_spec(quick)
+    for r in spec.runs():
+        if r.algo == "dqn" and name == f"{r.key}-e{spec.episodes}.csv":
+            env = LatticeEnv.random(_params(quick), seed=r.topology_seed, max_cycles=CYCLES)
+            _dqn_run(env, r, spec, Path(into))
+            return Path(into) / name
+    return None
+
+
 def main(out_dir=None, quick=False, seed=0):
     """Propositions 3-4 (module docstring); ``quick``: small cell, few configurations.
     ``seed`` is unused: every configuration and DQN run has its own seed."""
@@ -256,6 +270,7 @@ def main(out_dir=None, quick=False, seed=0):
     df["run_seed"] = df["run_seed"].astype("Int64")
     path_df = pd.concat(paths, ignore_index=True)
     path_df["seed"] = path_df["seed"].astype("Int64")
+    df, path_df = L.as_stored(df), L.as_stored(path_df)    # what from_stored reads (D42)
     name = NAME + ("_quick" if quick else "")
     save_csv(path_df, out_dir, name + "_paths")
     save_csv(geometry_classes(df), out_dir, name + "_classes")
@@ -270,7 +285,7 @@ def from_stored(out_dir=None, quick=False):
     there."""
     name = NAME + ("_quick" if quick else "")
     used = [name + ".csv", name + "_paths.csv"]
-    df, path_df = (pd.read_csv(out_path(out_dir, f)) for f in used)
+    df, path_df = (load_table(out_path(out_dir, f)) for f in used)
     save_csv(geometry_classes(df), out_dir, name + "_classes")
     _plot(df, path_df, _params(quick), out_dir, name, quick, dqn_spec(quick))
     return verdicts(df, name + ".png"), used
