@@ -347,6 +347,23 @@ def _ignored(header):
     return [c for c in header if _is_time(c) or c in PROVENANCE_FIELDS]
 
 
+def _other_machine(row):
+    """Why a row of an outside learner (SB3 on PyTorch, D43) is not rerun here: computed on
+    another CPU or BLAS kernel, where PyTorch may sum in another order; None to rerun it."""
+    from u2dmarkov.learn.outside import OUTSIDE_ALGOS
+    from u2dmarkov.util.provenance import provenance
+
+    if row.get("algo") not in OUTSIDE_ALGOS:
+        return None
+    here = provenance()
+    differ = [f"{k} {row.get(k)!r} (here {here[k]!r})" for k in ("cpu", "blas")
+              if row.get(k) != here[k]]
+    if not differ:
+        return None
+    return ("not rerun: PyTorch's kernels are compared only on the machine that computed "
+            "the row (decisions D43); recorded " + ", ".join(differ))
+
+
 def _check_row(folder, where, fixed, header, row, tmp) -> list:
     """Rerun one stored row: its row item and its curve item."""
     from threadpoolctl import threadpool_limits
@@ -355,6 +372,9 @@ def _check_row(folder, where, fixed, header, row, tmp) -> list:
     from u2dmarkov.runs.folder import CURVE, RUNS, RUNS_DIR
 
     key = row["key"]
+    other = _other_machine(row)
+    if other:
+        return [Item(where, key, "note", detail=other)]
     try:
         spec = one_run_spec(fixed, row, f"{where}/spec.json")
     except (ValueError, TypeError, KeyError) as exc:

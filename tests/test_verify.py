@@ -241,3 +241,16 @@ def test_cells_are_equal_as_written_or_as_the_same_float():
     assert V.first_difference(a, (["x", "seconds"], [["1", "3"]]), ignore=["seconds"]) is None
     assert V.first_difference(a, (["x"], [["1"]])) == ("header", "columns", "x,seconds", "x")
     assert V.first_difference(a, (["x", "seconds"], [])) == ("table", "rows", "1", "0")
+
+
+def test_an_outside_learners_row_from_another_machine_is_a_note_not_a_difference():
+    """SB3 rows (D43) are compared only where they were computed: another CPU is a note."""
+    from analysis.verify import _other_machine
+    from u2dmarkov.util.provenance import provenance
+
+    here = provenance()
+    row = {"algo": "ppo", "cpu": here["cpu"], "blas": here["blas"]}
+    assert _other_machine(row) is None
+    assert _other_machine({**row, "algo": "dqn", "cpu": "another CPU"}) is None
+    note = _other_machine({**row, "cpu": "another CPU"})
+    assert "D43" in note and "'another CPU'" in note
