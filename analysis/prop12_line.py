@@ -38,6 +38,7 @@ failing line per failing claim).
 from __future__ import annotations
 
 import itertools
+import textwrap
 
 import numpy as np
 import pandas as pd
@@ -257,7 +258,7 @@ def _draw_line(ax, l2d, curves, row, title):
                  ls="-.", lw=1.0)
     ax2.set_ylabel("failure $1 - P_{ts}$ (purple, log) [-]", fontsize=7,
                    color=PALETTE["purple"])
-    ax2.tick_params(axis="y", labelsize=6, colors=PALETTE["purple"])
+    ax2.tick_params(axis="y", which="both", labelsize=6, colors=PALETTE["purple"])
     ax2.grid(False)
 
 
@@ -295,7 +296,8 @@ def _heatmaps(df, out_dir, grid):
         for (i, j), v in np.ndenumerate(frac):    # dark text on the light end, light on dark
             ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=6,
                     color="black" if v >= 0.5 else "white")
-        ax.set_title(f"{label}\nholds on {df[key].mean():.0%} of the sweep", fontsize=8)
+        ax.set_title(f"{textwrap.fill(label, 48)}\nholds on {df[key].mean():.0%} of the sweep",
+                     fontsize=8)
         ax.set_xticks(range(ds.size), [f"{v:g}" for v in ds], fontsize=6, rotation=90)
         ax.set_yticks(range(hs.size), [f"{v:g}" for v in hs], fontsize=7)
         ax.grid(False)
@@ -335,29 +337,53 @@ def _why(key, r):
             f"P_ts there {at:.6g}, ends {r.pts_start:.6g}/{r.pts_end:.6g}")
 
 
+def _counterexample_lines(df, failing):
+    """The failing line closest to the defaults of each failing claim, grouped: one entry
+    per distinct line, ``(row, [claims])`` (several claims often fail on the same line)."""
+    groups = {}
+    for key in failing:
+        r = _closest_to_default(df[~df[key]])
+        line = (r.h_m, r.d_m, r.r_th, r.k_db, r.fading)
+        groups.setdefault(line, (r, []))[1].append(key)
+    return list(groups.values())
+
+
+def _counterexample_title(r, keys):
+    lines = [textwrap.fill(("fails: " if i == 0 else "") + CLAIMS[k], 52)
+             for i, k in enumerate(keys)]
+    lines.append(f"h={r.h_m:g} m, D={r.d_m:g} m, R_th={r.r_th:g}, K={r.k_db:g} dB, {r.fading}")
+    lines += [textwrap.fill(w, 52) for w in dict.fromkeys(_why(k, r) for k in keys)]
+    return "\n".join(lines)
+
+
 def _counterexamples(df, out_dir, n_line):
     failing = [k for k in CLAIMS if not df[k].all()]
     if not failing:
         return []
-    ncol = min(5, len(failing))
-    nrow = -(-len(failing) // ncol)
-    fig, axes = figure(nrow, ncol, figsize=(3.6 * ncol, 3.3 * nrow), squeeze=False)
+    groups = _counterexample_lines(df, failing)
+    ncol = min(5, len(groups))
+    nrow = -(-len(groups) // ncol)
+    title_lines = max(_counterexample_title(r, keys).count("\n") + 1 for r, keys in groups)
+    fig, axes = figure(nrow, ncol, figsize=(3.6 * ncol, (2.7 + 0.12 * title_lines) * nrow),
+                       squeeze=False)
     frames = []
-    for ax, key in zip(axes.ravel(), failing):
-        r = _closest_to_default(df[~df[key]])
+    for ax, (r, keys) in zip(axes.ravel(), groups):
         p = um.Params().replace(r_th=float(r.r_th), rice_k_db=float(r.k_db), fading=r.fading)
         l2d = np.linspace(0.0, r.d_m, n_line)
         cur = line_curves(l2d, r.h_m, r.d_m, p)
-        _draw_line(ax, l2d, cur, r, f"fails: {CLAIMS[key]}\nh={r.h_m:g} m, D={r.d_m:g} m, "
-                   f"R_th={r.r_th:g}, K={r.k_db:g} dB, {r.fading}\n{_why(key, r)}")
+        _draw_line(ax, l2d, cur, r, _counterexample_title(r, keys))
         ax.title.set_fontsize(6.5)
-        frames.append(pd.DataFrame(dict(claim=key, h_m=r.h_m, d_m=r.d_m, r_th=r.r_th,
-                                        k_db=r.k_db, fading=r.fading, l2d_m=l2d, **cur)))
-    for ax in axes.ravel()[len(failing):]:
+        for key in keys:
+            frames.append(pd.DataFrame(dict(claim=key, h_m=r.h_m, d_m=r.d_m, r_th=r.r_th,
+                                            k_db=r.k_db, fading=r.fading, l2d_m=l2d, **cur)))
+    order = {k: i for i, k in enumerate(failing)}
+    frames.sort(key=lambda f: order[f.claim.iloc[0]])
+    for ax in axes.ravel()[len(groups):]:
         ax.set_visible(False)
     axes.ravel()[0].legend(fontsize=5.5, loc="center left")
     save_figure(fig, out_dir, "prop12_counterexamples",
-                caption="one failing line per failing claim, the one closest to the defaults "
+                caption="for each failing claim the failing line closest to the defaults (one "
+                        "panel per line, with every claim that fails on it) "
                         "(R_th=1, K_ri=15 dB, paper fading, h=100 m, D=380.8 m); "
                         "P_u=10 dBm, P_b=41 dBm, N0=-85 dBm, f_c=2 GHz",
                 df=pd.concat(frames, ignore_index=True))

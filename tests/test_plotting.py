@@ -90,7 +90,7 @@ def test_saved_png_is_a_compact_palette_image_close_to_the_render(tmp_path):
 
     import matplotlib.pyplot as plt
 
-    from u2dmarkov.results.plotting import PNG_COLORS, save_figure
+    from u2dmarkov.results.plotting import PNG_COLORS, render_rgb, save_figure
 
     def draw():
         fig, ax = plt.subplots(figsize=(4, 3))
@@ -98,12 +98,12 @@ def test_saved_png_is_a_compact_palette_image_close_to_the_render(tmp_path):
         ax.plot([0, 19], [0, 19], "r-")
         return fig
 
-    buf = io.BytesIO()
     fig = draw()
-    fig.savefig(buf, bbox_inches="tight", format="png")
+    raw = render_rgb(fig, "a caption").astype(float)
+    buf = io.BytesIO()
+    Image.fromarray(raw.astype(np.uint8)).save(buf, format="PNG")
     plt.close(fig)
-    raw = np.asarray(Image.open(io.BytesIO(buf.getvalue())).convert("RGB"), dtype=float)
-    path = save_figure(draw(), tmp_path, "gradient")
+    path = save_figure(draw(), tmp_path, "gradient", "a caption")
     with Image.open(path) as im:
         assert im.mode == "P" and len(im.getcolors(PNG_COLORS)) <= PNG_COLORS
         saved = np.asarray(im.convert("RGB"), dtype=float)
@@ -111,3 +111,28 @@ def test_saved_png_is_a_compact_palette_image_close_to_the_render(tmp_path):
     err = np.abs(saved - raw)
     assert err.mean() <= PNG_MEAN_ERROR_TOL and np.percentile(err, 99) <= PNG_P99_ERROR_TOL
     assert path.stat().st_size < len(buf.getvalue())
+
+
+def test_a_saved_figure_is_cropped_to_its_content_with_the_caption_below(tmp_path):
+    """The caption is laid out under the plot (inside the saved image, nothing cut off)
+    and the white margin around the content is PAD_INCHES on every side."""
+    from PIL import Image
+
+    fig, ax = plotting.figure(figsize=(6, 3))
+    ax.plot([0, 1], [0, 1])
+    ax.set_title("a title")
+    caption = "a long caption " * 30
+    path = plotting.save_figure(fig, tmp_path, "c", caption)
+    with Image.open(path) as im:
+        rgb = np.asarray(im.convert("RGB"))
+    ink = np.any(rgb != 255, axis=-1)
+    rows, cols = np.flatnonzero(ink.any(axis=1)), np.flatnonzero(ink.any(axis=0))
+    pad = round(plotting.PAD_INCHES * 110)
+    assert rows[0] == pad and cols[0] == pad
+    assert rgb.shape[0] - 1 - rows[-1] == pad and rgb.shape[1] - 1 - cols[-1] == pad
+    # the caption (wrapped into several lines: a tall band of text at the bottom) is there
+    assert fig.get_supxlabel().count("\n") >= 2
+    label = next(t for t in fig.texts if t.get_text() == fig.get_supxlabel())
+    label = label.get_window_extent()
+    axes = ax.get_window_extent()
+    assert label.y1 < axes.y0   # below the plot, not over it

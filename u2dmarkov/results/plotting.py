@@ -27,7 +27,7 @@ from ..util.files import atomic_write_bytes, save_table
 from ..markov.maps import ROOT_XTOL, STATES
 
 __all__ = ["PALETTE", "BS_STYLE", "DEVICE_STYLE", "TARGET_STYLE", "STATE_COLORS", "figure",
-           "integer_ticks", "caption_for", "fit_titles", "save_figure", "plot_plane_map", "plot_line_map",
+           "integer_ticks", "caption_for", "fit_titles", "render_rgb", "save_figure", "plot_plane_map", "plot_line_map",
            "plot_switching", "plot_training_curve", "plot_comparison"]
 
 #: The Okabe-Ito palette (distinguishable under the common colour-vision deficiencies).
@@ -74,31 +74,44 @@ def caption_for(params, **extra) -> str:
     return ", ".join(items)
 
 
-def fit_titles(fig, max_rounds=3):
-    """Wrap every axes title wider than its axes onto more lines, so that no title runs
-    over a neighbouring colour bar or panel; returns the number of titles wrapped."""
+def _wrap_wide_titles(fig):
+    """Wrap every axes title wider than its axes (extents of the last draw) onto more
+    lines; returns how many were wrapped."""
     import textwrap
 
     wrapped = 0
+    for ax in fig.axes:
+        t = ax.title
+        text = t.get_text()
+        if not text or not t.get_visible():
+            continue
+        width = t.get_window_extent().width
+        room = ax.get_window_extent().width
+        if width <= room * 1.02 or room <= 0:
+            continue
+        longest = max(len(line) for line in text.splitlines())
+        chars = max(8, int(longest * room / width * 0.95))
+        t.set_text("\n".join(textwrap.fill(line, chars) for line in text.splitlines()))
+        wrapped += 1
+    return wrapped
+
+
+def fit_titles(fig, max_rounds=3, draw=None):
+    """Wrap every axes title wider than its axes onto more lines, so that no title runs
+    over a neighbouring colour bar or panel; returns the number of titles wrapped.
+
+    Each round draws the figure (``draw``, default ``Figure.draw_without_rendering``: the
+    layout engine and the text extents, no pixels) and wraps what is too wide; the last
+    draw is of the final titles."""
+    draw = draw or fig.draw_without_rendering
+    wrapped = 0
     for _ in range(max_rounds):
-        fig.canvas.draw()
-        changed = False
-        for ax in fig.axes:
-            t = ax.title
-            text = t.get_text()
-            if not text or not t.get_visible():
-                continue
-            width = t.get_window_extent().width
-            room = ax.get_window_extent().width
-            if width <= room * 1.02 or room <= 0:
-                continue
-            longest = max(len(line) for line in text.splitlines())
-            chars = max(8, int(longest * room / width * 0.95))
-            t.set_text("\n".join(textwrap.fill(line, chars) for line in text.splitlines()))
-            wrapped += 1
-            changed = True
-        if not changed:
-            break
+        draw()
+        n = _wrap_wide_titles(fig)
+        wrapped += n
+        if not n:
+            return wrapped
+    draw()
     return wrapped
 
 
@@ -106,37 +119,81 @@ def fit_titles(fig, max_rounds=3):
 #: the colour maps used here lose nothing visible, and the PNGs are ~60 % smaller (all
 #: figures of the reproduction: 2.37 MB -> 0.91 MB), which keeps ``figures/`` small.
 PNG_COLORS = 256
+#: White margin around a saved figure's content [inches] (matplotlib's ``pad_inches``).
+PAD_INCHES = 0.1
+#: Font size of a caption [pt].
+CAPTION_SIZE = 7
 
 
-def _compact_png(data):
-    """The PNG as an opaque :data:`PNG_COLORS`-colour palette image (every figure is drawn
+def _wrapped_caption(fig, caption):
+    """``caption`` broken into lines that fit the figure's width (measured with the
+    figure's renderer, no layout)."""
+    import textwrap
+
+    from matplotlib.font_manager import FontProperties
+
+    renderer = fig.canvas.get_renderer()
+    room = 0.97 * fig.bbox.width
+    out = []
+    for line in caption.splitlines() or [""]:
+        width = renderer.get_text_width_height_descent(
+            line, FontProperties(size=CAPTION_SIZE), ismath=False)[0]
+        out.append(line if width <= room else
+                   textwrap.fill(line, max(20, int(len(line) * room / width))))
+    return "\n".join(out)
+
+
+def render_rgb(fig, caption=None):
+    """The figure as it is saved: an ``(h, w, 3)`` uint8 array, ``caption`` under the
+    plot, cropped to what is drawn with a white margin of :data:`PAD_INCHES`.
+
+    The figure is laid out with constrained layout (set if it has another engine or none),
+    the caption is its ``supxlabel`` (so the layout makes room for it; a figure's own
+    ``supxlabel`` is replaced), and it is rendered once: the Agg render is also the pass
+    whose extents :func:`fit_titles` checks, and a second render happens only when a
+    title had to be wrapped.  (``savefig(bbox_inches="tight")`` lays a figure out twice
+    more and encodes a PNG that would be decoded again.)"""
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    if not isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine):
+        fig.set_layout_engine("constrained")
+    if caption:
+        fig.supxlabel(_wrapped_caption(fig, caption), fontsize=CAPTION_SIZE)
+    fit_titles(fig, draw=fig.canvas.draw)
+    rgb = np.asarray(fig.canvas.buffer_rgba())[..., :3]
+    ink = np.any(rgb != 255, axis=-1)
+    rows, cols = np.flatnonzero(ink.any(axis=1)), np.flatnonzero(ink.any(axis=0))
+    if rows.size:
+        rgb = rgb[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+    pad = int(round(PAD_INCHES * fig.dpi))
+    return np.pad(rgb, ((pad, pad), (pad, pad), (0, 0)), constant_values=255)
+
+
+def _compact_png(rgb):
+    """The image as an opaque :data:`PNG_COLORS`-colour palette PNG (every figure is drawn
     on an opaque white background), with zlib at its best."""
     from PIL import Image
 
-    with Image.open(io.BytesIO(data)) as im:
-        im = im.convert("RGB").quantize(PNG_COLORS, method=Image.Quantize.MEDIANCUT)
-        out = io.BytesIO()
-        im.save(out, format="PNG", optimize=True)
+    im = Image.fromarray(np.ascontiguousarray(rgb), "RGB").quantize(
+        PNG_COLORS, method=Image.Quantize.MEDIANCUT)
+    out = io.BytesIO()
+    im.save(out, format="PNG", optimize=True)
     return out.getvalue()
 
 
 def save_figure(fig, out_dir, name, caption=None, df=None, table=".csv") -> Path:
-    """Save ``fig`` as ``out_dir/<name>.png`` (with ``caption`` under it) and ``df`` as
-    ``out_dir/<name><table>`` (``table`` ``".csv"`` or ``".csv.gz"``); both atomic, under
-    unique temporary names.  ``out_dir`` is created.  Titles wider than their axes are
-    wrapped (:func:`fit_titles`).  Returns the PNG path."""
+    """Save ``fig`` as ``out_dir/<name>.png`` (with ``caption`` under it,
+    :func:`render_rgb`) and ``df`` as ``out_dir/<name><table>`` (``table`` ``".csv"`` or
+    ``".csv.gz"``); both atomic, under unique temporary names.  ``out_dir`` is created.
+    Titles wider than their axes are wrapped (:func:`fit_titles`).  Returns the PNG path."""
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
-    fit_titles(fig)
-    if caption:
-        fig.text(0.5, -0.01, caption, ha="center", va="top", fontsize=7, wrap=True)
     path = d / f"{name}.png"
     try:
-        buf = io.BytesIO()
-        fig.savefig(buf, bbox_inches="tight", format="png")
+        rgb = render_rgb(fig, caption)
     finally:
         plt.close(fig)
-    atomic_write_bytes(path, _compact_png(buf.getvalue()))
+    atomic_write_bytes(path, _compact_png(rgb))
     if df is not None:
         save_table(df, d / f"{name}{table}")
     return path
@@ -168,15 +225,15 @@ def plot_plane_map(m, out_dir=".", name="fig9a_map", table=".csv.gz"):
     fig, axs = figure(2, 3, figsize=(13, 8.2))
     handles = _state_image(axs[0, 0], _to_image(d.state.to_numpy(float), xx.shape, inside),
              extent)
-    axs[0, 0].set_title(f"dominant state (>= {m.threshold:g}; else mixed)")
+    axs[0, 0].set_title(f"dominant state\n(>= {m.threshold:g}; else mixed)")
     panels = [("u2d", "p^u_ts: U2D success"), ("cellular", "p^c_ts: cellular success"),
               ("failed", "p_tf: failure"), ("ssp", "p_ss: sensing success (eq. 10)"),
-              ("valid", "p_ss (p^u_ts + p^c_ts): valid transmission")]
+              ("valid", "valid: p_ss (p^u_ts + p^c_ts)")]
     for ax, (col, title) in zip(axs.flat[1:], panels):
         im = ax.imshow(_to_image(d[col].to_numpy(), xx.shape, inside), origin="lower",
                        extent=extent, vmin=0, vmax=1)
-        fig.colorbar(im, ax=ax, shrink=0.85, label="probability")
         ax.set_title(title)
+    fig.colorbar(im, ax=axs, shrink=0.6, label="probability (every map but the first)")
     dev, tgt = m.meta["device"], m.meta["target"]
     for ax in axs.flat:
         ax.plot(0, 0, **BS_STYLE)
@@ -212,8 +269,8 @@ def plot_line_map(m, out_dir=".", name="fig9b_map", table=".csv.gz"):
     for ax, (col, title) in zip(axs.flat[1:], panels):
         im = ax.imshow(d[col].to_numpy().reshape(shape), origin="lower", extent=extent,
                        vmin=0, vmax=1)
-        fig.colorbar(im, ax=ax, shrink=0.85, label="probability")
         ax.set_title(title)
+    fig.colorbar(im, ax=axs, shrink=0.6, label="probability (every map but the first)")
     r = m.params.cell_radius
     for ax in axs.flat:
         ax.plot([0, r], [0, r], "--", color="white", lw=1.5, label="L_BD = L_BT")
