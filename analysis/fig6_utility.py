@@ -43,7 +43,9 @@ from u2dmarkov.results.summary import paired, select, summarize
 
 from . import learning_common as L
 from . import learning_sweep as LS
-from .common import PALETTE, Verdict, caption_for, figure, integer_ticks, save_figure
+from u2dmarkov.results.plotting import algo_style
+
+from .common import Verdict, caption_for, figure, integer_ticks, save_figure
 
 __all__ = ["main", "from_stored", "verdicts", "summary", "sweep_spec", "NAME", "SPEC",
            "QUICK_SPEC",
@@ -162,36 +164,32 @@ def verdicts(df, png):
     return out
 
 
-_STYLE = {"dqn": dict(color=PALETTE["vermillion"], marker="o"),
-          "shared_dqn": dict(color=PALETTE["purple"], marker="D"),
-          "vdn": dict(color=PALETTE["green"], marker="v"),
-          "pg": dict(color=PALETTE["blue"], marker="s"),
-          "iql": dict(color=PALETTE["orange"], marker="^"),
-          "hover": dict(color=PALETTE["grey"], ls="--", marker=""),
-          "to-target": dict(color="black", ls=":", marker=""),
-          "coop-ascent": dict(color=PALETTE["sky"], ls="-.", marker=""),
-          "coop-bound": dict(color=PALETTE["sky"], ls="--", lw=2.2, marker="")}
+#: The order in which the algos are drawn (their styles: one table for every figure,
+#: :data:`u2dmarkov.results.plotting.ALGO_STYLES`).
+_DRAW_ORDER = BASELINES + REFERENCES + LEARNERS
 
 
 def _plot(table, df, spec, out_dir, name, quick):
     fig, ax = figure(1, 2, figsize=(12, 4.4))
     for panel, q in ((0, "total_utility"), (1, "exploitability")):
         t = table[table.quantity == q]
-        algos = [a for a in _STYLE if a in set(t.algo)]
-        for j, a in enumerate(algos):
+        algos = [a for a in _DRAW_ORDER if a in set(t.algo)]
+        for a in algos:
             g = t[t.algo == a]
             ks = g.K.to_numpy(dtype=float)
+            st = algo_style(a)
             if a in LEARNERS:
                 ks = ks + 0.05 * (LEARNERS.index(a) - 2)
             if g.exact.all():                   # deterministic: a line, no interval
-                ax[panel].plot(ks, g["mean"], label=_LABEL[a] + " (exact)", **_STYLE[a])
+                st["label"] += " (exact)"
+                ax[panel].plot(ks, g["mean"], **st)
                 continue
             lo = np.nan_to_num(g["mean"] - g.fixed_low)
             hi = np.nan_to_num(g.fixed_high - g["mean"])
-            ax[panel].errorbar(ks, g["mean"], yerr=[lo, hi], capsize=3, label=_LABEL[a],
-                               **_STYLE[a])
+            ax[panel].errorbar(ks, g["mean"], yerr=[lo, hi], capsize=3, **st)
         integer_ticks(ax[panel].xaxis)
-        ax[panel].legend(fontsize=7)
+    handles, labels = ax[0].get_legend_handles_labels()    # every algo is in panel (a)
+    fig.legend(handles, labels, fontsize=7, loc="outside upper center", ncol=3)
     ax[0].set(xlabel="number of subchannels K", ylabel="total utility",
               title="(a) total utility (mean, 95 % interval over seeds, topologies "
                     "fixed)")

@@ -46,6 +46,47 @@ TARGET_STYLE = dict(marker="*", color=PALETTE["yellow"], markeredgecolor="black"
 #: "mixed".
 STATE_COLORS = (PALETTE["blue"], PALETTE["orange"], PALETTE["purple"], "0.85")
 
+#: One style per algorithm of a sweep, the same in every figure that shows it (Figs. 6 and
+#: 7 of the reproduction, ``u2dmarkov compare``): its name, colour, marker and line style
+#: (the legend label is the name with the algo's key, as in the tables: :func:`algo_style`).  Learners are solid lines with markers; the fixed policies, the exact
+#: optimum and the references are lines without markers.  :func:`algo_style` reads it.
+ALGO_STYLES = {
+    "dqn": dict(name="multi-agent DQN", color=PALETTE["vermillion"], marker="o", ls="-"),
+    "shared_dqn": dict(name="parameter-shared DQN", color=PALETTE["purple"], marker="D",
+                       ls="-"),
+    "vdn": dict(name="VDN", color=PALETTE["green"], marker="v", ls="-"),
+    "pg": dict(name="policy gradient", color=PALETTE["blue"], marker="s", ls="-"),
+    "iql": dict(name="single-agent Q-learning", color=PALETTE["orange"], marker="^",
+                ls="-"),
+    "vi": dict(name="exact optimum", color="black", marker="", ls="-"),
+    "hover": dict(name="hover baseline", color=PALETTE["grey"], marker="", ls="--"),
+    "to-target": dict(name="fly-to-target baseline", color="black", marker="", ls=":"),
+    "coop-ascent": dict(name="cooperative lower reference", color=PALETTE["sky"],
+                        marker="", ls="-."),
+    "coop-bound": dict(name="cooperative upper bound", color=PALETTE["sky"], marker="",
+                       ls="--", lw=2.2),
+}
+
+
+def algo_style(algo) -> dict:
+    """The plotting keywords of ``algo`` from :data:`ALGO_STYLES`: ``label`` (its name and
+    its key, ``"policy gradient [pg]"``), ``color``, ``marker``, ``ls`` and maybe ``lw``; a
+    new dict.  An algo not in the table is labelled by its key, with a grey dash-dot line.
+
+    Examples
+    --------
+    >>> s = algo_style("pg")
+    >>> s["label"], s["color"] == PALETTE["blue"], s["marker"]
+    ('policy gradient [pg]', True, 's')
+    >>> algo_style("mine")["label"]
+    'mine'
+    """
+    style = dict(ALGO_STYLES.get(algo, dict(name=None, color="0.4", marker="x", ls="-.")))
+    name = style.pop("name")
+    style["label"] = f"{name} [{algo}]" if name else str(algo)
+    return style
+
+
 _RC = {"figure.dpi": 110, "savefig.dpi": 110, "font.size": 9, "axes.grid": True,
        "grid.alpha": 0.3, "axes.spines.top": False, "axes.spines.right": False,
        "legend.frameon": False, "image.cmap": "viridis",
@@ -380,8 +421,7 @@ def plot_comparison(summary, bands, group_cols, out_dir, name, caption=None, alg
               else [()])
     groups = [g if isinstance(g, tuple) else (g,) for g in groups]
     algos = [a for a in (algos or dict.fromkeys(summary.algo)) if a in set(summary.algo)]
-    colors = {a: _RC["axes.prop_cycle"].by_key()["color"][i % 8] for i, a in
-              enumerate(algos)}
+    styles = {a: algo_style(a) for a in algos}
     n = len(groups) + 1
     cols = min(n, 3)
     fig, axs = figure((n + cols - 1) // cols, cols, figsize=(4.6 * cols,
@@ -389,8 +429,8 @@ def plot_comparison(summary, bands, group_cols, out_dir, name, caption=None, alg
                       squeeze=False)
     axs = axs.ravel()
     for ax, key in zip(axs, groups):
-        _comparison_curves(ax, summary, bands, group_cols, key, colors)
-    _comparison_finals(axs[len(groups)], summary, group_cols, groups, colors)
+        _comparison_curves(ax, summary, bands, group_cols, key, styles)
+    _comparison_finals(axs[len(groups)], summary, group_cols, groups, styles)
     for ax in axs[n:]:
         ax.axis("off")
     return save_figure(fig, out_dir, name, caption, summary)
@@ -403,26 +443,29 @@ def _where(df, cols, key):
     return df[m]
 
 
-def _comparison_curves(ax, summary, bands, group_cols, key, colors):
+def _comparison_curves(ax, summary, bands, group_cols, key, styles):
     s, b = _where(summary, group_cols, key), _where(bands, group_cols, key)
-    for algo, color in colors.items():
+    for algo, st in styles.items():
         g = b[b.algo == algo].sort_values("episode")
         if len(g):
-            ax.plot(g.episode, g["mean"], color=color, marker="o", ms=3, label=algo)
-            ax.fill_between(g.episode, g.fixed_low, g.fixed_high, color=color, alpha=0.2,
-                            lw=0)
+            ax.plot(g.episode, g["mean"], color=st["color"], marker=st["marker"] or "o",
+                    ms=3, ls=st["ls"], label=st["label"])
+            ax.fill_between(g.episode, g.fixed_low, g.fixed_high, color=st["color"],
+                            alpha=0.2, lw=0)
         elif len(s[s.algo == algo]) and bool(s[s.algo == algo].exact.iloc[0]):
-            ax.axhline(float(s[s.algo == algo]["mean"].iloc[0]), color=color, ls="--",
-                       lw=1.2, label=f"{algo} (exact)")
+            ax.axhline(float(s[s.algo == algo]["mean"].iloc[0]), color=st["color"],
+                       ls=st["ls"] if st["ls"] != "-" else "--", lw=st.get("lw", 1.2),
+                       label=f"{st['label']} (exact)")
     ax.set(xlabel="episode", ylabel="greedy total utility", title=_group_label(group_cols,
                                                                                key))
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7)
 
 
-def _comparison_finals(ax, summary, group_cols, groups, colors):
-    width = 0.8 / max(1, len(colors))
-    for j, (algo, color) in enumerate(colors.items()):
+def _comparison_finals(ax, summary, group_cols, groups, styles):
+    width = 0.8 / max(1, len(styles))
+    for j, (algo, st) in enumerate(styles.items()):
+        color = st["color"]
         for i, key in enumerate(groups):
             r = _where(summary[summary.algo == algo], group_cols, key)
             if not len(r):
@@ -433,8 +476,8 @@ def _comparison_finals(ax, summary, group_cols, groups, colors):
                 ax.plot([x, x], [r.random_low, r.random_high], color=color, lw=1)
             if np.isfinite(r.fixed_low):
                 ax.plot([x, x], [r.fixed_low, r.fixed_high], color=color, lw=4, alpha=0.6)
-            ax.plot(x, r["mean"], "o", color=color, mfc="white" if r.exact else color,
-                    label=algo if i == 0 else None)
+            ax.plot(x, r["mean"], st["marker"] or "o", color=color,
+                    mfc="white" if r.exact else color, label=st["label"] if i == 0 else None)
     ax.set_xticks(range(len(groups)), [_group_label(group_cols, k) for k in groups],
                   rotation=30 if len(groups) > 3 else 0, fontsize=7)
     ax.set(ylabel="final total utility", title="final utility: mean, 95 % intervals "
