@@ -48,7 +48,9 @@ from u2dmarkov.results.summary import curve_bands, paired
 from . import fig6_utility as F6
 from . import learning_common as L
 from . import learning_sweep as LS
-from .common import PALETTE, Verdict, caption_for, figure, save_figure
+from u2dmarkov.results.plotting import algo_style
+
+from .common import Verdict, caption_for, figure, save_figure
 
 __all__ = ["main", "from_stored", "verdicts", "curves", "sweep_specs", "NAME", "LR_SPEC",
            "DEPTH_SPEC",
@@ -178,20 +180,21 @@ def _chain(rows, family, order, text, png):
     return Verdict(text, fam.verdict, fam.numbers(3), png)
 
 
-def _convergence(rows, out_dir):
-    """Per learner run: its convergence episode (training return) and ``late_gain``, its
-    greedy utility at the last evaluation minus that at the last one in the first half of
-    the budget."""
-    c = _curves_of(rows[rows.family == "learners"], out_dir)
+def _convergence(rows, out_dir, families=("learners",)):
+    """Per run of ``families`` (default the learners; the verdicts use those): its
+    convergence episode (training return) and ``late_gain``, its greedy utility at the last
+    evaluation minus that at the last one in the first half of the budget."""
+    sel = rows[rows.family.isin(families)]
+    c = _curves_of(sel, out_dir)
     conv, gain = {}, {}
     for k, g in c.groupby("key"):
-        g = g.sort_values("episode")
+        g = g.sort_values("episode").drop_duplicates("episode")
         conv[k] = L.convergence_episode(g.train_total.to_numpy())
         e = g.dropna(subset=["greedy_total"])
         first = e[e.episode <= e.episode.max() // 2]
         gain[k] = (e.greedy_total.iloc[-1] - first.greedy_total.iloc[-1] if len(first)
                    else np.nan)
-    r = rows[rows.family == "learners"].drop_duplicates("key").copy()
+    r = sel.drop_duplicates(["family", "key"]).copy()
     r["convergence"], r["late_gain"] = r.key.map(conv), r.key.map(gain)
     return r
 
@@ -234,39 +237,140 @@ def _convergence_verdict(rows, table, conv, png):
                     "this budget)", fam.verdict, nums, png)]
 
 
-_COLORS = [PALETTE[c] for c in ("vermillion", "purple", "green", "blue", "orange", "sky",
-                                "grey", "black")]
 _TITLES = {"learners": "(a) every learner (K = 2)", "lr": "(b) DQN learning rate",
            "depth": "(c) DQN hidden-layer preset Z"}
+#: Episodes of the centred moving average drawn over the training return (the table keeps
+#: the per-episode band).
+SMOOTH_EPISODES = 5
+
+
+def _variant_styles(fam, variants, quick):
+    """Every learner in its style of every figure (:func:`~u2dmarkov.results.plotting.
+    algo_style`); the DQN's variants of a family in viridis colours ordered by their
+    value (dark: the smallest), the base variant (Fig. 6's DQN) drawn thicker and named
+    so."""
+    if fam == "learners":
+        return {v: algo_style(v) for v in variants}
+    import matplotlib
+
+    value = (lambda v: float(v.split("=")[1]))
+    order = sorted(variants, key=value)
+    base = f"lr={BASE_LR:g}" if fam == "lr" else f"Z={_base_z(quick)}"
+    cmap = matplotlib.colormaps["viridis"]
+    out = {}
+    for i, v in enumerate(order):
+        out[v] = dict(color=cmap(0.85 * i / max(1, len(order) - 1)), marker="o",
+                      ls="-", lw=2.4 if v == base else 1.4,
+                      label=v + (" (= Fig. 6's DQN [dqn])" if v == base else ""))
+    return out
+
+
+def _smooth(g, cols, w=SMOOTH_EPISODES):
+    """Centred moving averages of ``cols`` over the episodes of one curve (edges: the
+    points there are)."""
+    out = g.copy()
+    out[cols] = g[cols].rolling(w, center=True, min_periods=1).mean().to_numpy()
+    return out
+
+
+def _references(out_dir):
+    """The fixed policies' utility at K = 2 (mean over topologies), from Fig. 6's runs:
+    the scale of the learners' curves."""
+    try:
+        f6 = LS.read(LS.runs_dir(out_dir, "fig6"))
+    except FileNotFoundError:
+        return {}
+    f6 = f6[f6[K] == K_FIG7]
+    return {a: float(f6[f6.algo == a].groupby("topology_seed").total_utility.mean().mean())
+            for a in F6.BASELINES if (f6.algo == a).any()}
+
+
+def _band(ax, g, color):
+    """A seed band readable where bands overlap: a light fill and its edges drawn thin."""
+    ax.fill_between(g.episode, g.fixed_low, g.fixed_high, color=color, alpha=0.08, lw=0)
+    for edge in ("fixed_low", "fixed_high"):
+        ax.plot(g.episode, g[edge], color=color, lw=0.6, ls=(0, (2, 2)), alpha=0.9)
+
+
+def _draw_family(ax_train, ax_greedy, t, styles, conv):
+    for var, st in styles.items():
+        tr = t[(t.variant == var) & (t.curve == "train_return")].dropna(subset=["mean"])
+        gr = t[(t.variant == var) & (t.curve == "greedy_utility")].dropna(subset=["mean"])
+        if len(tr):
+            tr = _smooth(tr.sort_values("episode"), ["mean", "fixed_low", "fixed_high"])
+            ax_train.plot(tr.episode, tr["mean"], color=st["color"], ls=st["ls"],
+                          lw=st.get("lw", 1.6), label=st["label"])
+            _band(ax_train, tr, st["color"])
+            c = conv.get(var)
+            if c is not None and np.isfinite(c):
+                y = np.interp(c, tr.episode, tr["mean"])
+                ax_train.plot(c, y, marker="|", ms=14, mew=2.5, color=st["color"],
+                              ls="none")
+        if len(gr):
+            gr = gr.sort_values("episode")
+            ax_greedy.plot(gr.episode, gr["mean"], color=st["color"], ls=st["ls"],
+                           lw=st.get("lw", 1.6), marker=st["marker"] or "o", ms=3.5,
+                           label=st["label"])
+            _band(ax_greedy, gr, st["color"])
+
+
+def _draw_references(ax, refs):
+    """Hover inside the axis; a reference above the curves is named at the top edge
+    instead of stretching the axis (the curves' differences stay visible)."""
+    lo, hi = ax.get_ylim()
+    for a, u in refs.items():
+        st = algo_style(a)
+        if lo <= u <= hi + 0.25 * (hi - lo):
+            ax.axhline(u, color=st["color"], ls=st["ls"], lw=1.2,
+                       label=f"{st['label']} (exact): {u:.2f}")
+        else:
+            ax.annotate(f"{st['label']}: {u:.2f} (above the axis)", xy=(0.99, 0.98),
+                        xycoords="axes fraction", ha="right", va="top", fontsize=7,
+                        color=st["color"] if st["color"] != "black" else "0.2")
 
 
 def _plot(table, rows, out_dir, name, quick):
-    fig, ax = figure(2, 3, figsize=(15, 7.5), sharex=True)
-    for j, fam in enumerate(("learners", "lr", "depth")):
+    fig, ax = figure(2, 3, figsize=(15, 7.8), sharex=True)
+    conv_runs = _convergence(rows, out_dir, families=tuple(_TITLES))
+    refs = _references(out_dir)
+    for j, fam in enumerate(_TITLES):
         t = table[table.family == fam]
-        for i, var in enumerate(sorted(set(t.variant), key=str)):
-            col = _COLORS[i % len(_COLORS)]
-            for r, curve in enumerate(("train_return", "greedy_utility")):
-                g = t[(t.variant == var) & (t.curve == curve)].dropna(subset=["mean"])
-                if not len(g):
-                    continue
-                a = ax[r, j]
-                a.plot(g.episode, g["mean"], color=col, label=var,
-                       marker="o" if curve == "greedy_utility" else "", ms=3)
-                a.fill_between(g.episode, g.fixed_low, g.fixed_high, color=col, alpha=0.18,
-                               lw=0)
-        ax[0, j].set(title=_TITLES[fam], ylabel="training return")
-        ax[1, j].set(xlabel="episode", ylabel="greedy total utility")
+        styles = _variant_styles(fam, sorted(set(t.variant), key=str), quick)
+        if fam == "learners":
+            styles = {v: styles[v] for v in F6.LEARNERS if v in styles}
+        c = conv_runs[conv_runs.family == fam]
+        conv = c.groupby("variant").convergence.mean().to_dict()
+        _draw_family(ax[0, j], ax[1, j], t, styles, conv)
+        if fam == "learners":
+            _draw_references(ax[1, j], refs)
+        ax[0, j].set(title=_TITLES[fam], ylabel=f"training return ({SMOOTH_EPISODES}-episode "
+                     "moving average)")
+        ax[1, j].set(xlabel=f"training episode ({_cycles(quick)} environment steps each)",
+                     ylabel="greedy total utility")
         if ax[0, j].get_legend_handles_labels()[0]:
-            ax[0, j].legend(fontsize=7)
+            ax[0, j].plot([], [], marker="|", ms=10, mew=2.5, color="0.3", ls="none",
+                          label="mean convergence episode")
+            ax[0, j].legend(fontsize=7, loc="lower right")
+        if fam == "learners" and ax[1, j].get_legend_handles_labels()[0]:
+            h, lab = ax[1, j].get_legend_handles_labels()
+            refs_only = [(a, b) for a, b in zip(h, lab) if "baseline" in b]
+            if refs_only:
+                ax[1, j].legend(*zip(*refs_only), fontsize=7, loc="lower right")
     spec = F6.sweep_spec(quick)
     from u2dmarkov import Params
 
     p = Params.from_dict({**spec.params, K: K_FIG7})
     cap = caption_for(p, N=p.n_uavs, C=spec.max_cycles, K=K_FIG7,
                       topologies=len(spec.topology_seeds), seeds=len(spec.seeds),
-                      budget=f"{spec.budget} steps", band="95 % interval over seeds",
-                      runs=len(rows.drop_duplicates(["folder", "key"])))
+                      budget=f"{spec.budget} steps", band="95 % interval over seeds "
+                      "(topologies fixed)", runs=len(rows.drop_duplicates(["folder", "key"])))
+    cap += (f"; training return: centred {SMOOTH_EPISODES}-episode moving averages of the "
+            "mean and of the band's edges; the convergence episode: "
+            "learning_common.convergence_episode of each run's training return")
     if quick:
         cap = "QUICK (N=3, 100 m cell, short training): " + cap
     save_figure(fig, out_dir, name, cap, table)
+
+
+def _cycles(quick):
+    return F6.sweep_spec(quick).max_cycles
