@@ -348,18 +348,46 @@ def _rect(x0, x1, y0, y1):
     return Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls=":", lw=1.2, ec="black")
 
 
+def _fitted_range(values, step=0.05):
+    """``(lo, hi)``: the range of ``values`` widened to multiples of ``step`` (a colour
+    scale fitted to the data, with round ends); ``(0, 1)`` without finite values.
+
+    Examples
+    --------
+    >>> _fitted_range([0.68, 0.83, 1.0])
+    (0.65, 1.0)
+    """
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return 0.0, 1.0
+    lo, hi = np.floor(v.min() / step) * step, np.ceil(v.max() / step) * step
+    if hi - lo < step:
+        lo, hi = lo - step / 2, hi + step / 2
+    return round(float(lo), 10), round(float(hi), 10)
+
+
 def plot_switching(df, params, altitude, n_grid, out_dir=".", name="switching_map",
                    table=".csv"):
-    """Map of the switching fraction over device positions, and fraction against ``L_BD``."""
+    """Map of the switching fraction over device positions, and fraction against ``L_BD``.
+
+    The colour scale is fitted to the fractions found (:func:`_fitted_range`); devices
+    without a switch are their own category (vermillion crosses on the map, and in a
+    strip of their own under the fractions on the right), never a fraction of 0."""
     from matplotlib.patches import Circle
 
-    fig, (a0, a1) = figure(1, 2, figsize=(11.5, 5))
+    with plt.rc_context(_RC):
+        fig = plt.figure(figsize=(11.5, 5), layout="constrained")
+        axd = fig.subplot_mosaic([["map", "frac"], ["map", "none"]],
+                                 height_ratios=[10, 1], gridspec_kw=dict(hspace=0))
+    a0, a1, a2 = axd["map"], axd["frac"], axd["none"]
     r = params.cell_radius
     sw = df[df.has_switch]
-    sc = a0.scatter(sw.x, sw.y, c=sw.fraction, cmap="viridis", vmin=0, vmax=1, s=18,
-                    marker="s", label="device (colour: switch fraction)")
-    fig.colorbar(sc, ax=a0, label="switching point L_2D / L_BD [-]")
     nos = df[~df.has_switch]
+    lo, hi = _fitted_range(sw.fraction)
+    sc = a0.scatter(sw.x, sw.y, c=sw.fraction, cmap="viridis", vmin=lo, vmax=hi, s=18,
+                    marker="s", label="device with a switch (colour: its fraction)")
+    fig.colorbar(sc, ax=a0, label=f"switching point L_2D / L_BD [-] (scale {lo:g}-{hi:g})")
     a0.plot(nos.x, nos.y, "x", color=PALETTE["vermillion"], ms=5, ls="none",
             label=f"no switch ({len(nos)} devices)")
     a0.add_patch(Circle((0, 0), r, fill=False, ls="--", color="0.5"))
@@ -372,11 +400,17 @@ def plot_switching(df, params, altitude, n_grid, out_dir=".", name="switching_ma
     multi = df[df.n_sign_changes > 1]
     a1.plot(multi.l_bd, multi.fraction, "o", mfc="none", mec=PALETTE["vermillion"], ms=6,
             label="more than one sign change")
-    a1.plot(nos.l_bd, np.zeros(len(nos)), "x", color=PALETTE["vermillion"], ms=5,
-            label="no switch (at 0)")
-    a1.set(xlabel="BS-device distance L_BD [m]", ylabel="switching point L_2D / L_BD [-]",
-           ylim=(-0.05, 1.05), title="switching fraction against L_BD")
-    a1.legend(fontsize=7)
+    pad = 0.05 * (hi - lo)
+    a1.set(ylim=(lo - pad, hi + pad), ylabel="switching point L_2D / L_BD [-]",
+           title="switching fraction against L_BD")
+    a1.tick_params(axis="x", labelbottom=False)
+    a1.legend(fontsize=7, loc="upper right")
+    # no switch: a category of its own, in a strip under the fractions (no value)
+    a2.sharex(a1)
+    a2.plot(nos.l_bd, np.zeros(len(nos)), "x", color=PALETTE["vermillion"], ms=5, ls="none")
+    a2.set(ylim=(-1, 1), yticks=[0], xlabel="BS-device distance L_BD [m]")
+    a2.set_yticklabels([f"no switch\n({len(nos)})"], fontsize=7)
+    a2.grid(False, axis="y")
     cap = (f"Single UAV at {altitude:g} m on the device-BS segment; roots of PU - PC by brentq "
            f"(xtol {ROOT_XTOL} m) on brackets of a {n_grid}-point scan. "
            + caption_for(params))
