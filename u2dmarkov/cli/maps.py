@@ -72,7 +72,7 @@ def run_map(args):
     out = output_dir(args.out, (name + ".png", name + TABLE))
 
     from ..markov.maps import STATES, plane_map
-    from ..results.plotting import plot_plane_map
+    from ..results.plotting import all_failure, plot_plane_map
 
     m = plane_map(s["device"], s["target"], altitude, params, grid, seed, threshold,
                   s["method"], show=not args.quiet)
@@ -81,6 +81,10 @@ def run_map(args):
     print(f"{grid}x{grid} map, {len(m.df)} points in the cell, {m.seconds:.2f} s")
     for label, f in zip(STATES + ("mixed",), counts):
         print(f"  {label:9s} dominates {100 * f:5.1f} % of the cell")
+    if all_failure(m):
+        print(f"note: failure everywhere: {params.n_uavs - 1} other UAVs compete for K = "
+              f"{params.n_subchannels} subchannels; --n-uavs 1 maps the UAV alone (the "
+              "paper's Fig. 9(a))")
     print(f"wrote {path} and {out / (name + TABLE)}")
     return 0
 

@@ -256,6 +256,30 @@ def _to_image(values, mask_shape, inside):
     return img
 
 
+def all_failure(m) -> bool:
+    """Whether every point of map ``m`` (:func:`u2dmarkov.markov.maps.plane_map` or
+    ``line_map``) is dominated by failure while other UAVs compete (``n_uavs > 1``): the
+    paper's competition (N = 10, K = 2, the map's defaults) does that, and only a UAV
+    alone (``n_uavs = 1``) gives the paper's Fig. 9(a).  The figures then say so over
+    their legend, and ``u2dmarkov map`` says it on stdout."""
+    return (m.params.n_uavs > 1 and len(m.df) > 0
+            and bool((m.df.state == STATES.index("failure")).all()))
+
+
+def _state_legend(fig, handles, m):
+    """The figure's legend over the panels; when the map is failure everywhere
+    (:func:`all_failure`) its title says why and what gives the paper's Fig. 9(a)."""
+    note = None
+    if all_failure(m):
+        note = (f"Failure everywhere: {m.params.n_uavs - 1} other UAVs compete for the "
+                f"K = {m.params.n_subchannels} subchannels. A UAV alone (n_uavs = 1) gives "
+                "the set-up of the paper's Fig. 9(a).")
+    leg = fig.legend(handles=handles, fontsize=8, loc="outside upper center", ncol=9,
+                     title=note, title_fontsize=9)
+    if note:
+        leg.get_title().set_color(PALETTE["vermillion"])
+
+
 def plot_plane_map(m, out_dir=".", name="fig9a_map", table=".csv.gz"):
     """Fig. 9(a) figure: dominant state, ``p^u_ts``, ``p^c_ts``, ``p_tf``, ``p_ss``, valid."""
     ax_x, ax_y = m.axes
@@ -287,7 +311,7 @@ def plot_plane_map(m, out_dir=".", name="fig9a_map", table=".csv.gz"):
         ax.set_aspect("equal")
         ax.grid(False)
     h0, _ = axs[0, 0].get_legend_handles_labels()
-    fig.legend(handles=handles + h0, fontsize=8, loc="outside upper center", ncol=9)
+    _state_legend(fig, handles + h0, m)
     cap = ("Fig. 9(a): transmission part of UAV 0 (uav_0) hovering at each point (inner chain); "
            + _others_text(m) + caption_for(
                m.params, N=m.params.n_uavs, K=m.params.n_subchannels,
@@ -325,7 +349,7 @@ def plot_line_map(m, out_dir=".", name="fig9b_map", table=".csv.gz"):
         ax.set_aspect("equal")
         ax.grid(False)
     h0, _ = axs[0, 0].get_legend_handles_labels()
-    fig.legend(handles=handles + h0, fontsize=8, loc="outside upper center", ncol=9)
+    _state_legend(fig, handles + h0, m)
     cap = ("Fig. 9(b): UAV 0 (uav_0) hovering over its target; BS, device, target collinear on the ray "
            f"at {m.meta['ray_deg']:g} deg; " + _others_text(m) + "dotted: regions of conclusions 1-3 (band |L_BD-L_BT| < 50 m, two corner boxes). "
            + caption_for(m.params, N=m.params.n_uavs, K=m.params.n_subchannels,
