@@ -24,6 +24,7 @@ import time
 from dataclasses import dataclass, field
 
 from analysis.common import Verdict, provenance, read_report, write_report
+from u2dmarkov.results.plotting import draft_pngs
 
 __all__ = ["Analysis", "ANALYSES", "AnalysisUnavailable", "names", "get", "select",
            "RunResult", "run_all"]
@@ -160,8 +161,14 @@ def run_all(analyses, out_dir=None, quick=False, seed=0, log=print, debug=False)
     labelled with their own run), and the others still run; ``debug=True`` re-raises
     instead (with the traceback).  Learning analyses not run are recomputed from their
     stored tables when present (module docstring).  ``RunResult.verdicts`` holds this run's
-    verdicts only.
+    verdicts only.  A quick run writes draft PNGs
+    (:func:`u2dmarkov.results.plotting.draft_pngs`: full colour, fast zlib).
     """
+    with draft_pngs(quick):   # a quick run's figures are looked at, not kept
+        return _run_all(analyses, out_dir, quick, seed, log, debug)
+
+
+def _run_all(analyses, out_dir, quick, seed, log, debug):
     res = RunResult()
     previous = read_report(out_dir)
     chosen = {a.name for a in analyses}

@@ -14,7 +14,9 @@ cividis, signed maps the blue-red ``RdBu_r``; no red-green pairs.
 """
 from __future__ import annotations
 
+import contextvars
 import io
+from contextlib import contextmanager
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -26,8 +28,10 @@ from matplotlib.ticker import MaxNLocator
 from ..util.files import atomic_write_bytes, save_table
 from ..markov.maps import ROOT_XTOL, STATES
 
-__all__ = ["PALETTE", "BS_STYLE", "DEVICE_STYLE", "TARGET_STYLE", "STATE_COLORS", "figure",
-           "integer_ticks", "caption_for", "fit_titles", "render_rgb", "save_figure", "plot_plane_map", "plot_line_map",
+__all__ = ["PALETTE", "BS_STYLE", "DEVICE_STYLE", "TARGET_STYLE", "STATE_COLORS",
+           "ALGO_STYLES", "algo_style", "all_failure", "figure",
+           "integer_ticks", "caption_for", "fit_titles", "render_rgb", "save_figure", "draft_pngs",
+           "plot_plane_map", "plot_line_map",
            "plot_switching", "plot_training_curve", "plot_comparison"]
 
 #: The Okabe-Ito palette (distinguishable under the common colour-vision deficiencies).
@@ -210,15 +214,36 @@ def render_rgb(fig, caption=None):
     return np.pad(rgb, ((pad, pad), (pad, pad), (0, 0)), constant_values=255)
 
 
+#: Whether PNGs are written in draft form (:func:`draft_pngs`).
+_DRAFT = contextvars.ContextVar("u2dmarkov_draft_pngs", default=False)
+
+
+@contextmanager
+def draft_pngs(enabled=True):
+    """Within this context :func:`save_figure` writes full-colour PNGs at zlib level 1
+    instead of :data:`PNG_COLORS`-colour palette images at level 9: the same pixels (no
+    palette at all), ~0.2 s less CPU per figure, files ~2-4x larger.  For quick runs, whose
+    figures are looked at, not kept (``python3 -m analysis --quick``)."""
+    token = _DRAFT.set(bool(enabled))
+    try:
+        yield
+    finally:
+        _DRAFT.reset(token)
+
+
 def _compact_png(rgb):
     """The image as an opaque :data:`PNG_COLORS`-colour palette PNG (every figure is drawn
-    on an opaque white background), with zlib at its best."""
+    on an opaque white background), with zlib at its best; in :func:`draft_pngs` the
+    full-colour image at zlib level 1."""
     from PIL import Image
 
-    im = Image.fromarray(np.ascontiguousarray(rgb), "RGB").quantize(
-        PNG_COLORS, method=Image.Quantize.MEDIANCUT)
+    im = Image.fromarray(np.ascontiguousarray(rgb), "RGB")
     out = io.BytesIO()
-    im.save(out, format="PNG", optimize=True)
+    if _DRAFT.get():
+        im.save(out, format="PNG", compress_level=1)
+    else:
+        im.quantize(PNG_COLORS, method=Image.Quantize.MEDIANCUT).save(out, format="PNG",
+                                                                      optimize=True)
     return out.getvalue()
 
 
