@@ -31,12 +31,17 @@ __all__ = ["FIGURES_DIR", "Verdict", "out_dir_or_default", "out_path", "figure",
            "save_figure", "save_csv", "progress", "caption_for", "write_report",
            "read_report", "provenance", "run_label", "markdown_cell", "atomic_write_text",
            "BS_STYLE", "DEVICE_STYLE", "TARGET_STYLE", "PALETTE", "integer_ticks", "VERDICTS",
-           "REPORT_MD", "REPORT_JSON"]
+           "REPORT_MD", "REPORT_JSON", "MATH"]
 
 #: Where figures go by default: ``figures/`` under the current directory (run the
 #: reproduction from the repository root to regenerate the committed ``figures/``).
 FIGURES_DIR = Path("figures")
 REPORT_MD, REPORT_JSON = "REPORT.md", "report.json"
+
+#: The link quantities as every figure names them (mathtext): the success probabilities
+#: (STPs) P^u_ts, P^c_ts and P_ts, and the exact mode probabilities PU, PC.
+MATH = {"pu_stp": "$P^u_{ts}$", "pc_stp": "$P^c_{ts}$", "pts": "$P_{ts}$",
+        "PU": "$\\mathbb{P}^u$", "PC": "$\\mathbb{P}^c$"}
 
 #: The allowed verdicts of a claim: "inconclusive" is a learning verdict that its
 #: statistics do not decide (u2dmarkov.results.stats); "partly" is not one of those.

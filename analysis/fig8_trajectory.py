@@ -59,7 +59,7 @@ from u2dmarkov.model.topology import random_topology
 from u2dmarkov.results import stats
 
 from . import learning_common as L
-from .common import (BS_STYLE, DEVICE_STYLE, PALETTE, TARGET_STYLE, Verdict, caption_for,
+from .common import (BS_STYLE, DEVICE_STYLE, MATH, PALETTE, TARGET_STYLE, Verdict, caption_for,
                      figure, integer_ticks, out_path, save_figure)
 
 __all__ = ["main", "verdicts", "from_stored", "DEVICE", "TARGET", "FIRST_LEG", "CYCLES",
@@ -339,17 +339,17 @@ def _plot(df, params, out_dir, name, quick):
     for a, t, title in ((ax[2], exact, "(b) STPs along the exact trajectory (alone)"),
                         (ax[4], br_tt, "(d) STPs along the best response (competitors)")):
         c = _claims(t, params.delta)
-        a.plot(t.cycle, t.p_u, color=PALETTE["blue"], label="P^u")
-        a.plot(t.cycle, t.p_c, color=PALETTE["vermillion"], label="P^c")
-        a.plot(t.cycle, t.p_ts, color="black", label="P_ts")
-        a.plot(t.cycle, t.mode_u, color=PALETTE["blue"], ls=":", label="PU (mode)")
-        a.plot(t.cycle, t.mode_c, color=PALETTE["vermillion"], ls=":", label="PC (mode)")
+        a.plot(t.cycle, t.p_u, color=PALETTE["blue"], label=MATH["pu_stp"] + " (U2D STP)")
+        a.plot(t.cycle, t.p_c, color=PALETTE["vermillion"], label=MATH["pc_stp"] + " (cellular STP)")
+        a.plot(t.cycle, t.p_ts, color="black", label=MATH["pts"])
+        a.plot(t.cycle, t.mode_u, color=PALETTE["blue"], ls=":", label=MATH["PU"] + " (mode)")
+        a.plot(t.cycle, t.mode_c, color=PALETTE["vermillion"], ls=":", label=MATH["PC"] + " (mode)")
         for x in c["cross"]:
             a.axvline(x, color="k", lw=1.0)
-            a.text(x, 0.08, f" P^u=P^c: c={x}", fontsize=7)
+            a.text(x, 0.08, f" $P^u = P^c$: c={x}", fontsize=7)
         for x in c["mode"]:
             a.axvline(x, color="k", lw=0.8, ls="--")
-            a.text(x, 0.02, f" PU=PC: c={x}", fontsize=7)
+            a.text(x, 0.02, " " + MATH["PU"] + " = " + MATH["PC"] + f": c={x}", fontsize=7)
         a.axvline(PAPER_SWITCH, color=PALETTE["orange"], lw=0.8, ls="-.",
                   label=f"paper: cycle {PAPER_SWITCH}")
         a.set(xlabel="cycle c (position at the start of the cycle)", ylabel="probability",

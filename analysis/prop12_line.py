@@ -46,7 +46,7 @@ import pandas as pd
 import u2dmarkov as um
 
 from . import claims as C
-from .common import PALETTE, Verdict, caption_for, figure, progress, save_figure
+from .common import MATH, PALETTE, Verdict, caption_for, figure, progress, save_figure
 
 __all__ = ["main", "line_geometry", "line_curves", "analyse_lines", "CLAIMS",
            "MONOTONE_TOL", "TIE_TOL", "GAP_TOL", "HEADLINE_D"]
@@ -228,13 +228,13 @@ def sweep(grid, progress_bar=True):
 
 
 # ---- figures ----------------------------------------------------------------------------
-_CURVES = (("pu_stp", "$P^u_{ts}$ (U2D STP)", PALETTE["blue"], "-", 1.2),
-           ("pc_stp", "$P^c_{ts}$ (cellular STP)", PALETTE["vermillion"], "-", 1.2),
-           ("PU", "$\\mathbb{P}^u$ (exact)", PALETTE["blue"], "-", 2.6),
-           ("PC", "$\\mathbb{P}^c$ (exact)", PALETTE["vermillion"], "-", 2.6),
-           ("PU_paper", "$\\mathbb{P}^u$ (Prop. 1 printed)", PALETTE["sky"], "--", 1.2),
-           ("PC_paper", "$\\mathbb{P}^c$ (Prop. 1 printed)", PALETTE["orange"], "--", 1.2),
-           ("pts", "$P_{ts}$", "black", ":", 1.8))
+_CURVES = (("pu_stp", MATH["pu_stp"] + " (U2D STP)", PALETTE["blue"], "-", 1.2),
+           ("pc_stp", MATH["pc_stp"] + " (cellular STP)", PALETTE["vermillion"], "-", 1.2),
+           ("PU", MATH["PU"] + " (exact)", PALETTE["blue"], "-", 2.6),
+           ("PC", MATH["PC"] + " (exact)", PALETTE["vermillion"], "-", 2.6),
+           ("PU_paper", MATH["PU"] + " (Prop. 1 printed)", PALETTE["sky"], "--", 1.2),
+           ("PC_paper", MATH["PC"] + " (Prop. 1 printed)", PALETTE["orange"], "--", 1.2),
+           ("pts", MATH["pts"], "black", ":", 1.8))
 
 
 #: Floor of the log-scale failure axis: below double-precision resolution of 1 - P_ts.
