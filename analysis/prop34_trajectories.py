@@ -419,16 +419,22 @@ def _plot(df, path_df, params, out_dir, name, quick, spec):
             sel &= path_df.seed == r.seed
         p = path_df[sel]
         tri = np.array([[0, 0], [r.device_x, r.device_y], [r.target_x, r.target_y], [0, 0]])
-        a.plot(*tri.T, color="grey", ls="--", lw=0.8)
-        a.plot(p.x_m, p.y_m, "o-", ms=2.5, color=PALETTE["vermillion"])
+        a.plot(*tri.T, color="grey", ls="--", lw=0.8, label="BS-device-target triangle")
+        a.plot(p.x_m, p.y_m, "o-", ms=2.5, color=PALETTE["vermillion"], label="trajectory")
         a.plot(0, 0, **BS_STYLE)
         a.plot(r.device_x, r.device_y, **DEVICE_STYLE)
         a.plot(r.target_x, r.target_y, **TARGET_STYLE)
         what = ("outside " + format(r.max_dist_m, ".0f") + " m" if not r.inside else "inside")
         loss = (f", loss {100 * r.constrained_loss:.2f} %" if r.policy == "exact"
                 and not r.inside else "")
-        a.set(aspect="equal", title=f"config {r.config} ({r.policy}): {what}, {r.settle}{loss}")
+        a.set(aspect="equal", xlabel="x [m]", ylabel="y [m]",
+              title=f"config {r.config} ({r.policy}): {what}, {r.settle}{loss}")
         a.title.set_fontsize(8)
+        if j == 4:
+            a.legend(*zip(*[(h, lab) for h, lab in zip(*a.get_legend_handles_labels())
+                            if lab in ("BS", "device", "target", "trajectory",
+                                       "BS-device-target triangle")]),
+                     fontsize=6, loc="best")
     if n_bad == 0:
         ax[4].text(0.5, 0.5, "no counterexample", ha="center", transform=ax[4].transAxes)
     n_dqn = int((df.policy == "dqn").sum())
