@@ -19,6 +19,7 @@ from .inner import ALGORITHMS, _absorb
 from ..model.link import MODE_METHODS, build_cycle_state
 from ..model.params import as_cycle_geometry, as_params
 from ..util.checks import as_choice, as_real, as_real_array
+from ..util.portable import int_power
 
 __all__ = ["CycleResult", "cycle", "utility", "cycle_outcome", "reward"]
 
@@ -83,7 +84,9 @@ def utility(rewards, discount):
     .. math::
         U_i^{(c)} = \sum_{n=0}^{C-1} \rho^n\, r_i^{(c+n)}
 
-    the paper's infinite sum truncated to the ``C`` cycles given.
+    the paper's infinite sum truncated to the ``C`` cycles given.  Summed in cycle order
+    with ``rho^n`` from :func:`u2dmarkov.util.portable.int_power` (no BLAS product, no
+    ``pow``): the same bits on every machine and for every memory layout of ``rewards``.
 
     Parameters
     ----------
@@ -112,8 +115,10 @@ def utility(rewards, discount):
     if not np.isfinite(r).all():
         raise ValueError(f"rewards must be finite, got {r[~np.isfinite(r)][0]!r}")
     discount = as_real(discount, "discount", 0.0, 1.0)
-    weights = discount ** np.arange(r.shape[-1])
-    out = r @ weights
+    weights = int_power(discount, np.arange(r.shape[-1]))
+    out = np.zeros(r.shape[:-1])
+    for n, w in enumerate(weights.tolist()):
+        out += r[..., n] * w
     return out[()] if np.ndim(out) == 0 else out
 
 

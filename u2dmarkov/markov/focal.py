@@ -377,7 +377,7 @@ def _class_values(codes, lo, radix, stride, tu, tc, rt, k, focal, weights):
             s = u2d + cell
             val_f[row, v] = u2d[focal]
             val_f[row, v + half] = s[focal]
-            val_g[row, v] = val_g[row, v + half] = float(w @ s)
+            val_g[row, v] = val_g[row, v + half] = float((w * s).sum())   # no BLAS
     return val_f, val_g
 
 
