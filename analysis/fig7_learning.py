@@ -155,13 +155,35 @@ BAND_COLUMNS = ["mean", "fixed_low", "fixed_high", "n_runs", "n_topologies"]
 def curves(rows, out_dir) -> pd.DataFrame:
     """Per (family, variant, curve, episode): the band (docs/data.md,
     ``fig7_learning.csv``)."""
-    c = _curves_of(rows, out_dir)
+    c = _with_gain(_curves_of(rows, out_dir))
     out = []
-    for q, name in (("train_total", "train_return"), ("greedy_total", "greedy_utility")):
+    for q, name in (("train_total", "train_return"), ("train_gain", "train_gain"),
+                    ("greedy_total", "greedy_utility")):
         s = curve_bands(c, ("family", "variant"), q)
         s.insert(2, "curve", name)
         out.append(s[["family", "variant", "curve", "episode", *BAND_COLUMNS]])
     return pd.concat(out, ignore_index=True)
+
+
+def gain_window(n_episodes) -> int:
+    """Episodes of the trailing mean of ``train_gain``: a fifth of the budget's episodes,
+    2 to 10 (10 for the committed 50-episode runs, 2 for the quick runs' 10)."""
+    return int(min(10, max(2, n_episodes // 5)))
+
+
+def _with_gain(c):
+    """``c`` with ``train_gain``: per run, the trailing mean of its training return over
+    :func:`gain_window` episodes minus its mean over the first that many (0 at episode
+    ``w``, empty before).  Each run is its own reference, so the differences between
+    topologies and seeds, which make the bands of ``train_return`` overlap, cancel."""
+    c = c.sort_values(["family", "key", "episode"]).reset_index(drop=True)
+    if not len(c):
+        return c.assign(train_gain=pd.Series(dtype=float))
+    w = gain_window(int(c.episode.max()))
+    g = c.groupby(["family", "key"], sort=False).train_total
+    trailing = g.transform(lambda v: v.rolling(w, min_periods=w).mean())
+    first = g.transform(lambda v: v.iloc[:w].mean())
+    return c.assign(train_gain=trailing - first)
 
 
 def _chain(rows, family, order, text, png):
@@ -239,11 +261,6 @@ def _convergence_verdict(rows, table, conv, png):
 
 _TITLES = {"learners": "(a) every learner (K = 2)", "lr": "(b) DQN learning rate",
            "depth": "(c) DQN hidden-layer preset Z"}
-#: Episodes of the centred moving average drawn over the training return (the table keeps
-#: the per-episode band).
-SMOOTH_EPISODES = 5
-
-
 def _variant_styles(fam, variants, quick):
     """Every learner in its style of every figure (:func:`~u2dmarkov.results.plotting.
     algo_style`); the DQN's variants of a family in viridis colours ordered by their
@@ -262,14 +279,6 @@ def _variant_styles(fam, variants, quick):
         out[v] = dict(color=cmap(0.85 * i / max(1, len(order) - 1)), marker="o",
                       ls="-", lw=2.4 if v == base else 1.4,
                       label=v + (" (= Fig. 6's DQN [dqn])" if v == base else ""))
-    return out
-
-
-def _smooth(g, cols, w=SMOOTH_EPISODES):
-    """Centred moving averages of ``cols`` over the episodes of one curve (edges: the
-    points there are)."""
-    out = g.copy()
-    out[cols] = g[cols].rolling(w, center=True, min_periods=1).mean().to_numpy()
     return out
 
 
@@ -294,10 +303,10 @@ def _band(ax, g, color):
 
 def _draw_family(ax_train, ax_greedy, t, styles, conv):
     for var, st in styles.items():
-        tr = t[(t.variant == var) & (t.curve == "train_return")].dropna(subset=["mean"])
+        tr = t[(t.variant == var) & (t.curve == "train_gain")].dropna(subset=["mean"])
         gr = t[(t.variant == var) & (t.curve == "greedy_utility")].dropna(subset=["mean"])
         if len(tr):
-            tr = _smooth(tr.sort_values("episode"), ["mean", "fixed_low", "fixed_high"])
+            tr = tr.sort_values("episode")
             ax_train.plot(tr.episode, tr["mean"], color=st["color"], ls=st["ls"],
                           lw=st.get("lw", 1.6), label=st["label"])
             _band(ax_train, tr, st["color"])
@@ -333,6 +342,7 @@ def _plot(table, rows, out_dir, name, quick):
     fig, ax = figure(2, 3, figsize=(15, 7.8), sharex=True)
     conv_runs = _convergence(rows, out_dir, families=tuple(_TITLES))
     refs = _references(out_dir)
+    w = gain_window(int(table.episode.max()) if len(table) else 0)
     for j, fam in enumerate(_TITLES):
         t = table[table.family == fam]
         styles = _variant_styles(fam, sorted(set(t.variant), key=str), quick)
@@ -343,14 +353,15 @@ def _plot(table, rows, out_dir, name, quick):
         _draw_family(ax[0, j], ax[1, j], t, styles, conv)
         if fam == "learners":
             _draw_references(ax[1, j], refs)
-        ax[0, j].set(title=_TITLES[fam], ylabel=f"training return ({SMOOTH_EPISODES}-episode "
-                     "moving average)")
+        ax[0, j].axhline(0, color="0.3", lw=0.8)
+        ax[0, j].set(title=_TITLES[fam], ylabel=f"training-return gain ({w}-episode trailing "
+                     f"mean\nminus the run's first {w} episodes)")
         ax[1, j].set(xlabel=f"training episode ({_cycles(quick)} environment steps each)",
                      ylabel="greedy total utility")
         if ax[0, j].get_legend_handles_labels()[0]:
             ax[0, j].plot([], [], marker="|", ms=10, mew=2.5, color="0.3", ls="none",
                           label="mean convergence episode")
-            ax[0, j].legend(fontsize=7, loc="lower right")
+            ax[0, j].legend(fontsize=7, loc="upper left")
         if fam == "learners" and ax[1, j].get_legend_handles_labels()[0]:
             h, lab = ax[1, j].get_legend_handles_labels()
             refs_only = [(a, b) for a, b in zip(h, lab) if "baseline" in b]
@@ -364,8 +375,9 @@ def _plot(table, rows, out_dir, name, quick):
                       topologies=len(spec.topology_seeds), seeds=len(spec.seeds),
                       budget=f"{spec.budget} steps", band="95 % interval over seeds "
                       "(topologies fixed)", runs=len(rows.drop_duplicates(["folder", "key"])))
-    cap += (f"; training return: centred {SMOOTH_EPISODES}-episode moving averages of the "
-            "mean and of the band's edges; the convergence episode: "
+    cap += (f"; top: each run's training return as a {w}-episode trailing mean minus its mean "
+            f"over its first {w} episodes (each run its own reference: the topologies' and "
+            "seeds' offsets cancel), the band over runs as below; the convergence episode: "
             "learning_common.convergence_episode of each run's training return")
     if quick:
         cap = "QUICK (N=3, 100 m cell, short training): " + cap

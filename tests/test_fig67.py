@@ -159,9 +159,24 @@ def test_fig7_quick_joins_fig6_and_the_variant_sweeps(quick):
     base = rows[(rows.family == "lr") & (rows.variant == "lr=0.001")]
     assert set(base.folder) == {"fig6"} and (base.n_subchannels == F7.K_FIG7).all()
     table = pd.read_csv(out / "fig7_learning_quick.csv")
-    assert set(table.curve) == {"train_return", "greedy_utility"}
-    # one band point by hand: the mean over topologies of the seed means at episode 2
+    assert set(table.curve) == {"train_return", "train_gain", "greedy_utility"}
+    # the gain, by hand: each run's trailing mean of its training return over w episodes
+    # minus its mean over the first w; the band's mean is over topologies of seed means
     c = F7._curves_of(rows, out)
+    w = F7.gain_window(int(c.episode.max()))
+    last = int(c.episode.max())
+    runs = c[(c.family == "learners") & (c.variant == "pg")]
+    gains = {k: g.sort_values("episode").train_total.to_numpy() for k, g in runs.groupby("key")}
+    topo = runs.drop_duplicates("key").set_index("key").topology_seed
+    per_run = pd.Series({k: v[-w:].mean() - v[:w].mean() for k, v in gains.items()})
+    want = per_run.groupby(topo.reindex(per_run.index)).mean().mean()
+    r = table[(table.family == "learners") & (table.variant == "pg")
+              & (table.curve == "train_gain") & (table.episode == last)].iloc[0]
+    assert r["mean"] == pytest.approx(want, rel=REL, abs=1e-12)
+    at_w = table[(table.curve == "train_gain") & (table.episode == w)]
+    assert np.allclose(at_w["mean"], 0.0, atol=1e-12)     # every run its own reference
+    assert table[(table.curve == "train_gain") & (table.episode < w)].empty
+    # one band point by hand: the mean over topologies of the seed means at episode 2
     g = c[(c.family == "depth") & (c.variant == "Z=0") & (c.episode == 2)]
     r = table[(table.family == "depth") & (table.variant == "Z=0")
               & (table.curve == "greedy_utility") & (table.episode == 2)].iloc[0]
