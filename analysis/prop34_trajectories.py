@@ -373,6 +373,7 @@ def _plot(df, path_df, params, out_dir, name, quick, spec):
     ax[0].axvline(params.delta, color="k", ls="--", lw=0.8, label="one lattice step")
     ax[0].set(xlabel="max distance outside the triangle [m]", ylabel="trajectories",
               title="Prop. 3: worst excursion per trajectory")
+    ax[0].title.set_fontsize(9)
     ax[0].legend(fontsize=7)
     cats = ["fixed", "to-and-fro", "wanders"]
     for j, (pol, color) in enumerate(colors):
@@ -382,6 +383,7 @@ def _plot(df, path_df, params, out_dir, name, quick, spec):
             ax[1].bar(np.arange(3) + 0.4 * j, frac, 0.4, color=color, label=pol)
     ax[1].set_xticks(np.arange(3) + 0.2, cats)
     ax[1].set(ylabel="fraction of trajectories", title="Prop. 4: tail of the 30 cycles")
+    ax[1].title.set_fontsize(9)
     ax[1].legend(fontsize=7)
     ex = df[df.policy == "exact"]
     fail = ex[~ex.inside.astype(bool)]
@@ -427,14 +429,19 @@ def _plot(df, path_df, params, out_dir, name, quick, spec):
         what = ("outside " + format(r.max_dist_m, ".0f") + " m" if not r.inside else "inside")
         loss = (f", loss {100 * r.constrained_loss:.2f} %" if r.policy == "exact"
                 and not r.inside else "")
-        a.set(aspect="equal", xlabel="x [m]", ylabel="y [m]",
+        # equal scales by the data limits: every panel fills its cell (a thin triangle
+        # made a narrow panel with its title wrapped onto five lines), markers inside
+        a.margins(0.12)
+        a.set_aspect("equal", adjustable="datalim")
+        a.set(xlabel="x [m]", ylabel="y [m]",
               title=f"config {r.config} ({r.policy}): {what}, {r.settle}{loss}")
         a.title.set_fontsize(8)
-        if j == 4:
-            a.legend(*zip(*[(h, lab) for h, lab in zip(*a.get_legend_handles_labels())
-                            if lab in ("BS", "device", "target", "trajectory",
-                                       "BS-device-target triangle")]),
-                     fontsize=6, loc="best")
+        if j == 4:   # the markers' legend under the class table (over no trajectory)
+            keep = ("trajectory", "BS-device-target triangle", "BS", "device", "target")
+            hl = dict(zip(*a.get_legend_handles_labels()[::-1]))
+            ax[3].legend([hl[k] for k in keep if k in hl], [k for k in keep if k in hl],
+                         fontsize=7, loc="lower center", title="trajectory panels (below)",
+                         title_fontsize=7)
     if n_bad == 0:
         ax[4].text(0.5, 0.5, "no counterexample", ha="center", transform=ax[4].transAxes)
     n_dqn = int((df.policy == "dqn").sum())
