@@ -336,6 +336,7 @@ def _plot(df, params, out_dir, name, quick):
     a.axhline(params.h_min, color="grey", lw=0.6)
     a.axhline(params.h_max, color="grey", lw=0.6)
     a.set(xlabel="x [m]", ylabel="altitude z [m]", title="(a') alone: side view (x-z)")
+    a.title.set_fontsize(9)
     for a, t, title in ((ax[2], exact, "(b) STPs along the exact trajectory (alone)"),
                         (ax[4], br_tt, "(d) STPs along the best response (competitors)")):
         c = _claims(t, params.delta)

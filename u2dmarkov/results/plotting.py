@@ -363,7 +363,7 @@ def plot_line_map(m, out_dir=".", name="fig9b_map", table=".csv.gz"):
     fig.colorbar(im, ax=axs, shrink=0.6, label="probability (every map but the first)")
     r = m.params.cell_radius
     for ax in axs.flat:
-        ax.plot([0, r], [0, r], "--", color="white", lw=1.5, label="L_BD = L_BT")
+        ax.plot([0, r], [0, r], "--", color="white", lw=1.5)
         ax.plot(0, 0, **{**BS_STYLE, "label": "BS (L = 0)"})
         ax.plot([50, r], [0, r - 50], ":", color="black", lw=1)
         ax.plot([0, r - 50], [50, r], ":", color="black", lw=1)
@@ -373,7 +373,12 @@ def plot_line_map(m, out_dir=".", name="fig9b_map", table=".csv.gz"):
         ax.set_ylabel("L_BT: BS-target distance [m] (UAV above target)")
         ax.set_aspect("equal")
         ax.grid(False)
-    h0, _ = axs[0, 0].get_legend_handles_labels()
+    from matplotlib.lines import Line2D
+
+    # the diagonal is white on the maps: its legend sample in grey (white is invisible there)
+    h0 = [Line2D([], [], ls="--", color="0.45", lw=1.5, label="L_BD = L_BT (white on the maps)"),
+          Line2D([], [], ls=":", color="black", lw=1, label="regions of conclusions 1-3"),
+          *axs[0, 0].get_legend_handles_labels()[0]]
     _state_legend(fig, handles + h0, m)
     cap = ("Fig. 9(b): UAV 0 (uav_0) hovering over its target; BS, device, target collinear on the ray "
            f"at {m.meta['ray_deg']:g} deg; " + _others_text(m) + "dotted: regions of conclusions 1-3 (band |L_BD-L_BT| < 50 m, two corner boxes). "
@@ -436,13 +441,14 @@ def plot_switching(df, params, altitude, n_grid, out_dir=".", name="switching_ma
     lo, hi = _fitted_range(sw.fraction)
     sc = a0.scatter(sw.x, sw.y, c=sw.fraction, cmap="viridis", vmin=lo, vmax=hi, s=18,
                     marker="s", label="device with a switch (colour: its fraction)")
-    fig.colorbar(sc, ax=a0, label=f"switching point L_2D / L_BD [-] (scale {lo:g}-{hi:g})")
+    fig.colorbar(sc, ax=a0, label="switching point L_2D / L_BD [-]")
     a0.plot(nos.x, nos.y, "x", color=PALETTE["vermillion"], ms=5, ls="none",
             label=f"no switch ({len(nos)} devices)")
     a0.add_patch(Circle((0, 0), r, fill=False, ls="--", color="0.5"))
     a0.plot(0, 0, **BS_STYLE)
     a0.set(xlabel="device x [m]", ylabel="device y [m]", xlim=(-1.05 * r, 1.05 * r),
-           ylim=(-1.05 * r, 1.05 * r), title="where PU - PC changes sign on the device-BS line")
+           ylim=(-1.05 * r, 1.05 * r),
+           title="where $\\mathbb{P}^u - \\mathbb{P}^c$ changes sign on the device-BS line")
     a0.set_aspect("equal")
     a0.legend(fontsize=7, loc="upper right", frameon=True)
     a1.plot(sw.l_bd, sw.fraction, "o", ms=3, label="first sign change")
