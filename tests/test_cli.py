@@ -111,6 +111,33 @@ def test_map_writes_png_and_compact_table(tmp_path, capsys):
     assert leftovers(tmp_path) == []
 
 
+def test_map_with_its_defaults_says_that_competition_makes_it_all_failure(tmp_path, capsys,
+                                                                          monkeypatch):
+    """With the map's defaults (N = 10, K = 2) every point is failure: ``map`` says so on
+    stdout and over the figure's legend, naming --n-uavs 1 (the paper's Fig. 9(a)); a UAV
+    alone gets no such note."""
+    from u2dmarkov.results import plotting
+
+    notes, save = [], plotting.save_figure
+
+    def spy(fig, *args, **kwargs):
+        legend = fig.legends[0]
+        notes.append(legend.get_title().get_text())
+        return save(fig, *args, **kwargs)
+
+    monkeypatch.setattr(plotting, "save_figure", spy)
+    code, out, _ = run(["map", "--grid", "9", "--out", str(tmp_path), "--quiet"], capsys)
+    assert code == 0
+    assert "failure   dominates 100.0 %" in out
+    note = [line for line in out.splitlines() if line.startswith("note:")]
+    assert len(note) == 1 and "failure everywhere" in note[0] and "--n-uavs 1" in note[0]
+    assert "Fig. 9(a)" in note[0]
+    assert "Failure everywhere" in notes[-1] and "n_uavs = 1" in notes[-1]
+    code, out, _ = run(["map", "--grid", "9", "--n-uavs", "1", "--out", str(tmp_path),
+                        "--quiet"], capsys)
+    assert code == 0 and "note:" not in out and notes[-1] == ""
+
+
 def test_map_scenario_toml_and_override(tmp_path, capsys):
     sc = tmp_path / "s.toml"
     sc.write_text('grid = 7\ndevice = [100, 0]\n[params]\nn_uavs = 2\nr_th = 1.5\n')
