@@ -136,3 +136,73 @@ def test_a_saved_figure_is_cropped_to_its_content_with_the_caption_below(tmp_pat
     label = label.get_window_extent()
     axes = ax.get_window_extent()
     assert label.y1 < axes.y0   # below the plot, not over it
+
+
+def _captured(monkeypatch):
+    """Figures passed to save_figure, kept open (not saved)."""
+    figs = []
+    monkeypatch.setattr(plotting, "save_figure", lambda fig, *a, **k: figs.append(fig))
+    return figs
+
+
+def test_the_compare_figure_and_fig6_draw_every_algo_in_the_one_style_table(monkeypatch):
+    """`u2dmarkov compare --plot` and Fig. 6 take an algo's colour, marker and name from
+    ALGO_STYLES (they differed: PG blue in one figure, green in another); an exact algo is
+    a line without an interval."""
+    import pandas as pd
+    from matplotlib.colors import to_hex
+
+    from analysis import fig6_utility as F6
+
+    figs = _captured(monkeypatch)
+    summary = pd.DataFrame(dict(algo=["pg", "hover"], mean=[15.0, 14.0], exact=[False, True],
+                                random_low=[14.0, np.nan], random_high=[16.0, np.nan],
+                                fixed_low=[14.5, np.nan], fixed_high=[15.5, np.nan]))
+    bands = pd.DataFrame(dict(algo="pg", episode=[1, 2], mean=[14.0, 15.0],
+                              fixed_low=[13.0, 14.0], fixed_high=[15.0, 16.0]))
+    plotting.plot_comparison(summary, bands, [], ".", "c")
+    lines = {ln.get_label(): ln for ln in figs[-1].axes[0].get_lines()}
+    pg, hover = plotting.algo_style("pg"), plotting.algo_style("hover")
+    assert to_hex(lines[pg["label"]].get_color()) == to_hex(plotting.ALGO_STYLES["pg"]["color"])
+    assert lines[pg["label"]].get_marker() == "s"
+    assert to_hex(lines[hover["label"] + " (exact)"].get_color()) == to_hex(
+        plotting.ALGO_STYLES["hover"]["color"])
+    # Fig. 6: the same names and colours; the exact baseline without error bars
+    monkeypatch.setattr(F6, "save_figure", lambda fig, *a, **k: figs.append(fig))
+    table = pd.DataFrame(dict(quantity="total_utility", algo=["pg", "pg", "hover", "hover"],
+                              K=[1, 2, 1, 2], mean=[10.0, 12.0, 9.0, 11.0],
+                              exact=[False, False, True, True],
+                              fixed_low=[9.0, 11.0, np.nan, np.nan],
+                              fixed_high=[11.0, 13.0, np.nan, np.nan]))
+    F6._plot(table, table, F6.sweep_spec(True), ".", "f6", True)
+    ax = figs[-1].axes[0]
+    labels = {ln.get_label(): ln for ln in ax.get_lines()}
+    bars = {c.get_label(): c for c in ax.containers}
+    assert to_hex(bars[pg["label"]].lines[0].get_color()) == to_hex(
+        plotting.ALGO_STYLES["pg"]["color"])
+    assert to_hex(labels[hover["label"] + " (exact)"].get_color()) == to_hex(
+        plotting.ALGO_STYLES["hover"]["color"])
+    assert set(bars) == {pg["label"]}                   # no error bars on the exact side
+
+
+def test_switching_map_fits_its_colour_scale_and_draws_no_switch_apart(monkeypatch):
+    """The colour scale spans the fractions found (0.65-0.95 for 0.68-0.91, not 0-1), and
+    devices without a switch are not drawn as a fraction of 0 on the fraction axis."""
+    import pandas as pd
+
+    from u2dmarkov import Params
+
+    figs = _captured(monkeypatch)
+    df = pd.DataFrame(dict(x=[100.0, 200.0, 10.0], y=[0.0, 0.0, 0.0],
+                           fraction=[0.68, 0.91, np.nan], has_switch=[True, True, False],
+                           l_bd=[100.0, 200.0, 10.0], n_sign_changes=[1, 1, 0]))
+    plotting.plot_switching(df, Params(), 100.0, 21)
+    fig = figs[-1]
+    m, frac, none = fig.axes[0], fig.axes[1], fig.axes[2]
+    sc = m.collections[0]
+    assert (sc.norm.vmin, sc.norm.vmax) == (0.65, 0.95)
+    assert frac.get_ylim()[0] > 0.6                     # no room for a fake 0
+    ys = np.concatenate([ln.get_ydata() for ln in frac.get_lines()])
+    assert np.all(ys > 0.6)
+    assert len(none.get_lines()[0].get_xdata()) == 1 and "no switch" in \
+        none.get_yticklabels()[0].get_text()
