@@ -267,7 +267,7 @@ def section_quick(t):
         out[f"  --quick --only {name}"] = _median(
             [t.analysis("--quick", "--only", name) for _ in range(t.repeats)])
     for k, (cpu, wall) in t.per_analysis(True, t.repeats).items():
-        out[f"  in one process: {k}"] = {"cpu": cpu, "wall": wall, "n": t.repeats}
+        out[f"  quick, in one process: {k}"] = {"cpu": cpu, "wall": wall, "n": t.repeats}
     return out
 
 
