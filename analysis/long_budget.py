@@ -54,11 +54,12 @@ from u2dmarkov.runs.spec import CROSS_LEARNER_KEYS, SweepSpec, load_spec
 
 from u2dmarkov.results import stats as S
 from u2dmarkov.results.read import read_curves, sweep_info
+from u2dmarkov.results.plotting import algo_style
 from u2dmarkov.results.summary import curve_bands, paired, select, summarize
 
 from . import fig6_utility as F6
 from . import learning_sweep as LS
-from .common import PALETTE, Verdict, caption_for, figure, save_figure
+from .common import Verdict, caption_for, figure, save_figure
 
 __all__ = ["main", "from_stored", "verdicts", "tables", "short_budget_rows", "sweep_spec",
            "rl_extra_available", "NAME", "FOLDER", "SHORT_FOLDER", "SPEC", "QUICK_SPEC",
@@ -332,16 +333,14 @@ def _reference_numbers(df, learners):
 
 
 # --------------------------------------------------------------------------- the figure
-#: Colours and markers.  The learners of Fig. 6 and the references as there; the outside
-#: learners' own (replace by the shared table of u2dmarkov.results.plotting when it has one).
-_STYLE = {"dqn": dict(color=PALETTE["vermillion"], marker="o"),
-          "pg": dict(color=PALETTE["blue"], marker="s"),
-          "ppo": dict(color=PALETTE["green"], marker="P"),
-          "maskable-ppo": dict(color=PALETTE["purple"], marker="X"),
-          "hover": dict(color=PALETTE["grey"], ls="--", marker="v"),
-          "to-target": dict(color="black", ls=":", marker="^"),
-          "coop-ascent": dict(color=PALETTE["sky"], ls="-.", marker="D"),
-          "coop-bound": dict(color=PALETTE["sky"], ls="--", marker="d")}
+def _style(algo):
+    """The algo's style of every figure (:func:`u2dmarkov.results.plotting.algo_style`), with
+    a marker for the references too (their final values are points in panel (b))."""
+    st = algo_style(algo)
+    if not st["marker"]:
+        st["marker"] = {"hover": "v", "to-target": "^", "coop-ascent": "D",
+                        "coop-bound": "d"}.get(algo, "o")
+    return st
 
 
 def _plot(table, df, params, fixed, out_dir, name, quick):
@@ -351,14 +350,14 @@ def _plot(table, df, params, fixed, out_dir, name, quick):
     for a in LEARNERS:
         g = curves[curves.algo == a].dropna(subset=["mean"])
         if len(g):
-            st = _STYLE[a]
+            st = _style(a)
             a0.plot(g.env_steps, g["mean"], color=st["color"], marker=st["marker"], ms=3,
-                    label=a)
+                    label=st["label"])
             a0.fill_between(g.env_steps, g.fixed_low, g.fixed_high, color=st["color"],
                             alpha=0.18, lw=0)
     for r in REFERENCE_ALGOS:
         if r in final.index:
-            st = _STYLE[r]
+            st = _style(r)
             a0.axhline(final.loc[r, "mean"], color=st["color"], ls=st["ls"], lw=1.3,
                        label=f"{r} {final.loc[r, 'mean']:.2f} (exact)")
     a0.set(xlabel="environment steps", ylabel="greedy total utility",
@@ -380,7 +379,7 @@ def _plot(table, df, params, fixed, out_dir, name, quick):
 def _plot_finals(ax, final):
     algos = [a for a in LEARNERS + REFERENCE_ALGOS if a in final.index]
     for x, a in enumerate(algos):
-        r, st = final.loc[a], _STYLE[a]
+        r, st = final.loc[a], _style(a)
         if np.isfinite(r.random_low):
             ax.plot([x, x], [r.random_low, r.random_high], color=st["color"], lw=1)
         if np.isfinite(r.fixed_low):
