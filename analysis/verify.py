@@ -73,8 +73,9 @@ CHEAP = "cheap"
 #: fixed policy and the cheapest learners (PG, IQL, small DQNs), not the references or
 #: the deep networks (tens of seconds each; the default sample reruns them).
 CHEAP_ROW_SECONDS = 2.0
-#: Columns that differ between two runs of the same spec: wall and CPU times.
-TIME_COLUMNS = ("train_seconds", "seconds", "cpu_seconds")
+#: Columns that differ between two runs of the same spec: wall and CPU times (the sweep's
+#: own list; with the provenance they are its CONTEXT_COLUMNS).
+from u2dmarkov.runs.spec import TIME_COLUMNS  # noqa: E402
 #: Statuses that make ``--verify`` fail (``equal`` and ``note`` do not).
 FAILED = ("DIFFERS", "MISSING", "STALE", "MIXED", "CANNOT RERUN")
 #: The non-learning analyses ``--sample cheap`` checks: the first of these the folder holds.
@@ -342,9 +343,9 @@ def _is_time(name) -> bool:
 
 
 def _ignored(header):
-    from u2dmarkov.util.provenance import PROVENANCE_FIELDS
+    from u2dmarkov.runs.spec import CONTEXT_COLUMNS
 
-    return [c for c in header if _is_time(c) or c in PROVENANCE_FIELDS]
+    return [c for c in header if _is_time(c) or c in CONTEXT_COLUMNS]
 
 
 def _other_machine(row):
