@@ -41,6 +41,12 @@ TEMP_SUFFIX = ".tmp"
 #: effect reported (the mode-probability integral itself is held to ~1e-9) and half the
 #: size of the 17 digits of a full-precision CSV before compression.
 TABLE_DIGITS = 10
+#: Floats of magnitude below this are written as 0 in a ``.csv.gz`` table: below the
+#: absolute resolution of a float64 near 1 (its spacing there is 2.2e-16), such values of a
+#: probability or an error computed from ones near 1 are rounding residue (e.g. a failure
+#: probability of 1.5e-17 beside a U2D probability of 1), and their ten digits each made the
+#: Fig. 9 tables a third larger.
+TABLE_ABS_FLOOR = 1e-15
 _TEMP_RE = re.compile(r"^(?P<name>.+)\.(?P<pid>\d+)\.(?P<rand>[A-Za-z0-9_]+)" +
                       re.escape(TEMP_SUFFIX) + "$")
 
@@ -125,7 +131,7 @@ def save_table(df, path) -> Path:
     """Write a DataFrame to ``path`` atomically, in the format its name asks for.
 
     ``*.csv.gz``: gzip-compressed CSV with floats at :data:`TABLE_DIGITS` significant
-    digits and gzip timestamp 0 (the same table gives the same bytes); ``*.csv``: plain CSV
+    digits, those below :data:`TABLE_ABS_FLOOR` in magnitude as 0, and gzip timestamp 0 (the same table gives the same bytes); ``*.csv``: plain CSV
     at full precision.  ``pandas.read_csv`` reads both.
 
     Examples
@@ -136,10 +142,17 @@ def save_table(df, path) -> Path:
     >>> _ = save_table(df, d / "t.csv.gz")
     >>> pd.read_csv(d / "t.csv.gz").x.tolist()
     [0.3333333333, 2.0]
+    >>> _ = save_table(pd.DataFrame({"p": [1.5e-17, -3e-16, 2e-15]}), d / "u.csv.gz")
+    >>> pd.read_csv(d / "u.csv.gz").p.tolist()
+    [0.0, 0.0, 2e-15]
     """
     path = Path(path)
     name = path.name.lower()
     if name.endswith(".csv.gz"):
+        floats = df.select_dtypes("floating").columns
+        if len(floats):
+            df = df.copy()
+            df[floats] = df[floats].mask(df[floats].abs() < TABLE_ABS_FLOOR, 0.0)
         text = df.to_csv(index=False, float_format=f"%.{TABLE_DIGITS}g")
         return atomic_write_bytes(path, gzip.compress(text.encode("utf-8"), mtime=0))
     if name.endswith(".csv"):
