@@ -195,9 +195,10 @@ def _plot(table, df, spec, out_dir, name, quick):
                     "fixed)")
     ax[1].set(xlabel="number of subchannels K", ylabel="exploitability",
               title="(b) exploitability of the joint policy (0: an equilibrium)")
-    n_seeds = len(spec.seeds)
+    n_seeds = int(df.seed.dropna().nunique())     # what the rows hold, not what the spec asks
     p = Params.from_dict(spec.params)
-    cap = caption_for(p, N=p.n_uavs, C=spec.max_cycles, topologies=len(spec.topology_seeds),
+    cap = caption_for(p, N=p.n_uavs, C=spec.max_cycles,
+                      topologies=int(df.topology_seed.nunique()),
                       seeds=n_seeds, budget=f"{spec.budget} steps",
                       R=f"{p.cell_radius:g} m", runs=len(df))
     if quick:

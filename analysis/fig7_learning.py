@@ -372,7 +372,8 @@ def _plot(table, rows, out_dir, name, quick):
 
     p = Params.from_dict({**spec.params, K: K_FIG7})
     cap = caption_for(p, N=p.n_uavs, C=spec.max_cycles, K=K_FIG7,
-                      topologies=len(spec.topology_seeds), seeds=len(spec.seeds),
+                      topologies=int(rows.topology_seed.nunique()),      # the rows'
+                      seeds=int(rows.seed.dropna().nunique()),
                       budget=f"{spec.budget} steps", band="95 % interval over seeds "
                       "(topologies fixed)", runs=len(rows.drop_duplicates(["folder", "key"])))
     cap += (f"; top: each run's training return as a {w}-episode trailing mean minus its mean "
