@@ -174,7 +174,9 @@ def test_the_compare_figure_and_fig6_draw_every_algo_in_the_one_style_table(monk
                               exact=[False, False, True, True],
                               fixed_low=[9.0, 11.0, np.nan, np.nan],
                               fixed_high=[11.0, 13.0, np.nan, np.nan]))
-    F6._plot(table, table, F6.sweep_spec(True), ".", "f6", True)
+    rows = pd.DataFrame(dict(algo=["pg", "hover"], seed=pd.array([0, None], dtype="Int64"),
+                             topology_seed=[0, 0]))          # the runs behind the table
+    F6._plot(table, rows, F6.sweep_spec(True), ".", "f6", True)
     ax = figs[-1].axes[0]
     labels = {ln.get_label(): ln for ln in ax.get_lines()}
     bars = {c.get_label(): c for c in ax.containers}
