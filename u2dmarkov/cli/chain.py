@@ -10,7 +10,7 @@ Prints, per UAV, the per-frame PU and PC and the absorption probabilities
 transition matrices with state labels (``N <=`` :data:`MATRIX_PRINT_MAX_UAVS`; without
 ``--pu/--pc`` the paper's example size with :data:`EXAMPLE_PU`, :data:`EXAMPLE_PC`).  At
 most :data:`MAX_FRAMES` frames come from the command line; the chain's work is bounded by
-the library itself (:data:`u2dmarkov.markov.inner.CHAIN_MAX_WORK`).  ``--pu``/``--pc`` are
+the library itself (:data:`u2dmarkov.markov.inputs.CHAIN_MAX_WORK`).  ``--pu``/``--pc`` are
 JSON (nested at most :data:`u2dmarkov.util.checks.JSON_MAX_DEPTH` levels, no repeated keys).
 
 Options the chain would ignore are refused: with ``--pu/--pc``, and for the example of

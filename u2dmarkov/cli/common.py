@@ -27,6 +27,7 @@ __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED", "UsageErr
            "Settings", "settings", "output_dir", "explicit_params", "refuse_options",
            "LEARNING_FIELDS", "SENSING_FIELDS"]
 
+#: Exit statuses: done, the computation failed, bad input, interrupted (Ctrl-C, 128 + 2).
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 

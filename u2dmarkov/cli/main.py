@@ -21,7 +21,7 @@ removes temporary files left by killed runs), ``--name`` a plain file stem, devi
 targets inside the cell, sizes within :data:`u2dmarkov.cli.maps.MAX_MAP_GRID`,
 :data:`~u2dmarkov.cli.maps.MAX_SWITCH_GRID`, :data:`~u2dmarkov.cli.maps.MAX_SAMPLES` and
 :data:`u2dmarkov.cli.chain.MAX_FRAMES` (the chain's work is bounded by the library:
-:data:`u2dmarkov.markov.inner.CHAIN_MAX_WORK`).  Values are checked by
+:data:`u2dmarkov.markov.inputs.CHAIN_MAX_WORK`).  Values are checked by
 :mod:`u2dmarkov.util.checks`, each named by the option or the scenario file's key it came
 from.  Exit statuses: 0 done, 1 the computation failed (training diverged), 2 bad input --
 one line ``u2dmarkov: error: ...`` on stderr, no traceback (``--debug`` shows it) --, 130

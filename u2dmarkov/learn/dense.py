@@ -72,7 +72,7 @@ def _add_terms(acc, v, rows, row_len, idx, m, base):                  # pragma: 
 
 @numba.njit(**_JIT)
 def forward_layer(x, p, off, n_in, n_out, y, relu, acc, idx):        # pragma: no cover
-    """``y[a, b, :n_out] = g(sum_i x[a', b, i] W_a[i, :])`` over ``i = 0 .. n_in`` in order
+    """``y[a, b, :n_out] = g(sum_i x[a', b, i] W_a[i, :])`` over ``i = 0, ..., n_in`` in order
     (validated inputs, no checks): ``x`` ``(A or 1, B, >= n_in + 1)`` with ``x[..., n_in]
     = 1`` (``a' = 0`` for a shared input), ``y`` ``(A, B, >= n_out)``; ``g`` is ReLU
     (``0`` where the sum is ``< 0``; NaN stays NaN) if ``relu``, else the identity."""
@@ -95,7 +95,7 @@ def forward_layer(x, p, off, n_in, n_out, y, relu, acc, idx):        # pragma: n
 @numba.njit(**_JIT)
 def weight_grad_layer(x, d, off, n_in, n_out, g, idx):               # pragma: no cover
     """``G_a[i, o] = sum_b x[a', b, i] d[a, b, o]`` over ``b`` in order, into the layer's
-    block of ``g`` (``(A, n)``, the gradients' layout of ``p``) for ``i = 0 .. n_in`` (the
+    block of ``g`` (``(A, n)``, the gradients' layout of ``p``) for ``i = 0, ..., n_in`` (the
     last row: the bias gradient) (validated inputs, no checks).  Four batch rows per pass
     over the rows ``i`` that any of them has a non-zero input for."""
     shared = x.shape[0] == 1

@@ -63,7 +63,7 @@ def _hover_chain_size(n_others, k, frames, limit):
     """``(pending sets summed over the frames, branches)`` of the focal chain against
     ``n_others`` hovering others (the kernel's own count of branches, before pruning),
     counting until ``masks x _MASK_COST + branches x _BRANCH_COST`` passes ``limit`` or
-    the branches pass :data:`~u2dmarkov.markov.inner.CHAIN_MAX_WORK`.  The others served
+    the branches pass :data:`~u2dmarkov.markov.inputs.CHAIN_MAX_WORK`.  The others served
     are always the first pending ones in a fixed order, so only the first ``k T_t`` of
     them ever leave: a pending set is a bit mask over those."""
     n_eff = min(n_others, k * frames)
@@ -95,7 +95,7 @@ def _hover_chain_size(n_others, k, frames, limit):
 def check_map_work(params, n_points):
     """``ValueError`` if a hovering map of ``n_points`` points would need more than
     :data:`MAP_MAX_WORK` (:func:`map_work`), or its focal chain more than
-    :data:`~u2dmarkov.markov.inner.CHAIN_MAX_WORK` branches, naming N, K, T_t and the
+    :data:`~u2dmarkov.markov.inputs.CHAIN_MAX_WORK` branches, naming N, K, T_t and the
     points; before any work."""
     p = as_params(params)
     work, branches = _map_work(p, as_int(n_points, "n_points", 0), MAP_MAX_WORK)

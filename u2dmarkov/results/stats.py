@@ -494,8 +494,8 @@ def mean_comparison(a, *, exact=False, confidence=CONFIDENCE) -> Comparison:
 
 # --------------------------------------------------------------------------- verdicts
 def holm(pvalues) -> list:
-    """Holm's step-down adjusted p-values of a family: sorted ascending ``p_(1) <= ... <=
-    p_(m)``, ``p~_(i) = max_{j <= i} min(1, (m - j + 1) p_(j))``, in the input order.
+    """Holm's step-down adjusted p-values of a family: sorted ascending
+    ``p_(1) <= p_(2) <= … <= p_(m)``, ``p~_(i) = max_{j <= i} min(1, (m - j + 1) p_(j))``, in the input order.
     ``None`` entries (no test: exact, or no interval) stay ``None`` and do not count in
     ``m``.
 

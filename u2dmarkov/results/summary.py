@@ -1,5 +1,5 @@
-"""Summaries and paired comparisons of a sweep's runs table (:func:`~u2dmarkov.results.
-read.read_sweep`), through :mod:`u2dmarkov.results.stats`.
+"""Summaries and paired comparisons of a sweep's runs table
+(:func:`~u2dmarkov.results.read.read_sweep`), through :mod:`u2dmarkov.results.stats`.
 
 * :func:`paired` -- two row sets (e.g. one algo and another) as one
   :class:`~u2dmarkov.results.stats.Comparison`, paired by topology (and by crossed keys
@@ -252,8 +252,8 @@ def _compare_row(j, g, base, baseline, value):
 
 def curve_bands(curves, by=("algo",), value="greedy_total", *, x="episode",
                 confidence=S.CONFIDENCE):
-    """:func:`summarize` of a long curves table (:func:`~u2dmarkov.results.read.
-    read_curves`) per group of ``by`` and per ``x``: the band of ``value`` (rows where it
+    """:func:`summarize` of a long curves table
+    (:func:`~u2dmarkov.results.read.read_curves`) per group of ``by`` and per ``x``: the band of ``value`` (rows where it
     is empty, between greedy evaluations, are left out)."""
     by = _as_keys(by, "by")
     _columns(_frame(curves, "curves"), [*by, x, value, "topology_seed"], "curves")

@@ -409,7 +409,7 @@ def as_choices(values, name, choices) -> tuple:
 
 
 def as_seed_list(value, name, most=None, *, why=None) -> tuple:
-    """Seeds: a count ``n >= 1`` (the seeds ``0 .. n-1``) or a non-empty list of distinct
+    """Seeds: a count ``n >= 1`` (the seeds ``0, 1, ..., n-1``) or a non-empty list of distinct
     integers ``>= 0``, as a tuple; with ``most``, at most that many seeds (checked before
     the tuple of a count is built; ``why`` says why).
 
