@@ -61,8 +61,19 @@ def test_read_sweep_types_every_column_and_equals_pandas(sweep):
                                 "seconds")} == {"float64"}
     assert df.seed[df.algo.isin(DETERMINISTIC_ALGOS)].isna().all()
     raw = pd.read_csv(sweep / "runs.csv")
-    pd.testing.assert_frame_equal(df.drop(columns=["seed", "run_seed"]),
-                                  raw.drop(columns=["seed", "run_seed"]), check_dtype=False)
+    typed = ["seed", "run_seed", *PROVENANCE_FIELDS]     # pandas guesses these (below)
+    pd.testing.assert_frame_equal(df.drop(columns=typed), raw.drop(columns=typed),
+                                  check_dtype=False)
+    # provenance: text even where pandas would read a commit of digits (or "1e5...") as a
+    # number; ``dirty`` a nullable boolean (empty for an installed package, where pandas
+    # reads NaN)
+    assert str(d["dirty"]) == "boolean"
+    for c in PROVENANCE_FIELDS:
+        if c != "dirty":
+            assert df[c].map(type).eq(str).all(), c
+    texts = pd.read_csv(sweep / "runs.csv", dtype=str, keep_default_na=False)["dirty"]
+    assert [None if v is pd.NA else bool(v) for v in df["dirty"]] == \
+        [{"True": True, "False": False, "": None}[t] for t in texts]
     assert R.read_sweep(sweep, status="ok").shape == df.shape
     assert R.read_sweep(sweep, status="diverged").empty
 
