@@ -36,6 +36,7 @@ def one_line(code, err, status, *fragments):
     assert lines[0].startswith("u2dmarkov: error: ") and "Traceback" not in err, err
     for f in fragments:
         assert f in lines[0], (f, lines[0])
+    return lines[0]
 
 
 def _no_env(monkeypatch):
@@ -215,7 +216,7 @@ def test_system_failures_are_one_line_exit_1(exc, fragment, tmp_path, capsys, mo
         raise exc
     monkeypatch.setattr(maps, "plane_map", fail)
     code, _, err = run(["map", "--grid", "5", "--out", str(tmp_path), "--quiet"], capsys)
-    one_line(code, err, 1, fragment)
+    assert one_line(code, err, 1, fragment)
 
 
 def test_file_names_fit_the_file_system(tmp_path, capsys):
@@ -240,9 +241,9 @@ def test_file_names_fit_the_file_system(tmp_path, capsys):
 def test_deeply_nested_json_is_one_line(capsys):
     deep = "[" * 5000 + "]" * 5000
     code, _, err = run(["chain", "--pu", deep, "--pc", "[[0.1]]"], capsys)
-    one_line(code, err, 2, "chain: argument --pu", "nested more than 64 levels")
+    assert one_line(code, err, 2, "chain: argument --pu", "nested more than 64 levels")
     code, _, err = run(["chain", "--pu", '{"a": 1, "a": 2}', "--pc", "[[0.1]]"], capsys)
-    one_line(code, err, 2, "'a' appears twice")
+    assert one_line(code, err, 2, "'a' appears twice")
 
 
 def test_a_cell_too_large_to_compute_is_refused(tmp_path, capsys):
@@ -259,7 +260,7 @@ def test_a_cell_too_large_to_compute_is_refused(tmp_path, capsys):
 ])
 def test_argparse_errors_start_like_every_error(argv, command, capsys):
     code, _, err = run(argv, capsys)
-    one_line(code, err, 2, *([f"u2dmarkov: error: {command}: "] if command else []))
+    assert one_line(code, err, 2, *([f"u2dmarkov: error: {command}: "] if command else []))
 
 
 # --------------------------------------------------------------------------- ignored options
@@ -290,7 +291,7 @@ def test_options_that_would_be_ignored_are_refused(argv, fragment, tmp_path, cap
     monkeypatch.setattr(maps, "switching_point", lambda *a, **k: pytest.fail("work"))
     _no_env(monkeypatch)
     code, _, err = run(argv, capsys)
-    one_line(code, err, 2, fragment)
+    assert one_line(code, err, 2, fragment)
 
 
 def test_the_refused_parameters_are_the_unread_ones():
@@ -352,4 +353,4 @@ def test_a_scenario_file_with_a_repeated_key_is_refused(tmp_path, capsys):
     sc = tmp_path / "s.json"
     sc.write_text('{"grid": 5, "grid": 7}')
     code, _, err = run(["map", "--scenario", str(sc), "--out", str(tmp_path / "o")], capsys)
-    one_line(code, err, 2, str(sc), "'grid' appears twice")
+    assert one_line(code, err, 2, str(sc), "'grid' appears twice")

@@ -50,6 +50,9 @@ def test_pettingzoo_parallel_api_test_passes_with_every_option(invalid_action, o
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         parallel_api_test(env, num_cycles=60)
+    obs, infos = env.reset(seed=0)           # and each observation lies in its space
+    assert set(obs) == set(env.possible_agents)
+    assert all(env.observation_space(a).contains(obs[a]) for a in obs)
 
 
 @pytest.mark.parametrize("kwargs, match", [

@@ -154,6 +154,7 @@ def _same_verdicts(a, b):
                 assert y.numbers[k] == pytest.approx(x.numbers[k], rel=CSV_REL), k
             else:
                 assert y.numbers[k] == x.numbers[k], k
+    return True
 
 
 def test_fig8_outputs_and_verdicts(fig8):
@@ -381,7 +382,7 @@ def test_committed_tables_give_the_committed_verdicts(which):
     again = (module.verdicts(df, module.NAME + ".png", um.Params().delta) if which == "fig8"
              else module.verdicts(df, module.NAME + ".png"))
     stored = [v for v in read_report(figs) if v.analysis == module.NAME]
-    _same_verdicts(stored, again)
+    assert stored and _same_verdicts(stored, again)
 
 
 @pytest.mark.parametrize("which", ["fig8", "prop34"])   # Figs. 6-7: tests/test_fig67.py

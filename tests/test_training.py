@@ -62,6 +62,7 @@ def _same_result(a, b):
     assert sa.keys() == sb.keys()
     for k in sa:
         np.testing.assert_array_equal(sa[k], sb[k], err_msg=k)
+    return True
 
 
 # ---------------------------------------------------------------------------------------
@@ -450,7 +451,7 @@ def test_int8_masks_train_like_bool_masks(algo):
     budget = 3 * C
     a = train(small_config(algo, budget), tiny_env(), budget, seed=1, eval_every=C)
     b = train(small_config(algo, budget), tiny_env(Int8Masks), budget, seed=1, eval_every=C)
-    _same_result(a, b)
+    assert _same_result(a, b)
 
 
 def test_multi_agent_dqn_is_the_dqn_learner():
