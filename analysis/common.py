@@ -128,13 +128,13 @@ def provenance(quick, seed) -> dict:
     (UTC), ``commit`` (short, ``+dirty`` if the package or ``analysis/`` differ from it;
     None outside a checkout) and the rest of :func:`u2dmarkov.util.provenance.provenance`
     (version, code hash, Python, CPU, NumPy/BLAS kernel, numba)."""
-    from u2dmarkov.util.provenance import provenance as code
+    from u2dmarkov.util.provenance import code_label, provenance as code
 
     commit, dirty = _code_state()
     p = code()
     return {"mode": "quick" if quick else "full", "seed": seed,
             "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d"),
-            "commit": None if commit == "unknown" else commit + ("+dirty" if dirty else ""),
+            "commit": None if commit == "unknown" else code_label(commit, dirty),
             **{k: p[k] for k in p if k not in ("commit", "dirty")}}
 
 

@@ -27,7 +27,7 @@ import re
 from pathlib import Path
 
 from ..runs.folder import CURVE, CURVE_COLUMNS, RUNS, RUNS_DIR, SPEC_FILE
-from ..util.provenance import PROVENANCE_FIELDS
+from ..util.provenance import PROVENANCE_FIELDS, code_label
 
 __all__ = ["REQUIRED", "CURVE_COLUMNS", "check_sweep_folder", "sweep_info", "read_sweep",
            "read_curves", "computed_by"]
@@ -326,8 +326,4 @@ def computed_by(runs) -> list:
     if "commit" not in runs:
         return ["unknown"] if len(runs) else []
     dirty = runs["dirty"] if "dirty" in runs else [None] * len(runs)
-    out = set()
-    for commit, d in zip(runs["commit"], dirty):
-        text = commit if isinstance(commit, str) and commit else "unknown"
-        out.add(text + ("+dirty" if str(d) == "True" else ""))     # NA, None: not dirty
-    return sorted(out)
+    return sorted({code_label(c, d) for c, d in zip(runs["commit"], dirty)})

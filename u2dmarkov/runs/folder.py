@@ -56,7 +56,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..util.provenance import PROVENANCE_FIELDS
+from ..util.provenance import PROVENANCE_FIELDS, code_label
 from .spec import DETERMINISTIC_ALGOS, SWEEP_ALGOS
 
 __all__ = ["RUNS", "SPEC_FILE", "RUNS_DIR", "CURVE", "DAMAGED", "CURVE_COLUMNS", "STATUSES",
@@ -437,8 +437,7 @@ def table_holds(data: bytes) -> dict:
     for r in rows:
         by_algo[r["algo"]] = by_algo.get(r["algo"], 0) + 1
         by_status[r["status"]] = by_status.get(r["status"], 0) + 1
-        commit = r.get("commit") or "unknown"
-        commits.add(commit + ("+dirty" if r.get("dirty") == "True" else ""))
+        commits.add(code_label(r.get("commit"), r.get("dirty")))
     return {"runs": len(rows), "by_algo": dict(sorted(by_algo.items())),
             "by_status": dict(sorted(by_status.items())), "commits": sorted(commits)}
 

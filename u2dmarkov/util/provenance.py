@@ -29,7 +29,7 @@ from pathlib import Path
 from .version import __version__
 
 __all__ = ["PROVENANCE_FIELDS", "provenance", "source_hash", "git_state", "blas_kernel",
-           "cpu_model"]
+           "cpu_model", "code_label"]
 
 #: The fields of :func:`provenance`, in the order the tables write them.
 PROVENANCE_FIELDS = ("u2dmarkov", "commit", "dirty", "code_sha", "python", "cpu", "numpy",
@@ -38,6 +38,20 @@ PROVENANCE_FIELDS = ("u2dmarkov", "commit", "dirty", "code_sha", "python", "cpu"
 GIT_TIMEOUT = 10.0
 
 _PACKAGE = Path(__file__).resolve().parents[1]
+
+
+def code_label(commit, dirty) -> str:
+    """One name for the code of a result: ``commit``, ``commit+dirty`` for a changed tree,
+    ``"unknown"`` where no commit is recorded.  ``dirty`` may be a bool, its text
+    (``"True"``, as ``runs.csv`` holds it) or missing (None, NA, empty).
+
+    Examples
+    --------
+    >>> code_label("abc123", True), code_label("abc123", "False"), code_label("", None)
+    ('abc123+dirty', 'abc123', 'unknown')
+    """
+    text = commit if isinstance(commit, str) and commit else "unknown"
+    return text + ("+dirty" if str(dirty) == "True" else "")
 
 
 def source_hash(package=_PACKAGE) -> str:
